@@ -1,0 +1,28 @@
+# The two commands: `make demo` and `make test`. Each creates .venv and installs what is
+# missing first (requirements.txt pinned; the packages of src/ in editable mode).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+PACKAGES := src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_rig
+DEMO_DIR := out/demo
+
+.PHONY: demo test bench clean
+
+$(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps $(addprefix -e ,$(PACKAGES))
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/rig sim --headless --scenario proposed --plot $(DEMO_DIR)/proposed.png
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/rig bench
+
+clean:
+	rm -rf $(VENV) out ros_ws/build ros_ws/install ros_ws/log

@@ -1,0 +1,1 @@
+"""Augmented adaptive output-feedback controller of Sections III-IV."""

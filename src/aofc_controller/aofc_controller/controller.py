@@ -1,0 +1,161 @@
+"""One sample of the augmented adaptive output-feedback controller, u = u_lc + u_dc − u_nn (15).
+
+Order within a sample k (inputs y[k], y_d[k]):
+  u_lc = C(e_d)                          lead compensator (4), e_d = y_d − y
+  y_m  = c_mᵀ ξ_m[k]                      hedged plant model (13)
+  e_1  = y_m − y;  u_dc = K(e_1)          RIC compensator (25)
+  u_nn = M̂ᵀ σ(N̂ᵀ η)                       NN (23), η of (22) with u delayed by one sample
+  u    = u_lc + u_dc − u_nn               (15)
+  u_h  = u − ĝ(u)                         control hedge (13)
+then every state advances to k + 1: the filters by their discretization, the NN weights by
+an Euler step of (32) with teaching signal Ê = [ê; x_dc] from the observer (31).
+
+Scalar arithmetic for the 1- and 2-state filters; numpy only for the NN.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from scipy.special import expit
+
+from .design import Design
+from .params import ControllerParams
+
+
+class ControllerOutput(NamedTuple):
+    u: float
+    """Motor voltage command [V], eq. (15)."""
+    u_lc: float
+    """Baseline lead-compensator output [V], eq. (4)."""
+    u_dc: float
+    """RIC output [V], eq. (25) (0 when use_dc is off)."""
+    u_nn: float
+    """NN output [V], eq. (23) (0 when use_nn is off)."""
+    y_m: float
+    """Hedged plant-model output [rad], eq. (13)."""
+    e_1: float
+    """y_m − y [rad]."""
+    e_hat: tuple[float, float]
+    """Error-observer state ê [rad, rad/s], eq. (31)."""
+    rejected: bool = False
+    """True when the inputs (or the result) were not finite: the state was not advanced and the
+    previous command is held."""
+
+
+class ControllerState(NamedTuple):
+    x_c: float
+    """C(s) state."""
+    x_m: tuple[float, float]
+    """Plant-model state ξ_m [rad, rad/s]."""
+    x_dc: float
+    """K(s) state."""
+    e_hat: tuple[float, float]
+    """Observer state ê."""
+    u_past: tuple[float, ...]
+    """u[k−1], u[k−2], ... [V] (most recent first)."""
+    y_past: tuple[float, ...]
+    """y[k−1], y[k−2], ... [rad] (most recent first)."""
+    M: np.ndarray
+    """Output weights M̂, shape (n_hidden,)."""
+    N: np.ndarray
+    """Input weights N̂, shape (n_inputs, n_hidden)."""
+    last: ControllerOutput
+    """The previous output (held when an input is rejected)."""
+
+
+def _floats(*arrays: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for a in arrays for v in a.ravel())
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Parameters plus everything derived from them once (discrete filters, P b̄)."""
+
+    params: ControllerParams = field(default_factory=ControllerParams)
+    design: Design = field(init=False, repr=False)
+    coefficients: tuple = field(init=False, repr=False)
+    """The design as plain floats, for the scalar arithmetic of :func:`step`."""
+
+    def __post_init__(self) -> None:
+        d = Design.from_params(self.params)
+        object.__setattr__(self, "design", d)
+        object.__setattr__(self, "coefficients", (
+            _floats(d.lead_c.A, d.lead_c.B, d.lead_c.C, d.lead_c.D),
+            _floats(d.lead_k.A, d.lead_k.B, d.lead_k.C, d.lead_k.D),
+            _floats(d.model.A, d.model.B),
+            _floats(d.observer.A, d.observer.B),
+            _floats(d.p_b)))
+
+    def initial_state(self) -> ControllerState:
+        p = self.params
+        rng = np.random.default_rng(p.seed)
+        n = rng.uniform(-p.init_weight_scale, p.init_weight_scale, (p.n_inputs, p.n_hidden))
+        d = p.delay_samples
+        zero = ControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0))
+        return ControllerState(
+            x_c=0.0, x_m=(0.0, 0.0), x_dc=0.0, e_hat=(0.0, 0.0),
+            u_past=(0.0,) * ((p.n_u_delays - 1) * d + 1), y_past=(0.0,) * ((p.n_y_delays - 1) * d),
+            M=np.zeros(p.n_hidden), N=n, last=zero)
+
+
+def nn_input(p: ControllerParams, state: ControllerState, y: float) -> np.ndarray:
+    """η of (22): [1, u[k−1], u[k−1−d], ..., y[k], y[k−d], ...]."""
+    d = p.delay_samples
+    u_past, y_past = state.u_past, state.y_past
+    return np.array([1.0, *u_past[::d], y, *y_past[d - 1::d]])
+
+
+def step(ctrl: Controller, state: ControllerState, y: float, y_d: float
+         ) -> tuple[ControllerState, ControllerOutput]:
+    """Advance the controller by one sample; returns the new state and this sample's outputs."""
+    if not (math.isfinite(y) and math.isfinite(y_d)):
+        return state, state.last._replace(rejected=True)
+    p = ctrl.params
+    (ca, cb, cc, cd), (ka, kb, kc, kd), (ma11, ma12, ma21, ma22, mb1, mb2), \
+        (oa11, oa12, oa21, oa22, ob1, ob2), (pb1, pb2, pb3) = ctrl.coefficients
+
+    e_d = y_d - y
+    u_lc = cc * state.x_c + cd * e_d
+    xm1, xm2 = state.x_m
+    y_m = xm1
+    e_1 = y_m - y
+    u_dc_raw = kc * state.x_dc + kd * e_1
+    u_dc = u_dc_raw if p.use_dc else 0.0
+
+    M, N = state.M, state.N
+    if p.use_nn:
+        eta = nn_input(p, state, y)
+        s = eta @ N
+        sig = expit(p.sigmoid_slope * s)
+        u_nn = float(M @ sig)
+    else:
+        u_nn = 0.0
+
+    u = u_lc + u_dc - u_nn
+    lim = p.u_lim_hat
+    u_h = (u - (lim if u > lim else (-lim if u < -lim else u))) if p.use_hedge else 0.0
+    v = u_lc - u_h
+
+    eh1, eh2 = state.e_hat
+    if p.use_nn:
+        r = pb1 * eh1 + pb2 * eh2 + pb3 * state.x_dc
+        dsig = p.sigmoid_slope * sig * (1.0 - sig)
+        dt = p.dt
+        M = M - (dt * p.gamma_m) * ((sig - dsig * s) * r + p.sigma_mod * M)
+        N = N - (dt * p.gamma_n) * (eta[:, None] * ((r * state.M) * dsig) + p.sigma_mod * N)
+    out = ControllerOutput(u, u_lc, u_dc, u_nn, y_m, e_1, (eh1, eh2))
+    if not math.isfinite(u):
+        return state, state.last._replace(rejected=True)
+    d = p.delay_samples
+    new_state = ControllerState(
+        x_c=ca * state.x_c + cb * e_d,
+        x_m=(ma11 * xm1 + ma12 * xm2 + mb1 * v, ma21 * xm1 + ma22 * xm2 + mb2 * v),
+        x_dc=ka * state.x_dc + kb * e_1,
+        e_hat=(oa11 * eh1 + oa12 * eh2 + ob1 * e_1, oa21 * eh1 + oa22 * eh2 + ob2 * e_1),
+        u_past=(u,) + state.u_past[:-1],
+        y_past=((y,) + state.y_past[:-1]) if state.y_past else (),
+        M=M, N=N, last=out)
+    return new_state, out

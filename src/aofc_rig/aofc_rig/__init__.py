@@ -1,0 +1,1 @@
+"""Composition of the emulated rig: scenarios, headless loop, metrics, the rig command."""

@@ -1,0 +1,104 @@
+"""The `rig` command."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from . import scenarios
+
+EXIT_USAGE = 2
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    return value
+
+
+class _OneLineErrors(argparse.ArgumentParser):
+    """Usage mistakes print one line naming what is wrong (and `--help` the rest)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _OneLineErrors(prog="rig", description=(
+        "Emulated ECP 205 torsional pendulum running the augmented adaptive output-feedback "
+        "controller of the paper."))
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineErrors)
+
+    sim = sub.add_parser("sim", help="run one scenario and print its metrics")
+    sim.add_argument("--headless", action="store_true",
+                     help="run the ROS-free closed loop (the node graph arrives with its own issue)")
+    sim.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS),
+                     metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
+    sim.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
+                     help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
+    sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    sim.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                     help="also write a plot of y_d, y and y_m to this file")
+
+    bench = sub.add_parser("bench", help="measure the speed of the headless loop (wall clock)")
+    bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
+    bench.add_argument("--duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION, metavar="S")
+    bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    return parser
+
+
+def _sim(args: argparse.Namespace) -> int:
+    if not args.headless:
+        print("rig sim: only --headless is available so far (the ROS graph modes are not built yet)",
+              file=sys.stderr)
+        return EXIT_USAGE
+    from . import experiment
+
+    traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration)
+    if args.json:
+        print(json.dumps(experiment.json_safe(report)))
+    else:
+        for key, value in report.items():
+            print(f"{key:18s} {value:.6g}" if isinstance(value, float) else f"{key:18s} {value}")
+    if args.plot is not None:
+        from . import plots
+
+        print(f"plot: {plots.outputs(traj, args.plot).resolve()}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from . import bench
+
+    result = bench.run(args.scenario, args.duration)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    wall = result["headless_wall_s"]
+    print(f"headless {args.scenario}, {args.duration:g} s simulated: median {wall['median']:.3f} s wall "
+          f"(min {wall['min']:.3f} s), {result['real_time_factor']:.1f}x real time")
+    for part in ("controller_step", "plant_step"):
+        p = result[part]
+        print(f"{part:16s} p50 {p['p50_us']:.1f} us  p99 {p['p99_us']:.1f} us  max {p['max_us']:.1f} us")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return {"sim": _sim, "bench": _bench}[args.command](args)
+    except ValueError as error:
+        print(f"rig: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("rig: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""Headless closed loop, in the step order the lockstep node graph uses.
+
+Sample k (t_k = k·dt):
+  1. the encoders sample the plant state x[k]     → y[k]
+  2. the reference                                → y_d[k]
+  3. the controller                               → u[k]
+  4. the actuator                                 → g(u[k])
+  5. the plant integrates one period, g(u[k]) held → x[k+1]
+The true modelling error Φ[k] of (37) is computed from x[k] and g(u[k]) (ground truth for
+analysis; the controller never sees it).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aofc_controller import controller as ctl
+from aofc_controller.design import plant_model
+from pendulum_sim import actuator as act
+from pendulum_sim import encoder as enc
+from pendulum_sim import plant
+from reference_gen.reference import reference
+
+from .scenarios import Scenario
+
+COLUMNS = ("t", "y_d", "y", "y_m", "u", "g_u", "u_lc", "u_dc", "u_nn", "e_hat1", "e_hat2", "phi",
+           "theta1", "theta2", "theta3")
+"""Recorded signals: time [s], angles [rad], voltages [V], Φ [V], ê = (ê1 [rad], ê2 [rad/s]);
+theta1..3 are the true disk angles (y is the measured θ3)."""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A run: one array per name in COLUMNS, all of the same length."""
+
+    scenario: Scenario
+    data: dict[str, np.ndarray]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[name]
+
+    def __len__(self) -> int:
+        return len(self.data["t"])
+
+
+def sample_time(k: int, dt: float) -> float:
+    """t_k [s], computed from integer nanoseconds as a ROS clock carries it."""
+    return (k * round(dt * 1e9)) / 1e9
+
+
+def steps_for(duration: float, dt: float) -> int:
+    if not (np.isfinite(duration) and duration > 0.0):
+        raise ValueError(f"duration must be a finite number of seconds > 0, got {duration!r}")
+    return int(round(duration / dt))
+
+
+def run(scenario: Scenario, duration: float | None = None) -> Trajectory:
+    """Simulate the scenario headless for ``duration`` [s] (default: the scenario's)."""
+    controller = ctl.Controller(scenario.controller)
+    dt = scenario.controller.dt
+    n = steps_for(scenario.duration if duration is None else duration, dt)
+    rows = _run_nominal(scenario, controller, n) if scenario.nominal else _run_rig(scenario, controller, n)
+    data = dict(zip(COLUMNS, np.array(rows, dtype=float).reshape(n, len(COLUMNS)).T))
+    return Trajectory(scenario, data)
+
+
+def _run_rig(s: Scenario, controller: ctl.Controller, n: int) -> list[tuple]:
+    pp, ap, ep, rp, cp = s.plant, s.actuator, s.encoder, s.reference, s.controller
+    if abs(pp.dt - cp.dt) > 1e-15 or abs(ap.dt - cp.dt) > 1e-15:
+        raise ValueError(f"plant, actuator and controller periods differ: {pp.dt}, {ap.dt}, {cp.dt}")
+    noise = ep.noise(n)
+    ideal = ep.ideal
+    measure, apply, step_plant, phi_of = enc.measure, act.apply, plant.step, plant.modelling_error
+    step_ctl, saturation = ctl.step, act.saturation
+    k_n, c, lim = cp.model_gain, cp.model_pole, cp.u_lim_hat
+    x = plant.PendulumState()
+    a_state = act.ActuatorState()
+    c_state = controller.initial_state()
+    rows = []
+    append = rows.append
+    for k in range(n):
+        t = sample_time(k, cp.dt)
+        y = x.th3 if ideal else measure(ep, x.th3, noise[k, 2])
+        y_d = reference(rp, t)
+        c_state, out = step_ctl(controller, c_state, y, y_d)
+        a_state, applied = apply(ap, a_state, out.u)
+        g = applied.applied
+        phi = phi_of(pp, x, g, saturation(out.u, lim), k_n, c)
+        append((t, y_d, y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, *out.e_hat, phi,
+                x.th1, x.th2, x.th3))
+        x = step_plant(pp, x, g)
+    return rows
+
+
+def _run_nominal(s: Scenario, controller: ctl.Controller, n: int) -> list[tuple]:
+    cp, rp = s.controller, s.reference
+    model = plant_model(cp).discretize(cp.dt, "zoh")
+    a11, a12, a21, a22 = (float(v) for v in model.A.ravel())
+    b1, b2 = (float(v) for v in model.B.ravel())
+    lim = cp.u_lim_hat
+    x1 = x2 = 0.0
+    c_state = controller.initial_state()
+    rows = []
+    for k in range(n):
+        t = sample_time(k, cp.dt)
+        y_d = reference(rp, t)
+        c_state, out = ctl.step(controller, c_state, x1, y_d)
+        u = out.u
+        phi = u - act.saturation(u, lim)  # (37) with the plant equal to its model
+        rows.append((t, y_d, x1, out.y_m, u, u, out.u_lc, out.u_dc, out.u_nn, *out.e_hat, phi,
+                     0.0, 0.0, x1))
+        x1, x2 = a11 * x1 + a12 * x2 + b1 * u, a21 * x1 + a22 * x2 + b2 * u
+    return rows

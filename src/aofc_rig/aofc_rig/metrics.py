@@ -1,0 +1,92 @@
+"""The metrics every run reports, one definition each (README, "Metrics").
+
+A metric that the run cannot define (a steady state of a sine, a window past the end of a
+short run) is NaN, written as null in JSON.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .closed_loop import COLUMNS, Trajectory
+
+KEYS = ("rms_track", "rms_vs_nominal", "rms_model", "ss_error", "overshoot_pct", "rms_phi",
+        "rms_phi_err", "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")
+STEADY_FRACTION = 0.1
+"""The last 10% of each half-period counts as steady state."""
+
+
+def rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else math.nan
+
+
+def _edges(traj: Trajectory) -> list[tuple[float, float]]:
+    """(start, end) [s] of each constant stretch of y_d that follows a jump and begins within
+    the run (the last one may be cut short by the end of the run)."""
+    ref = traj.scenario.reference
+    t_end = traj["t"][-1] + traj.scenario.controller.dt
+    if ref.shape == "step":
+        return [(ref.start, t_end)]
+    h = ref.half_period
+    if h is None:
+        return []
+    n = int(math.ceil((t_end - ref.start) / h - 1e-9))
+    return [(ref.start + j * h, min(ref.start + (j + 1) * h, t_end)) for j in range(n)]
+
+
+def ss_error(traj: Trajectory) -> float:
+    """Mean |y_d − y| over the last 10% of every half-period after the first period of a
+    square wave (of the run, for a step); NaN for the other shapes or a run too short."""
+    t, err = traj["t"], np.abs(traj["y_d"] - traj["y"])
+    ref = traj.scenario.reference
+    stretches = _edges(traj)
+    if ref.shape == "square":
+        h = ref.half_period
+        stretches = [(a, b) for a, b in stretches
+                     if a >= ref.start + 2.0 * h - 1e-9 and b >= a + h - 1e-9]
+    masks = [(t >= b - STEADY_FRACTION * (b - a) - 1e-9) & (t < b - 1e-9) for a, b in stretches]
+    values = [float(np.mean(err[m])) for m in masks if m.any()]
+    return float(np.mean(values)) if values else math.nan
+
+
+def overshoot_pct(traj: Trajectory) -> float:
+    """Mean over the jumps of y_d of the peak excursion of y beyond the new level, in % of the
+    jump (0 when y does not pass the level). The first edge of a square wave, from the
+    initial rest, jumps by the amplitude; later edges by twice the amplitude."""
+    t, y, yd = traj["t"], traj["y"], traj["y_d"]
+    ref = traj.scenario.reference
+    values = []
+    for a, b in _edges(traj):
+        m = (t >= a - 1e-9) & (t < b - 1e-9)
+        if not m.any():
+            continue
+        target = yd[m][0]
+        before = yd[t < a - 1e-9]
+        previous = before[-1] if len(before) else ref.offset
+        jump = target - previous
+        if jump == 0.0:
+            continue
+        excursion = np.max((y[m] - target) * math.copysign(1.0, jump))
+        values.append(100.0 * max(0.0, float(excursion)) / abs(jump))
+    return float(np.mean(values)) if values else math.nan
+
+
+def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | bool]:
+    """All metrics of a run; ``nominal`` is the nominal loop under the same reference."""
+    y, u = traj["y"], traj["u"]
+    act = traj.scenario.actuator
+    finite = bool(all(np.all(np.isfinite(traj[c])) for c in COLUMNS))
+    return {
+        "rms_track": rms(traj["y_d"] - y),
+        "rms_vs_nominal": rms(y - nominal["y"]) if nominal is not None else math.nan,
+        "rms_model": rms(traj["y_m"] - y),
+        "ss_error": ss_error(traj),
+        "overshoot_pct": overshoot_pct(traj),
+        "rms_phi": rms(traj["phi"]),
+        "rms_phi_err": rms(traj["phi"] - traj["u_nn"]),
+        "sat_fraction": float(np.mean(np.abs(u) - act.dead_zone > act.u_lim)),
+        "deadzone_fraction": float(np.mean(np.abs(u) <= act.dead_zone)),
+        "max_abs_u": float(np.max(np.abs(u))),
+        "finite": finite,
+    }

@@ -1,0 +1,63 @@
+"""The named experiments of Section V, one definition each."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from aofc_controller.params import ControllerParams
+from pendulum_sim.actuator import ActuatorParams
+from pendulum_sim.encoder import EncoderParams
+from pendulum_sim.plant import PendulumParams
+from reference_gen.reference import ReferenceParams
+
+DEFAULT_DURATION = 20.0
+"""[s] of every scenario unless asked otherwise: four periods of the 0.2 Hz square wave."""
+LARGE_AMPLITUDE = 3.0
+"""[rad], the command of Fig. 14 that drives the actuator into saturation."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop experiment.
+
+    nominal: True runs the plant model (36) as the plant with g(u) = u (the "nominal
+        closed loop" of Fig. 11a); the pendulum, actuator and encoder fields are then unused.
+    """
+
+    name: str
+    description: str
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    reference: ReferenceParams = field(default_factory=ReferenceParams)
+    plant: PendulumParams = field(default_factory=PendulumParams)
+    actuator: ActuatorParams = field(default_factory=ActuatorParams)
+    encoder: EncoderParams = field(default_factory=EncoderParams)
+    nominal: bool = False
+    duration: float = DEFAULT_DURATION
+
+    def nominal_counterpart(self) -> "Scenario":
+        """The nominal loop (36) + C(s) under the same reference, for ``rms_vs_nominal``."""
+        return replace(SCENARIOS["nominal"], reference=self.reference, duration=self.duration,
+                       controller=replace(self.controller, use_dc=False, use_nn=False))
+
+
+_BASELINE = ControllerParams(use_dc=False, use_nn=False)
+_LARGE = ReferenceParams(amplitude=LARGE_AMPLITUDE)
+
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
+    Scenario("nominal", "plant model (36) with C(s), linear actuator (Fig. 11a, nominal)",
+             controller=_BASELINE, nominal=True),
+    Scenario("baseline", "the rig with C(s) alone (Fig. 11a)", controller=_BASELINE),
+    Scenario("proposed", "u = u_lc + u_dc - u_nn with hedging (Fig. 11b, 12)"),
+    Scenario("no_nn", "without u_nn (Fig. 13a)", controller=ControllerParams(use_nn=False)),
+    Scenario("no_dc", "without u_dc (Fig. 13b)", controller=ControllerParams(use_dc=False)),
+    Scenario("large_ch", "3 rad with control hedging (Fig. 14b, d, f)", reference=_LARGE),
+    Scenario("large_no_ch", "3 rad without control hedging (Fig. 14a, c, e)", reference=_LARGE,
+             controller=ControllerParams(use_hedge=False)),
+)}
+
+
+def get(name: str) -> Scenario:
+    """The scenario of that name; ValueError naming the choices otherwise."""
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ValueError(f"unknown scenario {name!r}; choose one of: {', '.join(SCENARIOS)}") from None

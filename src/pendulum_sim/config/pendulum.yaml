@@ -1,0 +1,23 @@
+# Plant (33)-(34) and encoders. J = 0.0103 kg m^2, not the printed 0.103: see README.
+# Defaults of the core's parameter dataclass; tests/test_config.py keeps the two equal.
+pendulum_node:
+  ros__parameters:
+    J1: 0.0103
+    J2: 0.0103
+    J3: 0.0103
+    K: 2.2625
+    K_vt: 0.42
+    T_c: 0.075
+    T_s: 0.083
+    v_s: 0.0001
+    sigma_f: 4.0
+    sigma_0: 2.0
+    sigma_1: 0.1
+    sigma_2: 0.0018
+    lugre: true
+    dt: 0.001
+    substeps: 2
+    encoder.counts_per_rev: 16000
+    encoder.quantize: false
+    encoder.noise_std: 0.0
+    encoder.seed: 0

@@ -1,0 +1,205 @@
+"""Three-disk torsional pendulum (ECP Model 205), eq. (33), with LuGre friction (34).
+
+State ``x = (θ1, θ2, θ3, ω1, ω2, ω3, z1, z2, z3)``: disk angles [rad], rates [rad/s]
+and the LuGre bristle deflections [rad]. Disk 3 (the bottom one) carries the motor
+and is the measured output y = θ3. Input: the applied voltage g(u) [V], held over
+one control period (zero-order hold, like the rig's DAC).
+
+The step is classical RK4 with ``substeps`` equal sub-steps per period; the number
+is the one the convergence test in ``tests/test_plant.py`` justifies.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from functools import cached_property
+from typing import NamedTuple
+
+import numpy as np
+
+J_PRINTED = 0.103
+"""kg·m², the inertia printed in Section V."""
+J_IMPLIED = 0.0103
+"""kg·m², the inertia the paper's own (35)/(36) imply: K_vt/(3J) = K_n = 13.49 and
+σ2/J = c = 0.175 only hold for J ≈ 0.0103 (see README, "Where we differ")."""
+
+
+@dataclass(frozen=True)
+class PendulumParams:
+    """Physical constants of eq. (33)–(34). Defaults: Section V, except J (see below).
+
+    J1, J2, J3: disk inertias [kg·m²]. Default ``J_IMPLIED`` = 0.0103, not the printed
+        0.103 (a factor-10 typo: with 0.103 the modes of (33) fall to 4.7 and 8.1 rad/s,
+        far from the 16 and 27.7 rad/s of (35)). ``PendulumParams.as_printed()`` selects 0.103.
+    K: shaft stiffness [N·m/rad] (printed as kg·m²/s²), eq. (33).
+    K_vt: motor gain, voltage to torque [N·m/V], eq. (33).
+    T_c, T_s: Coulomb level and stiction torque [N·m] in G(v), eq. (34).
+    v_s: Stribeck velocity [rad/s], eq. (34).
+    sigma_f: bristle coefficient in the bristle dynamics [N·m/rad], eq. (34) as printed.
+    sigma_0: bristle stiffness in the friction torque [N·m/rad], eq. (34). The printed
+        σ_f ≠ σ0 makes the steady-state friction (σ0/σ_f)·G(v) + σ2·v, half of T_c at speed.
+    sigma_1: bristle damping [N·m·s/rad], eq. (34).
+    sigma_2: viscous damping [N·m·s/rad], eq. (34).
+    lugre: True = friction (34) on every disk; False = only the viscous σ2·ω term
+        (the linear plant behind (35)).
+    dt: control period over which the input is held [s]; the paper's 1 kHz.
+    substeps: RK4 sub-steps per period. 2 (h = 0.5 ms): halving the step then changes θ3 by
+        < 4e-7 rad over 5 s in every scenario (6e-9 in the proposed one), inside the 1e-6 rad
+        criterion of tests/test_plant.py. One sub-step passes for the proposed scheme (1.5e-8)
+        but not for the baseline (1.1e-6), whose stick-slip events the step must resolve.
+    """
+
+    J1: float = J_IMPLIED
+    J2: float = J_IMPLIED
+    J3: float = J_IMPLIED
+    K: float = 2.2625
+    K_vt: float = 0.42
+    T_c: float = 0.075
+    T_s: float = 0.083
+    v_s: float = 0.0001
+    sigma_f: float = 4.0
+    sigma_0: float = 2.0
+    sigma_1: float = 0.1
+    sigma_2: float = 0.0018
+    lugre: bool = True
+    dt: float = 0.001
+    substeps: int = 2
+
+    def __post_init__(self) -> None:
+        for name in ("J1", "J2", "J3", "K", "K_vt", "T_c", "T_s", "v_s", "sigma_f", "dt"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"PendulumParams.{name} must be a finite number > 0, got {value!r}")
+        for name in ("sigma_0", "sigma_1", "sigma_2"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"PendulumParams.{name} must be a finite number >= 0, got {value!r}")
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise ValueError(f"PendulumParams.substeps must be an integer >= 1, got {self.substeps!r}")
+
+    @classmethod
+    def as_printed(cls, **overrides: float) -> "PendulumParams":
+        """The plant with the inertia exactly as printed, J_i = 0.103 kg·m²."""
+        return replace(cls(J1=J_PRINTED, J2=J_PRINTED, J3=J_PRINTED), **overrides)
+
+    @cached_property
+    def derivative(self):
+        """The right-hand side f(x, g) of (33)–(34), specialised to these constants."""
+        return _make_derivative(self)
+
+    def linearization(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C) of (33) with f_ci = σ2·ω only and g(u) = u, states (θ, ω), output θ3."""
+        K, s2 = self.K, self.sigma_2
+        inv_j = np.diag([1.0 / self.J1, 1.0 / self.J2, 1.0 / self.J3])
+        stiffness = K * np.array([[1.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 1.0]])
+        a = np.zeros((6, 6))
+        a[:3, 3:] = np.eye(3)
+        a[3:, :3] = -inv_j @ stiffness
+        a[3:, 3:] = -s2 * inv_j
+        b = np.zeros((6, 1))
+        b[5, 0] = self.K_vt / self.J3
+        c = np.zeros((1, 6))
+        c[0, 2] = 1.0
+        return a, b, c
+
+
+class PendulumState(NamedTuple):
+    """Plant state: angles [rad], rates [rad/s], bristle deflections [rad]."""
+
+    th1: float = 0.0
+    th2: float = 0.0
+    th3: float = 0.0
+    w1: float = 0.0
+    w2: float = 0.0
+    w3: float = 0.0
+    z1: float = 0.0
+    z2: float = 0.0
+    z3: float = 0.0
+
+
+def _make_derivative(p: PendulumParams):
+    K, Kvt = p.K, p.K_vt
+    ij1, ij2, ij3 = 1.0 / p.J1, 1.0 / p.J2, 1.0 / p.J3
+    tc, dts, inv_vs2 = p.T_c, p.T_s - p.T_c, 1.0 / (p.v_s * p.v_s)
+    sf, s0, s1, s2 = p.sigma_f, p.sigma_0, p.sigma_1, p.sigma_2
+    exp = math.exp
+    lugre = p.lugre
+
+    def derivative(th1, th2, th3, w1, w2, w3, z1, z2, z3, torque_in):
+        if lugre:
+            # z' = ω − σ_f|ω| z / G(ω), f = σ0 z + σ1 z' + σ2 ω   (34)
+            zd1 = w1 - sf * abs(w1) * z1 / (tc + dts * exp(-w1 * w1 * inv_vs2))
+            zd2 = w2 - sf * abs(w2) * z2 / (tc + dts * exp(-w2 * w2 * inv_vs2))
+            zd3 = w3 - sf * abs(w3) * z3 / (tc + dts * exp(-w3 * w3 * inv_vs2))
+            f1 = s0 * z1 + s1 * zd1 + s2 * w1
+            f2 = s0 * z2 + s1 * zd2 + s2 * w2
+            f3 = s0 * z3 + s1 * zd3 + s2 * w3
+        else:
+            zd1 = zd2 = zd3 = 0.0
+            f1, f2, f3 = s2 * w1, s2 * w2, s2 * w3
+        a1 = (K * (th2 - th1) - f1) * ij1
+        a2 = (K * (th1 - 2.0 * th2 + th3) - f2) * ij2
+        a3 = (K * (th2 - th3) - f3 + torque_in) * ij3
+        return w1, w2, w3, a1, a2, a3, zd1, zd2, zd3
+
+    return derivative
+
+
+def step(p: PendulumParams, x: PendulumState, voltage: float) -> PendulumState:
+    """Integrate (33)–(34) over one period ``p.dt`` with the applied voltage held.
+
+    A non-finite voltage is applied as 0 V, as an amplifier can output no NaN."""
+    f = p.derivative
+    torque = p.K_vt * voltage if math.isfinite(voltage) else 0.0
+    h = p.dt / p.substeps
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    x0, x1, x2, x3, x4, x5, x6, x7, x8 = x
+    for _ in range(p.substeps):
+        k1 = f(x0, x1, x2, x3, x4, x5, x6, x7, x8, torque)
+        k2 = f(x0 + h2 * k1[0], x1 + h2 * k1[1], x2 + h2 * k1[2], x3 + h2 * k1[3], x4 + h2 * k1[4],
+               x5 + h2 * k1[5], x6 + h2 * k1[6], x7 + h2 * k1[7], x8 + h2 * k1[8], torque)
+        k3 = f(x0 + h2 * k2[0], x1 + h2 * k2[1], x2 + h2 * k2[2], x3 + h2 * k2[3], x4 + h2 * k2[4],
+               x5 + h2 * k2[5], x6 + h2 * k2[6], x7 + h2 * k2[7], x8 + h2 * k2[8], torque)
+        k4 = f(x0 + h * k3[0], x1 + h * k3[1], x2 + h * k3[2], x3 + h * k3[3], x4 + h * k3[4],
+               x5 + h * k3[5], x6 + h * k3[6], x7 + h * k3[7], x8 + h * k3[8], torque)
+        x0 += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+        x1 += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+        x2 += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+        x3 += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+        x4 += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+        x5 += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+        x6 += h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+        x7 += h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
+        x8 += h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
+    return PendulumState(x0, x1, x2, x3, x4, x5, x6, x7, x8)
+
+
+def friction_torque(p: PendulumParams, rate: float, bristle: float) -> float:
+    """f_ci of (34) [N·m] for one disk at rate [rad/s] and bristle deflection [rad]."""
+    if not p.lugre:
+        return p.sigma_2 * rate
+    g = p.T_c + (p.T_s - p.T_c) * math.exp(-(rate / p.v_s) ** 2)
+    z_dot = rate - p.sigma_f * abs(rate) * bristle / g
+    return p.sigma_0 * bristle + p.sigma_1 * z_dot + p.sigma_2 * rate
+
+
+def steady_friction(p: PendulumParams, rate: float) -> float:
+    """Friction torque at constant rate once the bristles settle (z' = 0) [N·m]:
+    (σ0/σ_f)·G(v)·sgn(v) + σ2·v for the friction (34) as printed."""
+    if not p.lugre or rate == 0.0:
+        return p.sigma_2 * rate
+    g = p.T_c + (p.T_s - p.T_c) * math.exp(-(rate / p.v_s) ** 2)
+    return p.sigma_0 / p.sigma_f * g * math.copysign(1.0, rate) + p.sigma_2 * rate
+
+
+def modelling_error(p: PendulumParams, x: PendulumState, applied: float, estimated: float,
+                    model_gain: float, model_pole: float) -> float:
+    """True modelling error Φ of eq. (37) [V-equivalent], from the plant state.
+
+    applied = g(u) [V]; estimated = ĝ(u) [V], the controller's saturation estimate;
+    model_gain, model_pole = K_n [rad/(V·s²)] and c [1/s] of the plant model (36).
+    """
+    f3 = friction_torque(p, x.w3, x.z3)
+    accel = (p.K * (x.th2 - x.th3) - f3 + p.K_vt * applied) / p.J3
+    return (accel + model_pole * x.w3) / model_gain - estimated

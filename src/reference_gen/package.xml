@@ -1,0 +1,16 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>reference_gen</name>
+  <version>0.1.0</version>
+  <description>Reference commands for the torsional pendulum experiments (square wave of Section V, step, sine, chirp).</description>
+  <maintainer email="rig@example.com">AOFC rig developers</maintainer>
+  <license>Apache-2.0</license>
+
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""Reference commands y_d(t)."""

@@ -1,0 +1,71 @@
+"""The paper's claims of Section V, on the headless loop (20-s runs, margins not tuned)."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from aofc_rig import closed_loop, experiment, metrics, scenarios
+
+
+@pytest.fixture(scope="module")
+def reports():
+    table = {name: experiment.evaluate(s)[1] for name, s in scenarios.SCENARIOS.items()}
+    print("\n" + " ".join(f"{k:>13s}" for k in ("scenario",) + metrics.KEYS[:-1]))
+    for name, r in table.items():
+        print(" ".join([f"{name:>13s}"] + [f"{r[k]:13.4g}" for k in metrics.KEYS[:-1]]))
+    return table
+
+
+def test_every_scenario_reports_every_metric_and_stays_finite(reports):
+    for name, r in reports.items():
+        assert set(metrics.KEYS) <= set(r), name
+        assert r["finite"], name
+        assert r["duration_s"] == pytest.approx(scenarios.DEFAULT_DURATION)
+
+
+def test_baseline_has_a_large_steady_state_error(reports):
+    """Fig. 11a: C(s) alone stalls in the dead zone and friction, far from y_d."""
+    assert reports["baseline"]["ss_error"] > 0.3
+    assert reports["baseline"]["ss_error"] > 20 * reports["nominal"]["ss_error"]
+
+
+def test_proposed_cuts_the_steady_state_error_at_least_threefold(reports):
+    """Fig. 11b."""
+    assert reports["proposed"]["ss_error"] * 3 <= reports["baseline"]["ss_error"]
+    assert reports["proposed"]["rms_vs_nominal"] * 3 <= reports["baseline"]["rms_vs_nominal"]
+
+
+def test_without_the_nn_model_and_plant_stay_apart(reports):
+    """Fig. 13a: y_m and y do not converge without u_nn."""
+    assert reports["no_nn"]["rms_model"] >= 2 * reports["proposed"]["rms_model"]
+
+
+def test_hedging_keeps_the_model_with_the_plant_at_3_rad(reports):
+    """Fig. 14a/b: without CH y_m and y deviate significantly."""
+    assert reports["large_no_ch"]["rms_model"] >= 5 * reports["large_ch"]["rms_model"]
+    assert reports["large_ch"]["sat_fraction"] > 0.05  # the 3-rad run does saturate
+
+
+def test_the_nn_tracks_the_modelling_error(reports):
+    """Fig. 12b: u_nn follows Φ; what it leaves is below Φ itself."""
+    r = reports["proposed"]
+    assert r["rms_phi_err"] < 0.9 * r["rms_phi"]
+    traj, _ = experiment.evaluate(scenarios.get("proposed"))
+    late = traj["t"] >= 5.0
+    corr = np.corrcoef(traj["phi"][late], traj["u_nn"][late])[0, 1]
+    assert corr > 0.5
+
+
+def test_runs_are_deterministic():
+    a = closed_loop.run(scenarios.get("proposed"), 2.0)
+    b = closed_loop.run(scenarios.get("proposed"), 2.0)
+    for column in closed_loop.COLUMNS:
+        assert np.array_equal(a[column], b[column]), column
+
+
+def test_the_science_core_does_not_import_ros():
+    code = ("import sys, aofc_rig.closed_loop, aofc_rig.metrics, aofc_controller.controller, "
+            "pendulum_sim.plant, pendulum_sim.actuator, reference_gen.reference; "
+            "sys.exit(int(any(m.split('.')[0] in ('rclpy', 'rosidl_runtime_py') for m in sys.modules)))")
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0

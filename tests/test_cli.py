@@ -1,0 +1,56 @@
+"""`rig sim --headless` and `rig bench` as a user runs them."""
+import json
+import subprocess
+
+import pytest
+
+from aofc_rig import metrics
+
+
+def rig(exe, *args, timeout=120):
+    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_sim_json_prints_one_object_with_every_key(rig_exe):
+    out = rig(rig_exe, "sim", "--headless", "--scenario", "proposed", "--duration", "8", "--json")
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    assert set(report) == {"scenario", "duration_s", "wall_s", *metrics.KEYS}
+    assert report["scenario"] == "proposed" and report["duration_s"] == pytest.approx(8.0)
+    assert report["finite"] is True and 0.0 < report["ss_error"] < 0.1
+
+
+def test_sim_text_output_and_plot(rig_exe, tmp_path):
+    png = tmp_path / "fig" / "out.png"
+    out = rig(rig_exe, "sim", "--headless", "--scenario", "no_nn", "--duration", "1", "--plot", str(png))
+    assert out.returncode == 0, out.stderr
+    assert "rms_track" in out.stdout and str(png) in out.stdout
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_metrics_that_a_short_run_cannot_define_are_null(rig_exe):
+    out = rig(rig_exe, "sim", "--headless", "--duration", "1", "--json")
+    assert json.loads(out.stdout)["ss_error"] is None
+
+
+@pytest.mark.parametrize("args, words", [
+    (["sim", "--headless", "--scenario", "nope"], "invalid choice"),
+    (["sim", "--headless", "--duration", "-3"], "seconds > 0"),
+    (["sim", "--headless", "--duration", "abc"], "not a number"),
+    (["sim", "--headless", "--duration", "nan"], "seconds > 0"),
+    (["sim", "--scenario", "proposed"], "--headless"),
+    (["fly"], "invalid choice"),
+])
+def test_bad_input_gets_one_clear_line_and_a_non_zero_exit(rig_exe, args, words):
+    out = rig(rig_exe, *args)
+    assert out.returncode == 2
+    assert words in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert out.stdout == ""
+
+
+def test_bench_reports_its_figures(rig_exe):
+    out = rig(rig_exe, "bench", "--duration", "0.5", "--json")
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["controller_step"]["p99_us"] > 0 and result["headless_wall_s"]["median"] > 0

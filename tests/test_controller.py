@@ -1,0 +1,111 @@
+"""The controller step against the paper's equations, written out independently."""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from aofc_controller import controller as ctl
+from aofc_controller import design
+from aofc_controller.params import ControllerParams
+
+
+def warmed_up(params: ControllerParams, steps: int = 400, seed: int = 1):
+    """A controller state after some random-ish excitation, so that every signal is non-zero."""
+    controller = ctl.Controller(params)
+    state = controller.initial_state()
+    rng = np.random.default_rng(seed)
+    for k in range(steps):
+        state, _ = ctl.step(controller, state, 0.3 * math.sin(0.01 * k) + 0.01 * rng.standard_normal(), 1.0)
+    return controller, state
+
+
+def test_nn_output_and_update_follow_eq23_and_eq32():
+    p = ControllerParams()
+    controller, state = warmed_up(p)
+    y, y_d = 0.21, 1.0
+    new, out = ctl.step(controller, state, y, y_d)
+
+    # η of (22), built by hand: 1, four u's spaced d apart starting at u[k-1], six y's from y[k]
+    d = p.delay_samples
+    u_hist = [state.u_past[j * d] for j in range(4)]
+    y_hist = [y] + [state.y_past[j * d - 1] for j in range(1, 6)]
+    eta = np.array([1.0] + u_hist + y_hist)
+    assert ctl.nn_input(p, state, y) == pytest.approx(eta)
+
+    M, N = state.M, state.N
+    z = N.T @ eta
+    sigma = 1.0 / (1.0 + np.exp(-p.sigmoid_slope * z))
+    sigma_prime = np.diag(p.sigmoid_slope * sigma * (1.0 - sigma))   # Jacobian σ̂'
+    assert out.u_nn == pytest.approx(M @ sigma, rel=1e-12)             # (23)
+
+    e_hat = np.array([*state.e_hat, state.x_dc])                       # Ê = [ê; x_dc]
+    _, b_bar = design.error_dynamics(p)
+    r = float((e_hat @ design.lyapunov_p(p) @ b_bar)[0])               # Êᵀ P b̄
+    m_dot = -p.gamma_m * ((sigma - sigma_prime @ N.T @ eta) * r + p.sigma_mod * M)
+    n_dot = -p.gamma_n * (np.outer(eta, r * (M @ sigma_prime)) + p.sigma_mod * N)
+    assert new.M == pytest.approx(M + p.dt * m_dot, rel=1e-10, abs=1e-14)
+    assert new.N == pytest.approx(N + p.dt * n_dot, rel=1e-10, abs=1e-14)
+    assert out.u == pytest.approx(out.u_lc + out.u_dc - out.u_nn, abs=1e-15)  # (15)
+
+
+def test_hedge_drives_the_model_with_u_lc_minus_u_h():
+    """(13): ξ_m advances with u_lc − (u − ĝ(u)); without the hedge with u_lc alone."""
+    for hedge in (True, False):
+        p = ControllerParams(use_hedge=hedge)
+        controller, state = warmed_up(p)
+        new, out = ctl.step(controller, state, -2.0, 3.0)  # a large error: u saturates
+        assert abs(out.u) > p.u_lim_hat
+        u_h = out.u - math.copysign(p.u_lim_hat, out.u) if hedge else 0.0
+        model = controller.design.model
+        expected = model.A @ np.array(state.x_m) + model.B.ravel() * (out.u_lc - u_h)
+        assert new.x_m == pytest.approx(expected, rel=1e-12)
+
+
+def test_switches_remove_their_terms():
+    for field, signal in (("use_dc", "u_dc"), ("use_nn", "u_nn")):
+        p = replace(ControllerParams(), **{field: False})
+        controller, state = warmed_up(p)
+        _, out = ctl.step(controller, state, 0.2, 1.0)
+        assert getattr(out, signal) == 0.0
+    p = ControllerParams(use_nn=False)
+    controller, state = warmed_up(p)
+    new, _ = ctl.step(controller, state, 0.2, 1.0)
+    assert np.array_equal(new.M, state.M) and np.array_equal(new.N, state.N)
+
+
+@pytest.mark.parametrize("y, y_d", [(math.nan, 1.0), (0.0, math.inf), (-math.inf, 0.0)])
+def test_non_finite_input_holds_the_last_command_and_the_state(y, y_d):
+    controller, state = warmed_up(ControllerParams())
+    new, out = ctl.step(controller, state, y, y_d)
+    assert out.rejected
+    assert new is state
+    assert out.u == state.last.u and math.isfinite(out.u)
+    assert all(math.isfinite(v) for v in (out.u, out.u_lc, out.u_dc, out.u_nn, out.y_m, out.e_1, *out.e_hat))
+
+
+def test_initial_state_is_reproducible_and_starts_the_nn_at_zero():
+    a = ctl.Controller(ControllerParams(seed=7)).initial_state()
+    b = ctl.Controller(ControllerParams(seed=7)).initial_state()
+    assert np.array_equal(a.N, b.N) and not np.array_equal(a.N, ctl.Controller().initial_state().N)
+    assert np.all(a.M == 0.0)
+    assert np.max(np.abs(a.N)) <= ControllerParams().init_weight_scale
+    assert a.N.shape == (11, 20)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(gamma_m=0.0), "gamma_m"), (dict(gamma_n=-1.0), "gamma_n"), (dict(sigma_mod=0.0), "sigma_mod"),
+    (dict(observer_pole_re=0.0), "observer_pole_re"), (dict(observer_pole_re=5.0), "observer_pole_re"),
+    (dict(observer_pole_im=math.nan), "observer_pole_im"), (dict(dt=0.0), "dt"),
+    (dict(u_lim_hat=-1.0), "u_lim_hat"), (dict(n_hidden=0), "n_hidden"), (dict(delay_samples=0), "delay_samples"),
+    (dict(discretization="foh"), "discretization"), (dict(lyapunov_q=0.0), "lyapunov_q"),
+    (dict(c_gain=math.inf), "c_gain")])
+def test_invalid_parameters_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        ControllerParams(**kwargs)
+
+
+def test_a_k_s_that_destabilises_the_error_dynamics_is_refused():
+    """Routh: s³ + 32.18 s² + (5.76 + 400) s + 400·z is unstable for z > 32.6."""
+    with pytest.raises(ValueError, match="Hurwitz"):
+        ctl.Controller(ControllerParams(k_zero=100.0))

@@ -1,0 +1,76 @@
+"""The metric definitions on trajectories whose answers are known by hand."""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from aofc_rig import metrics, scenarios
+from aofc_rig.closed_loop import COLUMNS, Trajectory
+from reference_gen.reference import ReferenceParams, reference
+
+
+def synthetic(y_of_t, duration=20.0, ref=ReferenceParams(), u=None) -> Trajectory:
+    scenario = replace(scenarios.get("proposed"), reference=ref, duration=duration)
+    t = np.arange(int(round(duration * 1000))) / 1000.0
+    data = {c: np.zeros_like(t) for c in COLUMNS}
+    data["t"] = t
+    data["y_d"] = np.array([reference(ref, s) for s in t])
+    data["y"] = y_of_t(t, data["y_d"])
+    data["y_m"] = data["y"] + 0.02
+    data["u"] = np.zeros_like(t) if u is None else u(t)
+    data["phi"] = 0.5 * np.ones_like(t)
+    data["u_nn"] = 0.4 * np.ones_like(t)
+    return Trajectory(scenario, data)
+
+
+def test_a_ten_percent_shortfall_gives_it_as_every_error():
+    traj = synthetic(lambda t, yd: 0.9 * yd)
+    m = metrics.compute(traj, traj)
+    assert m["rms_track"] == pytest.approx(0.1)
+    assert m["ss_error"] == pytest.approx(0.1)
+    assert m["rms_model"] == pytest.approx(0.02)
+    assert m["rms_vs_nominal"] == 0.0
+    assert m["rms_phi"] == pytest.approx(0.5) and m["rms_phi_err"] == pytest.approx(0.1)
+    assert m["overshoot_pct"] == 0.0 and m["finite"] is True
+
+
+def test_ss_error_uses_only_the_last_tenth_of_each_half_period_after_the_first_period():
+    def y(t, yd):
+        out = yd.copy()
+        phase = (t % 2.5) / 2.5
+        out[phase < 0.9] += 5.0     # a huge error outside the windows does not count
+        out[t < 5.0] += 3.0          # nor does the first period
+        return out
+    assert metrics.ss_error(synthetic(y)) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_overshoot_is_the_mean_peak_beyond_the_new_level():
+    def y(t, yd):
+        out = yd.copy()
+        after_edge = (t % 2.5) < 0.1
+        return out + np.where(after_edge, 0.1 * np.sign(yd), 0.0)
+    # first edge jumps 1 rad (rest → +1): 10%; later edges jump 2 rad: 5%
+    assert metrics.overshoot_pct(synthetic(y)) == pytest.approx((10.0 + 7 * 5.0) / 8)
+
+
+def test_saturation_and_dead_zone_fractions():
+    u = lambda t: np.where(t < 5.0, 2.0, np.where(t < 10.0, 0.05, 0.5))  # noqa: E731
+    m = metrics.compute(synthetic(lambda t, yd: yd, u=u), None)
+    assert m["sat_fraction"] == pytest.approx(0.25)
+    assert m["deadzone_fraction"] == pytest.approx(0.25)
+    assert m["max_abs_u"] == 2.0
+    assert math.isnan(m["rms_vs_nominal"])
+
+
+def test_short_runs_and_sines_have_no_steady_state():
+    assert math.isnan(metrics.ss_error(synthetic(lambda t, yd: yd, duration=4.0)))
+    assert math.isnan(metrics.ss_error(synthetic(lambda t, yd: yd, ref=ReferenceParams(shape="sine"))))
+    assert metrics.ss_error(synthetic(lambda t, yd: yd - 0.2, duration=5.0,
+                                      ref=ReferenceParams(shape="step"))) == pytest.approx(0.2)
+
+
+def test_a_nan_anywhere_is_reported():
+    traj = synthetic(lambda t, yd: yd)
+    traj.data["phi"][123] = math.nan
+    assert metrics.compute(traj, None)["finite"] is False
