@@ -12,7 +12,7 @@ DEMO_DIR := out/demo
 $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps $(addprefix -e ,$(PACKAGES))
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --use-pep517 $(addprefix -e ,$(PACKAGES))
 	touch $(STAMP)
 
 demo: $(STAMP)

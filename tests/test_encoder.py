@@ -43,3 +43,9 @@ def test_a_noisy_quantized_run_is_reproducible_and_sees_its_noise():
 def test_invalid_parameters_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         EncoderParams(**kwargs)
+
+
+@pytest.mark.parametrize("angle, noise", [(math.nan, 0.0), (math.inf, 0.0), (0.1, math.nan)])
+def test_non_finite_readings_are_refused(angle, noise):
+    with pytest.raises(ValueError, match="non-finite"):
+        measure(EncoderParams(quantize=True), angle, noise)

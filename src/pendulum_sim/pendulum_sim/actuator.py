@@ -30,7 +30,9 @@ class ActuatorParams:
         ``hysteresis_plays`` equally weighted play operators with thresholds evenly spread
         over [0, hysteresis]; it has slope 1 far from a reversal, so the loop is a pure
         hysteresis, not a gain change; 0 disables. Not in the paper.
-    hysteresis_plays: number of play operators in the Prandtl–Ishlinskii sum.
+    hysteresis_plays: number of play operators in the Prandtl–Ishlinskii sum. 5: the loop's
+        branches are then piecewise linear with 5 slopes, close to a smooth loop at 5 cheap
+        operations per sample.
     dt: period between calls [s] (for the rate limit).
     """
 

@@ -46,7 +46,12 @@ class EncoderParams:
 
 
 def measure(p: EncoderParams, angle: float, noise: float = 0.0) -> float:
-    """The reading [rad]: the true angle [rad] rounded to whole counts (if enabled), plus noise [rad]."""
+    """The reading [rad]: the true angle [rad] rounded to whole counts (if enabled), plus noise [rad].
+
+    A non-finite angle or noise sample is refused with ValueError: an encoder has no NaN
+    reading, and the plant's steps never produce a non-finite state."""
+    if not (math.isfinite(angle) and math.isfinite(noise)):
+        raise ValueError(f"encoder: cannot measure a non-finite angle {angle!r} with noise {noise!r}")
     if p.quantize:
         q = p.resolution
         angle = q * math.floor(angle / q + 0.5)
