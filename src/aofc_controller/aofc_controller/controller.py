@@ -120,10 +120,9 @@ def step(ctrl: Controller, state: ControllerState, y: float, y_d: float
     e_d = y_d - y
     u_lc = cc * state.x_c + cd * e_d
     xm1, xm2 = state.x_m
-    y_m = xm1
+    y_m = xm1  # c_mᵀ ξ_m with c_m = [1, 0] (2); the ZOH model has no feedthrough
     e_1 = y_m - y
-    u_dc_raw = kc * state.x_dc + kd * e_1
-    u_dc = u_dc_raw if p.use_dc else 0.0
+    u_dc = kc * state.x_dc + kd * e_1 if p.use_dc else 0.0
 
     M, N = state.M, state.N
     if p.use_nn:
@@ -149,7 +148,6 @@ def step(ctrl: Controller, state: ControllerState, y: float, y_d: float
     out = ControllerOutput(u, u_lc, u_dc, u_nn, y_m, e_1, (eh1, eh2))
     if not math.isfinite(u):
         return state, state.last._replace(rejected=True)
-    d = p.delay_samples
     new_state = ControllerState(
         x_c=ca * state.x_c + cb * e_d,
         x_m=(ma11 * xm1 + ma12 * xm2 + mb1 * v, ma21 * xm1 + ma22 * xm2 + mb2 * v),
