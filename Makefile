@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PACKAGES := src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_rig
+PACKAGES := src/rig_common src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_rig
 DEMO_DIR := out/demo
 
 .PHONY: demo test bench clean
@@ -15,8 +15,11 @@ $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --use-pep517 $(addprefix -e ,$(PACKAGES))
 	touch $(STAMP)
 
+# The demo runs the graph on this host only (LOCALHOST discovery), so that it neither sees nor
+# disturbs other ROS 2 graphs on the network.
 demo: $(STAMP)
-	$(BIN)/rig sim --headless --scenario proposed --plot $(DEMO_DIR)/proposed.png
+	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(BIN)/rig sim --mode lockstep --scenario proposed \
+		--plot $(DEMO_DIR)/proposed.png
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

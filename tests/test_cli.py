@@ -15,8 +15,9 @@ def test_sim_json_prints_one_object_with_every_key(rig_exe):
     out = rig(rig_exe, "sim", "--headless", "--scenario", "proposed", "--duration", "8", "--json")
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
-    assert set(report) == {"scenario", "duration_s", "wall_s", *metrics.KEYS}
+    assert set(report) == {"scenario", "mode", "duration_s", "wall_s", *metrics.KEYS}
     assert report["scenario"] == "proposed" and report["duration_s"] == pytest.approx(8.0)
+    assert report["mode"] == "headless"
     assert report["finite"] is True and 0.0 < report["ss_error"] < 0.1
 
 
@@ -38,7 +39,9 @@ def test_metrics_that_a_short_run_cannot_define_are_null(rig_exe):
     (["sim", "--headless", "--duration", "-3"], "seconds > 0"),
     (["sim", "--headless", "--duration", "abc"], "not a number"),
     (["sim", "--headless", "--duration", "nan"], "seconds > 0"),
-    (["sim", "--scenario", "proposed"], "--headless"),
+    (["sim", "--headless", "--processes"], "--processes"),
+    (["sim", "--mode", "slow"], "invalid choice"),
+    (["sim", "--scenario", "nominal"], "use --headless"),
     (["fly"], "invalid choice"),
 ])
 def test_bad_input_gets_one_clear_line_and_a_non_zero_exit(rig_exe, args, words):
@@ -54,3 +57,30 @@ def test_bench_reports_its_figures(rig_exe):
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert result["controller_step"]["p99_us"] > 0 and result["headless_wall_s"]["median"] > 0
+
+
+def test_sim_through_the_graph_reports_the_headless_metrics(rig_exe):
+    graph = json.loads(rig(rig_exe, "sim", "--mode", "lockstep", "--duration", "1", "--json").stdout)
+    headless = json.loads(rig(rig_exe, "sim", "--headless", "--duration", "1", "--json").stdout)
+    assert graph["mode"] == "lockstep" and graph["messages"]["motor/applied"] == 1000
+    for key in metrics.KEYS:
+        assert graph[key] == headless[key], key
+
+
+def test_sim_stops_cleanly_on_ctrl_c(rig_exe):
+    import signal
+    import time
+
+    proc = subprocess.Popen([rig_exe, "sim", "--mode", "lockstep", "--processes", "--duration", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    children = []
+    while time.monotonic() < deadline and len(children) < 4:  # wait until the four nodes run
+        children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        time.sleep(0.05)
+    assert len(children) == 4
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "interrupted" in err
+    alive = [pid for pid in children if subprocess.run(["kill", "-0", pid], capture_output=True).returncode == 0]
+    assert alive == []

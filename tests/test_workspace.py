@@ -19,7 +19,7 @@ from reference_gen.reference import ReferenceParams
 
 from conftest import REPO
 
-PACKAGES = ("pendulum_sim", "aofc_controller", "reference_gen", "aofc_rig")
+PACKAGES = ("rig_common", "pendulum_sim", "aofc_controller", "reference_gen", "aofc_rig")
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -56,6 +56,12 @@ def test_colcon_build_installs_a_runnable_executable(tmp_path):
     where, report = run.stdout.strip().splitlines()
     assert all(path.startswith(str(ws / "install")) for path in where.split()), where
     assert json.loads(report)["finite"] is True
+    # a node executable where `ros2 run pendulum_sim pendulum_node` finds it, and its config
+    node = ws / "install" / "pendulum_sim" / "lib" / "pendulum_sim" / "pendulum_node"
+    assert (ws / "install" / "pendulum_sim" / "share" / "pendulum_sim" / "config" / "pendulum.yaml").is_file()
+    bad = subprocess.run(["bash", "-c", f"source {ws / 'install' / 'setup.bash'} && {node} --ros-args -p J1:=-1.0"],
+                         cwd=ws, env=env, capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "J1" in bad.stderr, bad.stderr
 
 
 CONFIGS = [
@@ -67,8 +73,14 @@ CONFIGS = [
 
 
 @pytest.mark.parametrize("path, node, sources", CONFIGS)
-def test_parameter_files_equal_the_core_defaults(path, node, sources):
+def test_parameter_files_hold_the_core_defaults(path, node, sources):
     values = yaml.safe_load((REPO / "src" / path).read_text())[node]["ros__parameters"]
     expected = {prefix + f.name: getattr(obj, f.name) for obj, prefix in sources for f in dataclasses.fields(obj)}
-    assert values == expected
+    assert {k: values[k] for k in expected} == expected
     assert all(type(values[k]) is type(v) for k, v in expected.items())
+
+
+def test_readme_lists_the_topics_as_defined_in_code():
+    from rig_common.topics import markdown_table
+
+    assert markdown_table() in (REPO / "README.md").read_text()

@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'aofc_node = aofc_controller.aofc_node:main',
         ],
     },
 )

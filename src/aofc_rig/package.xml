@@ -7,6 +7,8 @@
   <maintainer email="rig@example.com">AOFC rig developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rig_common</exec_depend>
   <exec_depend>pendulum_sim</exec_depend>
   <exec_depend>aofc_controller</exec_depend>
   <exec_depend>reference_gen</exec_depend>

@@ -21,7 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'pendulum_node = pendulum_sim.pendulum_node:main',
+            'actuator_node = pendulum_sim.actuator_node:main',
         ],
     },
 )

@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'reference_node = reference_gen.reference_node:main',
         ],
     },
 )

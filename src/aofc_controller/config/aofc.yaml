@@ -1,7 +1,8 @@
-# Controller of Sections III-V; paper values and the documented choices for what it leaves open.
-# Defaults of the core's parameter dataclass; tests/test_config.py keeps the two equal.
+# Controller of Sections III-V: the paper's values and the documented choices for what it leaves open.
+# The defaults of the node's declared parameters; tests/test_workspace.py keeps them equal.
 aofc_node:
   ros__parameters:
+    mode: realtime
     dt: 0.001
     c_gain: 0.67
     c_zero: 0.1786

@@ -51,3 +51,40 @@ def run(scenario_name: str = "proposed", duration: float = 20.0, repeats: int = 
         "controller_step": _percentiles(step_ns),
         "plant_step": _percentiles(plant_ns),
     }
+
+
+def graph_figures(duration: float = 20.0, realtime_duration: float = 60.0) -> dict[str, object]:
+    """Wall-clock figures of the node graph: lockstep in one executor and in four processes,
+    the two executors compared, and realtime latency across four processes."""
+    import os
+
+    from rig_common import runtime
+
+    from . import graph
+
+    scenario = scenarios.get("proposed")
+    figures: dict[str, object] = {}
+    for label, processes in (("lockstep_one_executor", False), ("lockstep_four_processes", True)):
+        run = graph.run(scenario, "lockstep", duration, processes)
+        figures[label] = {"duration_s": duration, "wall_s": run.wall_s, "real_time_factor": duration / run.wall_s}
+    previous = os.environ.get(runtime.EXECUTOR_ENV)
+    try:
+        for choice in runtime.EXECUTORS:
+            os.environ[runtime.EXECUTOR_ENV] = choice
+            for label, processes in (("one_process", False), ("four_processes", True)):
+                run = graph.run(scenario, "lockstep", 2.0, processes)
+                figures[f"executor_{choice}_{label}"] = {"steps_per_s": 2000 / run.wall_s}
+    finally:
+        if previous is None:
+            os.environ.pop(runtime.EXECUTOR_ENV, None)
+        else:
+            os.environ[runtime.EXECUTOR_ENV] = previous
+    run = graph.run(scenario, "realtime", realtime_duration, processes=True)
+    latency_us = run.latency_ns / 1e3
+    figures["realtime_four_processes"] = {
+        "duration_s": realtime_duration, "samples": run.samples, "answered": int(len(latency_us)),
+        "answered_within_period": float(np.mean(latency_us < 1000.0) * len(latency_us) / max(run.samples, 1)),
+        "latency_p50_us": float(np.percentile(latency_us, 50)) if len(latency_us) else None,
+        "latency_p99_us": float(np.percentile(latency_us, 99)) if len(latency_us) else None,
+    }
+    return figures

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -35,8 +36,11 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineErrors)
 
     sim = sub.add_parser("sim", help="run one scenario and print its metrics")
-    sim.add_argument("--headless", action="store_true",
-                     help="run the ROS-free closed loop (the node graph arrives with its own issue)")
+    sim.add_argument("--headless", action="store_true", help="run the ROS-free closed loop instead of the graph")
+    sim.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                     help="graph timing: simulated time in lockstep (default) or the wall clock")
+    sim.add_argument("--processes", action="store_true",
+                     help="run the four nodes as four processes (default: one process, one executor)")
     sim.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS),
                      metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
     sim.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
@@ -49,17 +53,19 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
     bench.add_argument("--duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION, metavar="S")
     bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    bench.add_argument("--graph", action="store_true",
+                       help="also time the node graph (lockstep, processes, executors, 60-s realtime latency)")
     return parser
 
 
 def _sim(args: argparse.Namespace) -> int:
-    if not args.headless:
-        print("rig sim: only --headless is available so far (the ROS graph modes are not built yet)",
-              file=sys.stderr)
-        return EXIT_USAGE
     from . import experiment
 
-    traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration)
+    if args.headless and args.processes:
+        print("rig sim: error: --processes needs the graph; drop --headless", file=sys.stderr)
+        return EXIT_USAGE
+    mode = "headless" if args.headless else args.mode
+    traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes)
     if args.json:
         print(json.dumps(experiment.json_safe(report)))
     else:
@@ -76,6 +82,8 @@ def _bench(args: argparse.Namespace) -> int:
     from . import bench
 
     result = bench.run(args.scenario, args.duration)
+    if args.graph:
+        result["graph"] = bench.graph_figures(args.duration)
     if args.json:
         print(json.dumps(result))
         return 0
@@ -85,16 +93,27 @@ def _bench(args: argparse.Namespace) -> int:
     for part in ("controller_step", "plant_step"):
         p = result[part]
         print(f"{part:16s} p50 {p['p50_us']:.1f} us  p99 {p['p99_us']:.1f} us  max {p['max_us']:.1f} us")
+    for label, figures in result.get("graph", {}).items():
+        print(f"{label:32s} " + "  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                                           for k, v in figures.items()))
     return 0
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    signal.signal(signal.SIGTERM, _interrupt)  # clean up nodes and processes as on Ctrl-C
     args = _parser().parse_args(argv)
     try:
         return {"sim": _sim, "bench": _bench}[args.command](args)
     except ValueError as error:
         print(f"rig: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except RuntimeError as error:  # the graph could not complete (GraphError)
+        print(f"rig: error: {error}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)
         return 130

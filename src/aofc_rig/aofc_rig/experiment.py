@@ -1,4 +1,4 @@
-"""Run a scenario headless and report its metrics: what `rig sim --headless` prints."""
+"""Run a scenario (headless or through the node graph) and report its metrics: what `rig sim` prints."""
 from __future__ import annotations
 
 import math
@@ -8,20 +8,29 @@ from . import closed_loop, metrics
 from .scenarios import Scenario
 
 
-def evaluate(scenario: Scenario, duration: float | None = None
-             ) -> tuple[closed_loop.Trajectory, dict[str, object]]:
-    """The run, and its metrics with ``scenario``, ``duration_s`` and ``wall_s``.
+def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "headless",
+             processes: bool = False) -> tuple[closed_loop.Trajectory, dict[str, object]]:
+    """The run, and its metrics with ``scenario``, ``mode``, ``duration_s`` and ``wall_s``
+    (graph runs add ``messages``, the count received per topic).
 
-    wall_s is the time of the scenario's own run; the nominal reference run for
-    ``rms_vs_nominal`` is not counted."""
-    start = time.perf_counter()
-    traj = closed_loop.run(scenario, duration)
-    wall = time.perf_counter() - start
+    mode: "headless" (no ROS), "lockstep" or "realtime" (the node graph; ``processes`` runs
+    the four nodes as four processes). wall_s is the time of the scenario's own run; the
+    nominal reference run for ``rms_vs_nominal`` (always headless) is not counted."""
+    extra: dict[str, object] = {}
+    if mode == "headless":
+        start = time.perf_counter()
+        traj = closed_loop.run(scenario, duration)
+        wall = time.perf_counter() - start
+    else:
+        from . import graph
+
+        result = graph.run(scenario, mode, duration, processes)
+        traj, wall, extra = result.trajectory, result.wall_s, {"messages": result.counts}
     nominal = traj if scenario.nominal else closed_loop.run(scenario.nominal_counterpart(), duration)
-    report: dict[str, object] = {"scenario": scenario.name,
-                                 "duration_s": len(traj) * scenario.controller.dt,
-                                 "wall_s": wall}
+    report: dict[str, object] = {"scenario": scenario.name, "mode": mode,
+                                 "duration_s": len(traj) * scenario.controller.dt, "wall_s": wall}
     report.update(metrics.compute(traj, nominal))
+    report.update(extra)
     return traj, report
 
 

@@ -1,7 +1,8 @@
-# Amplifier g(u): dead zone and saturation of Fig. 8; the other elements off.
-# Defaults of the core's parameter dataclass; tests/test_config.py keeps the two equal.
+# Amplifier g(u): dead zone and saturation of Fig. 8 (the other elements off) and its watchdog.
+# The defaults of the node's declared parameters; tests/test_workspace.py keeps them equal.
 actuator_node:
   ros__parameters:
+    mode: realtime
     dead_zone: 0.1
     u_lim: 1.2
     rate_limit: 0.0
@@ -9,3 +10,4 @@ actuator_node:
     hysteresis: 0.0
     hysteresis_plays: 5
     dt: 0.001
+    timeout_ms: 20.0

@@ -1,7 +1,8 @@
-# Plant (33)-(34) and encoders. J = 0.0103 kg m^2, not the printed 0.103: see README.
-# Defaults of the core's parameter dataclass; tests/test_config.py keeps the two equal.
+# Plant (33)-(34), encoders, ground truth and run options. J = 0.0103 kg m^2, not the printed 0.103: see README.
+# The defaults of the node's declared parameters; tests/test_workspace.py keeps them equal.
 pendulum_node:
   ros__parameters:
+    mode: realtime
     J1: 0.0103
     J2: 0.0103
     J3: 0.0103
@@ -21,3 +22,10 @@ pendulum_node:
     encoder.quantize: false
     encoder.noise_std: 0.0
     encoder.seed: 0
+    truth.model_gain: 13.49
+    truth.model_pole: 0.18
+    truth.u_lim_hat: 1.2
+    max_steps: 0
+    lockstep_timeout_s: 5.0
+    resend_period_s: 0.2
+    start_subscribers: 1

@@ -1,7 +1,8 @@
 # The Section V command: square wave, 1 rad amplitude, 0.2 Hz.
-# Defaults of the core's parameter dataclass; tests/test_config.py keeps the two equal.
+# The defaults of the node's declared parameters; tests/test_workspace.py keeps them equal.
 reference_node:
   ros__parameters:
+    mode: realtime
     shape: square
     amplitude: 1.0
     frequency: 0.2

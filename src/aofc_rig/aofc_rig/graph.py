@@ -1,0 +1,292 @@
+"""The node graph without launch: the four nodes in one executor, or as four processes.
+
+A probe node subscribes to every loop topic and rebuilds the run as a :class:`Trajectory`,
+so that the graph reports the same metrics as the headless loop.
+"""
+from __future__ import annotations
+
+import dataclasses
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import yaml
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rig_common.cdr import JointStateLayout
+
+from rig_common import messages, topics
+from rig_common.runtime import make_executor, spin_until
+
+from .closed_loop import COLUMNS, Trajectory, steps_for
+from .scenarios import Scenario
+
+NODES = ("pendulum_node", "actuator_node", "aofc_node", "reference_node")
+DOWNSTREAM = (topics.REFERENCE.name, topics.COMMAND.name, topics.APPLIED.name, topics.INTERNALS_TOPIC.name)
+"""The probe's topics published by the nodes other than the plant."""
+STARTUP_TIMEOUT_S = 30.0
+"""Wall time for the graph to answer its first sample (processes starting, discovery)."""
+DRAIN_TIMEOUT_S = 5.0
+"""Wall time for the last messages to reach the probe once the plant has stopped."""
+
+
+class GraphError(RuntimeError):
+    """The graph did not run to the end (a node failed, a message never came)."""
+
+
+def _fields(obj, prefix: str = "") -> dict[str, object]:
+    return {prefix + f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+
+def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict[str, object]]:
+    """The ROS parameters that make the four nodes run ``scenario``."""
+    if scenario.nominal:
+        raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
+    lockstep = mode == "lockstep"
+    common = {"mode": mode, "use_sim_time": lockstep}
+    c = scenario.controller
+    truth = {"truth.model_gain": c.model_gain, "truth.model_pole": c.model_pole, "truth.u_lim_hat": c.u_lim_hat}
+    return {
+        "pendulum_node": {**common, **_fields(scenario.plant), **_fields(scenario.encoder, "encoder."), **truth,
+                          "max_steps": steps},
+        "actuator_node": {**common, **_fields(scenario.actuator)},
+        "aofc_node": {**common, **_fields(scenario.controller)},
+        "reference_node": {**common, **_fields(scenario.reference)},
+    }
+
+
+@dataclass
+class Probe:
+    """Per-topic records keyed by stamp [ns], and message counts."""
+
+    rows: dict[str, dict[int, list[float]]] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def stamps(self) -> dict[str, int]:
+        return {name: len(rows) for name, rows in self.rows.items()}
+
+
+class ProbeNode(Node):
+    SUBSCRIBED = ((topics.ENCODERS, "position", topics.DISKS), (topics.REFERENCE, "position", topics.DISKS[2:]),
+                  (topics.COMMAND, "effort", topics.MOTOR), (topics.APPLIED, "effort", topics.MOTOR),
+                  (topics.INTERNALS_TOPIC, "position", topics.INTERNALS),
+                  (topics.GROUND_TRUTH_TOPIC, "position", topics.GROUND_TRUTH))
+
+    def __init__(self) -> None:
+        super().__init__("rig_probe")
+        self._raw: dict[str, list[tuple[bytes, int]]] = {}
+        """Per topic: (message, system time [ns] of its arrival)."""
+        self._subs = {}
+        for topic, _, _ in self.SUBSCRIBED:
+            self._raw[topic.name] = []
+            self._subs[topic.name] = self.create_subscription(topic.msg_type, topic.name,
+                                                              self._arrival(self._raw[topic.name]), topic.qos,
+                                                              raw=True)
+
+    @staticmethod
+    def _arrival(store: list):
+        append, now = store.append, time.time_ns
+        return lambda raw: append((raw, now()))
+
+    def connected(self, topic_names) -> bool:
+        """Every listed subscription has met its publisher."""
+        return all(self._subs[name].get_publisher_count() >= 1 for name in topic_names)
+
+    def counts(self) -> dict[str, int]:
+        return {name: len(raw) for name, raw in self._raw.items()}
+
+    def complete(self, steps: int) -> bool:
+        return all(len(raw) >= steps for raw in self._raw.values())
+
+    def latencies(self, mode: str, data: Probe) -> np.ndarray:
+        """Realtime: arrival of each applied voltage minus the stamp of the sample it answers."""
+        if mode == "lockstep":
+            return np.zeros(0)
+        read, samples = JointStateLayout(topics.MOTOR, "effort").read, data.rows[topics.ENCODERS.name]
+        answers = ((read(raw), arrival) for raw, arrival in self._raw[topics.APPLIED.name])
+        return np.array([arrival - m[0] for m, arrival in answers if m is not None and m[0] in samples])
+
+    def decode(self) -> Probe:
+        """The records, deserialized once the run is over (raw delivery keeps the loop fast)."""
+        data = Probe(counts=self.counts())
+        for topic, attr, names in self.SUBSCRIBED:
+            rows = data.rows[topic.name] = {}
+            read = JointStateLayout(names, attr).read
+            for raw, _ in self._raw[topic.name]:
+                message = read(raw)
+                if message is not None:
+                    rows[message[0]] = message[1]
+        return data
+
+
+def trajectory(scenario: Scenario, probe: Probe, lockstep: bool) -> Trajectory:
+    """Rows for the samples that were answered, in stamp order (the headless COLUMNS)."""
+    rows = probe.rows
+    samples = sorted(rows[topics.ENCODERS.name])
+    references = rows[topics.REFERENCE.name]
+    ref_stamps = np.array(sorted(references))
+    table = []
+    for ns in samples:
+        try:
+            y = rows[topics.ENCODERS.name][ns][2]
+            u = rows[topics.COMMAND.name][ns][0]
+            g = rows[topics.APPLIED.name][ns][0]
+            u_lc, u_dc, u_nn, y_m, _, e_hat1, e_hat2 = rows[topics.INTERNALS_TOPIC.name][ns]
+            truth = rows[topics.GROUND_TRUTH_TOPIC.name][ns]
+        except KeyError:
+            continue  # realtime: a sample the loop did not answer
+        if lockstep:
+            y_d = references[ns][0]
+        else:  # the latest reference the controller can have seen
+            i = np.searchsorted(ref_stamps, ns, side="right") - 1
+            y_d = references[int(ref_stamps[max(i, 0)])][0] if len(ref_stamps) else 0.0
+        t = (ns - samples[0]) / messages.NS_PER_S
+        table.append((t, y_d, y, y_m, u, g, u_lc, u_dc, u_nn, e_hat1, e_hat2, truth[0], *truth[1:4]))
+    data = dict(zip(COLUMNS, np.array(table, dtype=float).reshape(len(table), len(COLUMNS)).T))
+    return Trajectory(scenario, data)
+
+
+@dataclass
+class GraphRun:
+    trajectory: Trajectory
+    counts: dict[str, int]
+    """Messages received by the probe, per topic (a resent lockstep sample counts twice)."""
+    stamps: dict[str, int]
+    """Distinct stamps received by the probe, per topic."""
+    latency_ns: np.ndarray
+    """Realtime: arrival at the probe of each applied voltage minus the stamp of the sample it
+    answers (sample → controller → amplifier → probe) [ns]; empty in lockstep."""
+    wall_s: float
+    samples: int
+    """Samples the plant published (lockstep: exactly the requested steps)."""
+
+
+def run(scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False) -> GraphRun:
+    """Run the scenario through the node graph. Raises GraphError if the run cannot complete."""
+    steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
+    parameters = node_parameters(scenario, mode, steps)
+    parameters["pendulum_node"]["start_subscribers"] = 2  # the controller and the probe
+    owns_context = not rclpy.ok()
+    if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        return (_run_processes if processes else _run_in_process)(scenario, mode, steps, parameters)
+    finally:
+        if owns_context:
+            rclpy.try_shutdown()
+
+
+def _wait(executor, probe: ProbeNode, plant_done, plant_error, steps: int, mode: str) -> float:
+    """Spin until the plant has published ``steps`` samples and the probe has the answers."""
+    start = time.monotonic()
+    lockstep = mode == "lockstep"
+    budget = STARTUP_TIMEOUT_S + (steps / 1000.0) * (1.0 if lockstep else 2.0) + 600.0 * lockstep
+    if not spin_until(executor, lambda: plant_done() or plant_error() is not None, budget):
+        raise GraphError(f"the graph did not finish {steps} samples within {budget:.0f} s")
+    if plant_error() is not None:
+        raise GraphError(plant_error())
+    wall = time.monotonic() - start
+    if lockstep and not spin_until(executor, lambda: probe.complete(steps), DRAIN_TIMEOUT_S):
+        raise GraphError(f"the probe received {probe.counts()} of {steps} messages per topic")
+    if not lockstep:
+        spin_until(executor, lambda: False, 0.2)  # let the answers to the last samples arrive
+    return wall
+
+
+def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters) -> GraphRun:
+    from aofc_controller.aofc_node import AofcNode
+    from pendulum_sim.actuator_node import ActuatorNode
+    from pendulum_sim.pendulum_node import PendulumNode
+    from reference_gen.reference_node import ReferenceNode
+
+    def overrides(name: str) -> list[Parameter]:
+        return [Parameter(k, value=v) for k, v in parameters[name].items()]
+
+    executor = make_executor()
+    probe = ProbeNode()
+    nodes: list[Node] = [probe]
+    try:
+        # everything downstream first, the plant (which sends sample 0) last
+        for cls, name in ((ReferenceNode, "reference_node"), (AofcNode, "aofc_node"),
+                          (ActuatorNode, "actuator_node"), (PendulumNode, "pendulum_node")):
+            nodes.append(cls(parameter_overrides=overrides(name)))
+        for node in nodes:
+            executor.add_node(node)
+        plant = nodes[-1]
+        start = time.monotonic()
+        executor.spin_until_future_complete(plant.done, STARTUP_TIMEOUT_S + steps / 100.0)
+        wall = _wait(executor, probe, plant.finished, lambda: plant.error, steps, mode)
+        wall = time.monotonic() - start
+        data = probe.decode()
+        return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(),
+                        probe.latencies(mode, data), wall, plant.counts["samples"])
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+
+
+def _run_processes(scenario: Scenario, mode: str, steps: int, parameters) -> GraphRun:
+    bindir = Path(sys.executable).parent
+    executor = make_executor()
+    probe = ProbeNode()
+    executor.add_node(probe)
+    procs: dict[str, subprocess.Popen] = {}
+    with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
+        logs = {name: Path(tmp) / f"{name}.log" for name in NODES}
+
+        def failure() -> str | None:
+            """The first node that stopped when it should not have, with its last log line."""
+            for name, p in procs.items():
+                code = p.poll()
+                if code not in (None, 0) or (code == 0 and name != "pendulum_node"):
+                    lines = logs[name].read_text().strip().splitlines()
+                    return f"{name} exited with status {code}: {lines[-1] if lines else 'no message'}"
+            return None
+
+        def start(name: str) -> subprocess.Popen:
+            path = Path(tmp) / f"{name}.yaml"
+            path.write_text(yaml.safe_dump({name: {"ros__parameters": parameters[name]}}))
+            with open(logs[name], "w") as log:
+                return subprocess.Popen([str(bindir / name), "--ros-args", "--params-file", str(path)],
+                                        stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+
+        try:
+            for name in NODES[1:]:
+                procs[name] = start(name)
+            # the plant last, once the probe hears the others
+            if not spin_until(executor, lambda: probe.connected(DOWNSTREAM) or failure() is not None,
+                              STARTUP_TIMEOUT_S) or failure() is not None:
+                raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
+            plant = procs["pendulum_node"] = start("pendulum_node")
+            wall = _wait(executor, probe, lambda: plant.poll() == 0, failure, steps, mode)
+            data = probe.decode()
+            return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(),
+                            probe.latencies(mode, data), wall, len(data.rows[topics.ENCODERS.name]))
+        finally:
+            _stop(procs)
+            executor.remove_node(probe)
+            probe.destroy_node()
+            executor.shutdown()
+
+
+def _stop(procs: dict[str, subprocess.Popen]) -> None:
+    """SIGINT every process still running, then SIGKILL what has not stopped within 5 s."""
+    for p in procs.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + 5.0
+    for p in procs.values():
+        try:
+            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()

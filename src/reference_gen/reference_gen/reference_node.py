@@ -1,0 +1,60 @@
+"""reference_node: publishes y_d(t) on `reference`.
+
+lockstep: one message per /clock tick, stamped with that tick, y_d(t) at t = the tick's
+time; realtime: a 1-kHz wall timer, t measured from the first tick.
+"""
+from __future__ import annotations
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from rig_common import messages, topics
+from rig_common.parameters import DataclassParameters, Spec
+from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main
+
+from .reference import SHAPES, ReferenceParams, reference
+
+REFERENCE_SPECS = {
+    "shape": Spec(f"one of {', '.join(SHAPES)}"),
+    "amplitude": Spec("peak deviation from the offset [rad] (Section V: 1; Fig. 14: 3)", -100.0, 100.0),
+    "frequency": Spec("square/sine frequency, chirp start [Hz] (Section V: 0.2)", 0.0, 500.0),
+    "frequency_end": Spec("chirp end frequency [Hz]", 0.0, 500.0),
+    "chirp_duration": Spec("chirp sweep duration [s]", 0.0, None),
+    "offset": Spec("offset added to every shape [rad]", -100.0, 100.0),
+    "start": Spec("time before which y_d = offset [s]", 0.0, None),
+}
+PERIOD_S = 0.001
+"""Realtime publication period [s]: the loop's 1 kHz."""
+
+
+class ReferenceNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("reference_node", **kwargs)
+        self._mode = DataclassParameters(self, ModeOptions(), MODE_SPECS).value
+        self._params = DataclassParameters(self, ReferenceParams(), REFERENCE_SPECS)
+        self._pub = messages.JointStateWriter(self, topics.REFERENCE, topics.DISKS[2:], "position")
+        self._t0_ns: int | None = None
+        self.count = 0
+        if self._mode.lockstep:
+            self.create_subscription(Clock, topics.CLOCK.name, self._on_clock, topics.CLOCK.qos)
+        else:
+            self.create_timer(PERIOD_S, self._on_timer)
+
+    def _publish(self, stamp_ns: int, t_ns: int) -> None:
+        y_d = reference(self._params.value, t_ns / messages.NS_PER_S)
+        self._pub.publish(stamp_ns, [y_d])
+        self.count += 1
+
+    def _on_clock(self, msg: Clock) -> None:
+        ns = msg.clock.sec * messages.NS_PER_S + msg.clock.nanosec
+        self._publish(ns, ns)
+
+    def _on_timer(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        if self._t0_ns is None:
+            self._t0_ns = now
+        self._publish(now, now - self._t0_ns)
+
+
+def main(args: list[str] | None = None) -> int:
+    return node_main("reference_node", ReferenceNode, args)

@@ -1,0 +1,137 @@
+"""CDR (little-endian, XCDR1) encoding and decoding of sensor_msgs/JointState.
+
+rclpy turns every received message into Python objects (~15 µs for a JointState, three
+nested constructors); the loop's nodes instead take raw delivery and decode with
+:class:`JointStateLayout` (~1 µs when the names are the expected ones), and publish
+the bytes it encodes.
+The byte layout is the one rmw_fastrtps produces; tests/test_cdr.py checks both directions
+against rclpy's own serialization.
+"""
+from __future__ import annotations
+
+import re
+import struct
+from typing import NamedTuple
+
+ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE
+NS_PER_S = 1_000_000_000
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+
+
+class DecodedJointState(NamedTuple):
+    stamp_ns: int
+    names: tuple[str, ...]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+def _pad(offset: int, alignment: int) -> int:
+    return (-offset) % alignment
+
+
+class JointStateLayout:
+    """The serialized form of a JointState with fixed names and one filled field
+    ("position", "velocity" or "effort"), the others empty, frame_id empty.
+
+    :meth:`read` recognises that form with one compiled pattern, padding bytes excepted:
+    serializers leave them uninitialised."""
+
+    def __init__(self, names: tuple[str, ...], field: str) -> None:
+        if field not in ("position", "velocity", "effort"):
+            raise ValueError(f"unknown JointState field {field!r}")
+        self._n = len(names)
+        self._values = struct.Struct(f"<{self._n}d")
+        filled = ("position", "velocity", "effort").index(field)
+        # (bytes, significant) runs of the payload after the stamp; values are a None run
+        runs: list[tuple[bytes | None, bool]] = []
+        offset = 8
+
+        def put(data: bytes, significant: bool = True) -> None:
+            nonlocal offset
+            runs.append((data, significant))
+            offset += len(data)
+
+        def align(alignment: int) -> None:
+            put(b"\x00" * _pad(offset, alignment), significant=False)
+
+        put(_U32.pack(1) + b"\x00")  # frame_id ""
+        align(4)
+        put(_U32.pack(self._n))
+        for name in names:
+            align(4)
+            data = name.encode() + b"\x00"
+            put(_U32.pack(len(data)) + data)
+        for i in range(3):
+            count = self._n if i == filled else 0
+            align(4)
+            put(_U32.pack(count))
+            if count:
+                align(8)
+                self._values_at = 4 + offset
+                runs.append((None, True))
+                offset += 8 * count
+        self._runs = runs
+        self._pattern = re.compile(self._pattern_bytes(), re.DOTALL)
+
+    def _pattern_bytes(self) -> bytes:
+        parts = [b"\x00\x01..", b"." * 8]
+        for data, significant in self._runs:
+            if data is None:
+                parts.append(b"." * (8 * self._n))
+            elif significant:
+                parts.append(re.escape(data))
+            else:
+                parts.append(b"." * len(data))
+        return b"".join(parts)
+
+    def encode(self, stamp_ns: int, values) -> bytes:
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        parts = [ENCAPSULATION, _STAMP.pack(sec, nanosec)]
+        for data, _ in self._runs:
+            parts.append(self._values.pack(*values) if data is None else data)
+        return b"".join(parts)
+
+    def read(self, raw: bytes) -> tuple[int, tuple[float, ...]] | None:
+        """(stamp [ns], values) when ``raw`` has exactly this layout's names and field; None
+        otherwise (:func:`decode_joint_state` tells what it holds)."""
+        if self._pattern.match(raw) is None:
+            return None
+        sec, nanosec = _STAMP.unpack_from(raw, 4)
+        return sec * NS_PER_S + nanosec, (self._values.unpack_from(raw, self._values_at) if self._n else ())
+
+
+def decode_joint_state(raw: bytes) -> DecodedJointState:
+    """Parse a serialized JointState; ValueError if the bytes are not one."""
+    if raw[:2] != b"\x00\x01" or len(raw) < 16:
+        raise ValueError("not a little-endian CDR JointState")
+    data = memoryview(raw)[4:]
+    try:
+        sec, nanosec = _STAMP.unpack_from(data, 0)
+        offset = 8
+        (n,) = _U32.unpack_from(data, offset)
+        offset += 4 + n  # frame_id, ignored
+        offset += _pad(offset, 4)
+        (count,) = _U32.unpack_from(data, offset)
+        offset += 4
+        names = []
+        for _ in range(count):
+            offset += _pad(offset, 4)
+            (n,) = _U32.unpack_from(data, offset)
+            names.append(bytes(data[offset + 4:offset + 3 + n]).decode())
+            offset += 4 + n
+        arrays = []
+        for _ in range(3):
+            offset += _pad(offset, 4)
+            (n,) = _U32.unpack_from(data, offset)
+            offset += 4
+            if n:
+                offset += _pad(offset, 8)
+                arrays.append(struct.unpack_from(f"<{n}d", data, offset))
+                offset += 8 * n
+            else:
+                arrays.append(())
+    except (struct.error, UnicodeDecodeError) as error:
+        raise ValueError(f"malformed JointState: {error}") from None
+    return DecodedJointState(sec * NS_PER_S + nanosec, tuple(names), *arrays)

@@ -1,0 +1,58 @@
+"""Publishing and receiving the rig's JointState messages (stamps in integer nanoseconds).
+
+Both directions go through :mod:`rig_common.cdr` with raw delivery: rclpy's conversion of a
+JointState to Python objects costs ~15 µs a message, the fixed-layout path ~0.5–1.5 µs,
+and a lockstep step moves seven of them.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+from builtin_interfaces.msg import Time
+
+from .cdr import NS_PER_S, JointStateLayout, decode_joint_state
+
+
+def time_msg(ns: int) -> Time:
+    return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+
+class JointStateWriter:
+    """A publisher of JointState with fixed names and one filled field."""
+
+    def __init__(self, node, topic, names: tuple[str, ...], field: str) -> None:
+        self._pub = node.create_publisher(topic.msg_type, topic.name, topic.qos)
+        self._layout = JointStateLayout(names, field)
+
+    def publish(self, ns: int, values) -> None:
+        self._pub.publish(self._layout.encode(ns, values))
+
+    def subscribers(self) -> int:
+        """Matched subscriptions."""
+        return self._pub.get_subscription_count()
+
+
+def describe(raw: bytes, names: tuple[str, ...], field: str) -> str:
+    """Why ``raw`` is not a JointState with exactly ``names`` and one ``field`` value each."""
+    try:
+        msg = decode_joint_state(raw)
+    except ValueError as error:
+        return str(error)
+    return (f"expected names {list(names)} with {len(names)} {field} values, "
+            f"got names {list(msg.names)} with {len(getattr(msg, field))}")
+
+
+def subscribe(node, topic, names: tuple[str, ...], field: str, callback: Callable[[int, tuple], None],
+              rejected: Callable[[str], None]):
+    """A raw subscription: ``callback(stamp_ns, values)`` for each well-formed message,
+    ``rejected(reason)`` for any other."""
+    layout = JointStateLayout(names, field)
+    read = layout.read
+
+    def receive(raw: bytes) -> None:
+        message = read(raw)
+        if message is None:
+            rejected(f"{topic.name}: {describe(raw, names, field)}")
+        else:
+            callback(*message)
+    return node.create_subscription(topic.msg_type, topic.name, receive, topic.qos, raw=True)

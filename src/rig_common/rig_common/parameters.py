@@ -1,0 +1,100 @@
+"""ROS parameters declared from the core's frozen parameter dataclasses.
+
+Each field becomes a parameter with a ParameterDescriptor (description, range, read_only);
+the dataclass's own validation is the single judge of a value: at start-up a refused value
+raises :class:`ParameterError` (the node exits with one line), at run time the change is
+refused with SetParametersResult(successful=False).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+
+
+class ParameterError(ValueError):
+    """A parameter value the node cannot start with."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """How one dataclass field appears as a ROS parameter."""
+
+    description: str
+    low: float | None = None
+    high: float | None = None
+    read_only: bool = False
+
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+
+
+def descriptor(name: str, default: Any, spec: Spec) -> ParameterDescriptor:
+    kind = type(default)
+    d = ParameterDescriptor(name=name, type=_TYPES[kind], description=spec.description, read_only=spec.read_only)
+    if kind is float and (spec.low is not None or spec.high is not None):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=-math.inf if spec.low is None else float(spec.low),
+            to_value=math.inf if spec.high is None else float(spec.high), step=0.0)]
+    elif kind is int and (spec.low is not None or spec.high is not None):
+        d.integer_range = [IntegerRange(from_value=int(-2**62 if spec.low is None else spec.low),
+                                        to_value=int(2**62 if spec.high is None else spec.high), step=1)]
+    return d
+
+
+class DataclassParameters:
+    """The fields of one parameter dataclass, declared on a node under an optional prefix.
+
+    ``value`` is the current dataclass instance; ``on_change(new)`` is called after an
+    accepted run-time change."""
+
+    def __init__(self, node: Node, default: Any, specs: dict[str, Spec], prefix: str = "",
+                 on_change: Callable[[Any], None] | None = None) -> None:
+        fields = [f.name for f in dataclasses.fields(default)]
+        missing = set(fields) ^ set(specs)
+        if missing:
+            raise RuntimeError(f"parameter specs of {type(default).__name__} do not match its fields: {missing}")
+        self._names = {prefix + name: name for name in fields}
+        self._on_change = on_change
+        self._pending: Any = None
+        values = {}
+        for full, name in self._names.items():
+            value = getattr(default, name)
+            try:
+                declared = node.declare_parameter(full, value, descriptor(full, value, specs[name]))
+            except ParameterException as error:
+                raise ParameterError(str(error)) from None
+            values[name] = declared.value
+        self.value = self._build(values, default)
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._apply)
+
+    def _build(self, values: dict[str, Any], base: Any) -> Any:
+        try:
+            return dataclasses.replace(base, **values)
+        except (ValueError, TypeError) as error:
+            raise ParameterError(str(error)) from None
+
+    def _validate(self, parameters) -> SetParametersResult:
+        changes = {self._names[p.name]: p.value for p in parameters if p.name in self._names}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            self._pending = self._build(changes, self.value)
+        except ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters) -> None:
+        if self._pending is None or not any(p.name in self._names for p in parameters):
+            return
+        self.value, self._pending = self._pending, None
+        if self._on_change is not None:
+            self._on_change(self.value)

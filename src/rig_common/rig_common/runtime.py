@@ -1,0 +1,91 @@
+"""What every rig node shares: the lockstep/realtime mode, and the `main` of an executable."""
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+
+from .parameters import ParameterError, Spec
+
+MODES = ("lockstep", "realtime")
+SPIN_PERIOD_S = 0.1
+"""spin_once timeout: how often a spinning process checks whether it should stop."""
+
+
+@dataclass(frozen=True)
+class ModeOptions:
+    """mode: "lockstep" (simulated time, every sample answered before the next) or
+    "realtime" (wall clock, 1 kHz, the plant holds the last applied voltage)."""
+
+    mode: str = "realtime"
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+
+    @property
+    def lockstep(self) -> bool:
+        return self.mode == "lockstep"
+
+
+MODE_SPECS = {"mode": Spec("lockstep (simulated time, /clock from pendulum_node) or realtime (wall clock)",
+                           read_only=True)}
+
+
+EXECUTORS = ("events", "single")
+EXECUTOR_ENV = "RIG_EXECUTOR"
+
+
+def make_executor():
+    """rclpy.experimental.EventsExecutor by default, driven by spin_once or
+    spin_until_future_complete: measured fastest here (README, "Executors"); its blocking
+    spin() busy-loops and misses other processes' messages in this rclpy build.
+    RIG_EXECUTOR=single selects the SingleThreadedExecutor, for comparison."""
+    choice = os.environ.get(EXECUTOR_ENV, "events")
+    if choice not in EXECUTORS:
+        raise ValueError(f"{EXECUTOR_ENV} must be one of {EXECUTORS}, got {choice!r}")
+    return EventsExecutor() if choice == "events" else SingleThreadedExecutor()
+
+
+def spin_until(executor, done: Callable[[], bool], timeout_s: float | None = None) -> bool:
+    """Spin until ``done()`` (True) or ``timeout_s`` of wall time (False), or shutdown."""
+    import time
+
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    while rclpy.ok() and not done():
+        if deadline is not None and time.monotonic() > deadline:
+            return False
+        executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+    return done()
+
+
+def main(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Entry point of one node executable: start, spin until finished or Ctrl-C/SIGTERM, clean up.
+
+    A parameter the node cannot start with prints one line and exits with status 2; a node
+    that finishes with an error (node.exit_code() != 0) exits with that status."""
+    rclpy.init(args=sys.argv if args is None else args)
+    try:
+        try:
+            node = factory()
+        except ParameterError as error:
+            print(f"{name}: error: {error}", file=sys.stderr)
+            return 2
+        executor = make_executor()
+        executor.add_node(node)
+        try:
+            spin_until(executor, lambda: getattr(node, "finished", lambda: False)())
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        code = getattr(node, "exit_code", lambda: 0)()
+        executor.remove_node(node)
+        node.destroy_node()
+        return code
+    finally:
+        rclpy.try_shutdown()

@@ -1,0 +1,72 @@
+"""Every topic of the rig, defined once: name, type, QoS, units, rate (README, "Topics").
+
+Names are relative, so a namespace (`--ros-args -r __ns:=/rig2`) moves the whole graph and
+each topic can be remapped (`--ros-args -r encoders:=/lab/encoders`). Only standard
+interfaces: values travel in sensor_msgs/JointState, whose named entries plot directly in
+PlotJuggler and Foxglove, and whose header carries the stamp used for lockstep pairing.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+"""The 1-kHz loop: reliable (lockstep loses nothing), keep the last 10, volatile."""
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""/clock: reliable depth 1, as simulators publish it (rclpy's TimeSource reads it best-effort)."""
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+
+DISKS = ("disk1", "disk2", "disk3")
+MOTOR = ("motor",)
+INTERNALS = ("u_lc", "u_dc", "u_nn", "y_m", "e_1", "e_hat1", "e_hat2")
+GROUND_TRUTH = ("phi", "theta1", "theta2", "theta3", "omega1", "omega2", "omega3", "z1", "z2", "z3")
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    msg_type: type
+    qos: QoSProfile
+    publisher: str
+    content: str
+    units: str
+    rate: str
+
+
+ENCODERS = Topic("encoders", JointState, SAMPLE_QOS, "pendulum_node",
+                 f"position = encoder angles of {', '.join(DISKS)}", "rad", "1 kHz")
+REFERENCE = Topic("reference", JointState, SAMPLE_QOS, "reference_node",
+                  "position[0] = y_d (name disk3)", "rad", "1 kHz")
+COMMAND = Topic("motor/command", JointState, SAMPLE_QOS, "aofc_node",
+                "effort[0] = commanded voltage u (name motor)", "V", "1 kHz")
+APPLIED = Topic("motor/applied", JointState, SAMPLE_QOS, "actuator_node",
+                "effort[0] = applied voltage g(u) (name motor)", "V", "1 kHz")
+INTERNALS_TOPIC = Topic("controller/internals", JointState, SAMPLE_QOS, "aofc_node",
+                        f"position = {', '.join(INTERNALS)}", "V (u_*), rad (y_m, e_1, e_hat1), rad/s (e_hat2)",
+                        "1 kHz")
+GROUND_TRUTH_TOPIC = Topic("pendulum/ground_truth", JointState, SAMPLE_QOS, "pendulum_node",
+                           f"position = {', '.join(GROUND_TRUTH)} (for analysis; the controller never reads it)",
+                           "V (phi), rad, rad/s", "1 kHz")
+CLOCK = Topic("/clock", Clock, CLOCK_QOS, "pendulum_node", "simulated time (lockstep only)", "s", "1 kHz sim")
+DIAGNOSTICS = Topic("/diagnostics", DiagnosticArray, DIAGNOSTICS_QOS, "actuator_node",
+                    "amplifier watchdog and input faults", "-", "1 Hz and on change")
+
+ALL = (ENCODERS, REFERENCE, COMMAND, APPLIED, INTERNALS_TOPIC, GROUND_TRUTH_TOPIC, CLOCK, DIAGNOSTICS)
+
+
+def markdown_table() -> str:
+    """The README's topic table, generated from the definitions above."""
+    rows = ["| topic | type | publisher | content | units | rate | QoS |", "|---|---|---|---|---|---|---|"]
+    for t in ALL:
+        module = t.msg_type.__module__.split(".")[0]
+        qos = f"{t.qos.reliability.name.lower()}, keep_last {t.qos.depth}, {t.qos.durability.name.lower()}"
+        rows.append(f"| `{t.name}` | {module}/{t.msg_type.__name__} | {t.publisher} | {t.content} | {t.units} "
+                    f"| {t.rate} | {qos} |")
+    return "\n".join(rows)

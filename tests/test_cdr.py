@@ -1,0 +1,59 @@
+"""Our JointState CDR path against rclpy's own serialization, both ways."""
+import math
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from rig_common import topics
+from rig_common.cdr import JointStateLayout, decode_joint_state
+
+LAYOUTS = [(topics.DISKS, "position"), (topics.MOTOR, "effort"), (topics.INTERNALS, "position"),
+           (topics.DISKS[2:], "position"), (topics.GROUND_TRUTH, "position"), (("m",), "velocity"), ((), "effort")]
+
+
+def rclpy_message(names, field, values, stamp_ns):
+    msg = JointState()
+    msg.name = list(names)
+    setattr(msg, field, list(values))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+    return msg
+
+
+@pytest.mark.parametrize("names, field", LAYOUTS)
+@pytest.mark.parametrize("stamp_ns", [0, 1_000_000, 12_345_678_901, 2**31 * 10**9 - 1])
+def test_round_trips_with_rclpy(names, field, stamp_ns):
+    values = [math.pi * (i + 1) * (-1) ** i for i in range(len(names))]
+    layout = JointStateLayout(names, field)
+    ours = layout.encode(stamp_ns, values)
+    theirs = serialize_message(rclpy_message(names, field, values, stamp_ns))
+    back = deserialize_message(ours, JointState)
+    assert list(back.name) == list(names) and list(getattr(back, field)) == values
+    assert back.header.stamp.sec * 10**9 + back.header.stamp.nanosec == stamp_ns
+    assert layout.read(theirs) == (stamp_ns, tuple(values))  # padding bytes of theirs are not ours
+    assert layout.read(ours) == (stamp_ns, tuple(values))
+    assert decode_joint_state(theirs)[:2] == (stamp_ns, tuple(names))
+
+
+def test_read_refuses_other_names_fields_and_lengths():
+    layout = JointStateLayout(topics.DISKS, "position")
+    assert layout.read(JointStateLayout(("disk1", "disk2", "disk4"), "position").encode(0, [1, 2, 3])) is None
+    assert layout.read(JointStateLayout(topics.DISKS, "effort").encode(0, [1, 2, 3])) is None
+    assert layout.read(JointStateLayout(topics.DISKS[:2], "position").encode(0, [1, 2])) is None
+    full = rclpy_message(topics.DISKS, "position", [1.0, 2.0, 3.0], 5)
+    full.velocity = [0.0, 0.0, 0.0]
+    assert layout.read(serialize_message(full)) is None
+
+
+def test_decoding_the_general_case():
+    msg = rclpy_message(("a", "bb", "ccc"), "position", [1.0], 7)
+    msg.velocity, msg.header.frame_id = [2.0, 3.0], "base_link"
+    decoded = decode_joint_state(serialize_message(msg))
+    assert decoded == (7, ("a", "bb", "ccc"), (1.0,), (2.0, 3.0), ())
+
+
+@pytest.mark.parametrize("raw", [b"", b"\x00\x01\x00\x00", b"\x00\x01\x00\x00" + b"\xff" * 40, b"garbage" * 5])
+def test_garbage_is_a_value_error(raw):
+    with pytest.raises(ValueError):
+        decode_joint_state(raw)
+    assert JointStateLayout(topics.MOTOR, "effort").read(raw) is None
