@@ -87,8 +87,8 @@ class ProbeNode(Node):
         for topic, _, _ in self.SUBSCRIBED:
             self._raw[topic.name] = []
             self._subs[topic.name] = self.create_subscription(topic.msg_type, topic.name,
-                                                              self._arrival(self._raw[topic.name]), topic.qos,
-                                                              raw=True)
+                                                              self._arrival(self._raw[topic.name]),
+                                                              topics.RECORDER_QOS, raw=True)
 
     @staticmethod
     def _arrival(store: list):

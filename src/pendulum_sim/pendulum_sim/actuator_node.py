@@ -17,7 +17,7 @@ from rclpy.node import Node
 
 from rig_common import messages, topics
 from rig_common.parameters import DataclassParameters, Spec
-from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main
+from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main, steady_clock
 
 from . import actuator
 from .actuator import ActuatorParams, ActuatorState
@@ -65,9 +65,7 @@ class ActuatorNode(Node):
         self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.DIAGNOSTICS.qos)
         messages.subscribe(self, topics.COMMAND, topics.MOTOR, "effort", self._on_command, self._reject)
         if not self._mode.lockstep:
-            from rclpy.clock import Clock, ClockType
-
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            steady = steady_clock()
             self.create_timer(self._watchdog.value.timeout_ms / 4000.0, self._check_watchdog, clock=steady)
             self.create_timer(1.0, self._publish_diagnostics, clock=steady)
 

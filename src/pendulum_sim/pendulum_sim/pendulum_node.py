@@ -20,7 +20,7 @@ from rclpy.task import Future
 from aofc_controller.params import ControllerParams
 from rig_common import messages, topics
 from rig_common.parameters import DataclassParameters, Spec
-from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main
+from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main, steady_clock
 
 from . import plant
 from .actuator import saturation
@@ -140,7 +140,7 @@ class PendulumNode(Node):
         if self._mode.lockstep:
             self._clock = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.qos)
             self.create_timer(min(0.01, self._run.value.resend_period_s / 2), self._check_answer,
-                              clock=self._steady())
+                              clock=steady_clock())
         else:
             self.create_timer(self._plant.dt, self._realtime_tick)
 
@@ -163,11 +163,6 @@ class PendulumNode(Node):
         return self._k
 
     # -- internals
-    def _steady(self):
-        from rclpy.clock import Clock as RosClock, ClockType
-
-        return RosClock(clock_type=ClockType.STEADY_TIME)
-
     def _set_encoder(self, params: EncoderParams) -> None:
         self._noise = np.random.default_rng(params.seed)
 

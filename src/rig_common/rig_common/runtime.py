@@ -3,13 +3,16 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from dataclasses import dataclass
 from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 
 from .parameters import ParameterError, Spec
 
@@ -53,10 +56,13 @@ def make_executor():
     return EventsExecutor() if choice == "events" else SingleThreadedExecutor()
 
 
+def steady_clock() -> Clock:
+    """A clock for wall-time watchdogs and resends, unaffected by /clock and system time steps."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
 def spin_until(executor, done: Callable[[], bool], timeout_s: float | None = None) -> bool:
     """Spin until ``done()`` (True) or ``timeout_s`` of wall time (False), or shutdown."""
-    import time
-
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     while rclpy.ok() and not done():
         if deadline is not None and time.monotonic() > deadline:
@@ -79,8 +85,10 @@ def main(name: str, factory: Callable[[], Node], args: list[str] | None = None) 
             return 2
         executor = make_executor()
         executor.add_node(node)
+        done = getattr(node, "done", None) or Future()  # a node without an end runs until shutdown
         try:
-            spin_until(executor, lambda: getattr(node, "finished", lambda: False)())
+            while rclpy.ok() and not done.done():
+                executor.spin_until_future_complete(done, timeout_sec=SPIN_PERIOD_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         code = getattr(node, "exit_code", lambda: 0)()
