@@ -5,6 +5,7 @@ applied voltage held (the rig's DAC). lockstep: sample k is published with stamp
 /clock and `encoders`; the plant integrates only when `motor/applied` answers that stamp.
 An unanswered sample is sent again every ``resend_period_s``; after the first answer, one
 left unanswered for ``lockstep_timeout_s`` is an error that ends the node (exit status 1).
+The plant also subscribes to the command, for the ĝ(u) term of the ground truth Φ (37).
 """
 from __future__ import annotations
 
@@ -121,8 +122,8 @@ class PendulumNode(Node):
         self._applied = 0.0
         self._command = 0.0
         self._noise = np.random.default_rng(self._encoder.value.seed)
-        self._pending_truth: dict[int, tuple[PendulumState, float]] = {}
-        self._commands: dict[int, float] = {}
+        self._answer_command: float | None = None
+        self._answer_applied: float | None = None
         self._error: str | None = None
         self._sent_at = self._first_sent_at = 0.0
         self._angles = [0.0, 0.0, 0.0]
@@ -216,11 +217,11 @@ class PendulumNode(Node):
             self._resend()
 
     def _on_command(self, ns: int, u: tuple[float]) -> None:
-        if self._mode.lockstep:
-            self._commands[ns] = u[0]
-            self._publish_truth(ns)
-        else:
+        if not self._mode.lockstep:
             self._command = u[0]
+        elif ns == self._k * self._period_ns:
+            self._answer_command = u[0]
+            self._advance()
 
     def _reject(self, reason: str) -> None:
         self.counts["rejected_applied"] += 1
@@ -232,27 +233,26 @@ class PendulumNode(Node):
         if not self._mode.lockstep:
             self._applied = g[0]
             self.counts["applied"] += 1
+        elif ns == self._k * self._period_ns:  # else: a repeated answer to a sample already answered
+            self._answer_applied = g[0]
+            self._advance()
+
+    def _advance(self) -> None:
+        """Lockstep: once sample k has both its command (for Φ's ĝ(u)) and its applied voltage,
+        publish the ground truth, integrate one period and send sample k + 1. Waiting for both
+        makes a command lost at start-up a resend, not a missing ground-truth sample."""
+        u, g = self._answer_command, self._answer_applied
+        if u is None or g is None or self.finished():
             return
-        if ns != self._k * self._period_ns or self.finished():
-            return  # an answer to a resent sample that was already answered
+        self._answer_command = self._answer_applied = None
         self.counts["applied"] += 1
-        self._pending_truth[ns] = (self._x, g[0])
-        self._publish_truth(ns)
-        self._x = plant.step(self._plant, self._x, g[0])
+        self._truth_pub.publish(self._k * self._period_ns, self._truth_values(self._x, g, u))
+        self._x = plant.step(self._plant, self._x, g)
         self._k += 1
         if self.finished():
             self.done.set_result(True)
         else:
             self._publish_sample()
-
-    def _publish_truth(self, ns: int) -> None:
-        if ns not in self._pending_truth or ns not in self._commands:
-            return
-        x, g = self._pending_truth.pop(ns)
-        u = self._commands.pop(ns)
-        self._truth_pub.publish(ns, self._truth_values(x, g, u))
-        for old in [s for s in self._commands if s < ns]:
-            del self._commands[old]
 
     def _truth_values(self, x: PendulumState, g: float, u: float) -> list[float]:
         t = self._truth.value
