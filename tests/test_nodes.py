@@ -146,21 +146,27 @@ def test_run_time_parameter_changes_are_validated(ros):
     from pendulum_sim.pendulum_node import PendulumNode
     from reference_gen.reference_node import ReferenceNode
 
+    from aofc_controller.aofc_node import AofcNode
+
     ref = ReferenceNode()
+    controller = AofcNode()
     plant = PendulumNode(parameter_overrides=[Parameter("mode", value="lockstep")])
     try:
         assert not ref.set_parameters([Parameter("amplitude", value=1e6)])[0].successful  # out of range
         assert not ref.set_parameters([Parameter("shape", value="triangle")])[0].successful  # refused by the core
         assert ref.set_parameters([Parameter("amplitude", value=3.0)])[0].successful
         assert ref._params.value.amplitude == 3.0
+        assert not controller.set_parameters([Parameter("k_zero", value=100.0)])[0].successful  # (27) unstable
+        assert controller.set_parameters([Parameter("use_nn", value=False)])[0].successful
+        assert not controller._controller.params.use_nn
         result = plant.set_parameters([Parameter("J1", value=0.02)])[0]
         assert not result.successful and "read-only" in result.reason
         descriptor = plant.describe_parameter("J1")
         assert descriptor.read_only and descriptor.floating_point_range[0].from_value == 0.0
         assert "inertia" in descriptor.description
     finally:
-        ref.destroy_node()
-        plant.destroy_node()
+        for node in (ref, controller, plant):
+            node.destroy_node()
 
 
 BIN = Path(sys.executable).parent
@@ -170,6 +176,7 @@ BIN = Path(sys.executable).parent
     ("pendulum_node", ["-p", "J1:=-1.0"], "J1"),                 # outside the descriptor's range
     ("actuator_node", ["-p", "u_lim:=0.05"], "u_lim"),           # in range, refused by the core (≤ dead zone)
     ("aofc_node", ["-p", "gamma_m:=0.0"], "gamma_m"),
+    ("aofc_node", ["-p", "k_zero:=100.0"], "Hurwitz"),            # refused by the design, not the dataclass
     ("reference_node", ["-p", "shape:=triangle"], "shape"),
     ("pendulum_node", ["-p", "mode:=fast"], "mode"),
     ("aofc_node", ["-p", "use_dc:=3"], "use_dc"),                 # wrong type

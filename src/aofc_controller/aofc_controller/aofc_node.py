@@ -51,7 +51,8 @@ class AofcNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("aofc_node", **kwargs)
         self._mode = DataclassParameters(self, ModeOptions(), MODE_SPECS).value
-        params = DataclassParameters(self, ControllerParams(), CONTROLLER_SPECS, on_change=self._set_params)
+        params = DataclassParameters(self, ControllerParams(), CONTROLLER_SPECS, on_change=self._set_params,
+                                     check=ctl.Controller)  # refuses e.g. a K(s) that destabilises (27)
         self._controller = ctl.Controller(params.value)
         self._state = self._controller.initial_state()
         self._samples: dict[int, float] = {}

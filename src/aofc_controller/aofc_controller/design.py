@@ -76,7 +76,8 @@ def lyapunov_p(p: ControllerParams) -> np.ndarray:
     a_bar, _ = error_dynamics(p)
     eigenvalues = np.linalg.eigvals(a_bar)
     if np.any(eigenvalues.real >= 0.0):
-        raise ValueError(f"ControllerParams: Ā of (27) is not Hurwitz (eigenvalues {eigenvalues}); "
+        listed = ", ".join(f"{e:.4g}" for e in eigenvalues)
+        raise ValueError(f"ControllerParams: Ā of (27) is not Hurwitz (eigenvalues {listed}); "
                          "check k_gain, k_zero, k_pole against the plant model")
     return solve_continuous_lyapunov(a_bar.T, -p.lyapunov_q * np.eye(a_bar.shape[0]))
 

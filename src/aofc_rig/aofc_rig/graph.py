@@ -20,9 +20,9 @@ import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
-from rig_common.cdr import JointStateLayout
 
 from rig_common import messages, topics
+from rig_common.cdr import JointStateLayout
 from rig_common.runtime import make_executor, spin_until
 
 from .closed_loop import COLUMNS, Trajectory, steps_for
@@ -35,6 +35,8 @@ STARTUP_TIMEOUT_S = 30.0
 """Wall time for the graph to answer its first sample (processes starting, discovery)."""
 DRAIN_TIMEOUT_S = 5.0
 """Wall time for the last messages to reach the probe once the plant has stopped."""
+SLOWEST = 0.1
+"""A run slower than this fraction of real time (after start-up) is reported as failed."""
 
 
 class GraphError(RuntimeError):
@@ -183,11 +185,15 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
             rclpy.try_shutdown()
 
 
-def _wait(executor, probe: ProbeNode, plant_done, plant_error, steps: int, mode: str) -> float:
-    """Spin until the plant has published ``steps`` samples and the probe has the answers."""
-    start = time.monotonic()
+def _budget(steps: int, dt: float) -> float:
+    return STARTUP_TIMEOUT_S + steps * dt / SLOWEST
+
+
+def _wait(executor, probe: ProbeNode, plant_done, plant_error, steps: int, mode: str, budget: float,
+          start: float) -> float:
+    """Spin until the plant has published ``steps`` samples and the probe has the answers;
+    returns the wall time from ``start`` to the plant's last sample."""
     lockstep = mode == "lockstep"
-    budget = STARTUP_TIMEOUT_S + (steps / 1000.0) * (1.0 if lockstep else 2.0) + 600.0 * lockstep
     if not spin_until(executor, lambda: plant_done() or plant_error() is not None, budget):
         raise GraphError(f"the graph did not finish {steps} samples within {budget:.0f} s")
     if plant_error() is not None:
@@ -220,10 +226,9 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters) -> Gr
         for node in nodes:
             executor.add_node(node)
         plant = nodes[-1]
-        start = time.monotonic()
-        executor.spin_until_future_complete(plant.done, STARTUP_TIMEOUT_S + steps / 100.0)
-        wall = _wait(executor, probe, plant.finished, lambda: plant.error, steps, mode)
-        wall = time.monotonic() - start
+        start, budget = time.monotonic(), _budget(steps, scenario.controller.dt)
+        executor.spin_until_future_complete(plant.done, budget)  # no Python loop per message
+        wall = _wait(executor, probe, plant.finished, lambda: plant.error, steps, mode, budget, start)
         data = probe.decode()
         return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(),
                         probe.latencies(mode, data), wall, plant.counts["samples"])
@@ -252,7 +257,7 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters) -> Gra
                     return f"{name} exited with status {code}: {lines[-1] if lines else 'no message'}"
             return None
 
-        def start(name: str) -> subprocess.Popen:
+        def launch(name: str) -> subprocess.Popen:
             path = Path(tmp) / f"{name}.yaml"
             path.write_text(yaml.safe_dump({name: {"ros__parameters": parameters[name]}}))
             with open(logs[name], "w") as log:
@@ -261,13 +266,14 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters) -> Gra
 
         try:
             for name in NODES[1:]:
-                procs[name] = start(name)
+                procs[name] = launch(name)
             # the plant last, once the probe hears the others
             if not spin_until(executor, lambda: probe.connected(DOWNSTREAM) or failure() is not None,
                               STARTUP_TIMEOUT_S) or failure() is not None:
                 raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
-            plant = procs["pendulum_node"] = start("pendulum_node")
-            wall = _wait(executor, probe, lambda: plant.poll() == 0, failure, steps, mode)
+            plant = procs["pendulum_node"] = launch("pendulum_node")
+            wall = _wait(executor, probe, lambda: plant.poll() == 0, failure, steps, mode,
+                         _budget(steps, scenario.controller.dt), time.monotonic())
             data = probe.decode()
             return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(),
                             probe.latencies(mode, data), wall, len(data.rows[topics.ENCODERS.name]))

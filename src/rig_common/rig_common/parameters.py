@@ -53,16 +53,19 @@ class DataclassParameters:
     """The fields of one parameter dataclass, declared on a node under an optional prefix.
 
     ``value`` is the current dataclass instance; ``on_change(new)`` is called after an
-    accepted run-time change."""
+    accepted run-time change; ``check(new)``, if given, may refuse a value with ValueError for
+    reasons beyond the dataclass (a controller design that is not stable, say)."""
 
     def __init__(self, node: Node, default: Any, specs: dict[str, Spec], prefix: str = "",
-                 on_change: Callable[[Any], None] | None = None) -> None:
+                 on_change: Callable[[Any], None] | None = None,
+                 check: Callable[[Any], object] | None = None) -> None:
         fields = [f.name for f in dataclasses.fields(default)]
         missing = set(fields) ^ set(specs)
         if missing:
             raise RuntimeError(f"parameter specs of {type(default).__name__} do not match its fields: {missing}")
         self._names = {prefix + name: name for name in fields}
         self._on_change = on_change
+        self._check = check
         self._pending: Any = None
         values = {}
         for full, name in self._names.items():
@@ -78,7 +81,10 @@ class DataclassParameters:
 
     def _build(self, values: dict[str, Any], base: Any) -> Any:
         try:
-            return dataclasses.replace(base, **values)
+            value = dataclasses.replace(base, **values)
+            if self._check is not None:
+                self._check(value)
+            return value
         except (ValueError, TypeError) as error:
             raise ParameterError(str(error)) from None
 
