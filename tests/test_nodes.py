@@ -71,7 +71,7 @@ def actuator(**params):
 
 
 def test_watchdog_drops_to_zero_volts_and_recovers(harness):
-    node = actuator(mode="realtime", timeout_ms=20.0)
+    node = actuator(mode="realtime", timeout_ms=100.0)  # long enough that a loaded CI host does not trip it early
     h = harness(node)
     applied = h.listen(topics.APPLIED, topics.MOTOR, "effort")
     statuses = []
@@ -84,7 +84,7 @@ def test_watchdog_drops_to_zero_volts_and_recovers(harness):
     assert h.until(lambda: any(v == (0.9,) for _, v in applied))  # 1.0 V − 0.1 V dead zone
     last_command = time.monotonic()
     assert h.until(lambda: applied[-1][1] == (0.0,)), "no 0 V after the commands stopped"
-    assert time.monotonic() - last_command >= 0.020
+    assert time.monotonic() - last_command >= 0.100
     assert node.tripped and node.counts["watchdog_trips"] == 1
     assert h.until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses))
 

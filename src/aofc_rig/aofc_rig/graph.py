@@ -116,7 +116,7 @@ class ProbeNode(Node):
         return np.array([arrival - m[0] for m, arrival in answers if m is not None and m[0] in samples])
 
     def decode(self) -> Probe:
-        """The records, deserialized once the run is over (raw delivery keeps the loop fast)."""
+        """The records, decoded once the run is over (raw delivery keeps the loop fast)."""
         data = Probe(counts=self.counts())
         for topic, attr, names in self.SUBSCRIBED:
             rows = data.rows[topic.name] = {}
