@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PACKAGES := src/rig_common src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_rig
+PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_rig
 DEMO_DIR := out/demo
 
 .PHONY: demo test bench clean

@@ -19,7 +19,7 @@ from reference_gen.reference import ReferenceParams
 
 from conftest import REPO
 
-PACKAGES = ("rig_common", "pendulum_sim", "aofc_controller", "reference_gen", "aofc_rig")
+PACKAGES = ("rig_common", "rig_bag", "pendulum_sim", "aofc_controller", "reference_gen", "aofc_rig")
 
 
 @pytest.mark.parametrize("package", PACKAGES)

@@ -46,8 +46,19 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
                      help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
     sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    sim.add_argument("--record", type=Path, default=None, metavar="DIR",
+                     help="record every topic of the graph run into this new bag directory (MCAP)")
     sim.add_argument("--plot", type=Path, default=None, metavar="PNG",
                      help="also write a plot of y_d, y and y_m to this file")
+
+    bag = sub.add_parser("bag", help="inspect, recover and replay recorded bags")
+    bag_sub = bag.add_subparsers(dest="bag_command", required=True, parser_class=_OneLineErrors)
+    info = bag_sub.add_parser("info", help="topics, types, counts, duration, rates and QoS of a bag")
+    info.add_argument("bag", type=Path, metavar="BAG", help="bag directory (or its .mcap file)")
+    info.add_argument("--json", action="store_true", help="print the summary as JSON")
+    recover = bag_sub.add_parser("recover", help="rebuild a valid, indexed bag from an interrupted recording")
+    recover.add_argument("source", type=Path, metavar="IN")
+    recover.add_argument("target", type=Path, metavar="OUT", help="new bag directory")
 
     bench = sub.add_parser("bench", help="measure the speed of the headless loop (wall clock)")
     bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
@@ -61,11 +72,12 @@ def _parser() -> argparse.ArgumentParser:
 def _sim(args: argparse.Namespace) -> int:
     from . import experiment
 
-    if args.headless and args.processes:
-        print("rig sim: error: --processes needs the graph; drop --headless", file=sys.stderr)
+    if args.headless and (args.processes or args.record is not None):
+        print("rig sim: error: --processes and --record need the graph; drop --headless", file=sys.stderr)
         return EXIT_USAGE
     mode = "headless" if args.headless else args.mode
-    traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes)
+    traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes,
+                                       args.record)
     if args.json:
         print(json.dumps(experiment.json_safe(report)))
     else:
@@ -75,6 +87,20 @@ def _sim(args: argparse.Namespace) -> int:
         from . import plots
 
         print(f"plot: {plots.outputs(traj, args.plot).resolve()}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _bag(args: argparse.Namespace) -> int:
+    from rig_bag import reader
+
+    from . import baginfo
+
+    if args.bag_command == "info":
+        info = reader.read_info(args.bag)
+        print(json.dumps(baginfo.as_dict(info)) if args.json else baginfo.text(info))
+    elif args.bag_command == "recover":
+        info = reader.recover(args.source, args.target)
+        print(f"recovered {info.message_count} messages into {info.path}")
     return 0
 
 
@@ -107,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)  # clean up nodes and processes as on Ctrl-C
     args = _parser().parse_args(argv)
     try:
-        return {"sim": _sim, "bench": _bench}[args.command](args)
+        return {"sim": _sim, "bench": _bench, "bag": _bag}[args.command](args)
     except ValueError as error:
         print(f"rig: error: {error}", file=sys.stderr)
         return EXIT_USAGE

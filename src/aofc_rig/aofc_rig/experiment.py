@@ -9,9 +9,10 @@ from .scenarios import Scenario
 
 
 def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "headless",
-             processes: bool = False) -> tuple[closed_loop.Trajectory, dict[str, object]]:
+             processes: bool = False, record=None) -> tuple[closed_loop.Trajectory, dict[str, object]]:
     """The run, and its metrics with ``scenario``, ``mode``, ``duration_s`` and ``wall_s``
-    (graph runs add ``messages``, the count received per topic).
+    (graph runs add ``messages``, the count received per topic, and ``bag`` when ``record``
+    names a bag directory to record into).
 
     mode: "headless" (no ROS), "lockstep" or "realtime" (the node graph; ``processes`` runs
     the four nodes as four processes). wall_s is the time of the scenario's own run; the
@@ -24,8 +25,10 @@ def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "hea
     else:
         from . import graph
 
-        result = graph.run(scenario, mode, duration, processes)
+        result = graph.run(scenario, mode, duration, processes, record)
         traj, wall, extra = result.trajectory, result.wall_s, {"messages": result.counts}
+        if result.bag is not None:
+            extra["bag"] = str(result.bag.resolve())
     nominal = traj if scenario.nominal else closed_loop.run(scenario.nominal_counterpart(), duration)
     report: dict[str, object] = {"scenario": scenario.name, "mode": mode,
                                  "duration_s": len(traj) * scenario.controller.dt, "wall_s": wall}

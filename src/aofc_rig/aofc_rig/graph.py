@@ -168,18 +168,31 @@ class GraphRun:
     wall_s: float
     samples: int
     """Samples the plant published (lockstep: exactly the requested steps)."""
+    bag: Path | None = None
+    """The bag directory, when the run was recorded."""
 
 
-def run(scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False) -> GraphRun:
-    """Run the scenario through the node graph. Raises GraphError if the run cannot complete."""
+def run(scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
+        record: Path | None = None) -> GraphRun:
+    """Run the scenario through the node graph, recording every topic into the bag directory
+    ``record`` if given. Raises GraphError if the run cannot complete."""
     steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
     parameters = node_parameters(scenario, mode, steps)
-    parameters["pendulum_node"]["start_subscribers"] = 2  # the controller and the probe
+    # wait for the controller and the probe (and the recorder) before the first sample
+    parameters["pendulum_node"]["start_subscribers"] = 2 + (record is not None)
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     try:
-        return (_run_processes if processes else _run_in_process)(scenario, mode, steps, parameters)
+        recorder = _recorder(record, mode) if record is not None else None
+        try:
+            result = (_run_processes if processes else _run_in_process)(scenario, mode, steps, parameters,
+                                                                          recorder)
+        finally:
+            if recorder is not None:
+                recorder.destroy_node()  # finishes the bag
+        result.bag = None if recorder is None else Path(record)
+        return result
     finally:
         if owns_context:
             rclpy.try_shutdown()
@@ -206,7 +219,14 @@ def _wait(executor, probe: ProbeNode, plant_done, plant_error, steps: int, mode:
     return wall
 
 
-def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters) -> GraphRun:
+def _recorder(bag: Path, mode: str):
+    from rig_bag.recorder_node import RecorderNode
+
+    return RecorderNode(parameter_overrides=[Parameter("bag", value=str(bag)),
+                                             Parameter("use_sim_time", value=mode == "lockstep")])
+
+
+def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, recorder) -> GraphRun:
     from aofc_controller.aofc_node import AofcNode
     from pendulum_sim.actuator_node import ActuatorNode
     from pendulum_sim.pendulum_node import PendulumNode
@@ -218,6 +238,8 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters) -> Gr
     executor = make_executor()
     probe = ProbeNode()
     nodes: list[Node] = [probe]
+    if recorder is not None:
+        executor.add_node(recorder)
     try:
         # everything downstream first, the plant (which sends sample 0) last
         for cls, name in ((ReferenceNode, "reference_node"), (AofcNode, "aofc_node"),
@@ -236,14 +258,18 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters) -> Gr
         for node in nodes:
             executor.remove_node(node)
             node.destroy_node()
+        if recorder is not None:
+            executor.remove_node(recorder)
         executor.shutdown()
 
 
-def _run_processes(scenario: Scenario, mode: str, steps: int, parameters) -> GraphRun:
+def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, recorder) -> GraphRun:
     bindir = Path(sys.executable).parent
     executor = make_executor()
     probe = ProbeNode()
     executor.add_node(probe)
+    if recorder is not None:
+        executor.add_node(recorder)
     procs: dict[str, subprocess.Popen] = {}
     with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
         logs = {name: Path(tmp) / f"{name}.log" for name in NODES}
@@ -281,6 +307,8 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters) -> Gra
             _stop(procs)
             executor.remove_node(probe)
             probe.destroy_node()
+            if recorder is not None:
+                executor.remove_node(recorder)
             executor.shutdown()
 
 

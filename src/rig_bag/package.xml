@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>rig_bag</name>
+  <version>0.1.0</version>
+  <description>Recording the rig to rosbag2-compatible MCAP bags (ros2 profile, metadata.yaml version 9).</description>
+  <maintainer email="rig@example.com">AOFC rig developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rig_common</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-mcap</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

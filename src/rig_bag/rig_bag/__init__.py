@@ -1,0 +1,1 @@
+"""Recording the rig into rosbag2-compatible MCAP bags."""

@@ -1,0 +1,171 @@
+"""Reading, checking and recovering the bags that :mod:`rig_bag.bag` writes (and rosbag2's).
+
+Every problem is a :class:`BagError` with one line that names it: not a bag, no metadata,
+an unfinished or damaged MCAP, a profile other than ros2, a foreign encoding.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import yaml
+from mcap.reader import make_reader
+from mcap.records import Channel, Header, Message, Schema
+from mcap.stream_reader import StreamReader
+
+from .bag import METADATA_FILE, BagError, BagWriter, TopicInfo
+
+MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    name: str
+    type_name: str
+    count: int
+    qos_profiles: list
+    type_hash: str
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    path: Path
+    mcap: Path
+    start_ns: int
+    end_ns: int
+    topics: list[TopicSummary]
+
+    @property
+    def duration_s(self) -> float:
+        return (self.end_ns - self.start_ns) / 1e9
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.count for t in self.topics)
+
+
+def _mcap_path(path: Path) -> Path:
+    """The .mcap of a bag directory (from its metadata.yaml), or the file itself."""
+    if path.is_file():
+        return path
+    if not path.is_dir():
+        raise BagError(f"{path}: no such bag (neither a bag directory nor an .mcap file)")
+    meta = path / METADATA_FILE
+    if meta.is_file():
+        try:
+            files = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]["relative_file_paths"]
+        except (yaml.YAMLError, KeyError, TypeError) as error:
+            raise BagError(f"{meta}: not a rosbag2 metadata file ({type(error).__name__})") from None
+        if not files:
+            raise BagError(f"{meta}: lists no files")
+        return path / files[0]
+    found = sorted(path.glob("*.mcap"))
+    if not found:
+        raise BagError(f"{path}: no metadata.yaml and no .mcap file")
+    return found[0]
+
+
+def _check_header(mcap: Path) -> None:
+    with open(mcap, "rb") as f:
+        head = f.read(len(MAGIC))
+    if head != MAGIC:
+        raise BagError(f"{mcap}: not an MCAP file (bad magic bytes)")
+
+
+def read_info(path: Path) -> BagInfo:
+    """The bag's topics, counts and time span, from the MCAP summary; BagError if it is not a
+    complete ros2 MCAP bag."""
+    path = Path(path)
+    mcap = _mcap_path(path)
+    if not mcap.is_file():
+        raise BagError(f"{mcap}: listed in metadata.yaml but missing")
+    _check_header(mcap)
+    try:
+        with open(mcap, "rb") as f:
+            reader = make_reader(f, validate_crcs=True)
+            header = reader.get_header()
+            summary = reader.get_summary()
+            if header.profile == "ros2" and summary is not None:
+                for _ in reader.iter_messages():  # every chunk read once: its CRC catches damage
+                    pass
+    except Exception as error:  # a damaged file can fail the parser anywhere
+        raise BagError(f"{mcap}: damaged MCAP ({type(error).__name__}); try `rig bag recover`") from None
+    if header.profile != "ros2":
+        raise BagError(f"{mcap}: MCAP profile {header.profile!r}, not a ROS 2 bag (profile 'ros2')")
+    if summary is None or summary.statistics is None:
+        raise BagError(f"{mcap}: unfinished MCAP (no summary); run `rig bag recover {path} NEW_BAG`")
+    topics = []
+    for channel in summary.channels.values():
+        schema = summary.schemas.get(channel.schema_id)
+        if channel.message_encoding != "cdr" or schema is None or schema.encoding != "ros2msg":
+            raise BagError(f"{mcap}: channel {channel.topic} is not ROS 2 CDR with a ros2msg schema")
+        try:
+            qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", "[]")) or []
+        except yaml.YAMLError:
+            raise BagError(f"{mcap}: channel {channel.topic} has unreadable offered_qos_profiles") from None
+        topics.append(TopicSummary(channel.topic, schema.name,
+                                   summary.statistics.channel_message_counts.get(channel.id, 0), qos,
+                                   channel.metadata.get("topic_type_hash", "")))
+    stats = summary.statistics
+    return BagInfo(path, mcap, stats.message_start_time, stats.message_end_time, topics)
+
+
+def iter_messages(path: Path, topics: list[str] | None = None) -> Iterator[tuple[Channel, Schema, Message]]:
+    """(channel, schema, message) in log-time order, after :func:`read_info`'s checks."""
+    info = read_info(path)
+    with open(info.mcap, "rb") as f:
+        try:
+            for schema, channel, message in make_reader(f).iter_messages(topics=topics, log_time_order=True):
+                yield channel, schema, message
+        except Exception as error:  # a damaged file can fail the parser anywhere
+            raise BagError(f"{info.mcap}: damaged MCAP ({type(error).__name__}); try `rig bag recover`") from None
+
+
+def recover(source: Path, target: Path) -> BagInfo:
+    """Rebuild a complete, indexed bag at ``target`` from what an interrupted recording left:
+    every whole record up to the first damaged or missing byte."""
+    source, target = Path(source), Path(target)
+    mcap = _mcap_path(source)
+    if not mcap.is_file():
+        raise BagError(f"{mcap}: missing")
+    if target.resolve() == source.resolve() or target.resolve() == mcap.resolve():
+        raise BagError("recover writes a new bag: OUT must differ from IN")
+    _check_header(mcap)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    messages: list[Message] = []
+    with open(mcap, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False, validate_crcs=True).records:
+                if isinstance(record, Header) and record.profile != "ros2":
+                    raise BagError(f"{mcap}: MCAP profile {record.profile!r}, not a ROS 2 bag (profile 'ros2')")
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+        except BagError:
+            raise
+        except Exception:  # the first damaged or missing byte: the end of what survived
+            pass
+    if not channels:
+        raise BagError(f"{mcap}: nothing recoverable (no channel records)")
+    infos = {}
+    for cid, channel in channels.items():
+        schema = schemas.get(channel.schema_id)
+        if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
+            raise BagError(f"{mcap}: channel {channel.topic} is not ROS 2 CDR with a ros2msg schema")
+        try:
+            qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", "[]")) or []
+        except yaml.YAMLError:
+            raise BagError(f"{mcap}: channel {channel.topic} has unreadable offered_qos_profiles") from None
+        infos[cid] = TopicInfo(channel.topic, schema.name, schema.data.decode(), tuple(qos),
+                               channel.metadata.get("topic_type_hash", ""))
+    writer = BagWriter(target, list(infos.values()))
+    for message in sorted(messages, key=lambda m: m.log_time):
+        if message.channel_id in infos:
+            writer.write(infos[message.channel_id].name, message.data, message.log_time, message.publish_time)
+    writer.close()
+    return read_info(target)

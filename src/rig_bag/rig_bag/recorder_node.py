@@ -1,0 +1,108 @@
+"""recorder_node: records the rig's topics, serialized as they arrive, into a bag directory.
+
+log time = the recorder's receive time (its ROS clock: simulated time when use_sim_time is
+set), publish time = the message's own stamp (the header stamp, or the time of a /clock
+message). The open chunk is flushed every ``flush_period_s``, so that a killed recorder loses
+at most that much; SIGINT/SIGTERM finish the file and write metadata.yaml.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+from rclpy.node import Node
+
+from rig_common import topics
+from rig_common.parameters import DataclassParameters, ParameterError, Spec
+from rig_common.runtime import main as node_main, steady_clock
+
+from .bag import BagError, BagWriter, TopicInfo
+
+RECORDED = (topics.ENCODERS, topics.REFERENCE, topics.COMMAND, topics.APPLIED, topics.INTERNALS_TOPIC,
+            topics.GROUND_TRUTH_TOPIC, topics.CLOCK, topics.DIAGNOSTICS)
+"""Every topic of the rig; the first field of each type is a builtin_interfaces/Time stamp."""
+_STAMP = struct.Struct("<iI")
+
+
+def type_name(msg_type: type) -> str:
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
+def source_time_ns(data: bytes) -> int:
+    """The stamp at the start of every recorded type (Header.stamp, or Clock.clock) [ns]."""
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+@dataclass(frozen=True)
+class RecorderOptions:
+    """bag: directory to create (must not exist or be empty); required.
+    topics: comma-separated names of the rig topics to record (empty: all).
+    flush_period_s: wall time between chunk flushes (the most a SIGKILL can lose)."""
+
+    bag: str = ""
+    topics: str = ""
+    flush_period_s: float = 0.5
+
+    @property
+    def topic_names(self) -> list[str]:
+        return [t.strip() for t in self.topics.split(",") if t.strip()]
+
+    def __post_init__(self) -> None:
+        known = {t.name for t in RECORDED}
+        unknown = [t for t in self.topic_names if t not in known]
+        if unknown:
+            raise ValueError(f"topics: not rig topics: {unknown}; choose from {sorted(known)}")
+        if not (math.isfinite(self.flush_period_s) and 0.0 < self.flush_period_s <= 1.0):
+            raise ValueError(f"flush_period_s must be in (0, 1] s, got {self.flush_period_s!r}")
+
+
+RECORDER_SPECS = {
+    "bag": Spec("bag directory to create", read_only=True),
+    "topics": Spec("comma-separated rig topics to record (empty: all)", read_only=True),
+    "flush_period_s": Spec("wall time between chunk flushes [s]: the most a SIGKILL can lose", 0.0, 1.0, True),
+}
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("recorder_node", **kwargs)
+        self._options = DataclassParameters(self, RecorderOptions(), RECORDER_SPECS).value
+        if not self._options.bag:
+            raise ParameterError("bag: name the directory to record into, e.g. -p bag:=bags/run1")
+        names = self._options.topic_names
+        chosen = [t for t in RECORDED if not names or t.name in names]
+        infos = [TopicInfo.of(self.resolve_topic_name(t.name), type_name(t.msg_type), t.qos) for t in chosen]
+        try:
+            self._bag = BagWriter(Path(self._options.bag), infos)
+        except (BagError, OSError) as error:
+            raise ParameterError(f"bag: {error}") from None
+        self._closed = False
+        for topic, info in zip(chosen, infos):
+            self.create_subscription(topic.msg_type, topic.name, self._writer(info.name), topics.RECORDER_QOS,
+                                     raw=True)
+        self.create_timer(self._options.flush_period_s, self._bag.flush, clock=steady_clock())
+
+    def _writer(self, name: str):
+        write, clock = self._bag.write, self.get_clock()
+
+        def record(data: bytes) -> None:
+            write(name, data, clock.now().nanoseconds, source_time_ns(data))
+        return record
+
+    def counts(self) -> dict[str, int]:
+        return self._bag.counts()
+
+    def close(self) -> Path:
+        """Finish the bag (idempotent); returns its directory."""
+        return self._bag.close()
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return node_main("recorder_node", RecorderNode, args)

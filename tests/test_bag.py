@@ -1,0 +1,224 @@
+"""Recording: MCAP bags in the ros2 profile that rosbag2 and other tools read, metadata.yaml
+that agrees with them, crash safety and recovery, and bad input to every `rig bag` command."""
+import hashlib
+import importlib
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap.writer import Writer
+from rclpy.serialization import deserialize_message
+
+from aofc_rig import cli, graph, scenarios
+from rig_bag import definitions, reader
+from rig_bag.recorder_node import RECORDED
+
+BIN = Path(sys.executable).parent
+
+
+def message_class(type_name: str):
+    package, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    bag = tmp_path_factory.mktemp("bags") / "lockstep_2s"
+    run = graph.run(scenarios.get("proposed"), "lockstep", 2.0, record=bag)
+    return run, bag
+
+
+def test_recorded_bag_is_a_ros2_mcap_with_full_schemas_and_channel_metadata(recorded):
+    run, bag = recorded
+    mcap = bag / f"{bag.name}_0.mcap"
+    with open(mcap, "rb") as f:
+        r = make_reader(f)
+        assert r.get_header().profile == "ros2"
+        summary = r.get_summary()
+        assert summary.chunk_indexes and summary.statistics.message_count == 14000
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert set(schemas) == {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
+                                "diagnostic_msgs/msg/DiagnosticArray"}
+        joint = schemas["sensor_msgs/msg/JointState"].data.decode()
+        assert all(s.encoding == "ros2msg" for s in schemas.values())
+        assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in joint
+        assert "\n" + "=" * 80 + "\nMSG: builtin_interfaces/Time\n" in joint
+        assert joint.index("MSG: std_msgs/Header") < joint.index("MSG: builtin_interfaces/Time")
+        assert joint.startswith((Path(sys.prefix) / "share/sensor_msgs/msg/JointState.msg").read_text())
+        for channel in summary.channels.values():
+            assert channel.message_encoding == "cdr"
+            assert set(channel.metadata) == {"offered_qos_profiles", "topic_type_hash"}
+            profiles = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+            assert profiles[0]["reliability"] == "reliable" and profiles[0]["durability"] == "volatile"
+            type_name = summary.schemas[channel.schema_id].name
+            assert channel.metadata["topic_type_hash"] == definitions.type_hash(type_name)
+            assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+
+
+def test_every_message_decodes_and_counts_match_what_was_published(recorded):
+    run, bag = recorded
+    counts: dict[str, int] = {}
+    last_log = -1
+    with open(bag / f"{bag.name}_0.mcap", "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():  # file order
+            deserialize_message(message.data, message_class(schema.name))
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            assert message.log_time >= last_log, "log times go backwards"
+            last_log = message.log_time
+    for topic, published in run.counts.items():
+        assert counts["/" + topic] == published == 2000, topic
+    assert counts["/clock"] == 2000 and "/diagnostics" not in counts  # no watchdog in lockstep
+
+
+def test_metadata_yaml_agrees_with_the_file(recorded):
+    _, bag = recorded
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    info = reader.read_info(bag)
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap" and meta["ros_distro"] == "jazzy"
+    assert meta["relative_file_paths"] == [info.mcap.name] == [meta["files"][0]["path"]]
+    assert meta["message_count"] == info.message_count == meta["files"][0]["message_count"]
+    assert meta["starting_time"]["nanoseconds_since_epoch"] == info.start_ns
+    assert meta["duration"]["nanoseconds"] == info.end_ns - info.start_ns
+    listed = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert set(listed) == {t.name for t in info.topics} == {"/" + t.name.lstrip("/") for t in RECORDED}
+    for topic in info.topics:
+        entry = listed[topic.name]
+        md = entry["topic_metadata"]
+        assert entry["message_count"] == topic.count
+        assert md["type"] == topic.type_name and md["serialization_format"] == "cdr"
+        assert md["offered_qos_profiles"] == topic.qos_profiles  # a list in version 9, the same as the channel's
+        assert md["type_description_hash"] == topic.type_hash
+
+
+def test_rig_bag_info_prints_topics_counts_rates_and_qos(recorded, capsys):
+    _, bag = recorded
+    assert cli.main(["bag", "info", str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "/encoders" in out and "sensor_msgs/msg/JointState" in out and "2000 msgs" in out
+    assert "reliable, keep_last 10, volatile" in out and "duration:  1.999 s" in out
+
+
+def wait_for(condition, timeout_s=30.0):
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.02)
+
+
+def start_recording(tmp_path, name):
+    bag = tmp_path / name
+    rig = subprocess.Popen([str(BIN / "rig"), "sim", "--mode", "realtime", "--duration", "30"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    recorder = subprocess.Popen([str(BIN / "recorder_node"), "--ros-args", "-p", f"bag:={bag}"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    mcap = bag / f"{name}_0.mcap"
+    wait_for(lambda: mcap.exists() and mcap.stat().st_size > 200_000)  # past the first flushes
+    return rig, recorder, bag
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_or_sigterm_leaves_a_complete_valid_bag(tmp_path, sig):
+    rig, recorder, bag = start_recording(tmp_path, f"stopped_{sig.name}")
+    try:
+        recorder.send_signal(sig)
+        assert recorder.wait(timeout=30) == 0, recorder.stderr.read()
+    finally:
+        rig.send_signal(signal.SIGINT)
+        rig.wait(timeout=30)
+    info = reader.read_info(bag)
+    assert info.message_count > 0
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["message_count"] == info.message_count
+
+
+def test_sigkill_loses_at_most_the_last_second_and_recover_rebuilds_the_bag(tmp_path):
+    rig, recorder, bag = start_recording(tmp_path, "killed")
+    try:
+        time.sleep(1.5)  # keep recording for a while: the loss is measured against this moment
+        killed_at = time.time_ns()
+        recorder.kill()
+        recorder.wait(timeout=30)
+    finally:
+        rig.send_signal(signal.SIGINT)
+        rig.wait(timeout=30)
+    with pytest.raises(reader.BagError, match="recover"):
+        reader.read_info(bag)  # no footer: refused until recovered
+    out = tmp_path / "recovered"
+    info = reader.recover(bag, out)
+    assert (out / "metadata.yaml").is_file()
+    encoders = next(t for t in info.topics if t.name == "/encoders")
+    assert encoders.count > 500
+    assert killed_at - info.end_ns <= 1_000_000_000, "more than the last second was lost"
+
+
+# -- bad input: a corpus of broken bags, every command, one line and a non-zero exit
+
+def foreign_mcap(path: Path) -> None:
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="test")
+        schema = w.register_schema(name="Point", encoding="jsonschema", data=b"{}")
+        channel = w.register_channel(topic="/p", message_encoding="json", schema_id=schema)
+        w.add_message(channel, log_time=1, data=b"{}", publish_time=1)
+        w.finish()
+
+
+def corpus(recorded_bag: Path, where: Path) -> list[Path]:
+    source = (recorded_bag / f"{recorded_bag.name}_0.mcap").read_bytes()
+    rng = random.Random(7)
+    items = {"empty.mcap": b"", "random.mcap": bytes(rng.randrange(256) for _ in range(5000)),
+             "magic_only.mcap": source[:8]}
+    for cut in (9, 100, 4096, len(source) // 3, len(source) - 100, len(source) - 1):
+        items[f"truncated_{cut}.mcap"] = source[:cut]
+    for i in range(4):
+        flipped = bytearray(source)
+        for _ in range(20):
+            flipped[rng.randrange(8, len(flipped))] ^= 0xFF
+        items[f"flipped_{i}.mcap"] = bytes(flipped)
+    wrong = bytearray(source)
+    index = wrong.find(b"ros2")
+    wrong[index:index + 4] = b"ros1"
+    items["wrong_profile.mcap"] = bytes(wrong)
+    paths = []
+    for name, data in items.items():
+        (where / name).write_bytes(data)
+        paths.append(where / name)
+    foreign_mcap(where / "foreign.mcap")
+    paths.append(where / "foreign.mcap")
+    (where / "no_such_dir").mkdir()
+    paths.append(where / "no_such_dir")
+    return paths
+
+
+def test_bad_bags_get_one_line_and_a_non_zero_exit_and_stay_untouched(recorded, tmp_path, capsys):
+    _, bag = recorded
+    for path in corpus(bag, tmp_path):
+        before = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+        for args in (["bag", "info", str(path)], ["bag", "recover", str(path), str(tmp_path / f"out_{path.name}")]):
+            code = cli.main(args)
+            out, err = capsys.readouterr()
+            if code == 0:  # only a recoverable truncation or flip may succeed, and then only recover
+                assert args[1] == "recover", (path.name, out)
+                reader.read_info(tmp_path / f"out_{path.name}")  # and what it wrote is a valid bag
+                continue
+            assert code == 2, (path.name, args, err)
+            assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, (path.name, err)
+        if before is not None:
+            assert hashlib.sha256(path.read_bytes()).hexdigest() == before, f"{path.name} was modified"
+
+
+def test_recording_needs_a_new_directory(recorded):
+    _, bag = recorded
+    out = subprocess.run([str(BIN / "recorder_node"), "--ros-args", "-p", f"bag:={bag}"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "not empty" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    out = subprocess.run([str(BIN / "recorder_node")], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "bag" in out.stderr
