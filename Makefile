@@ -18,8 +18,11 @@ $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 # The demo runs the graph on this host only (LOCALHOST discovery), so that it neither sees nor
 # disturbs other ROS 2 graphs on the network.
 demo: $(STAMP)
+	$(eval BAG := bags/demo-$(shell date +%Y%m%d-%H%M%S))
 	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(BIN)/rig sim --mode lockstep --scenario proposed \
-		--plot $(DEMO_DIR)/proposed.png
+		--plot $(DEMO_DIR)/proposed.png --record $(BAG)
+	@echo "bag: $(BAG)"
+	$(BIN)/rig bag info $(BAG)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

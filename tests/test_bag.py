@@ -129,7 +129,8 @@ def test_sigint_or_sigterm_leaves_a_complete_valid_bag(tmp_path, sig):
     rig, recorder, bag = start_recording(tmp_path, f"stopped_{sig.name}")
     try:
         recorder.send_signal(sig)
-        assert recorder.wait(timeout=30) == 0, recorder.stderr.read()
+        code = recorder.wait(timeout=30)
+        assert code == 0, f"recorder exit {code}: {recorder.stderr.read()}"
     finally:
         rig.send_signal(signal.SIGINT)
         rig.wait(timeout=30)
@@ -202,7 +203,8 @@ def test_bad_bags_get_one_line_and_a_non_zero_exit_and_stay_untouched(recorded, 
     _, bag = recorded
     for path in corpus(bag, tmp_path):
         before = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
-        for args in (["bag", "info", str(path)], ["bag", "recover", str(path), str(tmp_path / f"out_{path.name}")]):
+        for args in (["bag", "info", str(path)], ["bag", "recover", str(path), str(tmp_path / f"out_{path.name}")],
+                     ["bag", "play", str(path), "--rate", "1000"], ["bag", "replay-controller", str(path)]):
             code = cli.main(args)
             out, err = capsys.readouterr()
             if code == 0:  # only a recoverable truncation or flip may succeed, and then only recover
@@ -222,3 +224,36 @@ def test_recording_needs_a_new_directory(recorded):
     assert out.returncode == 2 and "not empty" in out.stderr and len(out.stderr.strip().splitlines()) == 1
     out = subprocess.run([str(BIN / "recorder_node")], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "bag" in out.stderr
+
+
+def test_playing_the_recorded_reference_into_a_fresh_graph_reproduces_the_run(recorded):
+    run, bag = recorded
+    player = subprocess.Popen([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/reference",
+                               "--wait-subscribers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        again = graph.run(scenarios.get("proposed"), "lockstep", 2.0, with_reference=False)
+        out, err = player.communicate(timeout=60)
+    finally:
+        if player.poll() is None:
+            player.kill()
+            player.wait()
+    assert player.returncode == 0 and "published 2000 messages" in out, err
+    for column in run.trajectory.data:
+        assert (again.trajectory[column] == run.trajectory[column]).all(), column
+
+
+def test_replay_controller_reports_identical_commands_and_summarises_differences(recorded, tmp_path, capsys):
+    _, bag = recorded
+    assert cli.main(["bag", "replay-controller", str(bag)]) == 0
+    assert capsys.readouterr().out.strip() == "identical: 2000 commands"
+    params = tmp_path / "no_nn.yaml"
+    params.write_text("aofc_node:\n  ros__parameters:\n    use_nn: false\n    mode: lockstep\n")
+    assert cli.main(["bag", "replay-controller", str(bag), "--params", str(params), "--json"]) == 1
+    import json
+
+    result = json.loads(capsys.readouterr().out)
+    assert result["compared"] == 2000 and 0 < result["differing"] <= 2000 and result["max_abs_du"] > 0.01
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("aofc_node:\n  ros__parameters:\n    gamma_m: -1.0\n")
+    assert cli.main(["bag", "replay-controller", str(bag), "--params", str(bad)]) == 2
+    assert "gamma_m" in capsys.readouterr().err

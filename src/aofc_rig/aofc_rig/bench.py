@@ -79,6 +79,7 @@ def graph_figures(duration: float = 20.0, realtime_duration: float = 60.0) -> di
             os.environ.pop(runtime.EXECUTOR_ENV, None)
         else:
             os.environ[runtime.EXECUTOR_ENV] = previous
+    figures["recording_realtime_one_process"] = recording_loss(realtime_duration)
     run = graph.run(scenario, "realtime", realtime_duration, processes=True)
     latency_us = run.latency_ns / 1e3
     figures["realtime_four_processes"] = {
@@ -88,3 +89,20 @@ def graph_figures(duration: float = 20.0, realtime_duration: float = 60.0) -> di
         "latency_p99_us": float(np.percentile(latency_us, 99)) if len(latency_us) else None,
     }
     return figures
+
+
+def recording_loss(duration: float = 60.0) -> dict[str, object]:
+    """Record a realtime run and compare each topic's count in the bag with what its publisher sent."""
+    import tempfile
+    from pathlib import Path
+
+    from rig_bag import reader
+
+    from . import graph
+
+    with tempfile.TemporaryDirectory(prefix="rig_bench_") as tmp:
+        run = graph.run(scenarios.get("proposed"), "realtime", duration, record=Path(tmp) / "bag")
+        in_bag = {t.name.lstrip("/"): t.count for t in reader.read_info(run.bag).topics}
+    return {"duration_s": duration, "published": sum(run.published.values()),
+            "recorded": sum(in_bag[name] for name in run.published),
+            "lost": {name: sent - in_bag[name] for name, sent in run.published.items() if sent != in_bag[name]}}

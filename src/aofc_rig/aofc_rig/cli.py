@@ -59,6 +59,21 @@ def _parser() -> argparse.ArgumentParser:
     recover = bag_sub.add_parser("recover", help="rebuild a valid, indexed bag from an interrupted recording")
     recover.add_argument("source", type=Path, metavar="IN")
     recover.add_argument("target", type=Path, metavar="OUT", help="new bag directory")
+    play = bag_sub.add_parser("play", help="republish a bag's messages with their recorded timing and QoS")
+    play.add_argument("bag", type=Path, metavar="BAG")
+    play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    play.add_argument("--topics", nargs="+", default=[], metavar="T", help="play only these topics")
+    play.add_argument("--clock", action="store_true", help="publish /clock from the recorded log times")
+    play.add_argument("--loop", action="store_true", help="play again and again until interrupted")
+    play.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name")
+    play.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+                      help="start once every played topic has N subscribers (default 0: at once)")
+    replay = bag_sub.add_parser("replay-controller",
+                                help="run a fresh controller on a bag's samples and compare its commands")
+    replay.add_argument("bag", type=Path, metavar="BAG")
+    replay.add_argument("--params", type=Path, default=None, metavar="FILE",
+                        help="aofc_node parameter file (default: the controller's defaults)")
+    replay.add_argument("--json", action="store_true", help="print the comparison as JSON")
 
     bench = sub.add_parser("bench", help="measure the speed of the headless loop (wall clock)")
     bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
@@ -101,6 +116,25 @@ def _bag(args: argparse.Namespace) -> int:
     elif args.bag_command == "recover":
         info = reader.recover(args.source, args.target)
         print(f"recovered {info.message_count} messages into {info.path}")
+    elif args.bag_command == "play":
+        from rig_bag import player
+
+        options = player.PlayOptions(args.rate, tuple(args.topics), args.clock, args.loop, tuple(args.remap),
+                                     args.wait_subscribers)
+        print(f"published {player.play(args.bag, options)} messages")
+    elif args.bag_command == "replay-controller":
+        from . import replay
+
+        result = replay.replay(args.bag, replay.params_from_file(args.params))
+        if args.json:
+            print(json.dumps(result))
+        elif result["identical"]:
+            print(f"identical: {result['compared']} commands")
+        else:
+            print(f"different: {result['differing']} of {result['compared']} commands; max |du| "
+                  f"{result['max_abs_du']:.6g} V, rms {result['rms_du']:.6g} V, first at t = "
+                  f"{result['first_difference_s']} s")
+        return 0 if result["identical"] else 1
     return 0
 
 

@@ -170,16 +170,21 @@ class GraphRun:
     """Samples the plant published (lockstep: exactly the requested steps)."""
     bag: Path | None = None
     """The bag directory, when the run was recorded."""
+    published: dict[str, int] = field(default_factory=dict)
+    """Messages each loop topic's publisher sent (one-process runs only)."""
 
 
 def run(scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
-        record: Path | None = None) -> GraphRun:
+        record: Path | None = None, with_reference: bool = True) -> GraphRun:
     """Run the scenario through the node graph, recording every topic into the bag directory
-    ``record`` if given. Raises GraphError if the run cannot complete."""
+    ``record`` if given. ``with_reference=False`` leaves the reference to someone else (a bag
+    being played, say). Raises GraphError if the run cannot complete."""
     steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
     parameters = node_parameters(scenario, mode, steps)
     # wait for the controller and the probe (and the recorder) before the first sample
     parameters["pendulum_node"]["start_subscribers"] = 2 + (record is not None)
+    if not with_reference:
+        del parameters["reference_node"]
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
@@ -244,7 +249,8 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, recor
         # everything downstream first, the plant (which sends sample 0) last
         for cls, name in ((ReferenceNode, "reference_node"), (AofcNode, "aofc_node"),
                           (ActuatorNode, "actuator_node"), (PendulumNode, "pendulum_node")):
-            nodes.append(cls(parameter_overrides=overrides(name)))
+            if name in parameters:
+                nodes.append(cls(parameter_overrides=overrides(name)))
         for node in nodes:
             executor.add_node(node)
         plant = nodes[-1]
@@ -252,8 +258,10 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, recor
         executor.spin_until_future_complete(plant.done, budget)  # no Python loop per message
         wall = _wait(executor, probe, plant.finished, lambda: plant.error, steps, mode, budget, start)
         data = probe.decode()
+        published = {w.topic: w.count for node in nodes[1:] for w in vars(node).values()
+                     if isinstance(w, messages.JointStateWriter)}
         return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(),
-                        probe.latencies(mode, data), wall, plant.counts["samples"])
+                        probe.latencies(mode, data), wall, plant.counts["samples"], published=published)
     finally:
         for node in nodes:
             executor.remove_node(node)
@@ -292,9 +300,11 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, record
 
         try:
             for name in NODES[1:]:
-                procs[name] = launch(name)
+                if name in parameters:
+                    procs[name] = launch(name)
+            downstream = [t for t in DOWNSTREAM if t != topics.REFERENCE.name or "reference_node" in parameters]
             # the plant last, once the probe hears the others
-            if not spin_until(executor, lambda: probe.connected(DOWNSTREAM) or failure() is not None,
+            if not spin_until(executor, lambda: probe.connected(downstream) or failure() is not None,
                               STARTUP_TIMEOUT_S) or failure() is not None:
                 raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
             plant = procs["pendulum_node"] = launch("pendulum_node")

@@ -23,9 +23,13 @@ class JointStateWriter:
     def __init__(self, node, topic, names: tuple[str, ...], field: str) -> None:
         self._pub = node.create_publisher(topic.msg_type, topic.name, topic.qos)
         self._layout = JointStateLayout(names, field)
+        self.topic = topic.name
+        self.count = 0
+        """Messages published so far."""
 
     def publish(self, ns: int, values) -> None:
         self._pub.publish(self._layout.encode(ns, values))
+        self.count += 1
 
     def subscribers(self) -> int:
         """Matched subscriptions."""

@@ -11,6 +11,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -19,6 +20,8 @@ from .parameters import ParameterError, Spec
 MODES = ("lockstep", "realtime")
 SPIN_PERIOD_S = 0.1
 """spin_once timeout: how often a spinning process checks whether it should stop."""
+ACK_TIMEOUT_S = 1.0
+"""How long a node that finished waits for its readers to acknowledge its last messages."""
 
 
 @dataclass(frozen=True)
@@ -92,6 +95,9 @@ def main(name: str, factory: Callable[[], Node], args: list[str] | None = None) 
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         code = getattr(node, "exit_code", lambda: 0)()
+        if rclpy.ok():  # finished on its own: let reliable readers take the last messages first
+            for publisher in node.publishers:
+                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         executor.remove_node(node)
         node.destroy_node()
         return code

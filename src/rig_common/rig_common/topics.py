@@ -14,16 +14,16 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-"""The 1-kHz loop: reliable (lockstep loses nothing), keep the last 10, volatile."""
+"""The 1-kHz loop: reliable, volatile, and a history of a second (1000 samples): a reader
+that falls behind for a moment (a scheduling hiccup, a burst from a bag player) catches up
+instead of losing samples, which a depth of 10 did, measurably."""
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 """/clock: reliable depth 1, as simulators publish it (rclpy's TimeSource reads it best-effort)."""
-RECORDER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-"""What a recorder subscribes with: compatible with SAMPLE_QOS, and a second of the loop's
-history, so that a reader that falls behind for a moment loses nothing."""
+RECORDER_QOS = SAMPLE_QOS
+"""What a recorder subscribes with: compatible with every publisher of the rig."""
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
 

@@ -1,0 +1,130 @@
+"""`rig bag play`: republish a bag's raw messages with their recorded timing and QoS."""
+from __future__ import annotations
+
+import importlib
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from rig_common.messages import time_msg
+
+from .bag import BagError
+from .reader import BagInfo, iter_messages, read_info
+
+WAIT_TIMEOUT_S = 30.0
+"""How long --wait-subscribers waits before giving up."""
+ACK_TIMEOUT_S = 5.0
+"""How long the end of playback waits for reliable readers to acknowledge the last messages."""
+
+
+def message_class(type_name: str) -> type:
+    package, _, name = type_name.partition("/msg/")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError):
+        raise BagError(f"message type {type_name} is not installed here") from None
+
+
+def qos_from(profiles: list) -> QoSProfile:
+    """The recorded offered QoS (first profile), as a publisher QoS; rosbag2's default
+    (reliable, volatile, keep_last 10) where it says nothing usable."""
+    p = profiles[0] if profiles else {}
+    depth = max(p.get("depth") or 0, 1000)  # a deep history absorbs bursts of the sleep-paced loop
+    reliability = {"best_effort": ReliabilityPolicy.BEST_EFFORT}.get(p.get("reliability"), ReliabilityPolicy.RELIABLE)
+    durability = {"transient_local": DurabilityPolicy.TRANSIENT_LOCAL}.get(p.get("durability"),
+                                                                           DurabilityPolicy.VOLATILE)
+    history = HistoryPolicy.KEEP_ALL if p.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST
+    return QoSProfile(history=history, depth=depth, reliability=reliability, durability=durability)
+
+
+def parse_remaps(remaps: list[str]) -> dict[str, str]:
+    out = {}
+    for remap in remaps:
+        source, sep, target = remap.partition(":=")
+        if not sep or not source or not target:
+            raise BagError(f"--remap {remap!r}: expected FROM:=TO")
+        out[source if source.startswith("/") else "/" + source] = target
+    return out
+
+
+@dataclass(frozen=True)
+class PlayOptions:
+    rate: float = 1.0
+    topics: tuple[str, ...] = ()
+    clock: bool = False
+    loop: bool = False
+    remaps: tuple[str, ...] = ()
+    wait_subscribers: int = 0
+
+    def __post_init__(self) -> None:
+        if not (self.rate > 0.0 and self.rate < float("inf")):
+            raise BagError(f"--rate must be a finite number > 0, got {self.rate!r}")
+        if self.wait_subscribers < 0:
+            raise BagError(f"--wait-subscribers must be >= 0, got {self.wait_subscribers!r}")
+
+
+def play(bag: Path, options: PlayOptions) -> int:
+    """Play the bag once (or until interrupted with --loop); returns the messages published.
+    With ``clock``, /clock is published from the log times (and a recorded /clock is not played)."""
+    info = read_info(bag)
+    wanted = [t for t in _select(info, options.topics) if not (options.clock and t.name == "/clock")]
+    remaps = parse_remaps(list(options.remaps))
+    rclpy.init(args=[])
+    node = Node("rig_bag_player")
+    try:
+        publishers = {t.name: node.create_publisher(message_class(t.type_name), remaps.get(t.name, t.name),
+                                                    qos_from(t.qos_profiles)) for t in wanted}
+        clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=1)) if options.clock else None
+        _wait_for(publishers, options.wait_subscribers)
+        published = 0
+        while True:
+            published += _play_once(info, publishers, clock, options.rate)
+            if not options.loop:
+                for publisher in publishers.values():  # the last messages reach their readers before we go
+                    publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+                return published
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _select(info: BagInfo, topics: tuple[str, ...]):
+    names = {t if t.startswith("/") else "/" + t for t in topics}
+    unknown = names - {t.name for t in info.topics}
+    if unknown:
+        raise BagError(f"--topics: not in the bag: {sorted(unknown)}; it has {[t.name for t in info.topics]}")
+    return [t for t in info.topics if not names or t.name in names]
+
+
+def _wait_for(publishers: dict, count: int) -> None:
+    deadline = time.monotonic() + WAIT_TIMEOUT_S
+    while count and any(p.get_subscription_count() < count for p in publishers.values()):
+        if time.monotonic() > deadline:
+            raise BagError(f"--wait-subscribers {count}: not every topic had {count} subscribers "
+                           f"within {WAIT_TIMEOUT_S:.0f} s")
+        time.sleep(0.01)
+
+
+def _play_once(info: BagInfo, publishers: dict, clock, rate: float) -> int:
+    start_wall = time.monotonic()
+    first = None
+    published = 0
+    for channel, _, message in iter_messages(info.path, topics=list(publishers)):
+        if first is None:
+            first = message.log_time
+        due = start_wall + (message.log_time - first) / 1e9 / rate
+        delay = due - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        if clock is not None:
+            clock.publish(Clock(clock=time_msg(message.log_time)))
+        publishers[channel.topic].publish(message.data)
+        published += 1
+    return published
+
