@@ -257,3 +257,34 @@ def test_replay_controller_reports_identical_commands_and_summarises_differences
     bad.write_text("aofc_node:\n  ros__parameters:\n    gamma_m: -1.0\n")
     assert cli.main(["bag", "replay-controller", str(bag), "--params", str(bad)]) == 2
     assert "gamma_m" in capsys.readouterr().err
+
+
+def test_play_remaps_topics_and_publishes_the_clock(recorded, ros):
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from rig_common import runtime, topics
+
+    _, bag = recorded
+    node = Node("play_listener")
+    got, clocks = [], []
+    node.create_subscription(JointState, "/replayed", got.append, topics.SAMPLE_QOS, raw=True)
+    node.create_subscription(Clock, "/clock", clocks.append, topics.SAMPLE_QOS, raw=True)
+    executor = runtime.make_executor()
+    executor.add_node(node)
+    player = subprocess.Popen([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/motor/applied",
+                               "--remap", "/motor/applied:=/replayed", "--clock", "--rate", "4",
+                               "--wait-subscribers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert runtime.spin_until(executor, lambda: len(got) == 2000 and len(clocks) == 2000, 60.0), \
+            (len(got), len(clocks))
+        player.communicate(timeout=30)
+        assert player.returncode == 0
+    finally:
+        if player.poll() is None:
+            player.kill()
+            player.wait()
+        executor.remove_node(node)
+        node.destroy_node()
+        executor.shutdown()

@@ -81,7 +81,7 @@ def play(bag: Path, options: PlayOptions) -> int:
         publishers = {t.name: node.create_publisher(message_class(t.type_name), remaps.get(t.name, t.name),
                                                     qos_from(t.qos_profiles)) for t in wanted}
         clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=1)) if options.clock else None
-        _wait_for(publishers, options.wait_subscribers)
+        _wait_for({**publishers, "/clock": clock} if clock else publishers, options.wait_subscribers)
         published = 0
         while True:
             published += _play_once(info, publishers, clock, options.rate)
