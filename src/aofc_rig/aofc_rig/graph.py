@@ -183,6 +183,7 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     parameters = node_parameters(scenario, mode, steps)
     # wait for the controller and the probe (and the recorder) before the first sample
     parameters["pendulum_node"]["start_subscribers"] = 2 + (record is not None)
+    parameters["reference_node"]["start_subscribers"] = 2 + (record is not None)
     if not with_reference:
         del parameters["reference_node"]
     owns_context = not rclpy.ok()

@@ -10,3 +10,4 @@ reference_node:
     chirp_duration: 20.0
     offset: 0.0
     start: 0.0
+    start_subscribers: 1

@@ -1,9 +1,12 @@
 """reference_node: publishes y_d(t) on `reference`.
 
 lockstep: one message per /clock tick, stamped with that tick, y_d(t) at t = the tick's
-time; realtime: a 1-kHz wall timer, t measured from the first tick.
+time; realtime: a 1-kHz wall timer, t measured from the first tick, which comes once
+`reference` has ``start_subscribers`` readers (so that none misses the start).
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -27,11 +30,27 @@ PERIOD_S = 0.001
 """Realtime publication period [s]: the loop's 1 kHz."""
 
 
+@dataclass(frozen=True)
+class StartOptions:
+    """start_subscribers: realtime publishing starts once `reference` has this many readers."""
+
+    start_subscribers: int = 1
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.start_subscribers, int) and self.start_subscribers >= 0):
+            raise ValueError(f"start_subscribers must be an integer >= 0, got {self.start_subscribers!r}")
+
+
+START_SPECS = {"start_subscribers": Spec("realtime: readers of reference to wait for before the first message",
+                                         0, 1000, True)}
+
+
 class ReferenceNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("reference_node", **kwargs)
         self._mode = DataclassParameters(self, ModeOptions(), MODE_SPECS).value
         self._params = DataclassParameters(self, ReferenceParams(), REFERENCE_SPECS)
+        self._start = DataclassParameters(self, StartOptions(), START_SPECS).value
         self._pub = messages.JointStateWriter(self, topics.REFERENCE, topics.DISKS[2:], "position")
         self._t0_ns: int | None = None
         self.count = 0
@@ -52,6 +71,8 @@ class ReferenceNode(Node):
     def _on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds
         if self._t0_ns is None:
+            if self._pub.subscribers() < self._start.start_subscribers:
+                return
             self._t0_ns = now
         self._publish(now, now - self._t0_ns)
 
