@@ -2,7 +2,6 @@
 that agrees with them, crash safety and recovery, and bad input to every `rig bag` command."""
 import hashlib
 import importlib
-import os
 import random
 import signal
 import subprocess
@@ -13,7 +12,6 @@ from pathlib import Path
 import pytest
 import yaml
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 from rclpy.serialization import deserialize_message
 

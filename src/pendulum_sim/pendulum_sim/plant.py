@@ -118,7 +118,7 @@ class PendulumState(NamedTuple):
 
 
 def _make_derivative(p: PendulumParams):
-    K, Kvt = p.K, p.K_vt
+    K = p.K
     ij1, ij2, ij3 = 1.0 / p.J1, 1.0 / p.J2, 1.0 / p.J3
     tc, dts, inv_vs2 = p.T_c, p.T_s - p.T_c, 1.0 / (p.v_s * p.v_s)
     sf, s0, s1, s2 = p.sigma_f, p.sigma_0, p.sigma_1, p.sigma_2
