@@ -1,7 +1,6 @@
 """Recording: MCAP bags in the ros2 profile that rosbag2 and other tools read, metadata.yaml
 that agrees with them, crash safety and recovery, and bad input to every `rig bag` command."""
 import hashlib
-import importlib
 import random
 import signal
 import subprocess
@@ -17,14 +16,10 @@ from rclpy.serialization import deserialize_message
 
 from aofc_rig import cli, graph, scenarios
 from rig_bag import definitions, reader
+from rig_bag.player import message_class
 from rig_bag.recorder_node import RECORDED
 
 BIN = Path(sys.executable).parent
-
-
-def message_class(type_name: str):
-    package, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 
 from conftest import REPO
 from rig_common import messages, topics
-from rig_common.runtime import make_executor
+from rig_common.runtime import make_executor, spin_until
 
 
 class Harness:
@@ -38,12 +38,7 @@ class Harness:
         return messages.JointStateWriter(self.peer, topic, names, field)
 
     def until(self, condition, timeout_s: float = 10.0) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while not condition():
-            if time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.01)
-        return True
+        return spin_until(self.executor, condition, timeout_s)
 
     def close(self) -> None:
         for node in self.nodes:

@@ -15,6 +15,9 @@ from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main
 from . import controller as ctl
 from .params import ControllerParams
 
+PENDING_LIMIT = 10_000
+"""Lockstep: unpaired samples or references held before the stale ones are dropped
+(a bag player may run ~2 s of reference ahead of the graph)."""
 STRUCTURE = "sets the controller's structure or initial state: fixed once running"
 CONTROLLER_SPECS = {
     "dt": Spec("control period [s] (the paper's 1 kHz)", 1e-5, 1.0, True),
@@ -97,9 +100,12 @@ class AofcNode(Node):
     def _try_step(self, ns: int) -> None:
         if ns in self._samples and ns in self._references:
             self._step(ns, self._samples.pop(ns), self._references.pop(ns))
+            # Stamps are stepped in order, so nothing older than ns waits here in a sound run;
+            # prune only what a stray publisher could pile up, not on every sample.
             for store in (self._samples, self._references):
-                for old in [s for s in store if s < ns]:
-                    del store[old]
+                if len(store) > PENDING_LIMIT:
+                    for old in [s for s in store if s < ns]:
+                        del store[old]
 
     def _step(self, ns: int, y: float, y_d: float) -> None:
         self._state, out = ctl.step(self._controller, self._state, y, y_d)

@@ -101,8 +101,9 @@ def recording_loss(duration: float = 60.0) -> dict[str, object]:
     from . import graph
 
     with tempfile.TemporaryDirectory(prefix="rig_bench_") as tmp:
-        run = graph.run(scenarios.get("proposed"), "realtime", duration, record=Path(tmp) / "bag")
-        in_bag = {t.name.lstrip("/"): t.count for t in reader.read_info(run.bag).topics}
+        bag = Path(tmp) / "bag"
+        run = graph.run(scenarios.get("proposed"), "realtime", duration, record=bag)
+        in_bag = {t.name.lstrip("/"): t.count for t in reader.read_info(bag).topics}
     return {"duration_s": duration, "published": sum(run.published.values()),
             "recorded": sum(in_bag[name] for name in run.published),
             "lost": {name: sent - in_bag[name] for name, sent in run.published.items() if sent != in_bag[name]}}

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 from . import closed_loop, metrics
 from .scenarios import Scenario
@@ -27,8 +28,8 @@ def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "hea
 
         result = graph.run(scenario, mode, duration, processes, record)
         traj, wall, extra = result.trajectory, result.wall_s, {"messages": result.counts}
-        if result.bag is not None:
-            extra["bag"] = str(result.bag.resolve())
+        if record is not None:
+            extra["bag"] = str(Path(record).resolve())
     nominal = traj if scenario.nominal else closed_loop.run(scenario.nominal_counterpart(), duration)
     report: dict[str, object] = {"scenario": scenario.name, "mode": mode,
                                  "duration_s": len(traj) * scenario.controller.dt, "wall_s": wall}

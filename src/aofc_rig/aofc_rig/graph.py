@@ -11,6 +11,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -66,13 +67,21 @@ def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict
 
 @dataclass
 class Probe:
-    """Per-topic records keyed by stamp [ns], and message counts."""
+    """Per-topic records keyed by stamp [ns], their first arrival (system time [ns]), and
+    message counts."""
 
-    rows: dict[str, dict[int, list[float]]] = field(default_factory=dict)
+    rows: dict[str, dict[int, tuple[float, ...]]] = field(default_factory=dict)
+    arrivals: dict[str, dict[int, int]] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
 
     def stamps(self) -> dict[str, int]:
         return {name: len(rows) for name, rows in self.rows.items()}
+
+    def latencies(self) -> np.ndarray:
+        """Arrival of each applied voltage minus the stamp of the sample it answers [ns]
+        (meaningful in realtime, where stamps are wall time)."""
+        applied, samples = self.arrivals[topics.APPLIED.name], self.rows[topics.ENCODERS.name]
+        return np.array([arrival - ns for ns, arrival in applied.items() if ns in samples])
 
 
 class ProbeNode(Node):
@@ -105,26 +114,21 @@ class ProbeNode(Node):
         return {name: len(raw) for name, raw in self._raw.items()}
 
     def complete(self, steps: int) -> bool:
+        """Every loop topic has ``steps`` messages (lockstep: the whole run has arrived)."""
         return all(len(raw) >= steps for raw in self._raw.values())
-
-    def latencies(self, mode: str, data: Probe) -> np.ndarray:
-        """Realtime: arrival of each applied voltage minus the stamp of the sample it answers."""
-        if mode == "lockstep":
-            return np.zeros(0)
-        read, samples = JointStateLayout(topics.MOTOR, "effort").read, data.rows[topics.ENCODERS.name]
-        answers = ((read(raw), arrival) for raw, arrival in self._raw[topics.APPLIED.name])
-        return np.array([arrival - m[0] for m, arrival in answers if m is not None and m[0] in samples])
 
     def decode(self) -> Probe:
         """The records, decoded once the run is over (raw delivery keeps the loop fast)."""
         data = Probe(counts=self.counts())
         for topic, attr, names in self.SUBSCRIBED:
             rows = data.rows[topic.name] = {}
+            arrivals = data.arrivals[topic.name] = {}
             read = JointStateLayout(names, attr).read
-            for raw, _ in self._raw[topic.name]:
+            for raw, arrival in self._raw[topic.name]:
                 message = read(raw)
                 if message is not None:
                     rows[message[0]] = message[1]
+                    arrivals.setdefault(message[0], arrival)
         return data
 
 
@@ -168,8 +172,6 @@ class GraphRun:
     wall_s: float
     samples: int
     """Samples the plant published (lockstep: exactly the requested steps)."""
-    bag: Path | None = None
-    """The bag directory, when the run was recorded."""
     published: dict[str, int] = field(default_factory=dict)
     """Messages each loop topic's publisher sent (one-process runs only)."""
 
@@ -181,24 +183,17 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     being played, say). Raises GraphError if the run cannot complete."""
     steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
     parameters = node_parameters(scenario, mode, steps)
-    # wait for the controller and the probe (and the recorder) before the first sample
-    parameters["pendulum_node"]["start_subscribers"] = 2 + (record is not None)
-    parameters["reference_node"]["start_subscribers"] = 2 + (record is not None)
+    readers = 2 + (record is not None)  # the controller, the probe and the recorder hear the first sample
+    parameters["pendulum_node"]["start_subscribers"] = parameters["reference_node"]["start_subscribers"] = readers
     if not with_reference:
         del parameters["reference_node"]
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     try:
-        recorder = _recorder(record, mode) if record is not None else None
-        try:
-            result = (_run_processes if processes else _run_in_process)(scenario, mode, steps, parameters,
-                                                                          recorder)
-        finally:
-            if recorder is not None:
-                recorder.destroy_node()  # finishes the bag
-        result.bag = None if recorder is None else Path(record)
-        return result
+        with _observers(record, mode) as observed:
+            run_graph = _run_processes if processes else _run_in_process
+            return run_graph(scenario, mode, steps, parameters, *observed)
     finally:
         if owns_context:
             rclpy.try_shutdown()
@@ -208,31 +203,62 @@ def _budget(steps: int, dt: float) -> float:
     return STARTUP_TIMEOUT_S + steps * dt / SLOWEST
 
 
-def _wait(executor, probe: ProbeNode, plant_done, plant_error, steps: int, mode: str, budget: float,
+def _wait(executor, complete, plant_done, plant_error, steps: int, mode: str, budget: float,
           start: float) -> float:
-    """Spin until the plant has published ``steps`` samples and the probe has the answers;
-    returns the wall time from ``start`` to the plant's last sample."""
+    """Spin until the plant has published ``steps`` samples and the observers have the answers
+    (``complete``); returns the wall time from ``start`` to the plant's last sample."""
     lockstep = mode == "lockstep"
     if not spin_until(executor, lambda: plant_done() or plant_error() is not None, budget):
         raise GraphError(f"the graph did not finish {steps} samples within {budget:.0f} s")
     if plant_error() is not None:
         raise GraphError(plant_error())
     wall = time.monotonic() - start
-    if lockstep and not spin_until(executor, lambda: probe.complete(steps), DRAIN_TIMEOUT_S):
-        raise GraphError(f"the probe received {probe.counts()} of {steps} messages per topic")
+    if lockstep and not spin_until(executor, lambda: complete(steps), DRAIN_TIMEOUT_S):
+        raise GraphError(f"the run's last messages did not all arrive within {DRAIN_TIMEOUT_S:.0f} s "
+                         f"(of {steps} per topic)")
     if not lockstep:
         spin_until(executor, lambda: False, 0.2)  # let the answers to the last samples arrive
     return wall
 
 
-def _recorder(bag: Path, mode: str):
-    from rig_bag.recorder_node import RecorderNode
+@contextmanager
+def _observers(record: Path | None, mode: str):
+    """An executor with the probe (and, to record, a recorder) in it, and the test that both
+    have the whole lockstep run; the bag is finished and every observer destroyed on the way out."""
+    executor, probe = make_executor(), ProbeNode()
+    observers: list[Node] = [probe]
+    if record is not None:
+        from rig_bag.recorder_node import RecorderNode
 
-    return RecorderNode(parameter_overrides=[Parameter("bag", value=str(bag)),
-                                             Parameter("use_sim_time", value=mode == "lockstep")])
+        observers.append(RecorderNode(parameter_overrides=[
+            Parameter("bag", value=str(record)), Parameter("use_sim_time", value=mode == "lockstep")]))
+    for node in observers:
+        executor.add_node(node)
+    loop_topics = ["/" + topic.name for topic, _, _ in ProbeNode.SUBSCRIBED]
+
+    def complete(steps: int) -> bool:
+        """Every observer has the run's ``steps`` messages on every loop topic (lockstep)."""
+        return probe.complete(steps) and all(
+            node.counts()[name] >= steps for node in observers[1:] for name in loop_topics)
+    try:
+        yield executor, probe, complete
+    finally:
+        for node in observers:
+            executor.remove_node(node)
+            node.destroy_node()  # the recorder's finishes the bag
+        executor.shutdown()
 
 
-def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, recorder) -> GraphRun:
+def _result(scenario: Scenario, mode: str, probe: ProbeNode, wall: float, samples: int | None = None,
+            published: dict[str, int] | None = None) -> GraphRun:
+    data = probe.decode()
+    return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(),
+                    data.latencies() if mode == "realtime" else np.zeros(0), wall,
+                    len(data.rows[topics.ENCODERS.name]) if samples is None else samples, published or {})
+
+
+def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, executor, probe,
+                    complete) -> GraphRun:
     from aofc_controller.aofc_node import AofcNode
     from pendulum_sim.actuator_node import ActuatorNode
     from pendulum_sim.pendulum_node import PendulumNode
@@ -241,11 +267,7 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, recor
     def overrides(name: str) -> list[Parameter]:
         return [Parameter(k, value=v) for k, v in parameters[name].items()]
 
-    executor = make_executor()
-    probe = ProbeNode()
-    nodes: list[Node] = [probe]
-    if recorder is not None:
-        executor.add_node(recorder)
+    nodes: list[Node] = []
     try:
         # everything downstream first, the plant (which sends sample 0) last
         for cls, name in ((ReferenceNode, "reference_node"), (AofcNode, "aofc_node"),
@@ -257,28 +279,19 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, recor
         plant = nodes[-1]
         start, budget = time.monotonic(), _budget(steps, scenario.controller.dt)
         executor.spin_until_future_complete(plant.done, budget)  # no Python loop per message
-        wall = _wait(executor, probe, plant.finished, lambda: plant.error, steps, mode, budget, start)
-        data = probe.decode()
-        published = {w.topic: w.count for node in nodes[1:] for w in vars(node).values()
+        wall = _wait(executor, complete, plant.finished, lambda: plant.error, steps, mode, budget, start)
+        published = {w.topic: w.count for node in nodes for w in vars(node).values()
                      if isinstance(w, messages.JointStateWriter)}
-        return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(),
-                        probe.latencies(mode, data), wall, plant.counts["samples"], published=published)
+        return _result(scenario, mode, probe, wall, plant.counts["samples"], published)
     finally:
         for node in nodes:
             executor.remove_node(node)
             node.destroy_node()
-        if recorder is not None:
-            executor.remove_node(recorder)
-        executor.shutdown()
 
 
-def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, recorder) -> GraphRun:
+def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, executor, probe,
+                   complete) -> GraphRun:
     bindir = Path(sys.executable).parent
-    executor = make_executor()
-    probe = ProbeNode()
-    executor.add_node(probe)
-    if recorder is not None:
-        executor.add_node(recorder)
     procs: dict[str, subprocess.Popen] = {}
     with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
         logs = {name: Path(tmp) / f"{name}.log" for name in NODES}
@@ -309,18 +322,11 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, record
                               STARTUP_TIMEOUT_S) or failure() is not None:
                 raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
             plant = procs["pendulum_node"] = launch("pendulum_node")
-            wall = _wait(executor, probe, lambda: plant.poll() == 0, failure, steps, mode,
+            wall = _wait(executor, complete, lambda: plant.poll() == 0, failure, steps, mode,
                          _budget(steps, scenario.controller.dt), time.monotonic())
-            data = probe.decode()
-            return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(),
-                            probe.latencies(mode, data), wall, len(data.rows[topics.ENCODERS.name]))
+            return _result(scenario, mode, probe, wall)
         finally:
             _stop(procs)
-            executor.remove_node(probe)
-            probe.destroy_node()
-            if recorder is not None:
-                executor.remove_node(recorder)
-            executor.shutdown()
 
 
 def _stop(procs: dict[str, subprocess.Popen]) -> None:

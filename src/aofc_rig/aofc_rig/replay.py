@@ -16,7 +16,7 @@ import yaml
 from aofc_controller import controller as ctl
 from aofc_controller.params import ControllerParams
 from rig_bag.bag import BagError
-from rig_bag.reader import iter_messages
+from rig_bag.reader import iter_messages, read_info
 from rig_common import topics
 from rig_common.cdr import JointStateLayout
 
@@ -45,7 +45,7 @@ def _records(bag: Path) -> dict[str, dict[int, tuple]]:
               "/" + topics.REFERENCE.name: JointStateLayout(topics.DISKS[2:], "position"),
               "/" + topics.COMMAND.name: JointStateLayout(topics.MOTOR, "effort")}
     rows: dict[str, dict[int, tuple]] = {name: {} for name in wanted}
-    for channel, _, message in iter_messages(bag, topics=list(wanted)):
+    for channel, _, message in iter_messages(read_info(bag, verify=False), topics=list(wanted)):
         read = wanted[channel.topic].read(message.data)
         if read is not None:
             rows[channel.topic][read[0]] = read[1]

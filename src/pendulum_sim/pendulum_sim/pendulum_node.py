@@ -151,8 +151,6 @@ class PendulumNode(Node):
         return self._error is not None or (limit > 0 and self._k >= limit)
 
     def exit_code(self) -> int:
-        if self._error is None:
-            self.get_logger().info(f"finished: {self.counts}")
         return 1 if self._error is not None else 0
 
     @property
@@ -175,18 +173,25 @@ class PendulumNode(Node):
         self._encoders.publish(ns, self._angles)
         self.counts["samples"] += 1
 
-    def _publish_sample(self) -> None:
+    def _send(self, again: bool = False) -> None:
+        """Lockstep: /clock and sample k; ``again`` resends the same reading (its noise was drawn)."""
         ns = self._k * self._period_ns
         self._clock.publish(Clock(clock=messages.time_msg(ns)))
-        self._sample(ns)
-        self._sent_at = self._first_sent_at = time.monotonic()
-
-    def _resend(self) -> None:
-        ns = self._k * self._period_ns
-        self._clock.publish(Clock(clock=messages.time_msg(ns)))
-        self._encoders.publish(ns, self._angles)  # the same reading again
         self._sent_at = time.monotonic()
-        self.counts["resent"] += 1
+        if again:
+            self._encoders.publish(ns, self._angles)
+            self.counts["resent"] += 1
+        else:
+            self._sample(ns)
+            self._first_sent_at = self._sent_at
+
+    def _step(self, g: float) -> None:
+        """Integrate one period with g(u) held; complete ``done`` after the last sample."""
+        self._x = plant.step(self._plant, self._x, g)
+        self._k += 1
+        if self.finished():
+            self.get_logger().info(f"finished: {self.counts}")
+            self.done.set_result(True)
 
     def _graph_is_up(self) -> bool:
         wanted = self._run.value.start_subscribers
@@ -200,7 +205,7 @@ class PendulumNode(Node):
         if not self._started:
             if self._graph_is_up():
                 self._started = True
-                self._publish_sample()
+                self._send()
             else:
                 self.get_logger().info("lockstep: waiting for the graph (controller, actuator, reference) to come up",
                                        throttle_duration_sec=5.0)
@@ -214,7 +219,7 @@ class PendulumNode(Node):
             self.done.set_result(False)
             return
         if now - self._sent_at > self._run.value.resend_period_s:
-            self._resend()
+            self._send(again=True)
 
     def _on_command(self, ns: int, u: tuple[float]) -> None:
         if not self._mode.lockstep:
@@ -247,12 +252,9 @@ class PendulumNode(Node):
         self._answer_command = self._answer_applied = None
         self.counts["applied"] += 1
         self._truth_pub.publish(self._k * self._period_ns, self._truth_values(self._x, g, u))
-        self._x = plant.step(self._plant, self._x, g)
-        self._k += 1
-        if self.finished():
-            self.done.set_result(True)
-        else:
-            self._publish_sample()
+        self._step(g)
+        if not self.finished():
+            self._send()
 
     def _truth_values(self, x: PendulumState, g: float, u: float) -> list[float]:
         t = self._truth.value
@@ -268,12 +270,8 @@ class PendulumNode(Node):
                 return
         ns = self.get_clock().now().nanoseconds
         self._sample(ns)
-        g = self._applied
-        self._truth_pub.publish(ns, self._truth_values(self._x, g, self._command))
-        self._x = plant.step(self._plant, self._x, g)
-        self._k += 1
-        if self.finished():
-            self.done.set_result(True)
+        self._truth_pub.publish(ns, self._truth_values(self._x, self._applied, self._command))
+        self._step(self._applied)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -115,7 +115,7 @@ def _play_once(info: BagInfo, publishers: dict, clock, rate: float) -> int:
     start_wall = time.monotonic()
     first = None
     published = 0
-    for channel, _, message in iter_messages(info.path, topics=list(publishers)):
+    for channel, _, message in iter_messages(info, topics=list(publishers)):
         if first is None:
             first = message.log_time
         due = start_wall + (message.log_time - first) / 1e9 / rate

@@ -73,9 +73,10 @@ def _check_header(mcap: Path) -> None:
         raise BagError(f"{mcap}: not an MCAP file (bad magic bytes)")
 
 
-def read_info(path: Path) -> BagInfo:
+def read_info(path: Path, verify: bool = True) -> BagInfo:
     """The bag's topics, counts and time span, from the MCAP summary; BagError if it is not a
-    complete ros2 MCAP bag."""
+    complete ros2 MCAP bag. ``verify`` also reads every chunk once, so that its CRC catches
+    damage before anything acts on the bag."""
     path = Path(path)
     mcap = _mcap_path(path)
     if not mcap.is_file():
@@ -86,8 +87,8 @@ def read_info(path: Path) -> BagInfo:
             reader = make_reader(f, validate_crcs=True)
             header = reader.get_header()
             summary = reader.get_summary()
-            if header.profile == "ros2" and summary is not None:
-                for _ in reader.iter_messages():  # every chunk read once: its CRC catches damage
+            if verify and header.profile == "ros2" and summary is not None:
+                for _ in reader.iter_messages():
                     pass
     except Exception as error:  # a damaged file can fail the parser anywhere
         raise BagError(f"{mcap}: damaged MCAP ({type(error).__name__}); try `rig bag recover`") from None
@@ -111,12 +112,13 @@ def read_info(path: Path) -> BagInfo:
     return BagInfo(path, mcap, stats.message_start_time, stats.message_end_time, topics)
 
 
-def iter_messages(path: Path, topics: list[str] | None = None) -> Iterator[tuple[Channel, Schema, Message]]:
-    """(channel, schema, message) in log-time order, after :func:`read_info`'s checks."""
-    info = read_info(path)
+def iter_messages(info: BagInfo, topics: list[str] | None = None) -> Iterator[tuple[Channel, Schema, Message]]:
+    """(channel, schema, message) in log-time order from a bag :func:`read_info` has checked;
+    each chunk's CRC is checked as it is read."""
     with open(info.mcap, "rb") as f:
         try:
-            for schema, channel, message in make_reader(f).iter_messages(topics=topics, log_time_order=True):
+            reader = make_reader(f, validate_crcs=True)
+            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
                 yield channel, schema, message
         except Exception as error:  # a damaged file can fail the parser anywhere
             raise BagError(f"{info.mcap}: damaged MCAP ({type(error).__name__}); try `rig bag recover`") from None

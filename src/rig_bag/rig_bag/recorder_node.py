@@ -26,10 +26,6 @@ RECORDED = (topics.ENCODERS, topics.REFERENCE, topics.COMMAND, topics.APPLIED, t
 _STAMP = struct.Struct("<iI")
 
 
-def type_name(msg_type: type) -> str:
-    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
-
-
 def source_time_ns(data: bytes) -> int:
     """The stamp at the start of every recorded type (Header.stamp, or Clock.clock) [ns]."""
     sec, nanosec = _STAMP.unpack_from(data, 4)
@@ -74,7 +70,7 @@ class RecorderNode(Node):
             raise ParameterError("bag: name the directory to record into, e.g. -p bag:=bags/run1")
         names = self._options.topic_names
         chosen = [t for t in RECORDED if not names or t.name in names]
-        infos = [TopicInfo.of(self.resolve_topic_name(t.name), type_name(t.msg_type), t.qos) for t in chosen]
+        infos = [TopicInfo.of(self.resolve_topic_name(t.name), t.type_name, t.qos) for t in chosen]
         try:
             self._bag = BagWriter(Path(self._options.bag), infos)
         except (BagError, OSError) as error:

@@ -74,6 +74,9 @@ class JointStateLayout:
                 offset += 8 * count
         self._runs = runs
         self._pattern = re.compile(self._pattern_bytes(), re.DOTALL)
+        split = next((i for i, (data, _) in enumerate(runs) if data is None), len(runs))
+        self._before = b"".join(data for data, _ in runs[:split])
+        self._after = b"".join(data for data, _ in runs[split + 1:])
 
     def _pattern_bytes(self) -> bytes:
         parts = [b"\x00\x01..", b"." * 8]
@@ -88,10 +91,8 @@ class JointStateLayout:
 
     def encode(self, stamp_ns: int, values) -> bytes:
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
-        parts = [ENCAPSULATION, _STAMP.pack(sec, nanosec)]
-        for data, _ in self._runs:
-            parts.append(self._values.pack(*values) if data is None else data)
-        return b"".join(parts)
+        return b"".join((ENCAPSULATION, _STAMP.pack(sec, nanosec), self._before, self._values.pack(*values),
+                         self._after))
 
     def read(self, raw: bytes) -> tuple[int, tuple[float, ...]] | None:
         """(stamp [ns], values) when ``raw`` has exactly this layout's names and field; None

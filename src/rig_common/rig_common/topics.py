@@ -43,6 +43,11 @@ class Topic:
     units: str
     rate: str
 
+    @property
+    def type_name(self) -> str:
+        """The ROS type name, "pkg/msg/Type", as bags and tools spell it."""
+        return f"{self.msg_type.__module__.split('.')[0]}/msg/{self.msg_type.__name__}"
+
 
 ENCODERS = Topic("encoders", JointState, SAMPLE_QOS, "pendulum_node",
                  f"position = encoder angles of {', '.join(DISKS)}", "rad", "1 kHz")
@@ -69,8 +74,7 @@ def markdown_table() -> str:
     """The README's topic table, generated from the definitions above."""
     rows = ["| topic | type | publisher | content | units | rate | QoS |", "|---|---|---|---|---|---|---|"]
     for t in ALL:
-        module = t.msg_type.__module__.split(".")[0]
         qos = f"{t.qos.reliability.name.lower()}, keep_last {t.qos.depth}, {t.qos.durability.name.lower()}"
-        rows.append(f"| `{t.name}` | {module}/{t.msg_type.__name__} | {t.publisher} | {t.content} | {t.units} "
+        rows.append(f"| `{t.name}` | {t.type_name} | {t.publisher} | {t.content} | {t.units} "
                     f"| {t.rate} | {qos} |")
     return "\n".join(rows)
