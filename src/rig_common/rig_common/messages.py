@@ -1,7 +1,7 @@
 """Publishing and receiving the rig's JointState messages (stamps in integer nanoseconds).
 
 Both directions go through :mod:`rig_common.cdr` with raw delivery: rclpy's conversion of a
-JointState to Python objects costs ~15 µs a message, the fixed-layout path ~0.5–1.5 µs,
+JointState to Python objects costs ~15 µs a message, the fixed-layout path ~0.5 µs,
 and a lockstep step moves seven of them.
 """
 from __future__ import annotations
