@@ -5,9 +5,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_rig
-DEMO_DIR := out/demo
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench sweep clean
 
 $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,20 +14,23 @@ $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --use-pep517 $(addprefix -e ,$(PACKAGES))
 	touch $(STAMP)
 
-# The demo runs the graph on this host only (LOCALHOST discovery), so that it neither sees nor
-# disturbs other ROS 2 graphs on the network.
+# The demo reproduces Section V through the node graph (every scenario in lockstep, each
+# recorded to a bag) into a fresh folder. The graph is reachable from this host only
+# (LOCALHOST discovery), so that it neither sees nor disturbs other ROS 2 graphs on the network.
 demo: $(STAMP)
-	$(eval BAG := bags/demo-$(shell date +%Y%m%d-%H%M%S))
-	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(BIN)/rig sim --mode lockstep --scenario proposed \
-		--plot $(DEMO_DIR)/proposed.png --record $(BAG)
-	@echo "bag: $(BAG)"
-	$(BIN)/rig bag info $(BAG)
+	$(eval OUT := out/paper-$(shell date +%Y%m%d-%H%M%S))
+	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(BIN)/rig paper --out $(OUT)
+	$(BIN)/rig bag info $(OUT)/bags/proposed
+	@echo "figures and metrics: $(OUT)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
 	$(BIN)/rig bench
+
+sweep: $(STAMP)
+	$(BIN)/rig sweep --runs 100
 
 clean:
 	rm -rf $(VENV) out ros_ws/build ros_ws/install ros_ws/log

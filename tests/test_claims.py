@@ -1,4 +1,5 @@
-"""The paper's claims of Section V, on the headless loop (20-s runs, margins not tuned)."""
+"""The paper's claims of Section V, on the headless loop and through the node graph in
+lockstep (20-s runs, margins not tuned); and the claims beyond the paper, headless."""
 import subprocess
 import sys
 
@@ -8,13 +9,32 @@ import pytest
 from aofc_rig import closed_loop, experiment, metrics, scenarios
 
 
-@pytest.fixture(scope="module")
-def reports():
-    table = {name: experiment.evaluate(s)[1] for name, s in scenarios.SCENARIOS.items()}
-    print("\n" + " ".join(f"{k:>13s}" for k in ("scenario",) + metrics.KEYS[:-1]))
+CLAIMED = ("nominal", "baseline", "proposed", "no_nn", "large_ch", "large_no_ch")
+"""The scenarios the paper's claims below are about (no_dc's numbers are chaotic: README)."""
+
+
+def _print(table: dict) -> dict:
+    print("\n" + " ".join(f"{k:>21s}" for k in ("scenario",) + metrics.KEYS[:-1]))
     for name, r in table.items():
-        print(" ".join([f"{name:>13s}"] + [f"{r[k]:13.4g}" for k in metrics.KEYS[:-1]]))
+        print(" ".join([f"{name:>21s}"] + [f"{r[k]:21.4g}" for k in metrics.KEYS[:-1]]))
     return table
+
+
+@pytest.fixture(scope="module")
+def headless_reports():
+    return _print({name: experiment.evaluate(s)[1] for name, s in scenarios.SCENARIOS.items()})
+
+
+@pytest.fixture(scope="module")
+def graph_reports():
+    """The claimed scenarios through the four nodes in one executor (the nominal loop has no rig)."""
+    return _print({name: experiment.evaluate(scenarios.get(name), mode="headless" if name == "nominal" else "lockstep")[1]
+                   for name in CLAIMED})
+
+
+@pytest.fixture(params=["headless", "lockstep"])
+def reports(request):
+    return request.getfixturevalue(f"{'headless' if request.param == 'headless' else 'graph'}_reports")
 
 
 def test_every_scenario_reports_every_metric_and_stays_finite(reports):
@@ -55,6 +75,16 @@ def test_the_nn_tracks_the_modelling_error(reports):
     late = traj["t"] >= 5.0
     corr = np.corrcoef(traj["phi"][late], traj["u_nn"][late])[0, 1]
     assert corr > 0.5
+
+
+@pytest.mark.parametrize("name", ["backlash", "hysteresis", "rate_limit", "sensor_noise"])
+def test_the_scheme_also_handles_the_nonlinearities_the_paper_only_names(headless_reports, name):
+    """Section I claims "dead zone, backlash, hysteresis and saturation"; Fig. 2 names sensor
+    noise. Measured: ss_error 8-26x lower than C(s) alone on the same rig (README, "Beyond")."""
+    proposed, baseline = headless_reports[name], headless_reports[f"{name}_baseline"]
+    assert proposed["finite"] and baseline["finite"]
+    assert proposed["ss_error"] * 3 <= baseline["ss_error"]
+    assert proposed["rms_vs_nominal"] * 3 <= baseline["rms_vs_nominal"]
 
 
 def test_runs_are_deterministic():

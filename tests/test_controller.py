@@ -109,3 +109,27 @@ def test_a_k_s_that_destabilises_the_error_dynamics_is_refused():
     """Routh: s³ + 32.18 s² + (5.76 + 400) s + 400·z is unstable for z > 32.6."""
     with pytest.raises(ValueError, match="Hurwitz"):
         ctl.Controller(ControllerParams(k_zero=100.0))
+
+
+@pytest.mark.parametrize("switches", [{}, {"use_dc": False}, {"use_nn": False}, {"use_hedge": False},
+                                      {"use_dc": False, "use_nn": False}])
+def test_the_batch_controller_equals_the_scalar_one(switches):
+    """BatchController is step() on arrays: three copies fed different signals (large enough
+    to saturate the hedge) give, copy by copy, the scalar controller's outputs."""
+    from aofc_controller.batch import BatchController
+
+    ctrl = ctl.Controller(ControllerParams(**switches))
+    rng = np.random.default_rng(5)
+    y, y_d = rng.normal(0.0, 1.0, (300, 3)), np.repeat(rng.choice([-3.0, 3.0], 300)[:, None], 3, axis=1)
+    batch = BatchController(ctrl, 3)
+    states = [ctrl.initial_state()] * 3
+    worst = 0.0
+    for k in range(300):
+        together = batch.step(y[k], y_d[k])
+        for i in range(3):
+            states[i], alone = ctl.step(ctrl, states[i], float(y[k, i]), float(y_d[k, i]))
+            mine = (together.u[i], together.u_lc[i], together.u_dc[i], together.u_nn[i], together.y_m[i],
+                    together.e_hat1[i], together.e_hat2[i])
+            worst = max(worst, max(abs(a - b) for a, b in zip(mine, (alone.u, alone.u_lc, alone.u_dc, alone.u_nn,
+                                                                     alone.y_m, *alone.e_hat))))
+    assert worst <= 1e-9

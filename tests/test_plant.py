@@ -8,19 +8,14 @@ from scipy.integrate import solve_ivp
 
 from aofc_rig import closed_loop, scenarios
 from pendulum_sim import plant
-from pendulum_sim.plant import J_PRINTED, PendulumParams, PendulumState
+from pendulum_sim.plant import EQ35, J_PRINTED, PendulumParams, PendulumState
 
-# (35): K_a, c, (ζ, ω) of the two zero pairs and the two pole pairs, Section V.
-PAPER_GAIN, PAPER_C = 40.46, 0.1786
-PAPER_ZEROS = ((0.009, 9.87), (0.0035, 25.8))
-PAPER_POLES = ((0.00559, 16.0), (0.00323, 27.7))
+PAPER_GAIN, PAPER_C, PAPER_ZEROS, PAPER_POLES = EQ35.gain, EQ35.pole, EQ35.zeros, EQ35.poles
 TOLERANCE = 0.10  # FACTS.md: the modes of (33) sit ~7% below those printed in (35)
 
 
 def paper_tf() -> control.TransferFunction:
-    num = PAPER_GAIN * np.polymul(*[[1.0, 2 * z * w, w * w] for z, w in PAPER_ZEROS])
-    den = np.polymul([1.0, PAPER_C, 0.0], np.polymul(*[[1.0, 2 * z * w, w * w] for z, w in PAPER_POLES]))
-    return control.tf(num, den)
+    return control.tf(*EQ35.polynomials())
 
 
 def linear_rig(params: PendulumParams = PendulumParams()) -> control.StateSpace:

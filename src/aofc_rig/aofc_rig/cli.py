@@ -22,6 +22,16 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
 class _OneLineErrors(argparse.ArgumentParser):
     """Usage mistakes print one line naming what is wrong (and `--help` the rest)."""
 
@@ -50,6 +60,26 @@ def _parser() -> argparse.ArgumentParser:
                      help="record every topic of the graph run into this new bag directory (MCAP)")
     sim.add_argument("--plot", type=Path, default=None, metavar="PNG",
                      help="also write a plot of y_d, y and y_m to this file")
+
+    paper = sub.add_parser("paper", help="reproduce Section V: every scenario, metrics.json/md and Figs. 9-14")
+    paper.add_argument("--out", type=Path, required=True, metavar="DIR",
+                       help="folder for metrics.json, metrics.md, the figures and bags/<scenario>/")
+    paper.add_argument("--headless", action="store_true",
+                       help="run the ROS-free loop (default: the node graph in lockstep, each run recorded)")
+    paper.add_argument("--scenario", nargs="+", default=list(scenarios.SCENARIOS), choices=list(scenarios.SCENARIOS),
+                       metavar="NAME", help="run only these (default: all of them)")
+    paper.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
+                       help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
+
+    sweep = sub.add_parser("sweep", help="baseline and proposed scheme over random plant variations (headless)")
+    sweep.add_argument("--runs", type=_positive_int, default=100, metavar="N", help="rigs to draw (default 100)")
+    sweep.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
+    sweep.add_argument("--out", type=Path, default=Path("out/sweep"), metavar="DIR",
+                       help="folder for sweep.json, sweep.md and sweep.png (default: out/sweep)")
+    sweep.add_argument("--duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION, metavar="S",
+                       help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
+    sweep.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                       help="processes to use (default: one per core)")
 
     bag = sub.add_parser("bag", help="inspect, recover and replay recorded bags")
     bag_sub = bag.add_subparsers(dest="bag_command", required=True, parser_class=_OneLineErrors)
@@ -102,6 +132,31 @@ def _sim(args: argparse.Namespace) -> int:
         from . import plots
 
         print(f"plot: {plots.outputs(traj, args.plot).resolve()}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _paper(args: argparse.Namespace) -> int:
+    from . import paper
+
+    result = paper.run(args.out, args.scenario, args.headless, args.duration)
+    print(paper.table(result.reports))
+    print(f"metrics: {(result.out / 'metrics.json').resolve()}")
+    print(f"figures: {result.out.resolve()} ({len(result.figures)} PNG files)")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    import time
+
+    from . import sweep
+
+    start = time.perf_counter()
+    rows = sweep.run(args.runs, args.seed, args.duration, args.workers)
+    wall = time.perf_counter() - start
+    text, png = sweep.write(rows, args.out, args.seed)
+    print(text)
+    print(f"{len(rows)} runs of {args.duration:g} s in {wall:.1f} s; table: {(args.out / 'sweep.md').resolve()}, "
+          f"plot: {png.resolve()}")
     return 0
 
 
@@ -167,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)  # clean up nodes and processes as on Ctrl-C
     args = _parser().parse_args(argv)
     try:
-        return {"sim": _sim, "bench": _bench, "bag": _bag}[args.command](args)
+        return {"sim": _sim, "paper": _paper, "sweep": _sweep, "bench": _bench, "bag": _bag}[args.command](args)
     except ValueError as error:
         print(f"rig: error: {error}", file=sys.stderr)
         return EXIT_USAGE

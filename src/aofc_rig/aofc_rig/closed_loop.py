@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aofc_controller import controller as ctl
+from aofc_controller.batch import BatchController
 from aofc_controller.design import plant_model
 from pendulum_sim import actuator as act
 from pendulum_sim import encoder as enc
@@ -91,6 +92,44 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int) -> list[tuple]:
                 x.th1, x.th2, x.th3))
         x = step_plant(pp, x, g)
     return rows
+
+
+def run_batch(batch: list[Scenario], duration: float | None = None) -> list[Trajectory]:
+    """Simulate scenarios that differ only in their plant and in the dead zone and limit of
+    their memoryless amplifier, all at once on arrays (BatchPlant, BatchController): the same
+    step order and equations as :func:`run`, many times faster per run for a sweep."""
+    first = batch[0]
+    if first.nominal or not first.encoder.ideal or any(
+            (s.controller, s.reference, s.encoder, s.nominal) != (first.controller, first.reference, first.encoder,
+                                                                  False) or s.actuator.has_memory for s in batch):
+        raise ValueError("run_batch: the scenarios must share controller, reference and an ideal encoder, "
+                         "and have amplifiers without memory")
+    cp, rp = first.controller, first.reference
+    n = steps_for(first.duration if duration is None else duration, cp.dt)
+    rig = plant.BatchPlant([s.plant for s in batch])
+    controller = BatchController(ctl.Controller(cp), len(batch))
+    dead_zone = np.array([s.actuator.dead_zone for s in batch])
+    u_lim = np.array([s.actuator.u_lim for s in batch])
+    x = rig.initial_state()
+    rows = np.empty((n, len(COLUMNS), len(batch)))
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverging copy is expected, and reported
+        _batch_loop(n, cp, rp, rig, controller, dead_zone, u_lim, x, rows)
+    return [Trajectory(s, dict(zip(COLUMNS, rows[:, :, i].T.copy()))) for i, s in enumerate(batch)]
+
+
+def _batch_loop(n, cp, rp, rig, controller, dead_zone, u_lim, x, rows) -> None:
+    for k in range(n):
+        t = sample_time(k, cp.dt)
+        y = x.th3
+        y_d = reference(rp, t)
+        out = controller.step(y, np.full_like(y, y_d))
+        g = np.sign(out.u) * np.clip(np.abs(out.u) - dead_zone, 0.0, u_lim)  # Fig. 8, as act.dead_zone_saturation
+        phi = plant.modelling_error(rig.params, x, g, np.clip(out.u, -cp.u_lim_hat, cp.u_lim_hat),
+                                    cp.model_gain, cp.model_pole, exp=np.exp)
+        rows[k, 0], rows[k, 1] = t, y_d
+        rows[k, 2:] = (y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, out.e_hat1, out.e_hat2, phi,
+                       x.th1, x.th2, x.th3)
+        x = rig.step(x, g)
 
 
 def _run_nominal(s: Scenario, controller: ctl.Controller, n: int) -> list[tuple]:

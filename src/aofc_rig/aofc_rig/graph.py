@@ -14,6 +14,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import rclpy
@@ -36,6 +37,8 @@ STARTUP_TIMEOUT_S = 30.0
 """Wall time for the graph to answer its first sample (processes starting, discovery)."""
 DRAIN_TIMEOUT_S = 5.0
 """Wall time for the last messages to reach the probe once the plant has stopped."""
+PROGRESS_PERIOD_S = 0.25
+"""Wall time between progress reports of a one-process run."""
 SLOWEST = 0.1
 """A run slower than this fraction of real time (after start-up) is reported as failed."""
 
@@ -113,6 +116,10 @@ class ProbeNode(Node):
     def counts(self) -> dict[str, int]:
         return {name: len(raw) for name, raw in self._raw.items()}
 
+    def counter(self, topic_name: str) -> Callable[[], int]:
+        """A cheap function giving the messages received so far on that topic."""
+        return self._raw[topic_name].__len__
+
     def complete(self, steps: int) -> bool:
         """Every loop topic has ``steps`` messages (lockstep: the whole run has arrived)."""
         return all(len(raw) >= steps for raw in self._raw.values())
@@ -177,10 +184,12 @@ class GraphRun:
 
 
 def run(scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
-        record: Path | None = None, with_reference: bool = True) -> GraphRun:
+        record: Path | None = None, with_reference: bool = True,
+        progress: Callable[[int], None] | None = None) -> GraphRun:
     """Run the scenario through the node graph, recording every topic into the bag directory
     ``record`` if given. ``with_reference=False`` leaves the reference to someone else (a bag
-    being played, say). Raises GraphError if the run cannot complete."""
+    being played, say). ``progress`` is called now and then with the samples done so far.
+    Raises GraphError if the run cannot complete."""
     steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
     parameters = node_parameters(scenario, mode, steps)
     readers = 2 + (record is not None)  # the controller, the probe and the recorder hear the first sample
@@ -193,7 +202,7 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     try:
         with _observers(record, mode) as observed:
             run_graph = _run_processes if processes else _run_in_process
-            return run_graph(scenario, mode, steps, parameters, *observed)
+            return run_graph(scenario, mode, steps, parameters, *observed, progress or (lambda samples: None))
     finally:
         if owns_context:
             rclpy.try_shutdown()
@@ -204,11 +213,12 @@ def _budget(steps: int, dt: float) -> float:
 
 
 def _wait(executor, complete, plant_done, plant_error, steps: int, mode: str, budget: float,
-          start: float) -> float:
+          start: float, progress: Callable[[], None] = lambda: None) -> float:
     """Spin until the plant has published ``steps`` samples and the observers have the answers
-    (``complete``); returns the wall time from ``start`` to the plant's last sample."""
+    (``complete``); returns the wall time from ``start`` to the plant's last sample.
+    ``progress`` is called on every turn of the loop."""
     lockstep = mode == "lockstep"
-    if not spin_until(executor, lambda: plant_done() or plant_error() is not None, budget):
+    if not spin_until(executor, lambda: progress() or plant_done() or plant_error() is not None, budget):
         raise GraphError(f"the graph did not finish {steps} samples within {budget:.0f} s")
     if plant_error() is not None:
         raise GraphError(plant_error())
@@ -258,7 +268,7 @@ def _result(scenario: Scenario, mode: str, probe: ProbeNode, wall: float, sample
 
 
 def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, executor, probe,
-                    complete) -> GraphRun:
+                    complete, progress: Callable[[int], None]) -> GraphRun:
     from aofc_controller.aofc_node import AofcNode
     from pendulum_sim.actuator_node import ActuatorNode
     from pendulum_sim.pendulum_node import PendulumNode
@@ -278,7 +288,11 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, execu
             executor.add_node(node)
         plant = nodes[-1]
         start, budget = time.monotonic(), _budget(steps, scenario.controller.dt)
-        executor.spin_until_future_complete(plant.done, budget)  # no Python loop per message
+        deadline = start + budget
+        while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
+            # no Python loop per message: the executor runs PROGRESS_PERIOD_S at a time
+            executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
+            progress(plant.counts["samples"])
         wall = _wait(executor, complete, plant.finished, lambda: plant.error, steps, mode, budget, start)
         published = {w.topic: w.count for node in nodes for w in vars(node).values()
                      if isinstance(w, messages.JointStateWriter)}
@@ -290,7 +304,7 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, execu
 
 
 def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, executor, probe,
-                   complete) -> GraphRun:
+                   complete, progress: Callable[[int], None]) -> GraphRun:
     bindir = Path(sys.executable).parent
     procs: dict[str, subprocess.Popen] = {}
     with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
@@ -322,8 +336,9 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, execut
                               STARTUP_TIMEOUT_S) or failure() is not None:
                 raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
             plant = procs["pendulum_node"] = launch("pendulum_node")
+            samples = probe.counter(topics.ENCODERS.name)
             wall = _wait(executor, complete, lambda: plant.poll() == 0, failure, steps, mode,
-                         _budget(steps, scenario.controller.dt), time.monotonic())
+                         _budget(steps, scenario.controller.dt), time.monotonic(), lambda: progress(samples()))
             return _result(scenario, mode, probe, wall)
         finally:
             _stop(procs)

@@ -14,6 +14,20 @@ DEFAULT_DURATION = 20.0
 LARGE_AMPLITUDE = 3.0
 """[rad], the command of Fig. 14 that drives the actuator into saturation."""
 
+# Beyond the paper: the nonlinearities its introduction claims the scheme handles. Each level
+# is chosen to be of the size of the paper's own dead zone, i.e. clearly felt by the baseline
+# but within what a lab amplifier shows.
+BACKLASH = 0.1
+"""[V], half-width of the play: a band of 0.2 V, the width of the paper's dead zone."""
+HYSTERESIS = 0.2
+"""[V], largest play threshold of the Prandtl–Ishlinskii loop: a loop 0.2 V wide at most."""
+RATE_LIMIT = 10.0
+"""[V/s], slew limit: 0 → u_lim takes 0.12 s, comparable to the 0.33 s time constant of C(s)'s
+dominant mode (ω_n = 3 rad/s), so the square-wave edges are visibly slowed."""
+SENSOR_NOISE = 1e-3
+"""[rad], encoder noise standard deviation (about 2.5 counts of the 16000-count encoder),
+added to the quantization: the sensor noise w of Fig. 2."""
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -42,6 +56,16 @@ class Scenario:
 _BASELINE = ControllerParams(use_dc=False, use_nn=False)
 _LARGE = ReferenceParams(amplitude=LARGE_AMPLITUDE)
 
+
+def _with_and_without(name: str, what: str, **fields) -> tuple[Scenario, Scenario]:
+    """The proposed scheme as ``name`` and C(s) alone as ``name_baseline``, on the same rig."""
+    return (Scenario(name, f"proposed scheme, {what}", **fields),
+            Scenario(f"{name}_baseline", f"C(s) alone, {what}", controller=_BASELINE, **fields))
+
+
+PAPER = ("nominal", "baseline", "proposed", "no_nn", "no_dc", "large_ch", "large_no_ch")
+"""The scenarios of Section V (Figs. 11-14)."""
+
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("nominal", "plant model (36) with C(s), linear actuator (Fig. 11a, nominal)",
              controller=_BASELINE, nominal=True),
@@ -52,6 +76,14 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("large_ch", "3 rad with control hedging (Fig. 14b, d, f)", reference=_LARGE),
     Scenario("large_no_ch", "3 rad without control hedging (Fig. 14a, c, e)", reference=_LARGE,
              controller=ControllerParams(use_hedge=False)),
+    *_with_and_without("backlash", f"backlash of {BACKLASH:g} V before the dead zone",
+                       actuator=ActuatorParams(backlash=BACKLASH)),
+    *_with_and_without("hysteresis", f"Prandtl-Ishlinskii hysteresis up to {HYSTERESIS:g} V before the dead zone",
+                       actuator=ActuatorParams(hysteresis=HYSTERESIS)),
+    *_with_and_without("rate_limit", f"amplifier slew limit {RATE_LIMIT:g} V/s",
+                       actuator=ActuatorParams(rate_limit=RATE_LIMIT)),
+    *_with_and_without("sensor_noise", f"encoder quantization plus {SENSOR_NOISE:g} rad noise",
+                       encoder=EncoderParams(quantize=True, noise_std=SENSOR_NOISE)),
 )}
 
 

@@ -11,8 +11,9 @@ is the one the convergence test in ``tests/test_plant.py`` justifies.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
+from types import SimpleNamespace
 from typing import NamedTuple
 
 import numpy as np
@@ -103,6 +104,29 @@ class PendulumParams:
         return a, b, c
 
 
+
+@dataclass(frozen=True)
+class PrintedTransferFunction:
+    """The paper's transfer function (35) from g(u) [V] to θ3 [rad], as printed in Section V:
+    K_a (s² + 2ζ_z1 ω_z1 s + ω_z1²)(s² + 2ζ_z2 ω_z2 s + ω_z2²) / (s (s + c) Π (s² + 2ζ_p ω_p s + ω_p²)).
+
+    gain: K_a [rad/(V·s²)]; pole: c [1/s]; zeros, poles: (ζ, ω [rad/s]) of each pair.
+    """
+
+    gain: float = 40.46
+    pole: float = 0.1786
+    zeros: tuple[tuple[float, float], ...] = ((0.009, 9.87), (0.0035, 25.8))
+    poles: tuple[tuple[float, float], ...] = ((0.00559, 16.0), (0.00323, 27.7))
+
+    def polynomials(self) -> tuple[np.ndarray, np.ndarray]:
+        """Numerator and denominator, highest power first."""
+        num = self.gain * np.polymul(*[[1.0, 2.0 * z * w, w * w] for z, w in self.zeros])
+        den = np.polymul([1.0, self.pole, 0.0], np.polymul(*[[1.0, 2.0 * z * w, w * w] for z, w in self.poles]))
+        return num, den
+
+
+EQ35 = PrintedTransferFunction()
+
 class PendulumState(NamedTuple):
     """Plant state: angles [rad], rates [rad/s], bristle deflections [rad]."""
 
@@ -117,12 +141,13 @@ class PendulumState(NamedTuple):
     z3: float = 0.0
 
 
-def _make_derivative(p: PendulumParams):
+def _make_derivative(p, exp=math.exp):
+    """f(x, torque) of (33)–(34) for the constants of ``p``: floats (a PendulumParams, with
+    math.exp), or arrays of one value per pendulum (a BatchPlant's, with numpy.exp)."""
     K = p.K
     ij1, ij2, ij3 = 1.0 / p.J1, 1.0 / p.J2, 1.0 / p.J3
     tc, dts, inv_vs2 = p.T_c, p.T_s - p.T_c, 1.0 / (p.v_s * p.v_s)
     sf, s0, s1, s2 = p.sigma_f, p.sigma_0, p.sigma_1, p.sigma_2
-    exp = math.exp
     lugre = p.lugre
 
     def derivative(th1, th2, th3, w1, w2, w3, z1, z2, z3, torque_in):
@@ -145,17 +170,13 @@ def _make_derivative(p: PendulumParams):
     return derivative
 
 
-def step(p: PendulumParams, x: PendulumState, voltage: float) -> PendulumState:
-    """Integrate (33)–(34) over one period ``p.dt`` with the applied voltage held.
-
-    A non-finite voltage is applied as 0 V, as an amplifier can output no NaN."""
-    f = p.derivative
-    torque = p.K_vt * voltage if math.isfinite(voltage) else 0.0
-    h = p.dt / p.substeps
+def _rk4(f, x, torque, h: float, substeps: int) -> tuple:
+    """``substeps`` classical RK4 steps of size h of x' = f(x, torque) (never in place, so that
+    arrays of a BatchPlant's state are not shared with the previous state)."""
     h2 = 0.5 * h
     h6 = h / 6.0
     x0, x1, x2, x3, x4, x5, x6, x7, x8 = x
-    for _ in range(p.substeps):
+    for _ in range(substeps):
         k1 = f(x0, x1, x2, x3, x4, x5, x6, x7, x8, torque)
         k2 = f(x0 + h2 * k1[0], x1 + h2 * k1[1], x2 + h2 * k1[2], x3 + h2 * k1[3], x4 + h2 * k1[4],
                x5 + h2 * k1[5], x6 + h2 * k1[6], x7 + h2 * k1[7], x8 + h2 * k1[8], torque)
@@ -163,23 +184,56 @@ def step(p: PendulumParams, x: PendulumState, voltage: float) -> PendulumState:
                x5 + h2 * k2[5], x6 + h2 * k2[6], x7 + h2 * k2[7], x8 + h2 * k2[8], torque)
         k4 = f(x0 + h * k3[0], x1 + h * k3[1], x2 + h * k3[2], x3 + h * k3[3], x4 + h * k3[4],
                x5 + h * k3[5], x6 + h * k3[6], x7 + h * k3[7], x8 + h * k3[8], torque)
-        x0 += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
-        x1 += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
-        x2 += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
-        x3 += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
-        x4 += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
-        x5 += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
-        x6 += h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
-        x7 += h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
-        x8 += h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
-    return PendulumState(x0, x1, x2, x3, x4, x5, x6, x7, x8)
+        x0 = x0 + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+        x1 = x1 + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+        x2 = x2 + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+        x3 = x3 + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+        x4 = x4 + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+        x5 = x5 + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+        x6 = x6 + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+        x7 = x7 + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
+        x8 = x8 + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
+    return x0, x1, x2, x3, x4, x5, x6, x7, x8
 
 
-def friction_torque(p: PendulumParams, rate: float, bristle: float) -> float:
-    """f_ci of (34) [N·m] for one disk at rate [rad/s] and bristle deflection [rad]."""
+def step(p: PendulumParams, x: PendulumState, voltage: float) -> PendulumState:
+    """Integrate (33)–(34) over one period ``p.dt`` with the applied voltage held.
+
+    A non-finite voltage is applied as 0 V, as an amplifier can output no NaN."""
+    torque = p.K_vt * voltage if math.isfinite(voltage) else 0.0
+    return PendulumState(*_rk4(p.derivative, x, torque, p.dt / p.substeps, p.substeps))
+
+
+class BatchPlant:
+    """Many pendulums stepped together, each state variable an array with one entry per
+    pendulum: the same (33)–(34) and RK4 as :func:`step`, for sweeps over plant variations.
+    The pendulums may differ in every constant but ``lugre``, ``dt`` and ``substeps``."""
+
+    def __init__(self, params: list[PendulumParams]) -> None:
+        first = params[0]
+        if any((p.lugre, p.dt, p.substeps) != (first.lugre, first.dt, first.substeps) for p in params):
+            raise ValueError("BatchPlant: the pendulums must share lugre, dt and substeps")
+        self.params = SimpleNamespace(**{f.name: np.array([getattr(p, f.name) for p in params])
+                                         for f in fields(PendulumParams)})
+        self.params.lugre = first.lugre
+        self._derivative = _make_derivative(self.params, exp=np.exp)
+        self._h, self._substeps = first.dt / first.substeps, first.substeps
+
+    def initial_state(self) -> PendulumState:
+        return PendulumState(*np.zeros((9, len(self.params.K))))
+
+    def step(self, x: PendulumState, voltage: np.ndarray) -> PendulumState:
+        """One period for every pendulum; a non-finite voltage is applied as 0 V."""
+        torque = self.params.K_vt * np.where(np.isfinite(voltage), voltage, 0.0)
+        return PendulumState(*_rk4(self._derivative, x, torque, self._h, self._substeps))
+
+
+def friction_torque(p: PendulumParams, rate: float, bristle: float, exp=math.exp) -> float:
+    """f_ci of (34) [N·m] for one disk at rate [rad/s] and bristle deflection [rad] (or, with
+    ``exp=numpy.exp``, for arrays of them and a BatchPlant's constants)."""
     if not p.lugre:
         return p.sigma_2 * rate
-    g = p.T_c + (p.T_s - p.T_c) * math.exp(-(rate / p.v_s) ** 2)
+    g = p.T_c + (p.T_s - p.T_c) * exp(-(rate / p.v_s) ** 2)
     z_dot = rate - p.sigma_f * abs(rate) * bristle / g
     return p.sigma_0 * bristle + p.sigma_1 * z_dot + p.sigma_2 * rate
 
@@ -194,12 +248,13 @@ def steady_friction(p: PendulumParams, rate: float) -> float:
 
 
 def modelling_error(p: PendulumParams, x: PendulumState, applied: float, estimated: float,
-                    model_gain: float, model_pole: float) -> float:
+                    model_gain: float, model_pole: float, exp=math.exp) -> float:
     """True modelling error Φ of eq. (37) [V-equivalent], from the plant state.
 
     applied = g(u) [V]; estimated = ĝ(u) [V], the controller's saturation estimate;
     model_gain, model_pole = K_n [rad/(V·s²)] and c [1/s] of the plant model (36).
+    ``exp=numpy.exp`` takes a BatchPlant's constants and state instead.
     """
-    f3 = friction_torque(p, x.w3, x.z3)
+    f3 = friction_torque(p, x.w3, x.z3, exp)
     accel = (p.K * (x.th2 - x.th3) - f3 + p.K_vt * applied) / p.J3
     return (accel + model_pole * x.w3) / model_gain - estimated

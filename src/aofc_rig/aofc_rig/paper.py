@@ -1,0 +1,83 @@
+"""`rig paper`: Section V on the emulated rig. Every scenario (through the graph in lockstep,
+each recorded to a bag, or headless), the metrics as JSON and as a table, and Figs. 9-14."""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+from tqdm import tqdm
+
+from . import experiment, metrics, plots, scenarios
+from .closed_loop import steps_for
+
+COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
+           ("rms_vs_nominal", "rms_vs_nominal [rad]"), ("rms_model", "rms_model [rad]"),
+           ("overshoot_pct", "overshoot [%]"), ("rms_phi", "rms_phi [V]"), ("rms_phi_err", "rms_phi_err [V]"),
+           ("sat_fraction", "sat_fraction"), ("deadzone_fraction", "deadzone_fraction"),
+           ("max_abs_u", "max_abs_u [V]"), ("finite", "finite"))
+"""The table's columns: every metric key, with its unit."""
+assert {key for key, _ in COLUMNS} == set(metrics.KEYS)
+
+
+@dataclass(frozen=True)
+class PaperRun:
+    out: Path
+    reports: dict[str, dict[str, object]]
+    """Per scenario, the metrics of ``experiment.evaluate`` (NaN as None)."""
+    figures: list[Path]
+
+
+def _cell(value: object) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "NO"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def table(reports: dict[str, dict[str, object]]) -> str:
+    """The metrics as a markdown table, one row per scenario."""
+    lines = ["| scenario | mode | " + " | ".join(head for _, head in COLUMNS) + " |",
+             "|---|---|" + "---:|" * len(COLUMNS)]
+    for name, r in reports.items():
+        lines.append(f"| {name} | {r['mode']} | " + " | ".join(_cell(r[key]) for key, _ in COLUMNS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _summary(report: dict[str, object]) -> str:
+    return (f"{report['scenario']:22s} {report['mode']:9s} ss_error {_cell(report['ss_error']):>8s} rad  "
+            f"rms_model {_cell(report['rms_model']):>8s} rad  finite {_cell(report['finite']):3s}  "
+            f"{report['wall_s']:.1f} s")
+
+
+def _evaluate(scenario: scenarios.Scenario, duration: float | None, graph: bool, bag: Path):
+    if not graph:
+        return experiment.evaluate(scenario, duration)
+    steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
+    with tqdm(total=steps, desc=scenario.name, unit="sample", leave=False, disable=None) as bar:
+        return experiment.evaluate(scenario, duration, "lockstep", record=bag,
+                                   progress=lambda samples: bar.update(samples - bar.n))
+
+
+def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: bool = False,
+        duration: float | None = None) -> PaperRun:
+    """Run ``names`` (graph runs record to ``out/bags/<name>/``; the nominal loop has no rig and
+    always runs headless) and write ``metrics.json``, ``metrics.md`` and the figures into ``out``."""
+    chosen = [scenarios.get(name) for name in dict.fromkeys(names)]
+    bags = out / "bags"
+    for s in chosen:  # refuse before running anything, not half-way through
+        if not (headless or s.nominal) and (bags / s.name).exists():
+            raise ValueError(f"{bags / s.name} exists; choose a new --out folder")
+    out.mkdir(parents=True, exist_ok=True)
+    runs, reports = {}, {}
+    with tqdm(chosen, desc="scenarios", unit="scenario", disable=None) as bar:
+        for s in bar:
+            traj, report = _evaluate(s, duration, not (headless or s.nominal), bags / s.name)
+            runs[s.name], reports[s.name] = traj, experiment.json_safe(report)
+            bar.write(_summary(report))
+    (out / "metrics.json").write_text(json.dumps(reports, indent=2) + "\n")
+    (out / "metrics.md").write_text(table(reports))
+    return PaperRun(out, reports, plots.paper_figures(runs, out))

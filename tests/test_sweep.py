@@ -1,0 +1,50 @@
+"""`rig sweep`: plant variations, the batched closed loop, the table."""
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from aofc_rig import closed_loop, scenarios, sweep
+
+
+def test_variations_are_a_pure_function_of_the_seed_and_stay_in_range():
+    first, again, other = sweep.variations(50, 1), sweep.variations(50, 1), sweep.variations(50, 2)
+    assert first == again and first != other
+    r = sweep.Ranges()
+    for v in first:
+        assert all(r.inertia[0] <= j <= r.inertia[1] for j in (v.J1, v.J2, v.J3))
+        assert r.stiffness[0] <= v.K <= r.stiffness[1] and r.friction[0] <= v.friction <= r.friction[1]
+        assert r.dead_zone[0] <= v.dead_zone <= r.dead_zone[1] and r.u_lim[0] <= v.u_lim <= r.u_lim[1]
+    s = first[0].scenario("proposed")
+    assert s.plant.J2 == pytest.approx(scenarios.get("proposed").plant.J2 * first[0].J2)
+    assert s.actuator.u_lim == first[0].u_lim and s.controller.u_lim_hat == 1.2  # the controller is not told
+
+
+@pytest.mark.parametrize("scheme", sweep.SCHEMES)
+def test_the_batched_loop_equals_the_scalar_one(scheme):
+    batch = [v.scenario(scheme) for v in sweep.variations(3, 0)]
+    together = closed_loop.run_batch(batch, 2.0)
+    for scenario, traj in zip(batch, together):
+        alone = closed_loop.run(scenario, 2.0)
+        worst = max(float(np.max(np.abs(alone[c] - traj[c]))) for c in closed_loop.COLUMNS)
+        assert worst <= 1e-9, f"{scenario.name}: {worst}"
+
+
+def test_the_batched_loop_refuses_what_it_does_not_model():
+    with pytest.raises(ValueError, match="memory"):
+        closed_loop.run_batch([scenarios.get("proposed"), scenarios.get("backlash")], 0.1)
+    with pytest.raises(ValueError, match="share controller"):
+        closed_loop.run_batch([scenarios.get("proposed"), scenarios.get("baseline")], 0.1)
+
+
+def test_sweep_runs_and_writes_its_table(rig_exe, tmp_path):
+    out = subprocess.run([rig_exe, "sweep", "--runs", "4", "--seed", "3", "--duration", "5", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    table = (tmp_path / "sweep.md").read_text()
+    assert "| baseline | 4 |" in table and "| proposed | 4 |" in table and table.split("\n\n")[1] in out.stdout
+    document = json.loads((tmp_path / "sweep.json").read_text())
+    assert document["seed"] == 3 and len(document["runs"]) == 8
+    assert {r["scheme"] for r in document["runs"]} == {"baseline", "proposed"}
+    assert (tmp_path / "sweep.png").stat().st_size > 20_000
