@@ -99,3 +99,23 @@ def test_the_science_core_does_not_import_ros():
             "pendulum_sim.plant, pendulum_sim.actuator, reference_gen.reference; "
             "sys.exit(int(any(m.split('.')[0] in ('rclpy', 'rosidl_runtime_py') for m in sys.modules)))")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_the_readme_results_table_is_what_the_loop_gives(headless_reports):
+    """README "Results" quotes `rig paper`'s metrics.md; graph and headless runs agree to the bit,
+    so a fresh headless run must give the same cells (no_dc excepted: chaotic, see README)."""
+    from pathlib import Path
+
+    from aofc_rig import paper
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    quoted = readme.split("<!-- results-table -->\n")[1].split("<!-- /results-table -->")[0]
+    fresh = paper.table({name: experiment.json_safe(r) for name, r in headless_reports.items()})
+
+    def cells(text: str) -> dict[str, list[str]]:
+        return {row.split("|")[1].strip(): row.split("|")[3:] for row in text.strip().splitlines()[2:]}
+
+    assert set(cells(quoted)) == set(cells(fresh))
+    for name, row in cells(fresh).items():
+        if name != "no_dc":
+            assert cells(quoted)[name] == row, name
