@@ -68,7 +68,7 @@ def test_every_message_decodes_and_counts_match_what_was_published(recorded):
             last_log = message.log_time
     for topic, published in run.counts.items():
         assert counts["/" + topic] == published == 2000, topic
-    assert counts["/clock"] == 2000 and "/diagnostics" not in counts  # no watchdog in lockstep
+    assert counts["/clock"] == 2000  # and every /diagnostics status the nodes sent at 1 Hz decoded above
 
 
 def test_metadata_yaml_agrees_with_the_file(recorded):

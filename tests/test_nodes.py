@@ -75,16 +75,19 @@ def test_watchdog_drops_to_zero_volts_and_recovers(harness):
     command = h.writer(topics.COMMAND, topics.MOTOR, "effort")
     assert h.until(lambda: command.subscribers() >= 1 and node.count_subscribers(topics.APPLIED.name) >= 1)
 
-    command.publish(1, [1.0])
+    command.publish(time.time_ns(), [1.0])  # realtime stamps are wall time (the latency is taken from them)
     assert h.until(lambda: any(v == (0.9,) for _, v in applied))  # 1.0 V − 0.1 V dead zone
     last_command = time.monotonic()
     assert h.until(lambda: applied[-1][1] == (0.0,)), "no 0 V after the commands stopped"
     assert time.monotonic() - last_command >= 0.100
-    assert node.tripped and node.counts["watchdog_trips"] == 1
+    assert node.tripped
     assert h.until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses))
+    tripped = next(s for s in statuses if s.level == DiagnosticStatus.ERROR)
+    assert {v.key: v.value for v in tripped.values}["watchdog_trips"] == "1" and "watchdog" in tripped.message
 
-    command.publish(2, [0.5])
-    assert h.until(lambda: applied[-1] == (2, (0.4,))), "control did not resume"
+    stamp = time.time_ns()
+    command.publish(stamp, [0.5])
+    assert h.until(lambda: applied[-1] == (stamp, (0.4,))), "control did not resume"
     assert not node.tripped
     assert h.until(lambda: statuses[-1].level == DiagnosticStatus.OK)
 
@@ -205,3 +208,86 @@ def test_config_files_list_every_declared_parameter_with_its_default(ros, packag
             assert node.describe_parameter(name).description, name
     finally:
         node.destroy_node()
+
+
+def realtime_graph(**plant):
+    from aofc_controller.aofc_node import AofcNode
+    from pendulum_sim.pendulum_node import PendulumNode
+    from reference_gen.reference_node import ReferenceNode
+
+    realtime = [Parameter("mode", value="realtime")]
+    return (ReferenceNode(parameter_overrides=realtime), AofcNode(parameter_overrides=realtime),
+            actuator(mode="realtime"),
+            PendulumNode(parameter_overrides=realtime + [Parameter(k, value=v) for k, v in plant.items()]))
+
+
+def diagnostics_listener(h: Harness) -> dict[str, list]:
+    """Every status received, per status name."""
+    by_name: dict[str, list] = {}
+    h.peer.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
+                               lambda m: [by_name.setdefault(s.name, []).append(s) for s in m.status],
+                               topics.DIAGNOSTICS.qos)
+    return by_name
+
+
+def values(status) -> dict[str, str]:
+    return {v.key: v.value for v in status.values}
+
+
+TIMING_KEYS = {"samples", "deadline_misses", "rejected", "period_p50_us", "period_p99_us", "period_max_us",
+               "latency_p50_us", "latency_p99_us", "latency_max_us", "deadline_miss_fraction", "input_age_ms",
+               "level"}
+
+
+def test_every_node_publishes_its_health(harness):
+    nodes = realtime_graph()
+    h = harness(*nodes)
+    seen = diagnostics_listener(h)
+    names = {"reference_node: reference", "aofc_node: controller", "actuator_node: amplifier",
+             "pendulum_node: plant"}
+    assert h.until(lambda: names <= set(seen) and all(int(values(seen[n][-1])["samples"]) > 0 for n in names),
+                   timeout_s=15.0), sorted(seen)
+    for name in names:
+        status = seen[name][-1]
+        assert TIMING_KEYS <= set(values(status)), name
+        assert values(status)["level"] == {0: "OK", 1: "WARN", 2: "ERROR"}[status.level[0]]
+        assert status.level == DiagnosticStatus.OK or status.message != "running"  # a level says why
+    assert {"watchdog", "watchdog_trips"} <= set(values(seen["actuator_node: amplifier"][-1]))
+    controller = values(seen["aofc_node: controller"][-1])
+    assert {"nn_weight_norm_M", "nn_weight_norm_N", "model_error_rms_rad", "phi_tracking_error_rms"} <= set(controller)
+    assert math.isfinite(float(controller["nn_weight_norm_N"])) and float(controller["nn_weight_norm_N"]) > 0
+    assert float(values(seen["pendulum_node: plant"][-1])["latency_p50_us"]) > 0  # sample -> applied voltage
+
+
+def test_when_the_plant_stops_controller_and_amplifier_report_stale_input(harness):
+    nodes = realtime_graph(max_steps=300)
+    plant = nodes[-1]
+    h = harness(*nodes)
+    seen = diagnostics_listener(h)
+    assert h.until(lambda: plant.done.done(), timeout_s=15.0)
+
+    def stale(name: str) -> bool:
+        return any(s.level == DiagnosticStatus.ERROR and "stale input" in s.message for s in seen.get(name, []))
+    assert h.until(lambda: stale("aofc_node: controller") and stale("actuator_node: amplifier"), timeout_s=10.0)
+    amplifier = seen["actuator_node: amplifier"][-1]
+    assert "watchdog tripped" in amplifier.message and values(amplifier)["watchdog"] == "tripped"
+
+
+def test_the_plant_holds_a_silent_amplifier_s_voltage_only_until_its_timeout(harness):
+    from pendulum_sim.pendulum_node import PendulumNode
+
+    plant = PendulumNode(parameter_overrides=[Parameter("mode", value="realtime"), Parameter("start_subscribers", value=0)])
+    h = harness(plant)
+    seen = diagnostics_listener(h)
+    applied = h.writer(topics.APPLIED, topics.MOTOR, "effort")
+    command = h.writer(topics.COMMAND, topics.MOTOR, "effort")
+    assert h.until(lambda: applied.subscribers() >= 1 and command.subscribers() >= 1)
+    assert h.until(lambda: plant.counts["samples"] > 0)
+    applied.publish(time.time_ns(), [1.0])
+    assert h.until(lambda: plant.counts["applied"] == 1)
+    held_from = time.monotonic()
+    assert h.until(lambda: any("0 V applied" in s.message for s in seen.get("pendulum_node: plant", [])))
+    assert time.monotonic() - held_from >= 0.020
+    status = seen["pendulum_node: plant"][-1]
+    assert status.level == DiagnosticStatus.ERROR and values(status)["input"] == "timed out: 0 V applied"
+    assert plant._applied == 0.0

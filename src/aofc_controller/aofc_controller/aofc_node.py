@@ -3,12 +3,22 @@
 lockstep: the step for stamp t runs once both `encoders` and `reference` for t have arrived;
 a repeated sample (the plant resends an unanswered one) is answered again with the stored
 output. realtime: each encoder sample is answered at once with the latest reference.
+Its /diagnostics status (1 Hz) has the rig_common.health timing figures, the rejected inputs,
+the NN weight norms and, over the statistics window, the RMS of the model-following error
+e_1 = y_m − y and of the NN's teaching signal (its view of Φ − u_nn).
 """
 from __future__ import annotations
 
+import math
+import time
+from collections import deque
+
+import numpy as np
 from rclpy.node import Node
 
 from rig_common import messages, topics
+from rig_common.diagnostics import Diagnostics
+from rig_common.health import ERROR, OK
 from rig_common.parameters import DataclassParameters, Spec
 from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main
 
@@ -63,6 +73,12 @@ class AofcNode(Node):
         self._y_d: float | None = None
         self._answered: tuple[int, ctl.ControllerOutput] | None = None
         self.counts = {"steps": 0, "malformed": 0, "rejected": 0}
+        self._period_ns = round(params.value.dt * 1e9)
+        self.diagnostics = Diagnostics(self, "aofc_node: controller", "aofc_controller", self._period_ns,
+                                       not self._mode.lockstep, self._status)
+        window = max(1, round(self.diagnostics.health.thresholds.window_s / params.value.dt))
+        self._errors: deque[tuple[float, float]] = deque(maxlen=window)
+        """(e_1, teaching signal) of the latest steps."""
 
         self._command = messages.JointStateWriter(self, topics.COMMAND, topics.MOTOR, "effort")
         self._internals = messages.JointStateWriter(self, topics.INTERNALS_TOPIC, topics.INTERNALS, "position")
@@ -75,9 +91,11 @@ class AofcNode(Node):
 
     def _reject(self, reason: str) -> None:
         self.counts["malformed"] += 1
+        self.diagnostics.health.note_rejected()
         self.get_logger().warning(f"rejected a message on {reason}", throttle_duration_sec=1.0)
 
     def _on_sample(self, ns: int, angles: tuple[float, ...]) -> None:
+        self.diagnostics.health.note_input(time.monotonic_ns())
         if not self._mode.lockstep:
             if self._y_d is not None:
                 self._step(ns, angles[2], self._y_d)
@@ -110,12 +128,33 @@ class AofcNode(Node):
     def _step(self, ns: int, y: float, y_d: float) -> None:
         self._state, out = ctl.step(self._controller, self._state, y, y_d)
         self.counts["steps"] += 1
+        health = self.diagnostics.health
         if out.rejected:
             self.counts["rejected"] += 1
+            health.note_rejected()
             self.get_logger().warning("non-finite sample or reference: holding the last command",
                                       throttle_duration_sec=1.0)
         self._answered = (ns, out)
         self._publish(ns, out)
+        self._errors.append((out.e_1, out.teaching))
+        health.note_sample(time.monotonic_ns())
+        if not self._mode.lockstep:  # stamps are wall time: the sample's age when its command goes out
+            latency = time.time_ns() - ns
+            health.note_latency(latency)
+            if latency > self._period_ns:
+                health.note_miss()
+
+    def _status(self, now: int) -> tuple[int, list[str], dict[str, str]]:
+        state = self._state
+        m_norm, n_norm = float(np.linalg.norm(state.M)), float(np.linalg.norm(state.N))
+        errors = np.array(self._errors).reshape(-1, 2)
+        e_rms, r_rms = (np.sqrt(np.mean(np.square(errors), axis=0)) if len(errors) else (math.nan, math.nan))
+        values = {"nn_weight_norm_M": f"{m_norm:.6g}", "nn_weight_norm_N": f"{n_norm:.6g}",
+                  "model_error_rms_rad": f"{e_rms:.6g}", "phi_tracking_error_rms": f"{r_rms:.6g}",
+                  "rejected_inputs": str(self.counts["rejected"]), "malformed_messages": str(self.counts["malformed"])}
+        if not (math.isfinite(m_norm) and math.isfinite(n_norm)):
+            return ERROR, ["NN weights are not finite"], values
+        return OK, [], values
 
     def _publish(self, ns: int, out: ctl.ControllerOutput) -> None:
         self._command.publish(ns, [out.u])

@@ -43,6 +43,9 @@ class ControllerOutput(NamedTuple):
     rejected: bool = False
     """True when the inputs (or the result) were not finite: the state was not advanced and the
     previous command is held."""
+    teaching: float = 0.0
+    """The NN's teaching signal Êᵀ P b̄ of (32) [rad-equivalent]: how far u_nn is from the
+    modelling error Φ as the error observer sees it (0 when use_nn is off)."""
 
 
 class ControllerState(NamedTuple):
@@ -139,13 +142,14 @@ def step(ctrl: Controller, state: ControllerState, y: float, y_d: float
     v = u_lc - u_h
 
     eh1, eh2 = state.e_hat
+    r = 0.0
     if p.use_nn:
         r = pb1 * eh1 + pb2 * eh2 + pb3 * state.x_dc
         dsig = p.sigmoid_slope * sig * (1.0 - sig)
         dt = p.dt
         M = M - (dt * p.gamma_m) * ((sig - dsig * s) * r + p.sigma_mod * M)
         N = N - (dt * p.gamma_n) * (eta[:, None] * ((r * state.M) * dsig) + p.sigma_mod * N)
-    out = ControllerOutput(u, u_lc, u_dc, u_nn, y_m, e_1, (eh1, eh2))
+    out = ControllerOutput(u, u_lc, u_dc, u_nn, y_m, e_1, (eh1, eh2), False, r)
     if not math.isfinite(u):
         return state, state.last._replace(rejected=True)
     new_state = ControllerState(

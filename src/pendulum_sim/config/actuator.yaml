@@ -11,3 +11,11 @@ actuator_node:
     hysteresis_plays: 5
     dt: 0.001
     timeout_ms: 20.0
+    diagnostics.period_warn_us: 1500.0
+    diagnostics.period_error_us: 5000.0
+    diagnostics.latency_warn_us: 1000.0
+    diagnostics.latency_error_us: 5000.0
+    diagnostics.miss_warn: 0.005
+    diagnostics.miss_error: 0.05
+    diagnostics.stale_ms: 100.0
+    diagnostics.window_s: 10.0

@@ -2,7 +2,8 @@
 `motor/applied` with g(u), same stamp (Fig. 8 plus the optional nonlinearities).
 
 Like a real amplifier it has a watchdog (realtime mode, wall clock): no command for
-``timeout_ms`` → 0 V and an ERROR diagnostic until commands return. A non-finite command is
+``timeout_ms`` → 0 V and an ERROR diagnostic until commands return. Its /diagnostics status
+(1 Hz) has the rig_common.health timing figures, the watchdog state and the rejected commands. A non-finite command is
 applied as 0 V, counted and logged (throttled). In lockstep a repeated command (same stamp,
 a resent sample) is answered again with the same output, without stepping the memory twice.
 """
@@ -12,10 +13,11 @@ import math
 import time
 from dataclasses import dataclass
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from rig_common import messages, topics
+from rig_common.diagnostics import Diagnostics
+from rig_common.health import ERROR, OK, WARN, Watchdog
 from rig_common.parameters import DataclassParameters, Spec
 from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main, steady_clock
 
@@ -54,72 +56,81 @@ class ActuatorNode(Node):
         super().__init__("actuator_node", **kwargs)
         self._mode = DataclassParameters(self, ModeOptions(), MODE_SPECS).value
         self._params = DataclassParameters(self, ActuatorParams(), ACTUATOR_SPECS).value
-        self._watchdog = DataclassParameters(self, WatchdogOptions(), WATCHDOG_SPECS)
+        self._watchdog_options = DataclassParameters(self, WatchdogOptions(), WATCHDOG_SPECS,
+                                                     on_change=self._set_timeout)
+        self._period_ns = round(self._params.dt * 1e9)
         self._state = ActuatorState()
         self._last: tuple[int, float] | None = None
-        self._last_command_at: float | None = None
-        self.tripped = False
-        self.counts = {"commands": 0, "non_finite": 0, "malformed": 0, "watchdog_trips": 0}
+        self._watchdog = Watchdog(round(self._watchdog_options.value.timeout_ms * 1e6))
+        self.counts = {"commands": 0, "non_finite": 0, "malformed": 0}
 
         self._applied = messages.JointStateWriter(self, topics.APPLIED, topics.MOTOR, "effort")
-        self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.DIAGNOSTICS.qos)
+        self.diagnostics = Diagnostics(self, DIAGNOSTIC_NAME, "ecp205_amplifier", self._period_ns,
+                                       not self._mode.lockstep, self._status)
         messages.subscribe(self, topics.COMMAND, topics.MOTOR, "effort", self._on_command, self._reject)
         if not self._mode.lockstep:
-            steady = steady_clock()
-            self.create_timer(self._watchdog.value.timeout_ms / 4000.0, self._check_watchdog, clock=steady)
-            self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+            self.create_timer(self._watchdog_options.value.timeout_ms / 4000.0, self._check_watchdog,
+                              clock=steady_clock())
+
+    @property
+    def tripped(self) -> bool:
+        return self._watchdog.tripped
+
+    def _set_timeout(self, options: WatchdogOptions) -> None:
+        self._watchdog.timeout_ns = round(options.timeout_ms * 1e6)
 
     def _reject(self, reason: str) -> None:
         self.counts["malformed"] += 1
+        self.diagnostics.health.note_rejected()
         self.get_logger().warning(f"rejected a command on {reason}", throttle_duration_sec=1.0)
 
     def _on_command(self, ns: int, u: tuple[float]) -> None:
         if self._mode.lockstep and self._last is not None and self._last[0] == ns:
             self._publish(ns, self._last[1])  # a resent sample: same answer, memory not stepped twice
             return
+        now = time.monotonic_ns()
+        health = self.diagnostics.health
+        health.note_input(now)
         self.counts["commands"] += 1
         self._state, out = actuator.apply(self._params, self._state, u[0])
         if out.rejected:
             self.counts["non_finite"] += 1
+            health.note_rejected()
             self.get_logger().error(f"non-finite command {u[0]!r} applied as 0 V "
                                     f"({self.counts['non_finite']} so far)", throttle_duration_sec=1.0)
         self._last = (ns, out.applied)
-        self._last_command_at = time.monotonic()
-        if self.tripped:
-            self.tripped = False
+        if self._watchdog.feed(now):
             self.get_logger().info("commands resumed: watchdog cleared")
-            self._publish_diagnostics()
+            self.diagnostics.publish()
         self._publish(ns, out.applied)
+        health.note_sample(now)
+        if not self._mode.lockstep:  # stamps are wall time: the sample's age when its voltage goes out
+            latency = time.time_ns() - ns
+            health.note_latency(latency)
+            if latency > self._period_ns:
+                health.note_miss()
 
     def _publish(self, ns: int, volts: float) -> None:
         self._applied.publish(ns, [volts])
 
     def _check_watchdog(self) -> None:
-        if self._last_command_at is None:
-            return  # nothing commanded yet: the output is 0 V already
-        silent_ms = 1000.0 * (time.monotonic() - self._last_command_at)
-        if silent_ms <= self._watchdog.value.timeout_ms:
-            return
-        if not self.tripped:
-            self.tripped = True
-            self.counts["watchdog_trips"] += 1
-            self.get_logger().error(f"watchdog: no command for {silent_ms:.0f} ms "
-                                    f"(timeout {self._watchdog.value.timeout_ms:g} ms): output 0 V")
-            self._publish_diagnostics()
-        self._publish(self.get_clock().now().nanoseconds, 0.0)
+        now = time.monotonic_ns()
+        if self._watchdog.check(now):
+            self.get_logger().error(f"watchdog: no command for {(now - self._watchdog.last_fed) / 1e6:.0f} ms "
+                                    f"(timeout {self._watchdog_options.value.timeout_ms:g} ms): output 0 V")
+            self.diagnostics.publish()
+        if self._watchdog.tripped:
+            self._publish(self.get_clock().now().nanoseconds, 0.0)
 
-    def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(name=DIAGNOSTIC_NAME, hardware_id="ecp205_amplifier")
+    def _status(self, now: int) -> tuple[int, list[str], dict[str, str]]:
+        values = {"watchdog": "tripped" if self.tripped else "ok", "watchdog_trips": str(self._watchdog.trips),
+                  "non_finite_commands": str(self.counts["non_finite"]),
+                  "malformed_commands": str(self.counts["malformed"])}
         if self.tripped:
-            status.level, status.message = DiagnosticStatus.ERROR, "watchdog tripped: no commands, output 0 V"
-        elif self.counts["non_finite"]:
-            status.level, status.message = DiagnosticStatus.WARN, "non-finite commands were applied as 0 V"
-        else:
-            status.level, status.message = DiagnosticStatus.OK, "commands flowing"
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics.publish(array)
+            return ERROR, ["watchdog tripped: no commands, output 0 V"], values
+        if self.counts["non_finite"]:
+            return WARN, ["non-finite commands were applied as 0 V"], values
+        return OK, [], values
 
 
 def main(args: list[str] | None = None) -> int:

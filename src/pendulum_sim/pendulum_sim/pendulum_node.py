@@ -6,6 +6,10 @@ applied voltage held (the rig's DAC). lockstep: sample k is published with stamp
 An unanswered sample is sent again every ``resend_period_s``; after the first answer, one
 left unanswered for ``lockstep_timeout_s`` is an error that ends the node (exit status 1).
 The plant also subscribes to the command, for the ĝ(u) term of the ground truth Φ (37).
+realtime: an applied voltage older than ``input_timeout_ms`` is taken as 0 V (the amplifier is
+gone; a real one outputs nothing then). Its /diagnostics status (1 Hz) has the
+rig_common.health timing figures: a deadline miss is a sample whose applied voltage had not
+come back by the next sample.
 """
 from __future__ import annotations
 
@@ -20,6 +24,8 @@ from rclpy.task import Future
 
 from aofc_controller.params import ControllerParams
 from rig_common import messages, topics
+from rig_common.diagnostics import Diagnostics
+from rig_common.health import ERROR, OK
 from rig_common.parameters import DataclassParameters, Spec
 from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main, steady_clock
 
@@ -83,18 +89,21 @@ class RunOptions:
     resend_period_s: wall time after which an unanswered lockstep sample is sent again.
     start_subscribers: sampling starts once `encoders` has this many subscribers (the ground
         truth one fewer; `motor/command`, `motor/applied` and, in lockstep, /clock their peers),
-        so that no node misses the first samples."""
+        so that no node misses the first samples.
+    input_timeout_ms: realtime: the applied voltage is held at most this long [ms], then taken
+        as 0 V. 20: the amplifier watchdog's default timeout, so that plant and amplifier agree."""
 
     max_steps: int = 0
     lockstep_timeout_s: float = 5.0
     resend_period_s: float = 0.2
     start_subscribers: int = 1
+    input_timeout_ms: float = 20.0
 
     def __post_init__(self) -> None:
         for name in ("max_steps", "start_subscribers"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 0):
                 raise ValueError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}")
-        for name in ("lockstep_timeout_s", "resend_period_s"):
+        for name in ("lockstep_timeout_s", "resend_period_s", "input_timeout_ms"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise ValueError(f"{name} must be a finite number > 0, got {getattr(self, name)!r}")
 
@@ -104,6 +113,7 @@ RUN_SPECS = {
     "lockstep_timeout_s": Spec("lockstep: wall time [s] to wait for an answer before failing", 0.0, None),
     "resend_period_s": Spec("lockstep: wall time [s] after which an unanswered sample is resent", 0.0, None),
     "start_subscribers": Spec("subscribers of encoders to wait for before the first sample", 0, 1000, True),
+    "input_timeout_ms": Spec("realtime: hold the applied voltage at most this long [ms], then take 0 V", 0.0, None),
 }
 
 
@@ -138,8 +148,14 @@ class PendulumNode(Node):
         self._command_sub = messages.subscribe(self, topics.COMMAND, topics.MOTOR, "effort", self._on_command,
                                                lambda reason: None)
         self._started = False
+        self._applied_at: int | None = None
+        """Realtime: monotonic time [ns] of the latest applied voltage, and the stamp it answered."""
+        self._answered_ns = -1
+        self._last_sample_ns: int | None = None
+        self.diagnostics = Diagnostics(self, "pendulum_node: plant", "ecp205_pendulum", self._period_ns,
+                                       not self._mode.lockstep, self._status)
         if self._mode.lockstep:
-            self._clock = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.qos)
+            self._clock_pub = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.qos)
             self.create_timer(min(0.01, self._run.value.resend_period_s / 2), self._check_answer,
                               clock=steady_clock())
         else:
@@ -176,7 +192,7 @@ class PendulumNode(Node):
     def _send(self, again: bool = False) -> None:
         """Lockstep: /clock and sample k; ``again`` resends the same reading (its noise was drawn)."""
         ns = self._k * self._period_ns
-        self._clock.publish(Clock(clock=messages.time_msg(ns)))
+        self._clock_pub.publish(Clock(clock=messages.time_msg(ns)))
         self._sent_at = time.monotonic()
         if again:
             self._encoders.publish(ns, self._angles)
@@ -184,6 +200,7 @@ class PendulumNode(Node):
         else:
             self._sample(ns)
             self._first_sent_at = self._sent_at
+            self.diagnostics.health.note_sample(time.monotonic_ns())
 
     def _step(self, g: float) -> None:
         """Integrate one period with g(u) held; complete ``done`` after the last sample."""
@@ -196,7 +213,7 @@ class PendulumNode(Node):
     def _graph_is_up(self) -> bool:
         wanted = self._run.value.start_subscribers
         return (self._encoders.subscribers() >= wanted and self._truth_pub.subscribers() >= wanted - 1
-                and (not self._mode.lockstep or self._clock.get_subscription_count() >= 1)
+                and (not self._mode.lockstep or self._clock_pub.get_subscription_count() >= 1)
                 and self._applied_sub.get_publisher_count() >= 1 and self._command_sub.get_publisher_count() >= 1)
 
     def _check_answer(self) -> None:
@@ -230,14 +247,21 @@ class PendulumNode(Node):
 
     def _reject(self, reason: str) -> None:
         self.counts["rejected_applied"] += 1
+        self.diagnostics.health.note_rejected()
         self.get_logger().warning(f"ignored an applied voltage on {reason}", throttle_duration_sec=1.0)
 
     def _on_applied(self, ns: int, g: tuple[float]) -> None:
         if not math.isfinite(g[0]):
             return self._reject(f"{topics.APPLIED.name}: non-finite value {g[0]!r}")
+        now = time.monotonic_ns()
+        self.diagnostics.health.note_input(now)
         if not self._mode.lockstep:
             self._applied = g[0]
+            self._applied_at = now
             self.counts["applied"] += 1
+            if ns > self._answered_ns:
+                self._answered_ns = ns
+                self.diagnostics.health.note_latency(time.time_ns() - ns)  # stamps are wall time
         elif ns == self._k * self._period_ns:  # else: a repeated answer to a sample already answered
             self._answer_applied = g[0]
             self._advance()
@@ -268,10 +292,30 @@ class PendulumNode(Node):
             self._started = self._graph_is_up()
             if not self._started:
                 return
+        now = time.monotonic_ns()
+        health = self.diagnostics.health
+        if self._last_sample_ns is not None and self._answered_ns < self._last_sample_ns:
+            health.note_miss()  # the previous sample's voltage has not come back
+        if self._input_timed_out(now):
+            self._applied = 0.0
         ns = self.get_clock().now().nanoseconds
         self._sample(ns)
+        self._last_sample_ns = ns
+        health.note_sample(now)
         self._truth_pub.publish(ns, self._truth_values(self._x, self._applied, self._command))
         self._step(self._applied)
+
+    def _input_timed_out(self, now: int) -> bool:
+        return self._applied_at is not None and now - self._applied_at > self._run.value.input_timeout_ms * 1e6
+
+    def _status(self, now: int) -> tuple[int, list[str], dict[str, str]]:
+        values = {"steps": str(self._k), "resent": str(self.counts["resent"]),
+                  "rejected_applied": str(self.counts["rejected_applied"])}
+        if not self._mode.lockstep and self._input_timed_out(now):
+            values["input"] = "timed out: 0 V applied"
+            return ERROR, [f"no applied voltage for over {self._run.value.input_timeout_ms:g} ms: 0 V applied"], values
+        values["input"] = "ok"
+        return OK, [], values
 
 
 def main(args: list[str] | None = None) -> int:

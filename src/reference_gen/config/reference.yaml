@@ -11,3 +11,11 @@ reference_node:
     offset: 0.0
     start: 0.0
     start_subscribers: 1
+    diagnostics.period_warn_us: 1500.0
+    diagnostics.period_error_us: 5000.0
+    diagnostics.latency_warn_us: 1000.0
+    diagnostics.latency_error_us: 5000.0
+    diagnostics.miss_warn: 0.005
+    diagnostics.miss_error: 0.05
+    diagnostics.stale_ms: 100.0
+    diagnostics.window_s: 10.0

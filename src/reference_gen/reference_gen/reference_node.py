@@ -3,15 +3,19 @@
 lockstep: one message per /clock tick, stamped with that tick, y_d(t) at t = the tick's
 time; realtime: a 1-kHz wall timer, t measured from the first tick, which comes once
 `reference` has ``start_subscribers`` readers (so that none misses the start).
+Its /diagnostics status (1 Hz) has the rig_common.health timing figures: a deadline miss is
+a realtime tick more than two periods after the previous one (a sample skipped).
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from rig_common import messages, topics
+from rig_common.diagnostics import Diagnostics
 from rig_common.parameters import DataclassParameters, Spec
 from rig_common.runtime import MODE_SPECS, ModeOptions, main as node_main
 
@@ -54,6 +58,9 @@ class ReferenceNode(Node):
         self._pub = messages.JointStateWriter(self, topics.REFERENCE, topics.DISKS[2:], "position")
         self._t0_ns: int | None = None
         self.count = 0
+        self._last_tick: int | None = None
+        self.diagnostics = Diagnostics(self, "reference_node: reference", "reference_gen", round(PERIOD_S * 1e9),
+                                       not self._mode.lockstep)
         if self._mode.lockstep:
             self.create_subscription(Clock, topics.CLOCK.name, self._on_clock, topics.CLOCK.qos)
         else:
@@ -63,8 +70,15 @@ class ReferenceNode(Node):
         y_d = reference(self._params.value, t_ns / messages.NS_PER_S)
         self._pub.publish(stamp_ns, [y_d])
         self.count += 1
+        now = time.monotonic_ns()
+        health = self.diagnostics.health
+        if not self._mode.lockstep and self._last_tick is not None and now - self._last_tick > 2 * health.period_ns:
+            health.note_miss()
+        self._last_tick = now
+        health.note_sample(now)
 
     def _on_clock(self, msg: Clock) -> None:
+        self.diagnostics.health.note_input(time.monotonic_ns())
         ns = msg.clock.sec * messages.NS_PER_S + msg.clock.nanosec
         self._publish(ns, ns)
 

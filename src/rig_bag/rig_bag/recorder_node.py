@@ -15,6 +15,8 @@ from pathlib import Path
 from rclpy.node import Node
 
 from rig_common import topics
+from rig_common.diagnostics import Diagnostics
+from rig_common.health import OK
 from rig_common.parameters import DataclassParameters, ParameterError, Spec
 from rig_common.runtime import main as node_main, steady_clock
 
@@ -80,6 +82,10 @@ class RecorderNode(Node):
             self.create_subscription(topic.msg_type, topic.name, self._writer(info.name), topics.RECORDER_QOS,
                                      raw=True)
         self.create_timer(self._options.flush_period_s, self._bag.flush, clock=steady_clock())
+        self.diagnostics = Diagnostics(self, "recorder_node: bag", "rig_bag", 1_000_000, False, self._status)
+
+    def _status(self, now: int) -> tuple[int, list[str], dict[str, str]]:
+        return OK, [], {"bag": str(self._bag.directory), **{f"recorded {k}": str(v) for k, v in self.counts().items()}}
 
     def _writer(self, name: str):
         write, clock = self._bag.write, self.get_clock()

@@ -64,8 +64,10 @@ GROUND_TRUTH_TOPIC = Topic("pendulum/ground_truth", JointState, SAMPLE_QOS, "pen
                            f"position = {', '.join(GROUND_TRUTH)} (for analysis; the controller never reads it)",
                            "V (phi), rad, rad/s", "1 kHz")
 CLOCK = Topic("/clock", Clock, CLOCK_QOS, "pendulum_node", "simulated time (lockstep only)", "s", "1 kHz sim")
-DIAGNOSTICS = Topic("/diagnostics", DiagnosticArray, DIAGNOSTICS_QOS, "actuator_node",
-                    "amplifier watchdog and input faults", "-", "1 Hz and on change")
+DIAGNOSTICS = Topic("/diagnostics", DiagnosticArray, DIAGNOSTICS_QOS, "every node",
+                    "each node's health: samples, period and latency p50/p99/max, deadline misses, rejected "
+                    "and stale input; amplifier watchdog; NN weight norms and tracking errors",
+                    "us, ms, rad (in the values)", "1 Hz, and at once on a watchdog trip")
 
 ALL = (ENCODERS, REFERENCE, COMMAND, APPLIED, INTERNALS_TOPIC, GROUND_TRUTH_TOPIC, CLOCK, DIAGNOSTICS)
 

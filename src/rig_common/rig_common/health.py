@@ -1,0 +1,170 @@
+"""A node's health, without ROS: sample periods, latencies, deadline misses, stale inputs and
+the watchdog, summarised into the level and values of its /diagnostics status.
+
+Times are integers in nanoseconds from whatever clock the caller uses (the node's steady or
+ROS clock, or simulated time in the tests), so the logic is deterministic under test.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+OK, WARN, ERROR = 0, 1, 2
+"""diagnostic_msgs/DiagnosticStatus levels."""
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
+
+
+@dataclass(frozen=True)
+class HealthThresholds:
+    """When a node's status turns WARN or ERROR. The timing entries count in realtime mode
+    only: in lockstep nothing has a deadline.
+
+    period_warn_us, period_error_us: 99th percentile of the interval between samples [µs].
+        1500 / 5000: half a period late is what a stock kernel shows now and then (FACTS.md:
+        p99 1346 µs for a bare rclpy timer); five periods is a loop that lost its timing.
+    latency_warn_us, latency_error_us: 99th percentile of sample stamp → this node's answer
+        [µs]. 1000 / 5000: the answer is due within the sample's own 1-ms period.
+    miss_warn, miss_error: deadline misses per sample over the window. 0.005 / 0.05: the
+        99.5% on-time target, and ten times worse.
+    stale_ms: no input for this long is stale input (ERROR) [ms]. 100: a hundred samples.
+    window_s: the statistics cover the last window_s of samples [s]. 10: long enough for a
+        stable p99 (10,000 samples), short enough to show a recovery.
+    """
+
+    period_warn_us: float = 1500.0
+    period_error_us: float = 5000.0
+    latency_warn_us: float = 1000.0
+    latency_error_us: float = 5000.0
+    miss_warn: float = 0.005
+    miss_error: float = 0.05
+    stale_ms: float = 100.0
+    window_s: float = 10.0
+
+    def __post_init__(self) -> None:
+        for warn, error in (("period_warn_us", "period_error_us"), ("latency_warn_us", "latency_error_us"),
+                            ("miss_warn", "miss_error")):
+            w, e = getattr(self, warn), getattr(self, error)
+            if not (math.isfinite(w) and math.isfinite(e) and 0.0 < w <= e):
+                raise ValueError(f"{warn} and {error} must be finite numbers with 0 < {warn} <= {error}, "
+                                 f"got {w!r} and {e!r}")
+        for name in ("stale_ms", "window_s"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
+                raise ValueError(f"{name} must be a finite number > 0, got {getattr(self, name)!r}")
+
+
+def _grade(value: float, warn: float, error: float) -> int:
+    if not math.isfinite(value):
+        return OK  # no data yet
+    return ERROR if value > error else (WARN if value > warn else OK)
+
+
+def percentiles(values) -> dict[str, float]:
+    """p50, p99 and max of the values (NaN when there are none)."""
+    if not len(values):
+        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+    a = np.fromiter(values, float, len(values))
+    p50, p99 = np.percentile(a, (50.0, 99.0))
+    return {"p50": float(p50), "p99": float(p99), "max": float(a.max())}
+
+
+@dataclass
+class Health:
+    """The timing record of one node. ``period_ns`` is the nominal sample period.
+
+    note_sample(now): a sample handled at ``now`` (its interval to the previous one is a period);
+    note_latency(ns): the time from a sample's stamp to this node's answer;
+    note_miss(): a sample not answered within its period (the node decides what that means);
+    note_input(now): an input arrived (for the stale-input check)."""
+
+    period_ns: int
+    thresholds: HealthThresholds = field(default_factory=HealthThresholds)
+    realtime: bool = True
+    counts: dict[str, int] = field(default_factory=lambda: {"samples": 0, "deadline_misses": 0, "rejected": 0})
+
+    def __post_init__(self) -> None:
+        n = max(1, int(round(self.thresholds.window_s * 1e9 / self.period_ns)))
+        self._periods: deque[float] = deque(maxlen=n)
+        self._latencies: deque[float] = deque(maxlen=n)
+        self._misses: deque[int] = deque(maxlen=n)
+        self._last_sample: int | None = None
+        self._last_input: int | None = None
+        self._miss_now = 0
+
+    def note_sample(self, now: int) -> None:
+        self.counts["samples"] += 1
+        if self._last_sample is not None:
+            self._periods.append((now - self._last_sample) / 1e3)
+        self._last_sample = now
+        self._misses.append(self._miss_now)
+        self._miss_now = 0
+
+    def note_latency(self, ns: int) -> None:
+        self._latencies.append(ns / 1e3)
+
+    def note_miss(self) -> None:
+        self.counts["deadline_misses"] += 1
+        self._miss_now = 1
+
+    def note_rejected(self) -> None:
+        self.counts["rejected"] += 1
+
+    def note_input(self, now: int) -> None:
+        self._last_input = now
+
+    def input_age_ms(self, now: int) -> float:
+        """Time since the last input [ms]; NaN before the first."""
+        return math.nan if self._last_input is None else (now - self._last_input) / 1e6
+
+    def report(self, now: int) -> tuple[int, list[str], dict[str, str]]:
+        """(level, the reasons for it, the key/value pairs of the status) at ``now``."""
+        t = self.thresholds
+        period, latency = percentiles(self._periods), percentiles(self._latencies)
+        misses = float(np.mean(self._misses)) if self._misses else math.nan
+        age = self.input_age_ms(now)
+        level, reasons = OK, []
+
+        def judge(grade: int, reason: str) -> None:
+            nonlocal level
+            if grade > OK:
+                level = max(level, grade)
+                reasons.append(reason)
+        if self.realtime:
+            judge(_grade(period["p99"], t.period_warn_us, t.period_error_us), f"period p99 {period['p99']:.0f} us")
+            judge(_grade(latency["p99"], t.latency_warn_us, t.latency_error_us),
+                  f"latency p99 {latency['p99']:.0f} us")
+            judge(_grade(misses, t.miss_warn, t.miss_error), f"{100 * misses:.2f}% deadline misses")
+        if age > t.stale_ms:
+            judge(ERROR, f"stale input: none for {age:.0f} ms")
+        values = {**{k: str(v) for k, v in self.counts.items()},
+                  **{f"period_{k}_us": f"{v:.1f}" for k, v in period.items()},
+                  **{f"latency_{k}_us": f"{v:.1f}" for k, v in latency.items()},
+                  "deadline_miss_fraction": f"{misses:.5f}", "input_age_ms": f"{age:.1f}"}
+        return level, reasons, values
+
+
+@dataclass
+class Watchdog:
+    """Trips when nothing was fed for longer than ``timeout_ns``; clears on the next feed."""
+
+    timeout_ns: int
+    last_fed: int | None = None
+    tripped: bool = False
+    trips: int = 0
+
+    def feed(self, now: int) -> bool:
+        """An input at ``now``; True if this clears a trip."""
+        self.last_fed = now
+        cleared, self.tripped = self.tripped, False
+        return cleared
+
+    def check(self, now: int) -> bool:
+        """True if this check trips the watchdog (only the first check past the timeout does).
+        Before the first feed there is nothing to guard: the output is at rest already."""
+        if self.tripped or self.last_fed is None or now - self.last_fed <= self.timeout_ns:
+            return False
+        self.tripped = True
+        self.trips += 1
+        return True

@@ -1,0 +1,96 @@
+"""rig_common.health: the figures and levels of /diagnostics and the watchdog, in simulated time."""
+import math
+
+import pytest
+
+from rig_common.health import ERROR, OK, WARN, Health, HealthThresholds, Watchdog, percentiles
+
+MS = 1_000_000  # ns
+
+
+def run(health: Health, samples: int, period_ns: int, latency_ns: int, miss_every: int = 0, start: int = 0) -> int:
+    """Feed ``samples`` samples; returns the time of the last one [ns]."""
+    t = start
+    for k in range(samples):
+        t += period_ns
+        health.note_input(t)
+        health.note_latency(latency_ns)
+        if miss_every and k % miss_every == 0:
+            health.note_miss()
+        health.note_sample(t)
+    return t
+
+
+def test_percentiles():
+    assert percentiles(range(1, 101)) == {"p50": 50.5, "p99": pytest.approx(99.01), "max": 100.0}
+    assert all(math.isnan(v) for v in percentiles([]).values())
+
+
+def test_a_loop_on_time_is_ok_and_reports_its_figures():
+    health = Health(MS)
+    now = run(health, 2000, MS, 200_000)
+    level, reasons, values = health.report(now)
+    assert (level, reasons) == (OK, [])
+    assert values["samples"] == "2000" and values["deadline_misses"] == "0"
+    assert values["period_p50_us"] == values["period_p99_us"] == values["period_max_us"] == "1000.0"
+    assert values["latency_p99_us"] == "200.0" and values["input_age_ms"] == "0.0"
+
+
+@pytest.mark.parametrize("period_ms, latency_us, level", [(1, 999, OK), (1, 1001, WARN), (1, 5001, ERROR),
+                                                           (2, 100, WARN), (6, 100, ERROR)])
+def test_period_and_latency_levels_follow_the_thresholds(period_ms, latency_us, level):
+    health = Health(MS)
+    now = run(health, 500, period_ms * MS, latency_us * 1000)
+    assert health.report(now)[0] == level
+
+
+@pytest.mark.parametrize("miss_every, level", [(0, OK), (1000, OK), (100, WARN), (10, ERROR)])
+def test_deadline_miss_levels(miss_every, level):
+    health = Health(MS)
+    now = run(health, 5000, MS, 100_000, miss_every)
+    got, reasons, values = health.report(now)
+    assert got == level
+    assert int(values["deadline_misses"]) == (5000 // miss_every if miss_every else 0)
+
+
+def test_misses_leave_the_window():
+    health = Health(MS, HealthThresholds(window_s=1.0))
+    now = run(health, 1000, MS, 100_000, miss_every=10)
+    assert health.report(now)[0] == ERROR
+    now = run(health, 1000, MS, 100_000, start=now)  # a second on time pushes them out
+    assert health.report(now)[0] == OK and health.report(now)[2]["deadline_misses"] == "100"
+
+
+def test_stale_input_is_an_error_in_both_modes():
+    for realtime in (True, False):
+        health = Health(MS, realtime=realtime)
+        now = run(health, 10, MS, 100_000)
+        assert health.report(now + 100 * MS)[0] == OK  # exactly the threshold
+        level, reasons, _ = health.report(now + 101 * MS)
+        assert level == ERROR and reasons == ["stale input: none for 101 ms"]
+
+
+def test_lockstep_has_no_deadlines():
+    health = Health(MS, realtime=False)
+    now = run(health, 100, 50 * MS, 40 * MS, miss_every=1)
+    assert health.report(now)[0] == OK
+
+
+def test_watchdog_timing():
+    dog = Watchdog(timeout_ns=20 * MS)
+    assert not dog.check(10**12)  # nothing fed yet: nothing to guard
+    dog.feed(0)
+    assert not dog.check(20 * MS) and not dog.tripped  # exactly the timeout: still fine
+    assert dog.check(20 * MS + 1) and dog.tripped and dog.trips == 1
+    assert not dog.check(50 * MS) and dog.tripped and dog.trips == 1  # one trip, reported once
+    assert dog.feed(51 * MS) and not dog.tripped  # the feed clears it
+    assert not dog.feed(52 * MS)
+    assert dog.check(73 * MS) and dog.trips == 2
+
+
+@pytest.mark.parametrize("kwargs, words", [({"period_warn_us": 0.0}, "period_warn_us"),
+                                           ({"miss_warn": 0.5, "miss_error": 0.1}, "miss_warn <= miss_error"),
+                                           ({"stale_ms": math.nan}, "stale_ms")])
+def test_bad_thresholds_name_the_field(kwargs, words):
+    with pytest.raises(ValueError, match=words):
+        HealthThresholds(**kwargs)
