@@ -16,10 +16,10 @@ $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 
 # The demo reproduces Section V through the node graph (every scenario in lockstep, each
 # recorded to a bag) into a fresh folder. The graph is reachable from this host only
-# (LOCALHOST discovery), so that it neither sees nor disturbs other ROS 2 graphs on the network.
+# (rig sets LOCALHOST discovery unless --network), so that it neither sees nor disturbs other ROS 2 graphs.
 demo: $(STAMP)
 	$(eval OUT := out/paper-$(shell date +%Y%m%d-%H%M%S))
-	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(BIN)/rig paper --out $(OUT)
+	$(BIN)/rig paper --out $(OUT)
 	$(BIN)/rig bag info $(OUT)/bags/proposed
 	@echo "figures and metrics: $(OUT)"
 

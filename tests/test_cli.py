@@ -53,10 +53,17 @@ def test_bad_input_gets_one_clear_line_and_a_non_zero_exit(rig_exe, args, words)
 
 
 def test_bench_reports_its_figures(rig_exe):
-    out = rig(rig_exe, "bench", "--duration", "0.5", "--json")
+    out = rig(rig_exe, "bench", "--duration", "2", "--lockstep-duration", "0.5", "--json")
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert result["controller_step"]["p99_us"] > 0 and result["headless_wall_s"]["median"] > 0
+    keys = {"headless_rtf", "lockstep_rtf", "lockstep_processes_rtf", "realtime_on_time_fraction",
+            "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_period_p99_us", "bag_messages_lost", "nodes"}
+    assert keys <= set(result)
+    assert set(result["nodes"]) == {"rig", "pendulum_node", "actuator_node", "aofc_node", "reference_node"}
+    for usage in result["nodes"].values():
+        assert set(usage) == {"cpu_pct", "rss_mb"} and usage["rss_mb"] > 10  # every node measured while it ran
+    assert 0.0 <= result["realtime_on_time_fraction"] <= 1.0 and result["realtime_samples"] == 2000
 
 
 def test_sim_through_the_graph_reports_the_headless_metrics(rig_exe):
@@ -84,3 +91,21 @@ def test_sim_stops_cleanly_on_ctrl_c(rig_exe):
     assert proc.returncode == 130 and "interrupted" in err
     alive = [pid for pid in children if subprocess.run(["kill", "-0", pid], capture_output=True).returncode == 0]
     assert alive == []
+
+
+def test_graph_runs_stay_on_this_host_unless_asked(rig_exe, monkeypatch):
+    import argparse
+    import os
+
+    from aofc_rig import cli
+
+    env = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
+    out = subprocess.run([rig_exe, "sim", "--mode", "lockstep", "--processes", "--duration", "0.1"], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert f"domain {env['ROS_DOMAIN_ID']}, discovery LOCALHOST: this host only" in out.stderr
+    monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE")
+    cli._reach(argparse.Namespace(network=True))
+    assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ  # --network leaves the ROS default
+    cli._reach(argparse.Namespace(network=False))
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"

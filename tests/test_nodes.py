@@ -190,7 +190,8 @@ def test_invalid_start_up_parameter_exits_with_one_line(exe, args, name):
 CONFIG_FILES = [("pendulum_sim", "pendulum.yaml", "pendulum_sim.pendulum_node", "PendulumNode"),
                 ("pendulum_sim", "actuator.yaml", "pendulum_sim.actuator_node", "ActuatorNode"),
                 ("aofc_controller", "aofc.yaml", "aofc_controller.aofc_node", "AofcNode"),
-                ("reference_gen", "reference.yaml", "reference_gen.reference_node", "ReferenceNode")]
+                ("reference_gen", "reference.yaml", "reference_gen.reference_node", "ReferenceNode"),
+                ("pendulum_sim", "fault.yaml", "pendulum_sim.fault_node", "FaultNode")]
 
 
 @pytest.mark.parametrize("package, filename, module, cls", CONFIG_FILES)

@@ -23,6 +23,7 @@ setup(
         'console_scripts': [
             'pendulum_node = pendulum_sim.pendulum_node:main',
             'actuator_node = pendulum_sim.actuator_node:main',
+            'fault_node = pendulum_sim.fault_node:main',
         ],
     },
 )

@@ -1,8 +1,14 @@
-"""`rig bench`: wall-clock speed of the headless loop and of its parts (not a test)."""
+"""`rig bench`: wall-clock figures of this machine (not a test; README, "Speed").
+
+One run measures the headless loop and its parts, the graph in lockstep (one executor and
+four processes), and the graph in real time as four processes with the recorder.
+"""
 from __future__ import annotations
 
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -11,14 +17,21 @@ from pendulum_sim import plant
 
 from . import closed_loop, scenarios
 
+PERIOD_US = 1000.0
+"""A sample is on time when its applied voltage is back within its own 1-ms period."""
 
-def _percentiles(samples_ns: list[int]) -> dict[str, float]:
-    us = np.array(samples_ns) / 1e3
+
+def _percentiles(samples_us) -> dict[str, float]:
+    us = np.asarray(samples_us, dtype=float)
+    if not len(us):
+        return {"p50_us": float("nan"), "p99_us": float("nan"), "max_us": float("nan")}
     return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
             "max_us": float(us.max())}
 
 
-def run(scenario_name: str = "proposed", duration: float = 20.0, repeats: int = 3) -> dict[str, object]:
+def headless(scenario_name: str = "proposed", duration: float = 20.0, repeats: int = 3) -> dict[str, object]:
+    """The headless loop's real-time factor (median of ``repeats``), and the controller and
+    plant steps timed one by one on that run's signals."""
     scenario = scenarios.get(scenario_name)
     walls = []
     traj = None
@@ -43,19 +56,98 @@ def run(scenario_name: str = "proposed", duration: float = 20.0, repeats: int = 
         x = plant.step(scenario.plant, x, g)
         plant_ns.append(clock() - t0)
 
+    return {"headless_wall_s": {"median": statistics.median(walls), "min": min(walls)},
+            "headless_rtf": duration / statistics.median(walls),
+            "controller_step": _percentiles(np.array(step_ns) / 1e3),
+            "plant_step": _percentiles(np.array(plant_ns) / 1e3)}
+
+
+def lockstep(scenario_name: str, duration: float) -> dict[str, float]:
+    """Real-time factors of the lockstep graph, one executor and four processes."""
+    from . import graph
+
+    scenario = scenarios.get(scenario_name)
+    one = graph.run(scenario, "lockstep", duration)
+    four = graph.run(scenario, "lockstep", duration, processes=True)
+    return {"lockstep_rtf": duration / one.wall_s, "lockstep_processes_rtf": duration / four.wall_s}
+
+
+def _recorded_realtime_run(scenario_name: str, duration: float):
+    """The realtime graph as four processes with the recorder, and what the bag lost per topic:
+    messages stamped within the run (up to the last sample; nodes publish on until stopped)
+    that the probe received but the bag does not hold."""
+    from rig_bag import reader
+    from rig_common import topics
+
+    from . import graph
+
+    with tempfile.TemporaryDirectory(prefix="rig_bench_") as tmp:
+        bag = Path(tmp) / "bag"
+        run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True, record=bag)
+        in_bag: dict[str, set[int]] = {}
+        for channel, _, message in reader.iter_messages(reader.read_info(bag)):
+            in_bag.setdefault(channel.topic.lstrip("/"), set()).add(message.publish_time)
+    last = run.received[topics.ENCODERS.name][-1]
+    lost = {}
+    for name, stamps in run.received.items():
+        missing = sum(1 for ns in stamps[stamps <= last] if ns not in in_bag.get(name, ()))
+        if missing:
+            lost[name] = missing
+    return run, lost
+
+
+def realtime(scenario_name: str, duration: float) -> dict[str, object]:
+    """The realtime graph as four processes with the recorder: timeliness, CPU, memory, and
+    what the bag lost against what the probe (a second subscriber of every topic) received."""
+    from rig_common import topics
+
+    run, lost = _recorded_realtime_run(scenario_name, duration)
+    samples = run.received[topics.ENCODERS.name]
+    latency_us = run.latency_ns / 1e3
+    latency = _percentiles(latency_us)
     return {
-        "scenario": scenario_name,
-        "duration_s": duration,
-        "headless_wall_s": {"median": statistics.median(walls), "min": min(walls)},
-        "real_time_factor": duration / statistics.median(walls),
-        "controller_step": _percentiles(step_ns),
-        "plant_step": _percentiles(plant_ns),
+        "realtime_duration_s": duration, "realtime_samples": run.samples, "realtime_answered": int(len(latency_us)),
+        "realtime_on_time_fraction": float(np.sum(latency_us <= PERIOD_US)) / max(run.samples, 1),
+        "realtime_latency_p50_us": latency["p50_us"], "realtime_latency_p99_us": latency["p99_us"],
+        "realtime_latency_max_us": latency["max_us"],
+        "realtime_period_p99_us": _percentiles(np.diff(samples) / 1e3)["p99_us"],
+        "bag_messages_lost": int(sum(lost.values())), "bag_lost_by_topic": lost,
+        "nodes": run.usage,
     }
 
 
-def graph_figures(duration: float = 20.0, realtime_duration: float = 60.0) -> dict[str, object]:
-    """Wall-clock figures of the node graph: lockstep in one executor and in four processes,
-    the two executors compared, and realtime latency across four processes."""
+RSS_GROWTH_LIMIT = 0.10
+"""Soak: a node's resident memory may grow by at most 10% from the end of the first minute
+(start-up allocations done) to the end of the run. Judged for the four node processes; the
+"rig" process is reported only, as its probe keeps every message of the run by design."""
+MISS_GROWTH_LIMIT = 0.01
+"""Soak: the late fraction of the last third of the run may exceed the first third's by at
+most one percentage point: more is a loop that degrades with time."""
+
+
+def soak(scenario_name: str = "proposed", duration: float = 600.0) -> dict[str, object]:
+    """`rig bench --soak`: the realtime graph (four processes and the recorder) for ``duration``:
+    memory growth per process, late samples over time, and the bag's completeness."""
+    from rig_common import topics
+
+    run, lost = _recorded_realtime_run(scenario_name, duration)
+    growth = {}
+    for name, series in run.rss_mb.items():
+        t0 = series[0][0]
+        settled = [rss for t, rss in series if t - t0 >= min(60.0, duration / 3)]
+        growth[name] = settled[-1] / settled[0] - 1.0 if settled else float("nan")
+    on_time = run.latency_stamps_ns[run.latency_ns <= PERIOD_US * 1e3]
+    late_by_third = [1.0 - float(np.mean(np.isin(part, on_time)))
+                     for part in np.array_split(run.received[topics.ENCODERS.name], 3)]
+    result = {"soak_duration_s": duration, "samples": run.samples, "rss_growth": growth,
+              "late_fraction_by_third": late_by_third, "bag_messages_lost": int(sum(lost.values()))}
+    result["passed"] = bool(all(g <= RSS_GROWTH_LIMIT for name, g in growth.items() if name != "rig")
+                            and late_by_third[-1] <= late_by_third[0] + MISS_GROWTH_LIMIT and not lost)
+    return result
+
+
+def executors(duration: float = 2.0) -> dict[str, float]:
+    """Lockstep steps per second of each executor, one process and four (`--graph`)."""
     import os
 
     from rig_common import runtime
@@ -63,47 +155,29 @@ def graph_figures(duration: float = 20.0, realtime_duration: float = 60.0) -> di
     from . import graph
 
     scenario = scenarios.get("proposed")
-    figures: dict[str, object] = {}
-    for label, processes in (("lockstep_one_executor", False), ("lockstep_four_processes", True)):
-        run = graph.run(scenario, "lockstep", duration, processes)
-        figures[label] = {"duration_s": duration, "wall_s": run.wall_s, "real_time_factor": duration / run.wall_s}
+    figures = {}
     previous = os.environ.get(runtime.EXECUTOR_ENV)
     try:
         for choice in runtime.EXECUTORS:
             os.environ[runtime.EXECUTOR_ENV] = choice
             for label, processes in (("one_process", False), ("four_processes", True)):
-                run = graph.run(scenario, "lockstep", 2.0, processes)
-                figures[f"executor_{choice}_{label}"] = {"steps_per_s": 2000 / run.wall_s}
+                run = graph.run(scenario, "lockstep", duration, processes)
+                figures[f"executor_{choice}_{label}_steps_per_s"] = duration * 1000 / run.wall_s
     finally:
         if previous is None:
             os.environ.pop(runtime.EXECUTOR_ENV, None)
         else:
             os.environ[runtime.EXECUTOR_ENV] = previous
-    figures["recording_realtime_one_process"] = recording_loss(realtime_duration)
-    run = graph.run(scenario, "realtime", realtime_duration, processes=True)
-    latency_us = run.latency_ns / 1e3
-    figures["realtime_four_processes"] = {
-        "duration_s": realtime_duration, "samples": run.samples, "answered": int(len(latency_us)),
-        "answered_within_period": float(np.mean(latency_us < 1000.0) * len(latency_us) / max(run.samples, 1)),
-        "latency_p50_us": float(np.percentile(latency_us, 50)) if len(latency_us) else None,
-        "latency_p99_us": float(np.percentile(latency_us, 99)) if len(latency_us) else None,
-    }
     return figures
 
 
-def recording_loss(duration: float = 60.0) -> dict[str, object]:
-    """Record a realtime run and compare each topic's count in the bag with what its publisher sent."""
-    import tempfile
-    from pathlib import Path
-
-    from rig_bag import reader
-
-    from . import graph
-
-    with tempfile.TemporaryDirectory(prefix="rig_bench_") as tmp:
-        bag = Path(tmp) / "bag"
-        run = graph.run(scenarios.get("proposed"), "realtime", duration, record=bag)
-        in_bag = {t.name.lstrip("/"): t.count for t in reader.read_info(bag).topics}
-    return {"duration_s": duration, "published": sum(run.published.values()),
-            "recorded": sum(in_bag[name] for name in run.published),
-            "lost": {name: sent - in_bag[name] for name, sent in run.published.items() if sent != in_bag[name]}}
+def run(scenario_name: str = "proposed", duration: float = 60.0, lockstep_duration: float = 20.0,
+        with_executors: bool = False) -> dict[str, object]:
+    """Every figure of `rig bench` (the keys of its --json)."""
+    result: dict[str, object] = {"scenario": scenario_name, "lockstep_duration_s": lockstep_duration}
+    result.update(headless(scenario_name, lockstep_duration))
+    result.update(lockstep(scenario_name, lockstep_duration))
+    result.update(realtime(scenario_name, duration))
+    if with_executors:
+        result.update(executors())
+    return result

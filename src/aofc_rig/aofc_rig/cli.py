@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -44,8 +45,12 @@ def _parser() -> argparse.ArgumentParser:
         "Emulated ECP 205 torsional pendulum running the augmented adaptive output-feedback "
         "controller of the paper."))
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineErrors)
+    reach = argparse.ArgumentParser(add_help=False)
+    reach.add_argument("--network", action="store_true",
+                       help="let the graph be discovered from other machines (default: this host only, "
+                            "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)")
 
-    sim = sub.add_parser("sim", help="run one scenario and print its metrics")
+    sim = sub.add_parser("sim", parents=[reach], help="run one scenario and print its metrics")
     sim.add_argument("--headless", action="store_true", help="run the ROS-free closed loop instead of the graph")
     sim.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
                      help="graph timing: simulated time in lockstep (default) or the wall clock")
@@ -60,8 +65,16 @@ def _parser() -> argparse.ArgumentParser:
                      help="record every topic of the graph run into this new bag directory (MCAP)")
     sim.add_argument("--plot", type=Path, default=None, metavar="PNG",
                      help="also write a plot of y_d, y and y_m to this file")
+    faults = sim.add_argument_group("fault injection (graph runs): a faulty link in front of the topic's reader")
+    faults.add_argument("--fault-topic", default=None, metavar="TOPIC",
+                        help="encoders, reference, motor/command or motor/applied")
+    faults.add_argument("--drop", type=float, default=0.0, metavar="P", help="probability a message is lost")
+    faults.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="fixed delay of every message")
+    faults.add_argument("--jitter-ms", type=float, default=0.0, metavar="MS", help="further delay, uniform in [0, MS]")
+    faults.add_argument("--fault-after", type=int, default=0, metavar="N", help="let the first N messages through")
+    faults.add_argument("--fault-seed", type=int, default=0, metavar="S", help="seed of the losses and jitter")
 
-    paper = sub.add_parser("paper", help="reproduce Section V: every scenario, metrics.json/md and Figs. 9-14")
+    paper = sub.add_parser("paper", parents=[reach], help="reproduce Section V: every scenario, metrics.json/md and Figs. 9-14")
     paper.add_argument("--out", type=Path, required=True, metavar="DIR",
                        help="folder for metrics.json, metrics.md, the figures and bags/<scenario>/")
     paper.add_argument("--headless", action="store_true",
@@ -89,7 +102,7 @@ def _parser() -> argparse.ArgumentParser:
     recover = bag_sub.add_parser("recover", help="rebuild a valid, indexed bag from an interrupted recording")
     recover.add_argument("source", type=Path, metavar="IN")
     recover.add_argument("target", type=Path, metavar="OUT", help="new bag directory")
-    play = bag_sub.add_parser("play", help="republish a bag's messages with their recorded timing and QoS")
+    play = bag_sub.add_parser("play", parents=[reach], help="republish a bag's messages with their recorded timing and QoS")
     play.add_argument("bag", type=Path, metavar="BAG")
     play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     play.add_argument("--topics", nargs="+", default=[], metavar="T", help="play only these topics")
@@ -105,13 +118,30 @@ def _parser() -> argparse.ArgumentParser:
                         help="aofc_node parameter file (default: the controller's defaults)")
     replay.add_argument("--json", action="store_true", help="print the comparison as JSON")
 
-    bench = sub.add_parser("bench", help="measure the speed of the headless loop (wall clock)")
+    bench = sub.add_parser("bench", parents=[reach], help="measure this machine: headless, lockstep and realtime graph (wall clock)")
     bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
-    bench.add_argument("--duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION, metavar="S")
-    bench.add_argument("--json", action="store_true", help="print the figures as JSON")
-    bench.add_argument("--graph", action="store_true",
-                       help="also time the node graph (lockstep, processes, executors, 60-s realtime latency)")
+    bench.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
+                       help="seconds of the realtime run (four processes and the recorder; default 60, "
+                            "with --soak 600)")
+    bench.add_argument("--lockstep-duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION,
+                       metavar="S", help=f"simulated seconds of the headless and lockstep runs "
+                                         f"(default {scenarios.DEFAULT_DURATION:g})")
+    bench.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    bench.add_argument("--graph", action="store_true", help="also compare the two executors (lockstep, 2 s)")
+    bench.add_argument("--soak", action="store_true",
+                       help="only the soak test: realtime with recording; memory and lateness over time")
     return parser
+
+
+def _reach(args: argparse.Namespace) -> None:
+    """Keep the graph on this host unless --network; say so, with the domain, on stderr. The
+    node processes the graph starts inherit the environment."""
+    if not args.network:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    domain = os.environ.get("ROS_DOMAIN_ID", "0")
+    where = "reachable from other machines" if args.network else "this host only (--network to open it)"
+    print(f"rig: ROS 2 domain {domain}, discovery {os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')}: "
+          f"{where}", file=sys.stderr)
 
 
 def _sim(args: argparse.Namespace) -> int:
@@ -120,9 +150,24 @@ def _sim(args: argparse.Namespace) -> int:
     if args.headless and (args.processes or args.record is not None):
         print("rig sim: error: --processes and --record need the graph; drop --headless", file=sys.stderr)
         return EXIT_USAGE
+    if args.headless and args.fault_topic is not None:
+        print("rig sim: error: --fault-topic needs the graph; drop --headless", file=sys.stderr)
+        return EXIT_USAGE
     mode = "headless" if args.headless else args.mode
+    if mode != "headless":
+        if scenarios.get(args.scenario).nominal:
+            raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
+        _reach(args)
+    fault = None
+    if args.fault_topic is not None:
+        from pendulum_sim.link import LinkParams
+
+        from .graph import Fault
+
+        fault = Fault(args.fault_topic, LinkParams(args.drop, args.delay_ms, args.jitter_ms, args.fault_after,
+                                                   args.fault_seed))
     traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes,
-                                       args.record)
+                                       args.record, fault=fault)
     if args.json:
         print(json.dumps(experiment.json_safe(report)))
     else:
@@ -138,6 +183,8 @@ def _sim(args: argparse.Namespace) -> int:
 def _paper(args: argparse.Namespace) -> int:
     from . import paper
 
+    if not args.headless:
+        _reach(args)
     result = paper.run(args.out, args.scenario, args.headless, args.duration)
     print(paper.table(result.reports))
     print(f"metrics: {(result.out / 'metrics.json').resolve()}")
@@ -174,6 +221,7 @@ def _bag(args: argparse.Namespace) -> int:
     elif args.bag_command == "play":
         from rig_bag import player
 
+        _reach(args)
         options = player.PlayOptions(args.rate, tuple(args.topics), args.clock, args.loop, tuple(args.remap),
                                      args.wait_subscribers)
         print(f"published {player.play(args.bag, options)} messages")
@@ -196,22 +244,50 @@ def _bag(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from . import bench
 
-    result = bench.run(args.scenario, args.duration)
-    if args.graph:
-        result["graph"] = bench.graph_figures(args.duration)
+    if args.scenario == "nominal":
+        raise ValueError("the nominal scenario has no rig to run a graph on; choose another --scenario")
+    _reach(args)
+    if args.soak:
+        result = bench.soak(args.scenario, args.duration or 600.0)
+        print(json.dumps(experiment_json(result)) if args.json else
+              f"soak {result['soak_duration_s']:g} s, {result['samples']} samples: rss growth "
+              + ", ".join(f"{k} {100 * v:+.1f}%" for k, v in result["rss_growth"].items())
+              + "; late fraction by third " + " / ".join(f"{100 * v:.2f}%" for v in result["late_fraction_by_third"])
+              + f"; bag messages lost {result['bag_messages_lost']}: {'PASSED' if result['passed'] else 'FAILED'}")
+        return 0 if result["passed"] else 1
+    args.duration = args.duration or 60.0
+    result = bench.run(args.scenario, args.duration, args.lockstep_duration, args.graph)
     if args.json:
-        print(json.dumps(result))
+        print(json.dumps(experiment_json(result)))
         return 0
     wall = result["headless_wall_s"]
-    print(f"headless {args.scenario}, {args.duration:g} s simulated: median {wall['median']:.3f} s wall "
-          f"(min {wall['min']:.3f} s), {result['real_time_factor']:.1f}x real time")
+    print(f"headless {args.scenario}, {args.lockstep_duration:g} s: median {wall['median']:.3f} s wall "
+          f"(min {wall['min']:.3f} s), {result['headless_rtf']:.1f}x real time")
     for part in ("controller_step", "plant_step"):
         p = result[part]
-        print(f"{part:16s} p50 {p['p50_us']:.1f} us  p99 {p['p99_us']:.1f} us  max {p['max_us']:.1f} us")
-    for label, figures in result.get("graph", {}).items():
-        print(f"{label:32s} " + "  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                                           for k, v in figures.items()))
+        print(f"  {part:16s} p50 {p['p50_us']:.1f} us  p99 {p['p99_us']:.1f} us  max {p['max_us']:.1f} us")
+    print(f"lockstep: one executor {result['lockstep_rtf']:.2f}x, four processes "
+          f"{result['lockstep_processes_rtf']:.2f}x real time")
+    print(f"realtime, four processes and the recorder, {args.duration:g} s: "
+          f"{100 * result['realtime_on_time_fraction']:.2f}% of {result['realtime_samples']} samples on time; "
+          f"latency p50 {result['realtime_latency_p50_us']:.0f} us, p99 {result['realtime_latency_p99_us']:.0f} us, "
+          f"max {result['realtime_latency_max_us']:.0f} us; period p99 {result['realtime_period_p99_us']:.0f} us; "
+          f"bag messages lost {result['bag_messages_lost']}")
+    for name, usage in result["nodes"].items():
+        print(f"  {name:16s} cpu {usage['cpu_pct']:5.1f}%  peak rss {usage['rss_mb']:.0f} MB")
+    for key, value in result.items():
+        if key.startswith("executor_"):
+            print(f"{key:46s} {value:.0f}")
     return 0
+
+
+def experiment_json(result: dict) -> dict:
+    """NaN figures (nothing measured) as JSON null, at any depth."""
+    import math
+
+    if isinstance(result, dict):
+        return {k: experiment_json(v) for k, v in result.items()}
+    return None if isinstance(result, float) and math.isnan(result) else result
 
 
 def _interrupt(signum, frame):

@@ -6,6 +6,7 @@ so that the graph reports the same metrics as the headless loop.
 from __future__ import annotations
 
 import dataclasses
+import os
 import signal
 import subprocess
 import sys
@@ -27,10 +28,36 @@ from rig_common import messages, topics
 from rig_common.cdr import JointStateLayout
 from rig_common.runtime import make_executor, spin_until
 
+from . import procstats
+from pendulum_sim.link import LinkParams
+
 from .closed_loop import COLUMNS, Trajectory, steps_for
 from .scenarios import Scenario
 
-NODES = ("pendulum_node", "actuator_node", "aofc_node", "reference_node")
+NODES = ("pendulum_node", "actuator_node", "aofc_node", "reference_node", "fault_node")
+"""The executables; fault_node only runs when a Fault is asked for."""
+FAULT_READERS = {topics.ENCODERS.name: "aofc_node", topics.REFERENCE.name: "aofc_node",
+                 topics.COMMAND.name: "actuator_node", topics.APPLIED.name: "pendulum_node"}
+"""The loop's links a Fault can be put on, and the node reading each (the probe and the
+recorder keep reading the topic itself)."""
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A faulty link (pendulum_sim.fault_node) on ``topic``, in front of the node that reads it."""
+
+    topic: str
+    link: LinkParams
+
+    def __post_init__(self) -> None:
+        if self.topic not in FAULT_READERS:
+            raise ValueError(f"a fault can be put on one of {', '.join(FAULT_READERS)}, not {self.topic!r}")
+
+    def remaps(self) -> dict[str, list[str]]:
+        """Per node, its remapping arguments: the reader reads ``faulty/<topic>`` instead."""
+        faulty = f"faulty/{self.topic}"
+        return {FAULT_READERS[self.topic]: [f"{self.topic}:={faulty}"],
+                "fault_node": [f"in:={self.topic}", f"out:={faulty}"]}
 DOWNSTREAM = (topics.REFERENCE.name, topics.COMMAND.name, topics.APPLIED.name, topics.INTERNALS_TOPIC.name)
 """The probe's topics published by the nodes other than the plant."""
 STARTUP_TIMEOUT_S = 30.0
@@ -80,11 +107,12 @@ class Probe:
     def stamps(self) -> dict[str, int]:
         return {name: len(rows) for name, rows in self.rows.items()}
 
-    def latencies(self) -> np.ndarray:
-        """Arrival of each applied voltage minus the stamp of the sample it answers [ns]
-        (meaningful in realtime, where stamps are wall time)."""
+    def latencies(self) -> tuple[np.ndarray, np.ndarray]:
+        """(stamps, latencies): for each answered sample in stamp order, the arrival of its applied
+        voltage minus its stamp [ns] (meaningful in realtime, where stamps are wall time)."""
         applied, samples = self.arrivals[topics.APPLIED.name], self.rows[topics.ENCODERS.name]
-        return np.array([arrival - ns for ns, arrival in applied.items() if ns in samples])
+        pairs = sorted((ns, arrival - ns) for ns, arrival in applied.items() if ns in samples)
+        return np.array([ns for ns, _ in pairs], dtype=np.int64), np.array([lat for _, lat in pairs])
 
 
 class ProbeNode(Node):
@@ -175,34 +203,48 @@ class GraphRun:
     """Distinct stamps received by the probe, per topic."""
     latency_ns: np.ndarray
     """Realtime: arrival at the probe of each applied voltage minus the stamp of the sample it
-    answers (sample → controller → amplifier → probe) [ns]; empty in lockstep."""
+    answers (sample → controller → amplifier → probe) [ns], in stamp order; empty in lockstep."""
     wall_s: float
     samples: int
     """Samples the plant published (lockstep: exactly the requested steps)."""
     published: dict[str, int] = field(default_factory=dict)
     """Messages each loop topic's publisher sent (one-process runs only)."""
+    latency_stamps_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """The stamps of the samples ``latency_ns`` is for."""
+    received: dict[str, np.ndarray] = field(default_factory=dict)
+    """Per topic, the sorted distinct stamps the probe received [ns]."""
+    usage: dict[str, dict[str, float]] = field(default_factory=dict)
+    """Four-process runs: per node process, and for this process (probe and any recorder) as
+    "rig", ``cpu_pct`` of one core and peak ``rss_mb`` (procstats.Monitor)."""
+    rss_mb: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
+    """Four-process runs: per process, (monotonic time [s], resident set size [MB]) every 0.5 s."""
 
 
 def run(scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
         record: Path | None = None, with_reference: bool = True,
-        progress: Callable[[int], None] | None = None) -> GraphRun:
+        progress: Callable[[int], None] | None = None, fault: Fault | None = None) -> GraphRun:
     """Run the scenario through the node graph, recording every topic into the bag directory
     ``record`` if given. ``with_reference=False`` leaves the reference to someone else (a bag
     being played, say). ``progress`` is called now and then with the samples done so far.
-    Raises GraphError if the run cannot complete."""
+    ``fault`` puts a faulty link on one of the loop's topics. Raises GraphError if the run
+    cannot complete."""
     steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
     parameters = node_parameters(scenario, mode, steps)
     readers = 2 + (record is not None)  # the controller, the probe and the recorder hear the first sample
     parameters["pendulum_node"]["start_subscribers"] = parameters["reference_node"]["start_subscribers"] = readers
     if not with_reference:
         del parameters["reference_node"]
+    remaps: dict[str, list[str]] = {}
+    if fault is not None:
+        parameters["fault_node"] = _fields(fault.link)
+        remaps = fault.remaps()
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     try:
         with _observers(record, mode) as observed:
             run_graph = _run_processes if processes else _run_in_process
-            return run_graph(scenario, mode, steps, parameters, *observed, progress or (lambda samples: None))
+            return run_graph(scenario, mode, steps, parameters, remaps, *observed, progress or (lambda samples: None))
     finally:
         if owns_context:
             rclpy.try_shutdown()
@@ -260,17 +302,22 @@ def _observers(record: Path | None, mode: str):
 
 
 def _result(scenario: Scenario, mode: str, probe: ProbeNode, wall: float, samples: int | None = None,
-            published: dict[str, int] | None = None) -> GraphRun:
+            published: dict[str, int] | None = None, monitor: procstats.Monitor | None = None) -> GraphRun:
     data = probe.decode()
-    return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(),
-                    data.latencies() if mode == "realtime" else np.zeros(0), wall,
-                    len(data.rows[topics.ENCODERS.name]) if samples is None else samples, published or {})
+    stamps, latencies = data.latencies() if mode == "realtime" else (np.zeros(0, dtype=np.int64), np.zeros(0))
+    return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(), latencies, wall,
+                    len(data.rows[topics.ENCODERS.name]) if samples is None else samples, published or {}, stamps,
+                    {name: np.array(sorted(rows)) for name, rows in data.rows.items()},
+                    monitor.report() if monitor else {},
+                    {name: [(t, u.rss_mb) for t, u in series] for name, series in monitor.history.items()}
+                    if monitor else {})
 
 
-def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, executor, probe,
+def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, remaps, executor, probe,
                     complete, progress: Callable[[int], None]) -> GraphRun:
     from aofc_controller.aofc_node import AofcNode
     from pendulum_sim.actuator_node import ActuatorNode
+    from pendulum_sim.fault_node import FaultNode
     from pendulum_sim.pendulum_node import PendulumNode
     from reference_gen.reference_node import ReferenceNode
 
@@ -280,10 +327,11 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, execu
     nodes: list[Node] = []
     try:
         # everything downstream first, the plant (which sends sample 0) last
-        for cls, name in ((ReferenceNode, "reference_node"), (AofcNode, "aofc_node"),
+        for cls, name in ((ReferenceNode, "reference_node"), (FaultNode, "fault_node"), (AofcNode, "aofc_node"),
                           (ActuatorNode, "actuator_node"), (PendulumNode, "pendulum_node")):
             if name in parameters:
-                nodes.append(cls(parameter_overrides=overrides(name)))
+                cli = ["--ros-args", *[a for r in remaps.get(name, []) for a in ("-r", r)]]
+                nodes.append(cls(parameter_overrides=overrides(name), cli_args=cli))
         for node in nodes:
             executor.add_node(node)
         plant = nodes[-1]
@@ -303,7 +351,7 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, execu
             node.destroy_node()
 
 
-def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, executor, probe,
+def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, remaps, executor, probe,
                    complete, progress: Callable[[int], None]) -> GraphRun:
     bindir = Path(sys.executable).parent
     procs: dict[str, subprocess.Popen] = {}
@@ -323,7 +371,8 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, execut
             path = Path(tmp) / f"{name}.yaml"
             path.write_text(yaml.safe_dump({name: {"ros__parameters": parameters[name]}}))
             with open(logs[name], "w") as log:
-                return subprocess.Popen([str(bindir / name), "--ros-args", "--params-file", str(path)],
+                remap = [a for r in remaps.get(name, []) for a in ("-r", r)]
+                return subprocess.Popen([str(bindir / name), "--ros-args", "--params-file", str(path), *remap],
                                         stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
 
         try:
@@ -336,10 +385,16 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, execut
                               STARTUP_TIMEOUT_S) or failure() is not None:
                 raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
             plant = procs["pendulum_node"] = launch("pendulum_node")
+            monitor = procstats.Monitor({"rig": os.getpid(), **{name: p.pid for name, p in procs.items()}})
             samples = probe.counter(topics.ENCODERS.name)
+
+            def report() -> None:
+                monitor.sample()
+                progress(samples())
             wall = _wait(executor, complete, lambda: plant.poll() == 0, failure, steps, mode,
-                         _budget(steps, scenario.controller.dt), time.monotonic(), lambda: progress(samples()))
-            return _result(scenario, mode, probe, wall)
+                         _budget(steps, scenario.controller.dt), time.monotonic(), report)
+            monitor.sample(force=True)
+            return _result(scenario, mode, probe, wall, monitor=monitor)
         finally:
             _stop(procs)
 

@@ -1,0 +1,159 @@
+"""Faults: a node process killed and restarted in a realtime run; lost messages in lockstep.
+
+Every wait is on an event (a message, a status) with a generous deadline; nothing sleeps.
+Every process started here is ended here."""
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+
+from rig_bag import reader
+from rig_common import messages, topics
+from rig_common.runtime import make_executor, spin_until
+
+BIN = Path(sys.executable).parent
+AMPLIFIER = "actuator_node: amplifier"
+
+
+class Processes:
+    def __init__(self, logs: Path) -> None:
+        self.logs, self.procs = logs, {}
+
+    def start(self, name: str, *params: str) -> subprocess.Popen:
+        args = [str(BIN / name), "--ros-args", "-p", "mode:=realtime", *[a for p in params for a in ("-p", p)]]
+        with open(self.logs / f"{name}.log", "a") as log:
+            self.procs[name] = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+        return self.procs[name]
+
+    def stop(self, name: str, sig=signal.SIGINT) -> int:
+        p = self.procs.pop(name)
+        p.send_signal(sig)
+        try:
+            return p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            return p.wait()
+
+    def stop_all(self) -> None:
+        for name in list(self.procs):
+            self.stop(name)
+
+
+@pytest.fixture
+def processes(tmp_path):
+    procs = Processes(tmp_path)
+    yield procs
+    procs.stop_all()
+
+
+class Listener(Node):
+    """Commands, applied voltages, internals, ground truth and the amplifier's statuses."""
+
+    def __init__(self) -> None:
+        super().__init__("fault_listener")
+        self.got = {}
+        for topic, names, field in ((topics.COMMAND, topics.MOTOR, "effort"), (topics.APPLIED, topics.MOTOR, "effort"),
+                                    (topics.INTERNALS_TOPIC, topics.INTERNALS, "position"),
+                                    (topics.GROUND_TRUTH_TOPIC, topics.GROUND_TRUTH, "position")):
+            store = self.got.setdefault(topic.name, [])
+            messages.subscribe(self, topic, names, field, lambda ns, v, store=store: store.append((ns, v)),
+                               lambda reason: None)
+        self.amplifier = []
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
+                                 lambda m: self.amplifier.extend(s for s in m.status if s.name == AMPLIFIER),
+                                 topics.DIAGNOSTICS.qos)
+
+
+def watchdog(status) -> str:
+    return {v.key: v.value for v in status.values}["watchdog"]
+
+
+def test_controller_killed_mid_run_then_restarted(ros, processes, tmp_path):
+    listener = Listener()
+    executor = make_executor()
+    executor.add_node(listener)
+    got = listener.got
+    bag = tmp_path / "bag"
+    try:
+        processes.start("recorder_node", f"bag:={bag}")
+        for name in ("actuator_node", "reference_node", "aofc_node"):
+            processes.start(name)
+        processes.start("pendulum_node", "start_subscribers:=2")  # the controller and this listener
+        assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > 500, 60.0), "the loop did not start"
+
+        processes.stop("aofc_node", signal.SIGKILL)
+        killed_at = len(got[topics.APPLIED.name])
+        assert spin_until(executor, lambda: any(s.level == DiagnosticStatus.ERROR and "watchdog" in s.message
+                                                for s in listener.amplifier), 30.0)
+        assert spin_until(executor, lambda: got[topics.APPLIED.name][-1][1] == (0.0,), 5.0)
+        zero_volts_from = len(got[topics.APPLIED.name])
+
+        def at_rest() -> bool:  # no controller: the plant coasts, and the friction (34) stops it
+            truth = got[topics.GROUND_TRUTH_TOPIC.name][-1][1]
+            return all(abs(w) < 1e-3 for w in truth[4:7])
+        assert spin_until(executor, at_rest, 30.0), f"still moving: {got[topics.GROUND_TRUTH_TOPIC.name][-1][1][4:7]}"
+        assert all(v == (0.0,) for _, v in got[topics.APPLIED.name][zero_volts_from:])
+
+        commands_before = len(got[topics.COMMAND.name])
+        restarted_ns = time.time_ns()  # realtime stamps are wall time: the new controller answers later samples
+        processes.start("aofc_node")
+        assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > commands_before + 500, 60.0)
+        first_internals = next(v for ns, v in got[topics.INTERNALS_TOPIC.name] if ns > restarted_ns)
+        assert first_internals[2] == 0.0, "a restarted controller starts from M(0) = 0, so u_nn = 0"
+        assert spin_until(executor, lambda: watchdog(listener.amplifier[-1]) == "ok", 30.0)
+        assert any(v != (0.0,) for _, v in got[topics.APPLIED.name][-100:]), "control did not resume"
+        assert killed_at > 0
+
+        heard = len(got[topics.APPLIED.name])
+        assert processes.stop("recorder_node") == 0
+        recorded = {t.name: t.count for t in reader.read_info(bag).topics}
+        assert recorded["/motor/applied"] >= 0.99 * heard  # it kept recording through the kill and the restart
+    finally:
+        executor.remove_node(listener)
+        listener.destroy_node()
+        executor.shutdown()
+
+
+def test_the_link_drops_delays_and_keeps_order():
+    from pendulum_sim.link import Link, LinkParams
+
+    lossy = Link(LinkParams(drop=0.2, seed=4))
+    for k in range(10_000):
+        lossy.send(k, k)
+    delivered = lossy.due(10_000)
+    assert delivered == sorted(delivered) and lossy.dropped == 10_000 - len(delivered)
+    assert 0.18 < lossy.dropped / 10_000 < 0.22  # binomial: sd 0.004
+    again = Link(LinkParams(drop=0.2, seed=4))
+    for k in range(10_000):
+        again.send(k, k)
+    assert again.due(10_000) == delivered  # a pure function of the seed
+
+    late = Link(LinkParams(delay_ms=2.0, jitter_ms=1.0, pass_first=1))
+    late.send(0, "first")  # let through untouched
+    late.send(0, "a")
+    late.send(100, "b")
+    assert late.due(0) == ["first"] and late.due(1_999_999) == []
+    assert late.due(3_000_100) == ["a", "b"]
+
+
+def test_a_message_lost_for_good_in_lockstep_ends_the_run_with_a_clear_error(rig_exe):
+    out = subprocess.run([rig_exe, "sim", "--mode", "lockstep", "--duration", "1", "--fault-topic", "encoders",
+                          "--drop", "1", "--fault-after", "300"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1
+    error = [line for line in out.stderr.splitlines() if line.startswith("rig: error:")]
+    assert len(error) == 1 and "no applied voltage answered sample 300" in error[0], out.stderr
+
+
+def test_lost_samples_in_lockstep_are_resent_and_change_nothing():
+    from aofc_rig import closed_loop, graph, scenarios
+    from pendulum_sim.link import LinkParams
+
+    run = graph.run(scenarios.get("proposed"), "lockstep", 1.0, fault=graph.Fault("encoders", LinkParams(drop=0.005)))
+    headless = closed_loop.run(scenarios.get("proposed"), 1.0)
+    assert run.counts[topics.ENCODERS.name] > 1000  # some samples went twice
+    assert max(float(abs(run.trajectory[c] - headless[c]).max()) for c in closed_loop.COLUMNS) == 0.0
