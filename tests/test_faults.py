@@ -63,17 +63,24 @@ class Listener(Node):
             store = self.got.setdefault(topic.name, [])
             messages.subscribe(self, topic, names, field, lambda ns, v, store=store: store.append((ns, v)),
                                lambda reason: None)
-        self.amplifier = []
+        self.statuses: dict[str, list] = {}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
-                                 lambda m: self.amplifier.extend(s for s in m.status if s.name == AMPLIFIER),
+                                 lambda m: [self.statuses.setdefault(s.name, []).append(s) for s in m.status],
                                  topics.DIAGNOSTICS.qos)
+
+    @property
+    def amplifier(self) -> list:
+        return self.statuses.get(AMPLIFIER, [])
+
+    def stale(self, name: str) -> bool:
+        return any(s.level == DiagnosticStatus.ERROR and "stale input" in s.message for s in self.statuses.get(name, []))
 
 
 def watchdog(status) -> str:
     return {v.key: v.value for v in status.values}["watchdog"]
 
 
-def test_controller_killed_mid_run_then_restarted(ros, processes, tmp_path):
+def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_path):
     listener = Listener()
     executor = make_executor()
     executor.add_node(listener)
@@ -108,6 +115,15 @@ def test_controller_killed_mid_run_then_restarted(ros, processes, tmp_path):
         assert spin_until(executor, lambda: watchdog(listener.amplifier[-1]) == "ok", 30.0)
         assert any(v != (0.0,) for _, v in got[topics.APPLIED.name][-100:]), "control did not resume"
         assert killed_at > 0
+
+        processes.stop("pendulum_node", signal.SIGKILL)  # now the plant: its readers see stale input
+        listener.statuses.clear()
+        assert spin_until(executor, lambda: listener.stale("aofc_node: controller")
+                          and listener.stale("actuator_node: amplifier"), 30.0)
+        assert processes.procs["aofc_node"].poll() is None and processes.procs["actuator_node"].poll() is None
+        commands_before = len(got[topics.COMMAND.name])
+        processes.start("pendulum_node", "start_subscribers:=2")
+        assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > commands_before + 500, 60.0)
 
         heard = len(got[topics.APPLIED.name])
         assert processes.stop("recorder_node") == 0

@@ -183,9 +183,8 @@ def _sim(args: argparse.Namespace) -> int:
 def _paper(args: argparse.Namespace) -> int:
     from . import paper
 
-    if not args.headless:
-        _reach(args)
-    result = paper.run(args.out, args.scenario, args.headless, args.duration)
+    result = paper.run(args.out, args.scenario, args.headless, args.duration,
+                       on_start=(lambda: None) if args.headless else (lambda: _reach(args)))
     print(paper.table(result.reports))
     print(f"metrics: {(result.out / 'metrics.json').resolve()}")
     print(f"figures: {result.out.resolve()} ({len(result.figures)} PNG files)")
@@ -221,10 +220,9 @@ def _bag(args: argparse.Namespace) -> int:
     elif args.bag_command == "play":
         from rig_bag import player
 
-        _reach(args)
         options = player.PlayOptions(args.rate, tuple(args.topics), args.clock, args.loop, tuple(args.remap),
                                      args.wait_subscribers)
-        print(f"published {player.play(args.bag, options)} messages")
+        print(f"published {player.play(args.bag, options, on_start=lambda: _reach(args))} messages")
     elif args.bag_command == "replay-controller":
         from . import replay
 

@@ -6,7 +6,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 from tqdm import tqdm
 
@@ -63,14 +63,16 @@ def _evaluate(scenario: scenarios.Scenario, duration: float | None, graph: bool,
 
 
 def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: bool = False,
-        duration: float | None = None) -> PaperRun:
+        duration: float | None = None, on_start: Callable[[], None] = lambda: None) -> PaperRun:
     """Run ``names`` (graph runs record to ``out/bags/<name>/``; the nominal loop has no rig and
-    always runs headless) and write ``metrics.json``, ``metrics.md`` and the figures into ``out``."""
+    always runs headless) and write ``metrics.json``, ``metrics.md`` and the figures into ``out``.
+    ``on_start`` runs once the arguments are found good, before the first run."""
     chosen = [scenarios.get(name) for name in dict.fromkeys(names)]
     bags = out / "bags"
     for s in chosen:  # refuse before running anything, not half-way through
         if not (headless or s.nominal) and (bags / s.name).exists():
             raise ValueError(f"{bags / s.name} exists; choose a new --out folder")
+    on_start()
     out.mkdir(parents=True, exist_ok=True)
     runs, reports = {}, {}
     with tqdm(chosen, desc="scenarios", unit="scenario", disable=None) as bar:

@@ -149,8 +149,9 @@ class PendulumNode(Node):
                                                lambda reason: None)
         self._started = False
         self._applied_at: int | None = None
-        """Realtime: monotonic time [ns] of the latest applied voltage, and the stamp it answered."""
+        """Realtime: monotonic time [ns] the latest applied voltage arrived."""
         self._answered_ns = -1
+        """Realtime: the latest sample stamp an applied voltage answered."""
         self._last_sample_ns: int | None = None
         self.diagnostics = Diagnostics(self, "pendulum_node: plant", "ecp205_pendulum", self._period_ns,
                                        not self._mode.lockstep, self._status)

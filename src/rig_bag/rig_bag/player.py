@@ -5,6 +5,7 @@ import importlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import rclpy
 from rclpy.duration import Duration
@@ -69,12 +70,14 @@ class PlayOptions:
             raise BagError(f"--wait-subscribers must be >= 0, got {self.wait_subscribers!r}")
 
 
-def play(bag: Path, options: PlayOptions) -> int:
+def play(bag: Path, options: PlayOptions, on_start: Callable[[], None] = lambda: None) -> int:
     """Play the bag once (or until interrupted with --loop); returns the messages published.
-    With ``clock``, /clock is published from the log times (and a recorded /clock is not played)."""
+    With ``clock``, /clock is published from the log times (and a recorded /clock is not played).
+    ``on_start`` runs once the bag and the options are found good, before ROS starts."""
     info = read_info(bag)
     wanted = [t for t in _select(info, options.topics) if not (options.clock and t.name == "/clock")]
     remaps = parse_remaps(list(options.remaps))
+    on_start()
     rclpy.init(args=[])
     node = Node("rig_bag_player")
     try:
