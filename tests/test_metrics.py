@@ -74,3 +74,14 @@ def test_a_nan_anywhere_is_reported():
     traj = synthetic(lambda t, yd: yd)
     traj.data["phi"][123] = math.nan
     assert metrics.compute(traj, None)["finite"] is False
+
+
+def test_a_run_that_lost_samples_is_compared_with_the_nominal_at_its_own_times():
+    """Realtime runs keep only the samples the loop answered, at wall-clock times."""
+    nominal = synthetic(lambda t, yd: np.sin(t))
+    run = synthetic(lambda t, yd: np.sin(t) + 0.1, duration=20.0)
+    kept = np.ones(len(run), bool)
+    kept[::7] = False  # every 7th sample lost
+    lossy = Trajectory(run.scenario, {c: v[kept] for c, v in run.data.items()})
+    assert metrics.compute(lossy, nominal)["rms_vs_nominal"] == pytest.approx(0.1)
+    assert metrics.compute(run, nominal)["rms_vs_nominal"] == pytest.approx(0.1)

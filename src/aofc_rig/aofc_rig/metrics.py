@@ -72,6 +72,12 @@ def overshoot_pct(traj: Trajectory) -> float:
     return float(np.mean(values)) if values else math.nan
 
 
+def _at(t: np.ndarray, nominal: Trajectory) -> np.ndarray:
+    """The nominal output at the run's sample times: the same samples on the same grid, and
+    interpolated where a realtime run has lost some (its times are the wall clock's)."""
+    return np.interp(t, nominal["t"], nominal["y"])
+
+
 def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | bool]:
     """All metrics of a run; ``nominal`` is the nominal loop under the same reference."""
     y, u = traj["y"], traj["u"]
@@ -79,7 +85,7 @@ def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | b
     finite = bool(all(np.all(np.isfinite(traj[c])) for c in COLUMNS))
     return {
         "rms_track": rms(traj["y_d"] - y),
-        "rms_vs_nominal": rms(y - nominal["y"]) if nominal is not None else math.nan,
+        "rms_vs_nominal": rms(y - _at(traj["t"], nominal)) if nominal is not None else math.nan,
         "rms_model": rms(traj["y_m"] - y),
         "ss_error": ss_error(traj),
         "overshoot_pct": overshoot_pct(traj),
