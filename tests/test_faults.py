@@ -91,7 +91,8 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         for name in ("actuator_node", "reference_node", "aofc_node"):
             processes.start(name)
         processes.start("pendulum_node", "start_subscribers:=2")  # the controller and this listener
-        assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > 500, 60.0), "the loop did not start"
+        assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > 500
+                          and len(got[topics.GROUND_TRUTH_TOPIC.name]) > 500, 60.0), "the loop did not start"
 
         processes.stop("aofc_node", signal.SIGKILL)
         killed_at = len(got[topics.APPLIED.name])
