@@ -5,7 +5,6 @@ Every process started here is ended here."""
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -91,8 +90,9 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         for name in ("actuator_node", "reference_node", "aofc_node"):
             processes.start(name)
         processes.start("pendulum_node", "start_subscribers:=2")  # the controller and this listener
-        assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > 500
-                          and len(got[topics.GROUND_TRUTH_TOPIC.name]) > 500, 60.0), "the loop did not start"
+        # every stream matched to this listener (endpoints match one by one, and volatile
+        # readers miss what was sent before they matched)
+        assert spin_until(executor, lambda: all(len(v) > 500 for v in got.values()), 60.0), "the loop did not start"
 
         processes.stop("aofc_node", signal.SIGKILL)
         killed_at = len(got[topics.APPLIED.name])
@@ -108,11 +108,9 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         assert all(v == (0.0,) for _, v in got[topics.APPLIED.name][zero_volts_from:])
 
         commands_before = len(got[topics.COMMAND.name])
-        restarted_ns = time.time_ns()  # realtime stamps are wall time: the new controller answers later samples
-        processes.start("aofc_node")
+        processes.start("aofc_node")  # a new process: its initial state (what it sends before this
+        # listener has matched it is lost to the listener, so its very first u_nn = 0 is not observable here)
         assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > commands_before + 500, 60.0)
-        first_internals = next(v for ns, v in got[topics.INTERNALS_TOPIC.name] if ns > restarted_ns)
-        assert first_internals[2] == 0.0, "a restarted controller starts from M(0) = 0, so u_nn = 0"
         assert spin_until(executor, lambda: watchdog(listener.amplifier[-1]) == "ok", 30.0)
         assert any(v != (0.0,) for _, v in got[topics.APPLIED.name][-100:]), "control did not resume"
         assert killed_at > 0

@@ -154,10 +154,6 @@ def _sim(args: argparse.Namespace) -> int:
         print("rig sim: error: --fault-topic needs the graph; drop --headless", file=sys.stderr)
         return EXIT_USAGE
     mode = "headless" if args.headless else args.mode
-    if mode != "headless":
-        if scenarios.get(args.scenario).nominal:
-            raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
-        _reach(args)
     fault = None
     if args.fault_topic is not None:
         from pendulum_sim.link import LinkParams
@@ -166,6 +162,10 @@ def _sim(args: argparse.Namespace) -> int:
 
         fault = Fault(args.fault_topic, LinkParams(args.drop, args.delay_ms, args.jitter_ms, args.fault_after,
                                                    args.fault_seed))
+    if mode != "headless":
+        if scenarios.get(args.scenario).nominal:
+            raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
+        _reach(args)
     traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes,
                                        args.record, fault=fault)
     if args.json:
@@ -240,14 +240,14 @@ def _bag(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from . import bench
+    from . import bench, experiment
 
     if args.scenario == "nominal":
         raise ValueError("the nominal scenario has no rig to run a graph on; choose another --scenario")
     _reach(args)
     if args.soak:
         result = bench.soak(args.scenario, args.duration or 600.0)
-        print(json.dumps(experiment_json(result)) if args.json else
+        print(json.dumps(experiment.json_safe(result)) if args.json else
               f"soak {result['soak_duration_s']:g} s, {result['samples']} samples: rss growth "
               + ", ".join(f"{k} {100 * v:+.1f}%" for k, v in result["rss_growth"].items())
               + "; late fraction by third " + " / ".join(f"{100 * v:.2f}%" for v in result["late_fraction_by_third"])
@@ -256,7 +256,7 @@ def _bench(args: argparse.Namespace) -> int:
     args.duration = args.duration or 60.0
     result = bench.run(args.scenario, args.duration, args.lockstep_duration, args.graph)
     if args.json:
-        print(json.dumps(experiment_json(result)))
+        print(json.dumps(experiment.json_safe(result)))
         return 0
     wall = result["headless_wall_s"]
     print(f"headless {args.scenario}, {args.lockstep_duration:g} s: median {wall['median']:.3f} s wall "
@@ -277,15 +277,6 @@ def _bench(args: argparse.Namespace) -> int:
         if key.startswith("executor_"):
             print(f"{key:46s} {value:.0f}")
     return 0
-
-
-def experiment_json(result: dict) -> dict:
-    """NaN figures (nothing measured) as JSON null, at any depth."""
-    import math
-
-    if isinstance(result, dict):
-        return {k: experiment_json(v) for k, v in result.items()}
-    return None if isinstance(result, float) and math.isnan(result) else result
 
 
 def _interrupt(signum, frame):

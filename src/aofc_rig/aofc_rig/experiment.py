@@ -40,6 +40,11 @@ def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "hea
     return traj, report
 
 
-def json_safe(report: dict[str, object]) -> dict[str, object]:
-    """NaN (a metric the run cannot define) becomes None, i.e. JSON null."""
-    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in report.items()}
+def json_safe(report):
+    """A non-finite number (a metric the run cannot define, a figure not measured, an overflow)
+    becomes None, i.e. JSON null, at any depth of dicts and lists: JSON has no NaN."""
+    if isinstance(report, dict):
+        return {k: json_safe(v) for k, v in report.items()}
+    if isinstance(report, list):
+        return [json_safe(v) for v in report]
+    return None if isinstance(report, float) and not math.isfinite(report) else report

@@ -24,13 +24,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from pendulum_sim.link import LinkParams
 from rig_common import messages, topics
 from rig_common.cdr import JointStateLayout
 from rig_common.runtime import make_executor, spin_until
 
 from . import procstats
-from pendulum_sim.link import LinkParams
-
 from .closed_loop import COLUMNS, Trajectory, steps_for
 from .scenarios import Scenario
 
@@ -40,6 +39,16 @@ FAULT_READERS = {topics.ENCODERS.name: "aofc_node", topics.REFERENCE.name: "aofc
                  topics.COMMAND.name: "actuator_node", topics.APPLIED.name: "pendulum_node"}
 """The loop's links a Fault can be put on, and the node reading each (the probe and the
 recorder keep reading the topic itself)."""
+DOWNSTREAM = (topics.REFERENCE.name, topics.COMMAND.name, topics.APPLIED.name, topics.INTERNALS_TOPIC.name)
+"""The probe's topics published by the nodes other than the plant."""
+STARTUP_TIMEOUT_S = 30.0
+"""Wall time for the graph to answer its first sample (processes starting, discovery)."""
+DRAIN_TIMEOUT_S = 5.0
+"""Wall time for the last messages to reach the probe once the plant has stopped."""
+PROGRESS_PERIOD_S = 0.25
+"""Wall time between progress reports of a one-process run."""
+SLOWEST = 0.1
+"""A run slower than this fraction of real time (after start-up) is reported as failed."""
 
 
 @dataclass(frozen=True)
@@ -58,16 +67,10 @@ class Fault:
         faulty = f"faulty/{self.topic}"
         return {FAULT_READERS[self.topic]: [f"{self.topic}:={faulty}"],
                 "fault_node": [f"in:={self.topic}", f"out:={faulty}"]}
-DOWNSTREAM = (topics.REFERENCE.name, topics.COMMAND.name, topics.APPLIED.name, topics.INTERNALS_TOPIC.name)
-"""The probe's topics published by the nodes other than the plant."""
-STARTUP_TIMEOUT_S = 30.0
-"""Wall time for the graph to answer its first sample (processes starting, discovery)."""
-DRAIN_TIMEOUT_S = 5.0
-"""Wall time for the last messages to reach the probe once the plant has stopped."""
-PROGRESS_PERIOD_S = 0.25
-"""Wall time between progress reports of a one-process run."""
-SLOWEST = 0.1
-"""A run slower than this fraction of real time (after start-up) is reported as failed."""
+
+
+def _remap_args(remaps: dict[str, list[str]], name: str) -> list[str]:
+    return [arg for remap in remaps.get(name, []) for arg in ("-r", remap)]
 
 
 class GraphError(RuntimeError):
@@ -330,8 +333,8 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, remap
         for cls, name in ((ReferenceNode, "reference_node"), (FaultNode, "fault_node"), (AofcNode, "aofc_node"),
                           (ActuatorNode, "actuator_node"), (PendulumNode, "pendulum_node")):
             if name in parameters:
-                cli = ["--ros-args", *[a for r in remaps.get(name, []) for a in ("-r", r)]]
-                nodes.append(cls(parameter_overrides=overrides(name), cli_args=cli))
+                nodes.append(cls(parameter_overrides=overrides(name),
+                                 cli_args=["--ros-args", *_remap_args(remaps, name)]))
         for node in nodes:
             executor.add_node(node)
         plant = nodes[-1]
@@ -371,8 +374,8 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, remaps
             path = Path(tmp) / f"{name}.yaml"
             path.write_text(yaml.safe_dump({name: {"ros__parameters": parameters[name]}}))
             with open(logs[name], "w") as log:
-                remap = [a for r in remaps.get(name, []) for a in ("-r", r)]
-                return subprocess.Popen([str(bindir / name), "--ros-args", "--params-file", str(path), *remap],
+                return subprocess.Popen([str(bindir / name), "--ros-args", "--params-file", str(path),
+                                         *_remap_args(remaps, name)],
                                         stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
 
         try:

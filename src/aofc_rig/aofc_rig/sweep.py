@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from . import closed_loop, metrics, scenarios
+from . import closed_loop, experiment, metrics, scenarios
 
 SCHEMES = ("baseline", "proposed")
 BOUND = 10.0
@@ -140,10 +140,6 @@ def table(stats: dict[str, dict[str, float]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _json_safe(row: dict[str, object]) -> dict[str, object]:
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
-
-
 def write(rows: list[dict[str, object]], out: Path, seed: int) -> tuple[str, Path]:
     """``sweep.json`` (every run), ``sweep.md`` (the summary) and ``sweep.png`` into ``out``;
     returns the table and the plot's path."""
@@ -153,7 +149,7 @@ def write(rows: list[dict[str, object]], out: Path, seed: int) -> tuple[str, Pat
     stats = summary(rows)
     text = table(stats)
     document = {"seed": seed, "ranges": asdict(Ranges()), "bound": BOUND,
-                "summary": {k: _json_safe(v) for k, v in stats.items()}, "runs": [_json_safe(r) for r in rows]}
-    (out / "sweep.json").write_text(json.dumps(document, indent=1) + "\n")
+                "summary": stats, "runs": rows}
+    (out / "sweep.json").write_text(json.dumps(experiment.json_safe(document), indent=1) + "\n")
     (out / "sweep.md").write_text(f"Plant sweep, {stats[SCHEMES[0]]['runs']} rigs, seed {seed}\n\n{text}")
     return text, plots.sweep(rows, out / "sweep.png")
