@@ -36,7 +36,9 @@ def test_recorded_bag_is_a_ros2_mcap_with_full_schemas_and_channel_metadata(reco
         r = make_reader(f)
         assert r.get_header().profile == "ros2"
         summary = r.get_summary()
-        assert summary.chunk_indexes and summary.statistics.message_count == 14000
+        per_topic = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
+        diagnostics = per_topic.get("/diagnostics", 0)  # 1 Hz of wall time per node: as many as the run lasted
+        assert summary.chunk_indexes and summary.statistics.message_count == 14000 + diagnostics
         schemas = {s.name: s for s in summary.schemas.values()}
         assert set(schemas) == {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
                                 "diagnostic_msgs/msg/DiagnosticArray"}

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -78,7 +79,12 @@ def main(name: str, factory: Callable[[], Node], args: list[str] | None = None) 
     """Entry point of one node executable: start, spin until finished or Ctrl-C/SIGTERM, clean up.
 
     A parameter the node cannot start with prints one line and exits with status 2; a node
-    that finishes with an error (node.exit_code() != 0) exits with that status."""
+    that finishes with an error (node.exit_code() != 0) exits with that status.
+
+    Ctrl-C and SIGTERM stop it through rclpy's signal handler (context shutdown), never as a
+    KeyboardInterrupt: that could fire in the middle of a callback (a recorder between writing a
+    message and counting it) and leave the node's state half-updated."""
+    signal.signal(signal.SIGINT, lambda signum, frame: None)  # before rclpy.init, which chains to it
     rclpy.init(args=sys.argv if args is None else args)
     try:
         try:
