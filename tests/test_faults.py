@@ -42,6 +42,10 @@ class Processes:
         for name in list(self.procs):
             self.stop(name)
 
+    def logs_text(self) -> str:
+        """The nodes' logs, to explain a failure."""
+        return "\n".join(f"--- {log.name}\n{log.read_text()[-2000:]}" for log in sorted(self.logs.glob("*.log")))
+
 
 @pytest.fixture
 def processes(tmp_path):
@@ -110,7 +114,8 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         commands_before = len(got[topics.COMMAND.name])
         processes.start("aofc_node")  # a new process: its initial state (what it sends before this
         # listener has matched it is lost to the listener, so its very first u_nn = 0 is not observable here)
-        assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > commands_before + 500, 60.0)
+        assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > commands_before + 500, 60.0), \
+            processes.logs_text()
         assert spin_until(executor, lambda: watchdog(listener.amplifier[-1]) == "ok", 30.0)
         assert any(v != (0.0,) for _, v in got[topics.APPLIED.name][-100:]), "control did not resume"
         assert killed_at > 0

@@ -46,7 +46,9 @@ STARTUP_TIMEOUT_S = 30.0
 DRAIN_TIMEOUT_S = 5.0
 """Wall time for the last messages to reach the probe once the plant has stopped."""
 PROGRESS_PERIOD_S = 0.25
-"""Wall time between progress reports of a one-process run."""
+"""Wall time between progress reports of a one-process run. Only runs that ask for progress
+split the executor's spin into such slices: one unbroken spin_until_future_complete is the
+path with the long record (this rclpy's EventsExecutor has known stalls, FACTS.md)."""
 SLOWEST = 0.1
 """A run slower than this fraction of real time (after start-up) is reported as failed."""
 
@@ -247,7 +249,7 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     try:
         with _observers(record, mode) as observed:
             run_graph = _run_processes if processes else _run_in_process
-            return run_graph(scenario, mode, steps, parameters, remaps, *observed, progress or (lambda samples: None))
+            return run_graph(scenario, mode, steps, parameters, remaps, *observed, progress)
     finally:
         if owns_context:
             rclpy.try_shutdown()
@@ -317,7 +319,7 @@ def _result(scenario: Scenario, mode: str, probe: ProbeNode, wall: float, sample
 
 
 def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, remaps, executor, probe,
-                    complete, progress: Callable[[int], None]) -> GraphRun:
+                    complete, progress: Callable[[int], None] | None) -> GraphRun:
     from aofc_controller.aofc_node import AofcNode
     from pendulum_sim.actuator_node import ActuatorNode
     from pendulum_sim.fault_node import FaultNode
@@ -339,11 +341,13 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, remap
             executor.add_node(node)
         plant = nodes[-1]
         start, budget = time.monotonic(), _budget(steps, scenario.controller.dt)
-        deadline = start + budget
-        while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
-            # no Python loop per message: the executor runs PROGRESS_PERIOD_S at a time
-            executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
-            progress(plant.counts["samples"])
+        if progress is None:
+            executor.spin_until_future_complete(plant.done, budget)  # no Python loop per message
+        else:  # the same, PROGRESS_PERIOD_S at a time
+            deadline = start + budget
+            while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
+                executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
+                progress(plant.counts["samples"])
         wall = _wait(executor, complete, plant.finished, lambda: plant.error, steps, mode, budget, start)
         published = {w.topic: w.count for node in nodes for w in vars(node).values()
                      if isinstance(w, messages.JointStateWriter)}
@@ -355,7 +359,7 @@ def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, remap
 
 
 def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, remaps, executor, probe,
-                   complete, progress: Callable[[int], None]) -> GraphRun:
+                   complete, progress: Callable[[int], None] | None) -> GraphRun:
     bindir = Path(sys.executable).parent
     procs: dict[str, subprocess.Popen] = {}
     with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
@@ -393,7 +397,8 @@ def _run_processes(scenario: Scenario, mode: str, steps: int, parameters, remaps
 
             def report() -> None:
                 monitor.sample()
-                progress(samples())
+                if progress is not None:
+                    progress(samples())
             wall = _wait(executor, complete, lambda: plant.poll() == 0, failure, steps, mode,
                          _budget(steps, scenario.controller.dt), time.monotonic(), report)
             monitor.sample(force=True)
