@@ -76,3 +76,13 @@ def test_hysteresis_loop_has_unit_slope_far_from_reversal_and_encloses_area():
 def test_invalid_parameters_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         ActuatorParams(**kwargs)
+
+
+def test_the_array_characteristic_is_the_scalar_one():
+    import numpy as np
+
+    from pendulum_sim.actuator import dead_zone_saturation, dead_zone_saturation_array
+
+    u = np.linspace(-3.0, 3.0, 601)
+    dz, lim = np.full_like(u, 0.1), np.full_like(u, 1.2)
+    assert np.array_equal(dead_zone_saturation_array(u, dz, lim), [dead_zone_saturation(v, 0.1, 1.2) for v in u])

@@ -95,7 +95,6 @@ class AofcNode(Node):
         self.get_logger().warning(f"rejected a message on {reason}", throttle_duration_sec=1.0)
 
     def _on_sample(self, ns: int, angles: tuple[float, ...]) -> None:
-        self.diagnostics.health.note_input(time.monotonic_ns())
         if not self._mode.lockstep:
             if self._y_d is not None:
                 self._step(ns, angles[2], self._y_d)
@@ -137,7 +136,9 @@ class AofcNode(Node):
         self._answered = (ns, out)
         self._publish(ns, out)
         self._errors.append((out.e_1, out.teaching))
-        health.note_sample(time.monotonic_ns())
+        now = time.monotonic_ns()
+        health.note_input(now)  # a sample and its reference: the controller's input is stale when steps stop
+        health.note_sample(now)
         if not self._mode.lockstep:  # stamps are wall time: the sample's age when its command goes out
             latency = time.time_ns() - ns
             health.note_latency(latency)

@@ -123,7 +123,7 @@ def _batch_loop(n, cp, rp, rig, controller, dead_zone, u_lim, x, rows) -> None:
         y = x.th3
         y_d = reference(rp, t)
         out = controller.step(y, np.full_like(y, y_d))
-        g = np.sign(out.u) * np.clip(np.abs(out.u) - dead_zone, 0.0, u_lim)  # Fig. 8, as act.dead_zone_saturation
+        g = act.dead_zone_saturation_array(out.u, dead_zone, u_lim)
         phi = plant.modelling_error(rig.params, x, g, np.clip(out.u, -cp.u_lim_hat, cp.u_lim_hat),
                                     cp.model_gain, cp.model_pole, exp=np.exp)
         rows[k, 0], rows[k, 1] = t, y_d

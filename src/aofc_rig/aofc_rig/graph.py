@@ -109,9 +109,6 @@ class Probe:
     arrivals: dict[str, dict[int, int]] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
 
-    def stamps(self) -> dict[str, int]:
-        return {name: len(rows) for name, rows in self.rows.items()}
-
     def latencies(self) -> tuple[np.ndarray, np.ndarray]:
         """(stamps, latencies): for each answered sample in stamp order, the arrival of its applied
         voltage minus its stamp [ns] (meaningful in realtime, where stamps are wall time)."""
@@ -204,8 +201,6 @@ class GraphRun:
     trajectory: Trajectory
     counts: dict[str, int]
     """Messages received by the probe, per topic (a resent lockstep sample counts twice)."""
-    stamps: dict[str, int]
-    """Distinct stamps received by the probe, per topic."""
     latency_ns: np.ndarray
     """Realtime: arrival at the probe of each applied voltage minus the stamp of the sample it
     answers (sample → controller → amplifier → probe) [ns], in stamp order; empty in lockstep."""
@@ -223,6 +218,11 @@ class GraphRun:
     "rig", ``cpu_pct`` of one core and peak ``rss_mb`` (procstats.Monitor)."""
     rss_mb: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
     """Four-process runs: per process, (monotonic time [s], resident set size [MB]) every 0.5 s."""
+
+    @property
+    def stamps(self) -> dict[str, int]:
+        """Distinct stamps received by the probe, per topic."""
+        return {name: len(received) for name, received in self.received.items()}
 
 
 def run(scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
@@ -310,12 +310,13 @@ def _result(scenario: Scenario, mode: str, probe: ProbeNode, wall: float, sample
             published: dict[str, int] | None = None, monitor: procstats.Monitor | None = None) -> GraphRun:
     data = probe.decode()
     stamps, latencies = data.latencies() if mode == "realtime" else (np.zeros(0, dtype=np.int64), np.zeros(0))
-    return GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, data.stamps(), latencies, wall,
-                    len(data.rows[topics.ENCODERS.name]) if samples is None else samples, published or {}, stamps,
-                    {name: np.array(sorted(rows)) for name, rows in data.rows.items()},
-                    monitor.report() if monitor else {},
-                    {name: [(t, u.rss_mb) for t, u in series] for name, series in monitor.history.items()}
-                    if monitor else {})
+    run = GraphRun(trajectory(scenario, data, mode == "lockstep"), data.counts, latencies, wall,
+                   len(data.rows[topics.ENCODERS.name]) if samples is None else samples, published or {},
+                   latency_stamps_ns=stamps, received={name: np.array(sorted(rows)) for name, rows in data.rows.items()})
+    if monitor is not None:
+        run.usage = monitor.report()
+        run.rss_mb = {name: [(t, u.rss_mb) for t, u in series] for name, series in monitor.history.items()}
+    return run
 
 
 def _run_in_process(scenario: Scenario, mode: str, steps: int, parameters, remaps, executor, probe,

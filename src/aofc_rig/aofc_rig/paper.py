@@ -10,7 +10,7 @@ from typing import Callable, Sequence
 
 from tqdm import tqdm
 
-from . import experiment, metrics, plots, scenarios
+from . import experiment, plots, scenarios
 from .closed_loop import steps_for
 
 COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
@@ -18,8 +18,7 @@ COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("overshoot_pct", "overshoot [%]"), ("rms_phi", "rms_phi [V]"), ("rms_phi_err", "rms_phi_err [V]"),
            ("sat_fraction", "sat_fraction"), ("deadzone_fraction", "deadzone_fraction"),
            ("max_abs_u", "max_abs_u [V]"), ("finite", "finite"))
-"""The table's columns: every metric key, with its unit."""
-assert {key for key, _ in COLUMNS} == set(metrics.KEYS)
+"""The table's columns: every metric key, with its unit (tests/test_paper.py keeps them complete)."""
 
 
 @dataclass(frozen=True)

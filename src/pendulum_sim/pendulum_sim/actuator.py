@@ -14,6 +14,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class ActuatorParams:
@@ -89,6 +91,11 @@ def dead_zone_saturation(u: float, dead_zone: float, u_lim: float) -> float:
     if magnitude <= 0.0:
         return 0.0
     return math.copysign(min(magnitude, u_lim), u)
+
+
+def dead_zone_saturation_array(u: np.ndarray, dead_zone: np.ndarray, u_lim: np.ndarray) -> np.ndarray:
+    """:func:`dead_zone_saturation` for arrays (one amplifier per entry), for batched runs."""
+    return np.sign(u) * np.clip(np.abs(u) - dead_zone, 0.0, u_lim)
 
 
 def saturation(u: float, limit: float) -> float:

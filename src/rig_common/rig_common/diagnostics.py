@@ -9,7 +9,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from . import topics
-from .health import LEVEL_NAMES, OK, Health, HealthThresholds
+from .health import LEVEL_NAMES, Health, HealthThresholds
 from .parameters import DataclassParameters, Spec
 from .runtime import steady_clock
 
@@ -40,7 +40,6 @@ class Diagnostics:
         thresholds = DataclassParameters(node, HealthThresholds(), HEALTH_SPECS, "diagnostics.",
                                          on_change=self._set_thresholds)
         self.health = Health(period_ns, thresholds.value, realtime)
-        self.level = OK
         self._publisher = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.DIAGNOSTICS.qos)
         node.create_timer(PERIOD_S, self.publish, clock=steady_clock())
 
@@ -53,7 +52,6 @@ class Diagnostics:
         if self._extra is not None:
             own_level, own_reasons, own_values = self._extra(now)
             level, reasons, values = max(level, own_level), own_reasons + reasons, {**values, **own_values}
-        self.level = level
         values["level"] = LEVEL_NAMES[level]
         return DiagnosticStatus(level=bytes([level]), name=self._name, hardware_id=self._hardware_id,
                                 message="; ".join(reasons) if reasons else "running",
