@@ -1,5 +1,7 @@
 import os
 import shutil
+import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -33,3 +35,94 @@ def rig_exe() -> str:
     found = str(exe) if exe.exists() else shutil.which("rig")
     assert found, "the rig entry point is not installed; run `make test`"
     return found
+
+
+
+def end_process(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 10.0, group: bool = False) -> int:
+    """End ``proc`` whatever state it is in and return its exit status: ``sig``, up to ``timeout``
+    seconds for it to exit, then SIGKILL and wait. Never raises for a process that is slow to go.
+    ``group``: ``proc`` leads a process group of its own (``start_new_session=True``); SIGKILL
+    what is left of that group once ``proc`` has exited (the processes it started and left behind)."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    if group:
+        try:  # the group's id is not reused while any member lives
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:  # no member left
+            pass
+    return proc.returncode
+
+
+def _start_time(pid: int) -> str | None:
+    """When process ``pid`` started (field 22 of /proc/<pid>/stat), None if there is no such process."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+class Processes:
+    """The OS processes one test starts, each leading a process group of its own. The fixture
+    ``processes`` ends every one still running, with what it started, after the test, pass or fail."""
+
+    def __init__(self) -> None:
+        self.started: list[subprocess.Popen] = []
+        self.running: list[subprocess.Popen] = []
+        self.adopted: list[tuple[int, str]] = []
+
+    def start(self, args: list[str], **popen_kwargs) -> subprocess.Popen:
+        proc = subprocess.Popen(args, start_new_session=True, **popen_kwargs)
+        self.started.append(proc)
+        self.running.append(proc)
+        return proc
+
+    def end(self, proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """End ``proc`` and its group now (``end_process``); returns its exit status."""
+        if proc in self.running:
+            self.running.remove(proc)
+        return end_process(proc, sig, timeout, group=True)
+
+    def adopt(self, pids) -> None:
+        """Processes a started one started (found by pid): SIGKILLed after the test if they are still
+        there, whatever group they are in (the same pid and start time: not a newcomer with a reused pid)."""
+        self.adopted += [(int(pid), t) for pid in pids if (t := _start_time(int(pid))) is not None]
+
+    def end_all(self) -> None:
+        while self.running:
+            self.end(self.running[-1])  # the last started first
+        for pid, started_at in self.adopted:
+            if _start_time(pid) == started_at:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        for proc in self.started:
+            for pipe in (proc.stdin, proc.stdout, proc.stderr):
+                if pipe is not None:
+                    pipe.close()
+
+
+@pytest.fixture
+def processes():
+    """``processes.start(args, **popen_kwargs)`` starts a process that is ended after the test."""
+    procs = Processes()
+    yield procs
+    procs.end_all()
+
+
+def run_process(args: list[str], timeout: float, **popen_kwargs) -> subprocess.CompletedProcess:
+    """``subprocess.run(args, capture_output=True, text=True, timeout=timeout)``, except that the
+    process leads a group of its own and whatever is left of the group is killed when it returns,
+    times out or the test is interrupted (``subprocess.run`` kills only the process itself)."""
+    with subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                          **popen_kwargs) as proc:
+        try:
+            out, err = proc.communicate(timeout=timeout)
+        finally:
+            end_process(proc, signal.SIGKILL, group=True)
+    return subprocess.CompletedProcess(args, proc.returncode, out, err)

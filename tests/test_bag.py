@@ -15,6 +15,7 @@ from mcap.writer import Writer
 from rclpy.serialization import deserialize_message
 
 from aofc_rig import cli, graph, scenarios
+from conftest import run_process
 from rig_bag import definitions, reader
 from rig_bag.player import message_class
 from rig_bag.recorder_node import RECORDED
@@ -108,43 +109,40 @@ def wait_for(condition, timeout_s=30.0):
         time.sleep(0.02)
 
 
-def start_recording(tmp_path, name):
+def start_recording(processes, tmp_path, name):
+    """A realtime rig and a recorder, both ended by the fixture ``processes`` if the test does not."""
     bag = tmp_path / name
-    rig = subprocess.Popen([str(BIN / "rig"), "sim", "--mode", "realtime", "--duration", "30"],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    recorder = subprocess.Popen([str(BIN / "recorder_node"), "--ros-args", "-p", f"bag:={bag}"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    rig = processes.start([str(BIN / "rig"), "sim", "--mode", "realtime", "--duration", "30"],
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    recorder = processes.start([str(BIN / "recorder_node"), "--ros-args", "-p", f"bag:={bag}"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     mcap = bag / f"{name}_0.mcap"
     wait_for(lambda: mcap.exists() and mcap.stat().st_size > 200_000)  # past the first flushes
     return rig, recorder, bag
 
 
+@pytest.mark.process
+@pytest.mark.realtime
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_sigint_or_sigterm_leaves_a_complete_valid_bag(tmp_path, sig):
-    rig, recorder, bag = start_recording(tmp_path, f"stopped_{sig.name}")
-    try:
-        recorder.send_signal(sig)
-        code = recorder.wait(timeout=30)
-        assert code == 0, f"recorder exit {code}: {recorder.stderr.read()}"
-    finally:
-        rig.send_signal(signal.SIGINT)
-        rig.wait(timeout=30)
+def test_sigint_or_sigterm_leaves_a_complete_valid_bag(processes, tmp_path, sig):
+    rig, recorder, bag = start_recording(processes, tmp_path, f"stopped_{sig.name}")
+    code = processes.end(recorder, sig, timeout=30)  # SIGKILL after 30 s: exit -9
+    assert code == 0, f"recorder exit {code}: {recorder.stderr.read()}"
+    processes.end(rig, timeout=30)
     info = reader.read_info(bag)
     assert info.message_count > 0
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["message_count"] == info.message_count
 
 
-def test_sigkill_loses_at_most_the_last_second_and_recover_rebuilds_the_bag(tmp_path):
-    rig, recorder, bag = start_recording(tmp_path, "killed")
-    try:
-        time.sleep(1.5)  # keep recording for a while: the loss is measured against this moment
-        killed_at = time.time_ns()
-        recorder.kill()
-        recorder.wait(timeout=30)
-    finally:
-        rig.send_signal(signal.SIGINT)
-        rig.wait(timeout=30)
+@pytest.mark.process
+@pytest.mark.realtime
+def test_sigkill_loses_at_most_the_last_second_and_recover_rebuilds_the_bag(processes, tmp_path):
+    rig, recorder, bag = start_recording(processes, tmp_path, "killed")
+    time.sleep(1.5)  # keep recording for a while: the loss is measured against this moment
+    killed_at = time.time_ns()
+    processes.end(recorder, signal.SIGKILL)
+    processes.end(rig, timeout=30)
     with pytest.raises(reader.BagError, match="recover"):
         reader.read_info(bag)  # no footer: refused until recovered
     out = tmp_path / "recovered"
@@ -212,26 +210,22 @@ def test_bad_bags_get_one_line_and_a_non_zero_exit_and_stay_untouched(recorded, 
             assert hashlib.sha256(path.read_bytes()).hexdigest() == before, f"{path.name} was modified"
 
 
+@pytest.mark.process
 def test_recording_needs_a_new_directory(recorded):
     _, bag = recorded
-    out = subprocess.run([str(BIN / "recorder_node"), "--ros-args", "-p", f"bag:={bag}"],
-                         capture_output=True, text=True, timeout=60)
+    out = run_process([str(BIN / "recorder_node"), "--ros-args", "-p", f"bag:={bag}"], timeout=60)
     assert out.returncode == 2 and "not empty" in out.stderr and len(out.stderr.strip().splitlines()) == 1
-    out = subprocess.run([str(BIN / "recorder_node")], capture_output=True, text=True, timeout=60)
+    out = run_process([str(BIN / "recorder_node")], timeout=60)
     assert out.returncode == 2 and "bag" in out.stderr
 
 
-def test_playing_the_recorded_reference_into_a_fresh_graph_reproduces_the_run(recorded):
+@pytest.mark.process
+def test_playing_the_recorded_reference_into_a_fresh_graph_reproduces_the_run(recorded, processes):
     run, bag = recorded
-    player = subprocess.Popen([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/reference",
-                               "--wait-subscribers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        again = graph.run(scenarios.get("proposed"), "lockstep", 2.0, with_reference=False)
-        out, err = player.communicate(timeout=60)
-    finally:
-        if player.poll() is None:
-            player.kill()
-            player.wait()
+    player = processes.start([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/reference",
+                              "--wait-subscribers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    again = graph.run(scenarios.get("proposed"), "lockstep", 2.0, with_reference=False)
+    out, err = player.communicate(timeout=60)
     assert player.returncode == 0 and "published 2000 messages" in out, err
     for column in run.trajectory.data:
         assert (again.trajectory[column] == run.trajectory[column]).all(), column
@@ -254,7 +248,8 @@ def test_replay_controller_reports_identical_commands_and_summarises_differences
     assert "gamma_m" in capsys.readouterr().err
 
 
-def test_play_remaps_topics_and_publishes_the_clock(recorded, ros):
+@pytest.mark.process
+def test_play_remaps_topics_and_publishes_the_clock(recorded, ros, processes):
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
@@ -268,18 +263,15 @@ def test_play_remaps_topics_and_publishes_the_clock(recorded, ros):
     node.create_subscription(Clock, "/clock", clocks.append, topics.SAMPLE_QOS, raw=True)
     executor = runtime.make_executor()
     executor.add_node(node)
-    player = subprocess.Popen([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/motor/applied",
-                               "--remap", "/motor/applied:=/replayed", "--clock", "--rate", "4",
-                               "--wait-subscribers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    player = processes.start([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/motor/applied",
+                              "--remap", "/motor/applied:=/replayed", "--clock", "--rate", "4",
+                              "--wait-subscribers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert runtime.spin_until(executor, lambda: len(got) == 2000 and len(clocks) == 2000, 60.0), \
             (len(got), len(clocks))
         player.communicate(timeout=30)
         assert player.returncode == 0
-    finally:
-        if player.poll() is None:
-            player.kill()
-            player.wait()
+    finally:  # the player is ended by the fixture
         executor.remove_node(node)
         node.destroy_node()
         executor.shutdown()

@@ -8,7 +8,6 @@ import pytest
 
 from aofc_rig import closed_loop, experiment, metrics, scenarios
 
-
 CLAIMED = ("nominal", "baseline", "proposed", "no_nn", "large_ch", "large_no_ch")
 """The scenarios the paper's claims below are about (no_dc's numbers are chaotic: README)."""
 
@@ -28,7 +27,8 @@ def headless_reports():
 @pytest.fixture(scope="module")
 def graph_reports():
     """The claimed scenarios through the four nodes in one executor (the nominal loop has no rig)."""
-    return _print({name: experiment.evaluate(scenarios.get(name), mode="headless" if name == "nominal" else "lockstep")[1]
+    return _print({name: experiment.evaluate(scenarios.get(name),
+                                             mode="headless" if name == "nominal" else "lockstep")[1]
                    for name in CLAIMED})
 
 
@@ -94,11 +94,12 @@ def test_runs_are_deterministic():
         assert np.array_equal(a[column], b[column]), column
 
 
+@pytest.mark.process
 def test_the_science_core_does_not_import_ros():
     code = ("import sys, aofc_rig.closed_loop, aofc_rig.metrics, aofc_controller.controller, "
             "pendulum_sim.plant, pendulum_sim.actuator, reference_gen.reference; "
             "sys.exit(int(any(m.split('.')[0] in ('rclpy', 'rosidl_runtime_py') for m in sys.modules)))")
-    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+    assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
 
 
 def test_the_readme_results_table_is_what_the_loop_gives(headless_reports):

@@ -1,14 +1,19 @@
 """`rig sim --headless` and `rig bench` as a user runs them."""
 import json
+import signal
 import subprocess
+import time
 
 import pytest
 
 from aofc_rig import metrics
+from conftest import run_process
+
+pytestmark = pytest.mark.process
 
 
 def rig(exe, *args, timeout=120):
-    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=timeout)
+    return run_process([exe, *args], timeout=timeout)
 
 
 def test_sim_json_prints_one_object_with_every_key(rig_exe):
@@ -52,13 +57,15 @@ def test_bad_input_gets_one_clear_line_and_a_non_zero_exit(rig_exe, args, words)
     assert out.stdout == ""
 
 
+@pytest.mark.realtime
 def test_bench_reports_its_figures(rig_exe):
     out = rig(rig_exe, "bench", "--duration", "2", "--lockstep-duration", "0.5", "--json")
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert result["controller_step"]["p99_us"] > 0 and result["headless_wall_s"]["median"] > 0
     keys = {"headless_rtf", "lockstep_rtf", "lockstep_processes_rtf", "realtime_on_time_fraction",
-            "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_period_p99_us", "bag_messages_lost", "nodes"}
+            "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_period_p99_us", "bag_messages_lost",
+            "nodes"}
     assert keys <= set(result)
     assert set(result["nodes"]) == {"rig", "pendulum_node", "actuator_node", "aofc_node", "reference_node"}
     for usage in result["nodes"].values():
@@ -74,17 +81,17 @@ def test_sim_through_the_graph_reports_the_headless_metrics(rig_exe):
         assert graph[key] == headless[key], key
 
 
-def test_sim_stops_cleanly_on_ctrl_c(rig_exe):
-    import signal
-    import time
-
-    proc = subprocess.Popen([rig_exe, "sim", "--mode", "lockstep", "--processes", "--duration", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def test_sim_stops_cleanly_on_ctrl_c(rig_exe, processes):
+    # if the test fails, the fixture ends rig and SIGKILLs what is left of its process group and
+    # the node processes found below
+    proc = processes.start([rig_exe, "sim", "--mode", "lockstep", "--processes", "--duration", "60"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     children = []
     while time.monotonic() < deadline and len(children) < 4:  # wait until the four nodes run
         children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
         time.sleep(0.05)
+    processes.adopt(children)
     assert len(children) == 4
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
@@ -100,12 +107,12 @@ def test_graph_runs_stay_on_this_host_unless_asked(rig_exe, monkeypatch):
     from aofc_rig import cli
 
     env = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
-    out = subprocess.run([rig_exe, "sim", "--mode", "lockstep", "--processes", "--duration", "0.1"], env=env,
-                         capture_output=True, text=True, timeout=120)
+    out = run_process([rig_exe, "sim", "--mode", "lockstep", "--processes", "--duration", "0.1"], timeout=120,
+                      env=env)
     assert out.returncode == 0, out.stderr
     assert f"domain {env['ROS_DOMAIN_ID']}, discovery LOCALHOST: this host only" in out.stderr
     monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE")
-    cli._reach(argparse.Namespace(network=True))
+    cli.reach(argparse.Namespace(network=True))
     assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ  # --network leaves the ROS default
-    cli._reach(argparse.Namespace(network=False))
+    cli.reach(argparse.Namespace(network=False))
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"

@@ -5,8 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from aofc_controller import controller as ctl
-from aofc_controller import design
+from aofc_controller import controller as ctl, design
 from aofc_controller.params import ControllerParams
 
 
@@ -130,6 +129,6 @@ def test_the_batch_controller_equals_the_scalar_one(switches):
             states[i], alone = ctl.step(ctrl, states[i], float(y[k, i]), float(y_d[k, i]))
             mine = (together.u[i], together.u_lc[i], together.u_dc[i], together.u_nn[i], together.y_m[i],
                     together.e_hat1[i], together.e_hat2[i])
-            worst = max(worst, max(abs(a - b) for a, b in zip(mine, (alone.u, alone.u_lc, alone.u_dc, alone.u_nn,
-                                                                     alone.y_m, *alone.e_hat))))
+            theirs = (alone.u, alone.u_lc, alone.u_dc, alone.u_nn, alone.y_m, *alone.e_hat)
+            worst = max(worst, max(abs(a - b) for a, b in zip(mine, theirs, strict=True)))
     assert worst <= 1e-9

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 from scipy.signal import lti, step as lti_step
 
-from aofc_controller import controller as ctl
-from aofc_controller import design
+from aofc_controller import controller as ctl, design
 from aofc_controller.params import ControllerParams
 
 P = ControllerParams()

@@ -11,15 +11,19 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 
+from conftest import end_process, run_process
 from rig_bag import reader
 from rig_common import messages, topics
 from rig_common.runtime import make_executor, spin_until
 
 BIN = Path(sys.executable).parent
 AMPLIFIER = "actuator_node: amplifier"
+RATES = slice(topics.GROUND_TRUTH.index("omega1"), topics.GROUND_TRUTH.index("omega3") + 1)
 
 
 class Processes:
+    """The node processes of one test, by name, each with its log; ended by the fixture."""
+
     def __init__(self, logs: Path) -> None:
         self.logs, self.procs = logs, {}
 
@@ -30,13 +34,8 @@ class Processes:
         return self.procs[name]
 
     def stop(self, name: str, sig=signal.SIGINT) -> int:
-        p = self.procs.pop(name)
-        p.send_signal(sig)
-        try:
-            return p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            return p.wait()
+        """``sig``, then SIGKILL if the process has not exited within 10 s; returns its exit status."""
+        return end_process(self.procs.pop(name), sig, timeout=10)
 
     def stop_all(self) -> None:
         for name in list(self.procs):
@@ -49,6 +48,7 @@ class Processes:
 
 @pytest.fixture
 def processes(tmp_path):
+    """(In this module, in place of conftest's: the node processes by name, with their logs.)"""
     procs = Processes(tmp_path)
     yield procs
     procs.stop_all()
@@ -60,12 +60,9 @@ class Listener(Node):
     def __init__(self) -> None:
         super().__init__("fault_listener")
         self.got = {}
-        for topic, names, field in ((topics.COMMAND, topics.MOTOR, "effort"), (topics.APPLIED, topics.MOTOR, "effort"),
-                                    (topics.INTERNALS_TOPIC, topics.INTERNALS, "position"),
-                                    (topics.GROUND_TRUTH_TOPIC, topics.GROUND_TRUTH, "position")):
+        for topic in (topics.COMMAND, topics.APPLIED, topics.INTERNALS_TOPIC, topics.GROUND_TRUTH_TOPIC):
             store = self.got.setdefault(topic.name, [])
-            messages.subscribe(self, topic, names, field, lambda ns, v, store=store: store.append((ns, v)),
-                               lambda reason: None)
+            messages.subscribe(self, topic, lambda ns, v, store=store: store.append((ns, v)), lambda reason: None)
         self.statuses: dict[str, list] = {}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
                                  lambda m: [self.statuses.setdefault(s.name, []).append(s) for s in m.status],
@@ -76,13 +73,16 @@ class Listener(Node):
         return self.statuses.get(AMPLIFIER, [])
 
     def stale(self, name: str) -> bool:
-        return any(s.level == DiagnosticStatus.ERROR and "stale input" in s.message for s in self.statuses.get(name, []))
+        return any(s.level == DiagnosticStatus.ERROR and "stale input" in s.message
+                   for s in self.statuses.get(name, []))
 
 
 def watchdog(status) -> str:
     return {v.key: v.value for v in status.values}["watchdog"]
 
 
+@pytest.mark.process
+@pytest.mark.realtime
 def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_path):
     listener = Listener()
     executor = make_executor()
@@ -107,8 +107,8 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
 
         def at_rest() -> bool:  # no controller: the plant coasts, and the friction (34) stops it
             truth = got[topics.GROUND_TRUTH_TOPIC.name][-1][1]
-            return all(abs(w) < 1e-3 for w in truth[4:7])
-        assert spin_until(executor, at_rest, 30.0), f"still moving: {got[topics.GROUND_TRUTH_TOPIC.name][-1][1][4:7]}"
+            return all(abs(w) < 1e-3 for w in truth[RATES])
+        assert spin_until(executor, at_rest, 30.0), f"still moving: {got[topics.GROUND_TRUTH_TOPIC.name][-1][1][RATES]}"
         assert all(v == (0.0,) for _, v in got[topics.APPLIED.name][zero_volts_from:])
 
         commands_before = len(got[topics.COMMAND.name])
@@ -161,9 +161,10 @@ def test_the_link_drops_delays_and_keeps_order():
     assert late.due(3_000_100) == ["a", "b"]
 
 
+@pytest.mark.process
 def test_a_message_lost_for_good_in_lockstep_ends_the_run_with_a_clear_error(rig_exe):
-    out = subprocess.run([rig_exe, "sim", "--mode", "lockstep", "--duration", "1", "--fault-topic", "encoders",
-                          "--drop", "1", "--fault-after", "300"], capture_output=True, text=True, timeout=120)
+    out = run_process([rig_exe, "sim", "--mode", "lockstep", "--duration", "1", "--fault-topic", "encoders",
+                       "--drop", "1", "--fault-after", "300"], timeout=120)
     assert out.returncode == 1
     error = [line for line in out.stderr.splitlines() if line.startswith("rig: error:")]
     assert len(error) == 1 and "no applied voltage answered sample 300" in error[0], out.stderr

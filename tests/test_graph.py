@@ -48,6 +48,7 @@ def test_lockstep_tracking_as_claimed(lockstep_in_process):
         np.abs(lockstep_in_process.trajectory["y_d"] - lockstep_in_process.trajectory["y"])[-500:])
 
 
+@pytest.mark.process
 def test_lockstep_processes_equal_the_headless_loop():
     run = graph.run(scenarios.get("proposed"), "lockstep", 5.0, processes=True)
     print(f"\nlockstep, four processes: 5 s in {run.wall_s:.2f} s; counts {run.counts}")
@@ -59,6 +60,7 @@ def test_lockstep_processes_equal_the_headless_loop():
     assert_no_child_processes()
 
 
+@pytest.mark.realtime
 def test_realtime_smoke_run_closes_the_loop():
     run = graph.run(scenarios.get("proposed"), "realtime", 2.0)
     assert run.samples == 2000

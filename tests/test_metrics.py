@@ -9,8 +9,10 @@ from aofc_rig import metrics, scenarios
 from aofc_rig.closed_loop import COLUMNS, Trajectory
 from reference_gen.reference import ReferenceParams, reference
 
+DEFAULT_REFERENCE = ReferenceParams()
 
-def synthetic(y_of_t, duration=20.0, ref=ReferenceParams(), u=None) -> Trajectory:
+
+def synthetic(y_of_t, duration=20.0, ref=DEFAULT_REFERENCE, u=None) -> Trajectory:
     scenario = replace(scenarios.get("proposed"), reference=ref, duration=duration)
     t = np.arange(int(round(duration * 1000))) / 1000.0
     data = {c: np.zeros_like(t) for c in COLUMNS}

@@ -2,7 +2,6 @@
 
 Every wait is on an event (a message, a counter) with a generous deadline; nothing sleeps."""
 import math
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -13,7 +12,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from conftest import REPO
+from aofc_rig import configs
+from conftest import REPO, run_process
 from rig_common import messages, topics
 from rig_common.runtime import make_executor, spin_until
 
@@ -29,13 +29,14 @@ class Harness:
             self.executor.add_node(node)
         self.received: dict[str, list] = {}
 
-    def listen(self, topic, names, field) -> list:
+    def listen(self, topic) -> list:
         got = self.received.setdefault(topic.name, [])
-        messages.subscribe(self.peer, topic, names, field, lambda ns, v: got.append((ns, v)), lambda reason: None)
+        messages.subscribe(self.peer, topic, lambda ns, v: got.append((ns, v)), lambda reason: None)
         return got
 
-    def writer(self, topic, names, field) -> messages.JointStateWriter:
-        return messages.JointStateWriter(self.peer, topic, names, field)
+    def writer(self, topic, names=None) -> messages.JointStateWriter:
+        """A publisher of the topic's messages (``names``: of other, malformed ones)."""
+        return messages.JointStateWriter(self.peer, topic, names)
 
     def until(self, condition, timeout_s: float = 10.0) -> bool:
         return spin_until(self.executor, condition, timeout_s)
@@ -65,14 +66,15 @@ def actuator(**params):
     return ActuatorNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
 
+@pytest.mark.realtime
 def test_watchdog_drops_to_zero_volts_and_recovers(harness):
     node = actuator(mode="realtime", timeout_ms=100.0)  # long enough that a loaded CI host does not trip it early
     h = harness(node)
-    applied = h.listen(topics.APPLIED, topics.MOTOR, "effort")
+    applied = h.listen(topics.APPLIED)
     statuses = []
     h.peer.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
                                lambda m: statuses.extend(m.status), topics.DIAGNOSTICS.qos)
-    command = h.writer(topics.COMMAND, topics.MOTOR, "effort")
+    command = h.writer(topics.COMMAND)
     assert h.until(lambda: command.subscribers() >= 1 and node.count_subscribers(topics.APPLIED.name) >= 1)
 
     command.publish(time.time_ns(), [1.0])  # realtime stamps are wall time (the latency is taken from them)
@@ -95,8 +97,8 @@ def test_watchdog_drops_to_zero_volts_and_recovers(harness):
 def test_non_finite_commands_give_zero_volts_and_are_counted(harness):
     node = actuator(mode="lockstep")
     h = harness(node)
-    applied = h.listen(topics.APPLIED, topics.MOTOR, "effort")
-    command = h.writer(topics.COMMAND, topics.MOTOR, "effort")
+    applied = h.listen(topics.APPLIED)
+    command = h.writer(topics.COMMAND)
     assert h.until(lambda: command.subscribers() >= 1 and node.count_subscribers(topics.APPLIED.name) >= 1)
     for ns, u in ((10, math.nan), (11, math.inf), (12, 0.6)):
         command.publish(ns, [u])
@@ -110,11 +112,11 @@ def test_controller_rejects_malformed_samples_and_keeps_running(harness):
 
     node = AofcNode(parameter_overrides=[Parameter("mode", value="lockstep")])
     h = harness(node)
-    commands = h.listen(topics.COMMAND, topics.MOTOR, "effort")
-    wrong_names = h.writer(topics.ENCODERS, ("a", "b", "c"), "position")
-    too_short = h.writer(topics.ENCODERS, topics.DISKS[:2], "position")
-    samples = h.writer(topics.ENCODERS, topics.DISKS, "position")
-    reference = h.writer(topics.REFERENCE, topics.DISKS[2:], "position")
+    commands = h.listen(topics.COMMAND)
+    wrong_names = h.writer(topics.ENCODERS, ("a", "b", "c"))
+    too_short = h.writer(topics.ENCODERS, topics.DISKS[:2])
+    samples = h.writer(topics.ENCODERS)
+    reference = h.writer(topics.REFERENCE)
     assert h.until(lambda: samples.subscribers() >= 1 and reference.subscribers() >= 1
                    and node.count_subscribers(topics.COMMAND.name) >= 1)
     wrong_names.publish(0, [0.0, 0.0, 0.0])
@@ -141,10 +143,10 @@ def test_topics_are_remappable(ros):
 
 
 def test_run_time_parameter_changes_are_validated(ros):
-    from pendulum_sim.pendulum_node import PendulumNode
-    from reference_gen.reference_node import ReferenceNode
-
     from aofc_controller.aofc_node import AofcNode
+    from pendulum_sim.pendulum_node import PendulumNode
+    from reference_gen.reference import ReferenceParams
+    from reference_gen.reference_node import ReferenceNode
 
     ref = ReferenceNode()
     controller = AofcNode()
@@ -153,10 +155,10 @@ def test_run_time_parameter_changes_are_validated(ros):
         assert not ref.set_parameters([Parameter("amplitude", value=1e6)])[0].successful  # out of range
         assert not ref.set_parameters([Parameter("shape", value="triangle")])[0].successful  # refused by the core
         assert ref.set_parameters([Parameter("amplitude", value=3.0)])[0].successful
-        assert ref._params.value.amplitude == 3.0
+        assert ref.params(ReferenceParams).amplitude == 3.0
         assert not controller.set_parameters([Parameter("k_zero", value=100.0)])[0].successful  # (27) unstable
         assert controller.set_parameters([Parameter("use_nn", value=False)])[0].successful
-        assert not controller._controller.params.use_nn
+        assert not controller.controller.params.use_nn
         result = plant.set_parameters([Parameter("J1", value=0.02)])[0]
         assert not result.successful and "read-only" in result.reason
         descriptor = plant.describe_parameter("J1")
@@ -179,30 +181,25 @@ BIN = Path(sys.executable).parent
     ("pendulum_node", ["-p", "mode:=fast"], "mode"),
     ("aofc_node", ["-p", "use_dc:=3"], "use_dc"),                 # wrong type
 ])
+@pytest.mark.process
 def test_invalid_start_up_parameter_exits_with_one_line(exe, args, name):
-    out = subprocess.run([str(BIN / exe), "--ros-args", *args], capture_output=True, text=True, timeout=60)
+    out = run_process([str(BIN / exe), "--ros-args", *args], 60)
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and name in lines[0], out.stderr
     assert "Traceback" not in out.stderr
 
 
-CONFIG_FILES = [("pendulum_sim", "pendulum.yaml", "pendulum_sim.pendulum_node", "PendulumNode"),
-                ("pendulum_sim", "actuator.yaml", "pendulum_sim.actuator_node", "ActuatorNode"),
-                ("aofc_controller", "aofc.yaml", "aofc_controller.aofc_node", "AofcNode"),
-                ("reference_gen", "reference.yaml", "reference_gen.reference_node", "ReferenceNode"),
-                ("pendulum_sim", "fault.yaml", "pendulum_sim.fault_node", "FaultNode")]
-
-
-@pytest.mark.parametrize("package, filename, module, cls", CONFIG_FILES)
+@pytest.mark.parametrize("package, filename, module, cls", configs.CONFIGS)
 def test_config_files_list_every_declared_parameter_with_its_default(ros, package, filename, module, cls):
     import importlib
 
     path = REPO / "src" / package / "config" / filename
     node = getattr(importlib.import_module(module), cls)(cli_args=["--ros-args", "--params-file", str(path)])
     try:
-        declared = {n: p.value for n, p in node._parameters.items()
-                    if n not in ("use_sim_time", "start_type_description_service")}
+        names = [n for n in node.list_parameters([], 0).names
+                 if n not in ("use_sim_time", "start_type_description_service")]
+        declared = {p.name: p.value for p in node.get_parameters(names)}
         in_file = yaml.safe_load(path.read_text())[node.get_name()]["ros__parameters"]
         assert in_file == declared
         for name in declared:
@@ -240,6 +237,7 @@ TIMING_KEYS = {"samples", "deadline_misses", "rejected", "period_p50_us", "perio
                "level"}
 
 
+@pytest.mark.realtime
 def test_every_node_publishes_its_health(harness):
     nodes = realtime_graph()
     h = harness(*nodes)
@@ -260,6 +258,7 @@ def test_every_node_publishes_its_health(harness):
     assert float(values(seen["pendulum_node: plant"][-1])["latency_p50_us"]) > 0  # sample -> applied voltage
 
 
+@pytest.mark.realtime
 def test_when_the_plant_stops_controller_and_amplifier_report_stale_input(harness):
     nodes = realtime_graph(max_steps=300)
     plant = nodes[-1]
@@ -274,15 +273,16 @@ def test_when_the_plant_stops_controller_and_amplifier_report_stale_input(harnes
     assert "watchdog tripped" in amplifier.message and values(amplifier)["watchdog"] == "tripped"
 
 
+@pytest.mark.realtime
 def test_the_plant_holds_a_silent_amplifier_s_voltage_only_until_its_timeout(harness):
     from pendulum_sim.pendulum_node import PendulumNode
 
-    plant = PendulumNode(parameter_overrides=[Parameter("mode", value="realtime"), Parameter("start_subscribers", value=0)])
+    plant = PendulumNode(parameter_overrides=[Parameter("mode", value="realtime"),
+                                              Parameter("start_subscribers", value=0)])
     h = harness(plant)
     seen = diagnostics_listener(h)
-    applied = h.writer(topics.APPLIED, topics.MOTOR, "effort")
-    command = h.writer(topics.COMMAND, topics.MOTOR, "effort")
-    assert h.until(lambda: applied.subscribers() >= 1 and command.subscribers() >= 1)
+    applied = h.writer(topics.APPLIED)
+    assert h.until(lambda: applied.subscribers() >= 1)
     assert h.until(lambda: plant.counts["samples"] > 0)
     applied.publish(time.time_ns(), [1.0])
     assert h.until(lambda: plant.counts["applied"] == 1)
@@ -291,4 +291,4 @@ def test_the_plant_holds_a_silent_amplifier_s_voltage_only_until_its_timeout(har
     assert time.monotonic() - held_from >= 0.020
     status = seen["pendulum_node: plant"][-1]
     assert status.level == DiagnosticStatus.ERROR and values(status)["input"] == "timed out: 0 V applied"
-    assert plant._applied == 0.0
+    assert plant.rig.applied == 0.0

@@ -1,13 +1,13 @@
 """`rig paper`: every scenario through the graph, metrics.json/md and the figures."""
 import json
 import math
-import subprocess
 
 import matplotlib.image
 import numpy as np
 import pytest
 
 from aofc_rig import metrics, paper, plots, scenarios
+from conftest import run_process
 from rig_bag import reader
 
 SHORT = 2.0
@@ -75,8 +75,9 @@ def test_every_figure_is_a_sensible_png_and_not_blank(graph_paper):
         assert np.mean(colour > 0.2) > 0.003, f"{stem} has no coloured curves"
 
 
+@pytest.mark.process
 def test_paper_refuses_an_output_folder_with_bags_in_it(rig_exe, graph_paper):
-    out = subprocess.run([rig_exe, "paper", "--out", str(graph_paper.out), "--scenario", "proposed",
-                          "--duration", "0.1"], capture_output=True, text=True, timeout=60)
+    out = run_process([rig_exe, "paper", "--out", str(graph_paper.out), "--scenario", "proposed",
+                       "--duration", "0.1"], timeout=60)
     assert out.returncode == 2
     assert "exists" in out.stderr and len(out.stderr.strip().splitlines()) == 1

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from aofc_controller.params import ControllerParams
 from aofc_rig import closed_loop, scenarios
+from aofc_rig.analysis import modelling_error
 from pendulum_sim import plant
 from pendulum_sim.plant import EQ35, J_PRINTED, PendulumParams, PendulumState
 
@@ -18,7 +20,8 @@ def paper_tf() -> control.TransferFunction:
     return control.tf(*EQ35.polynomials())
 
 
-def linear_rig(params: PendulumParams = PendulumParams()) -> control.StateSpace:
+def linear_rig(params: PendulumParams | None = None) -> control.StateSpace:
+    params = PendulumParams() if params is None else params
     return control.ss(*params.linearization(), 0.0)
 
 
@@ -37,9 +40,9 @@ def test_linearized_plant_matches_eq35_within_ten_percent(capsys):
     gain = float(control.ss2tf(rig).num[0][0][-5])  # leading numerator coefficient (relative degree 2)
     rows = [("K_a", gain, PAPER_GAIN), ("c", -real_poles[1], PAPER_C)]
     rows += [(f"w_p{i + 1}", ours, w) for i, (ours, (_, w)) in
-             enumerate(zip(oscillatory_frequencies(poles), PAPER_POLES))]
+             enumerate(zip(oscillatory_frequencies(poles), PAPER_POLES, strict=True))]
     rows += [(f"w_z{i + 1}", ours, w) for i, (ours, (_, w)) in
-             enumerate(zip(oscillatory_frequencies(zeros), PAPER_ZEROS))]
+             enumerate(zip(oscillatory_frequencies(zeros), PAPER_ZEROS, strict=True))]
     with capsys.disabled():
         print("\nlinearized (33) vs (35):")
         for name, ours, paper in rows:
@@ -64,7 +67,7 @@ def test_printed_inertia_puts_the_modes_far_from_eq35():
     assert printed.J1 == printed.J2 == printed.J3 == J_PRINTED
     modes = oscillatory_frequencies(linear_rig(printed).poles())
     assert modes == pytest.approx([4.69, 8.12], abs=0.02)
-    assert all(relative(m, w) > 0.5 for m, (_, w) in zip(modes, PAPER_POLES))
+    assert all(relative(m, w) > 0.5 for m, (_, w) in zip(modes, PAPER_POLES, strict=True))
 
 
 @pytest.mark.parametrize("rate", [-3.0, -0.2, -2e-4, 5e-5, 1e-3, 0.5, 4.0])
@@ -79,7 +82,7 @@ def test_lugre_steady_state_is_half_the_printed_level(rate):
     settle = 20.0 / (p.sigma_f * abs(rate) / g)  # twenty time constants of the bristle dynamics
     z_end = solve_ivp(bristle, (0.0, settle), [0.0], rtol=1e-10, atol=1e-14).y[0, -1]
     expected = p.sigma_0 / p.sigma_f * g * np.sign(rate) + p.sigma_2 * rate
-    assert plant.friction_torque(p, rate, z_end) == pytest.approx(expected, rel=1e-6)
+    assert p.friction(rate, z_end)[1] == pytest.approx(expected, rel=1e-6)
     assert plant.steady_friction(p, rate) == pytest.approx(expected, rel=1e-12)
     assert abs(plant.steady_friction(p, 10.0) - 0.5 * p.T_c - p.sigma_2 * 10.0) < 1e-12
 
@@ -108,9 +111,23 @@ def test_integration_step_is_converged():
 def test_modelling_error_is_zero_when_the_rig_is_its_model():
     """Φ of (37) vanishes for a state and input on which (33) behaves as K_n/(s(s+c))."""
     p = PendulumParams(lugre=False)
-    k_n, c = p.K_vt / p.J3, p.sigma_2 / p.J3
+    model = ControllerParams(model_gain=p.K_vt / p.J3, model_pole=p.sigma_2 / p.J3)
     x = PendulumState(th1=0.3, th2=0.3, th3=0.3, w3=2.0)  # shafts relaxed: no spring torque
-    assert plant.modelling_error(p, x, 0.7, 0.7, k_n, c) == pytest.approx(0.0, abs=1e-12)
+    assert modelling_error(p, model, x, 0.7, 0.7) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("u", [0.4, -2.0])
+def test_modelling_error_is_the_plant_s_own_acceleration_against_the_model(u):
+    """With LuGre on, Φ·K_n is what (33) accelerates disk 3 by beyond the model (36) and ĝ(u):
+    θ̈3 from the plant's derivative = K_n·(Φ + ĝ(u)) − c·θ̇3, for the same friction (34)."""
+    p, model = PendulumParams(), ControllerParams()
+    x = PendulumState(0.1, -0.05, 0.2, 0.3, -0.4, 1.5, 0.001, -0.002, 0.01)
+    g = 0.9 * u
+    accel = p.derivative(*x, p.K_vt * g)[5]
+    g_hat = max(-model.u_lim_hat, min(model.u_lim_hat, u))
+    expected = (accel + model.model_pole * x.w3) / model.model_gain - g_hat
+    assert modelling_error(p, model, x, g, u) == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    assert p.friction(x.w3, x.z3)[1] != p.sigma_2 * x.w3  # the bristle term matters here
 
 
 @pytest.mark.parametrize("field", ["J1", "J3", "K", "K_vt", "dt", "sigma_f"])

@@ -1,11 +1,11 @@
 """`rig sweep`: plant variations, the batched closed loop, the table."""
 import json
-import subprocess
 
 import numpy as np
 import pytest
 
 from aofc_rig import closed_loop, scenarios, sweep
+from conftest import run_process
 
 
 def test_variations_are_a_pure_function_of_the_seed_and_stay_in_range():
@@ -25,7 +25,7 @@ def test_variations_are_a_pure_function_of_the_seed_and_stay_in_range():
 def test_the_batched_loop_equals_the_scalar_one(scheme):
     batch = [v.scenario(scheme) for v in sweep.variations(3, 0)]
     together = closed_loop.run_batch(batch, 2.0)
-    for scenario, traj in zip(batch, together):
+    for scenario, traj in zip(batch, together, strict=True):
         alone = closed_loop.run(scenario, 2.0)
         worst = max(float(np.max(np.abs(alone[c] - traj[c]))) for c in closed_loop.COLUMNS)
         assert worst <= 1e-9, f"{scenario.name}: {worst}"
@@ -38,9 +38,10 @@ def test_the_batched_loop_refuses_what_it_does_not_model():
         closed_loop.run_batch([scenarios.get("proposed"), scenarios.get("baseline")], 0.1)
 
 
+@pytest.mark.process
 def test_sweep_runs_and_writes_its_table(rig_exe, tmp_path):
-    out = subprocess.run([rig_exe, "sweep", "--runs", "4", "--seed", "3", "--duration", "5", "--out", str(tmp_path)],
-                         capture_output=True, text=True, timeout=300)
+    out = run_process([rig_exe, "sweep", "--runs", "4", "--seed", "3", "--duration", "5", "--out", str(tmp_path)],
+                      timeout=300)
     assert out.returncode == 0, out.stderr
     table = (tmp_path / "sweep.md").read_text()
     assert "| baseline | 4 |" in table and "| proposed | 4 |" in table and table.split("\n\n")[1] in out.stdout

@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='AOFC rig developers',
     maintainer_email='rig@example.com',
-    description='Augmented adaptive output-feedback controller: lead compensator, RIC, NN adaptive element with error observer, control hedging.',
+    description=('Augmented adaptive output-feedback controller: lead compensator, RIC, NN'
+                 ' adaptive element with error observer, control hedging.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

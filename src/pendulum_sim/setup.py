@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='AOFC rig developers',
     maintainer_email='rig@example.com',
-    description='Emulated ECP Model 205 three-disk torsional pendulum (eq. 33-34) and its amplifier nonlinearities (Fig. 8).',
+    description=('Emulated ECP Model 205 three-disk torsional pendulum (eq. 33-34) and its'
+                 ' amplifier nonlinearities (Fig. 8).'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='AOFC rig developers',
     maintainer_email='rig@example.com',
-    description='Reference commands for the torsional pendulum experiments (square wave of Section V, step, sine, chirp).',
+    description=('Reference commands for the torsional pendulum experiments (square wave of'
+                 ' Section V, step, sine, chirp).'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='AOFC rig developers',
     maintainer_email='rig@example.com',
-    description='ROS 2 glue shared by the rig nodes: topic table, QoS, parameter declaration from the core dataclasses, node entry points.',
+    description=('ROS 2 glue shared by the rig nodes: topic table, QoS, parameter declaration'
+                 ' from the core dataclasses, node entry points.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

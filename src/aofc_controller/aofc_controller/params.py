@@ -5,105 +5,79 @@ Every choice the paper leaves open is a named field with the reason for its defa
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+
+from rig_common.schema import param, parameter_set
 
 DISCRETIZATIONS = ("zoh", "tustin")
 
 
-def _positive(owner: str, name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
+STRUCTURE = "sets the controller's structure or initial state: fixed once running"
 
 
 @dataclass(frozen=True)
+@parameter_set
 class ControllerParams:
-    """Parameters of u = u_lc + u_dc − u_nn, eq. (15).
+    """Parameters of u = u_lc + u_dc − u_nn, eq. (15). Every number printed in Section V is a
+    default here; the plant model (36) is realised as A_m, b_m, c_m of (2)–(3).
 
-    Paper values (Section V):
-      dt: control period [s], 1 kHz.
-      c_gain, c_zero, c_pole: lead compensator C(s) = K1 (s + b1)/(s + a1) on e_d = y_d − y,
-          K1 = 0.67 [V/rad], b1 = 0.1786 [1/s], a1 = 4.8 [1/s]; eq. (4).
-      model_gain, model_pole: plant model (36) P_n(s) = K_n / (s (s + c)),
-          K_n = 13.49 [rad/(V·s²)], c = 0.18 [1/s]; realised as A_m, b_m, c_m of (2)–(3).
-      k_gain, k_zero, k_pole: RIC compensator K(s) = 29.65 (s + 0.18)/(s + 32) [V/rad] on
-          e_1 = y_m − y; eq. (25).
-      u_lim_hat: saturation level û_lim of the hedge estimate ĝ(u) [V]; Section III-B, = u_lim.
-      observer_pole_re, observer_pole_im: the eigenvalues re ± j·im of A_m − L c_mᵀ of the
-          reduced error observer (31) [1/s], −82.12 ± 82.12j (im = 0: a double real pole).
-      n_hidden: hidden neurons of the single-hidden-layer NN (23).
-      n_u_delays, n_y_delays: delayed u and y values in the NN input η of (22): 4 and 6.
-      gamma_m, gamma_n: adaptation gains Γ_M = γ_M·I, Γ_N = γ_N·I of (32).
-      sigma_mod: σ-modification constant k of (32).
-
-    Left open by the paper (defaults and why):
-      delay_samples: the delay d of (22) in periods. 10 (d = 10 ms): the six y samples then
-          span 50 ms, about a fifth of the faster flexible mode's period (2π/27.7 = 0.23 s),
-          enough for the delayed outputs to carry the mode's phase without aliasing it.
-      sigmoid_slope: a in σ(x) = 1/(1 + e^(−a x)). 1: the NN inputs are O(1) (rad and V).
-      init_weight_scale: N̂(0) entries are uniform in ±scale; M̂(0) = 0 so u_nn(0) = 0 and
-          the loop starts as the RIC-augmented baseline. 0.5: large enough to break the
-          neurons' symmetry, small enough that no neuron starts saturated.
-      seed: seed of N̂(0), for reproducible runs.
-      lyapunov_q: Q = q·I in (28). 1: the textbook choice; P then scales the teaching signal.
-      discretization: how C(s) and K(s) are discretized, "zoh" (default: their step responses
-          are exact at the sample times) or "tustin". The plant model (13) and the observer
+    Left open by the paper, the defaults and why:
+      delay_samples = 10 (d = 10 ms): the six y samples of η span 50 ms, about a fifth of the
+          faster flexible mode's period (2π/27.7 = 0.23 s), enough for the delayed outputs to
+          carry the mode's phase without aliasing it.
+      sigmoid_slope = 1: the NN inputs are O(1) (rad and V).
+      init_weight_scale = 0.5, N̂(0) uniform in ±scale and M̂(0) = 0, so that u_nn(0) = 0 and
+          the loop starts as the RIC-augmented baseline: large enough to break the neurons'
+          symmetry, small enough that no neuron starts saturated.
+      seed = 0: N̂(0) is reproducible.
+      lyapunov_q = 1, Q = q·I in (28): the textbook choice; P then scales the teaching signal.
+      discretization = "zoh" for C(s) and K(s): their step responses are then exact at the
+          sample times ("tustin" is the alternative). The plant model (13) and the observer
           (31) are always discretized by ZOH: their inputs are held over the period, so ZOH is
           exact for them, and it leaves them without feedthrough, hence no algebraic loop.
 
-    Switches (ablations of Fig. 13 and 14): use_dc adds u_dc, use_nn adds u_nn (and adapts
-    the NN), use_hedge feeds u_h = u − ĝ(u) into the model (13). With use_dc off, K(s) still
-    runs: its state is part of the NN teaching signal Ê of (32).
+    Switches (ablations of Fig. 13 and 14): with use_dc off, K(s) still runs: its state is part
+    of the NN teaching signal Ê of (32).
     """
 
-    dt: float = 0.001
-    c_gain: float = 0.67
-    c_zero: float = 0.1786
-    c_pole: float = 4.8
-    model_gain: float = 13.49
-    model_pole: float = 0.18
-    k_gain: float = 29.65
-    k_zero: float = 0.18
-    k_pole: float = 32.0
-    u_lim_hat: float = 1.2
-    observer_pole_re: float = -82.12
-    observer_pole_im: float = 82.12
-    n_hidden: int = 20
-    n_u_delays: int = 4
-    n_y_delays: int = 6
-    gamma_m: float = 0.5
-    gamma_n: float = 0.5
-    sigma_mod: float = 1.3
-    delay_samples: int = 10
-    sigmoid_slope: float = 1.0
-    init_weight_scale: float = 0.5
-    seed: int = 0
-    lyapunov_q: float = 1.0
-    discretization: str = "zoh"
-    use_dc: bool = True
-    use_nn: bool = True
-    use_hedge: bool = True
-
-    def __post_init__(self) -> None:
-        owner = "ControllerParams"
-        for name in ("dt", "c_gain", "c_pole", "model_gain", "k_gain", "k_pole", "u_lim_hat",
-                     "gamma_m", "gamma_n", "sigma_mod", "sigmoid_slope", "lyapunov_q"):
-            _positive(owner, name, getattr(self, name))
-        for name in ("c_zero", "model_pole", "k_zero", "init_weight_scale"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{owner}.{name} must be a finite number >= 0, got {value!r}")
-        for name in ("n_hidden", "n_u_delays", "n_y_delays", "delay_samples"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
-                raise ValueError(f"{owner}.{name} must be an integer >= 1, got {value!r}")
-        if not (math.isfinite(self.observer_pole_re) and self.observer_pole_re < 0.0):
-            raise ValueError(f"{owner}.observer_pole_re must be < 0 (poles in the open left half plane), "
-                             f"got {self.observer_pole_re!r}")
-        if not math.isfinite(self.observer_pole_im):
-            raise ValueError(f"{owner}.observer_pole_im must be finite, got {self.observer_pole_im!r}")
-        if self.discretization not in DISCRETIZATIONS:
-            raise ValueError(f"{owner}.discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}")
+    dt: float = param(0.001, "control period (the paper's 1 kHz)", "s", ge=1e-5, le=1.0, read_only=True)
+    c_gain: float = param(0.67, "K1 of the lead compensator C(s) = K1 (s + b1)/(s + a1) on e_d = y_d - y, eq. (4)",
+                          "V/rad", gt=0.0)
+    c_zero: float = param(0.1786, "b1 of C(s)", "1/s", ge=0.0)
+    c_pole: float = param(4.8, "a1 of C(s)", "1/s", gt=0.0)
+    model_gain: float = param(13.49, "K_n of the plant model (36) P_n(s) = K_n/(s (s + c))", "rad/(V s^2)", gt=0.0)
+    model_pole: float = param(0.18, "c of the plant model (36)", "1/s", ge=0.0)
+    k_gain: float = param(29.65, "gain k of the RIC compensator K(s) = k (s + z)/(s + p) on e_1 = y_m - y, "
+                          "eq. (25)", "V/rad", gt=0.0)
+    k_zero: float = param(0.18, "zero z of K(s)", "1/s", ge=0.0)
+    k_pole: float = param(32.0, "pole p of K(s)", "1/s", gt=0.0)
+    u_lim_hat: float = param(1.2, "saturation level u_lim_hat of the hedge estimate g_hat(u), Section III-B "
+                             "(= u_lim)", "V", gt=0.0)
+    observer_pole_re: float = param(-82.12, "real part of the error-observer poles, eigenvalues of A_m - L c_m^T "
+                                    "of (31)", "1/s", lt=0.0)
+    observer_pole_im: float = param(82.12, "imaginary part of the error-observer poles (0: a double real pole)",
+                                    "1/s")
+    n_hidden: int = param(20, f"hidden neurons of the single-hidden-layer NN (23); {STRUCTURE}", ge=1, le=1000,
+                          read_only=True)
+    n_u_delays: int = param(4, f"delayed u values in the NN input eta (22); {STRUCTURE}", ge=1, le=100,
+                            read_only=True)
+    n_y_delays: int = param(6, f"delayed y values in the NN input eta (22); {STRUCTURE}", ge=1, le=100,
+                            read_only=True)
+    gamma_m: float = param(0.5, "adaptation gain Gamma_M = gamma_m I of (32)", gt=0.0)
+    gamma_n: float = param(0.5, "adaptation gain Gamma_N = gamma_n I of (32)", gt=0.0)
+    sigma_mod: float = param(1.3, "sigma-modification constant k of (32)", gt=0.0)
+    delay_samples: int = param(10, f"NN input delay d of (22) in samples (open in the paper); {STRUCTURE}",
+                               ge=1, le=10000, read_only=True)
+    sigmoid_slope: float = param(1.0, "slope a of the sigmoid 1/(1 + exp(-a x)) (open in the paper)", gt=0.0)
+    init_weight_scale: float = param(0.5, f"N_hat(0) uniform in +-scale (open in the paper); {STRUCTURE}",
+                                     ge=0.0, read_only=True)
+    seed: int = param(0, f"seed of N_hat(0); {STRUCTURE}", ge=0, read_only=True)
+    lyapunov_q: float = param(1.0, "Q = q I in the Lyapunov equation (28) (open in the paper)", gt=0.0)
+    discretization: str = param("zoh", "discretization of C(s) and K(s) (open in the paper)",
+                                choices=DISCRETIZATIONS, read_only=True)
+    use_dc: bool = param(True, "add u_dc, the RIC output (off: Fig. 13b)")
+    use_nn: bool = param(True, "add u_nn and adapt the NN (off: Fig. 13a)")
+    use_hedge: bool = param(True, "feed u_h = u - g_hat(u) into the model (13) (off: Fig. 14a)")
 
     @property
     def observer_poles(self) -> tuple[complex, complex]:

@@ -10,7 +10,8 @@ def _qos(profiles: list) -> str:
 
 
 def as_dict(info: BagInfo) -> dict:
-    rate = (lambda n: n / info.duration_s if info.duration_s > 0 else None)
+    def rate(n: int) -> float | None:
+        return n / info.duration_s if info.duration_s > 0 else None
     return {"path": str(info.path), "file": str(info.mcap), "duration_s": info.duration_s,
             "start_ns": info.start_ns, "end_ns": info.end_ns, "messages": info.message_count,
             "topics": [{"name": t.name, "type": t.type_name, "count": t.count, "rate_hz": rate(t.count),

@@ -44,7 +44,7 @@ def headless(scenario_name: str = "proposed", duration: float = 20.0, repeats: i
     state = controller.initial_state()
     step_ns = []
     clock = time.perf_counter_ns
-    for y, y_d in zip(traj["y"].tolist(), traj["y_d"].tolist()):
+    for y, y_d in zip(traj["y"].tolist(), traj["y_d"].tolist(), strict=True):
         t0 = clock()
         state, _ = ctl.step(controller, state, y, y_d)
         step_ns.append(clock() - t0)
@@ -181,3 +181,34 @@ def run(scenario_name: str = "proposed", duration: float = 60.0, lockstep_durati
     if with_executors:
         result.update(executors())
     return result
+
+
+def text(result: dict[str, object]) -> str:
+    """`rig bench`'s figures as lines of text."""
+    wall, lockstep_s = result["headless_wall_s"], result["lockstep_duration_s"]
+    lines = [f"headless {result['scenario']}, {lockstep_s:g} s: median {wall['median']:.3f} s wall "
+             f"(min {wall['min']:.3f} s), {result['headless_rtf']:.1f}x real time"]
+    for part in ("controller_step", "plant_step"):
+        p = result[part]
+        lines.append(f"  {part:16s} p50 {p['p50_us']:.1f} us  p99 {p['p99_us']:.1f} us  max {p['max_us']:.1f} us")
+    lines.append(f"lockstep: one executor {result['lockstep_rtf']:.2f}x, four processes "
+                 f"{result['lockstep_processes_rtf']:.2f}x real time")
+    lines.append(f"realtime, four processes and the recorder, {result['realtime_duration_s']:g} s: "
+                 f"{100 * result['realtime_on_time_fraction']:.2f}% of {result['realtime_samples']} samples on time; "
+                 f"latency p50 {result['realtime_latency_p50_us']:.0f} us, "
+                 f"p99 {result['realtime_latency_p99_us']:.0f} us, max {result['realtime_latency_max_us']:.0f} us; "
+                 f"period p99 {result['realtime_period_p99_us']:.0f} us; "
+                 f"bag messages lost {result['bag_messages_lost']}")
+    for name, usage in result["nodes"].items():
+        lines.append(f"  {name:16s} cpu {usage['cpu_pct']:5.1f}%  peak rss {usage['rss_mb']:.0f} MB")
+    lines += [f"{key:46s} {value:.0f}" for key, value in result.items() if key.startswith("executor_")]
+    return "\n".join(lines)
+
+
+def soak_text(result: dict[str, object]) -> str:
+    """`rig bench --soak`'s verdict as one line."""
+    growth = ", ".join(f"{k} {100 * v:+.1f}%" for k, v in result["rss_growth"].items())
+    late = " / ".join(f"{100 * v:.2f}%" for v in result["late_fraction_by_third"])
+    return (f"soak {result['soak_duration_s']:g} s, {result['samples']} samples: rss growth {growth}; "
+            f"late fraction by third {late}; bag messages lost {result['bag_messages_lost']}: "
+            f"{'PASSED' if result['passed'] else 'FAILED'}")

@@ -74,7 +74,8 @@ def _parser() -> argparse.ArgumentParser:
     faults.add_argument("--fault-after", type=int, default=0, metavar="N", help="let the first N messages through")
     faults.add_argument("--fault-seed", type=int, default=0, metavar="S", help="seed of the losses and jitter")
 
-    paper = sub.add_parser("paper", parents=[reach], help="reproduce Section V: every scenario, metrics.json/md and Figs. 9-14")
+    paper = sub.add_parser("paper", parents=[reach],
+                           help="reproduce Section V: every scenario, metrics.json/md and Figs. 9-14")
     paper.add_argument("--out", type=Path, required=True, metavar="DIR",
                        help="folder for metrics.json, metrics.md, the figures and bags/<scenario>/")
     paper.add_argument("--headless", action="store_true",
@@ -102,7 +103,8 @@ def _parser() -> argparse.ArgumentParser:
     recover = bag_sub.add_parser("recover", help="rebuild a valid, indexed bag from an interrupted recording")
     recover.add_argument("source", type=Path, metavar="IN")
     recover.add_argument("target", type=Path, metavar="OUT", help="new bag directory")
-    play = bag_sub.add_parser("play", parents=[reach], help="republish a bag's messages with their recorded timing and QoS")
+    play = bag_sub.add_parser("play", parents=[reach],
+                              help="republish a bag's messages with their recorded timing and QoS")
     play.add_argument("bag", type=Path, metavar="BAG")
     play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     play.add_argument("--topics", nargs="+", default=[], metavar="T", help="play only these topics")
@@ -118,7 +120,12 @@ def _parser() -> argparse.ArgumentParser:
                         help="aofc_node parameter file (default: the controller's defaults)")
     replay.add_argument("--json", action="store_true", help="print the comparison as JSON")
 
-    bench = sub.add_parser("bench", parents=[reach], help="measure this machine: headless, lockstep and realtime graph (wall clock)")
+    config = sub.add_parser("config", help="write every node's config/*.yaml from its parameter declarations")
+    config.add_argument("--check", action="store_true",
+                        help="write nothing; exit 1 naming the files that are not what would be written")
+
+    bench = sub.add_parser("bench", parents=[reach],
+                           help="measure this machine: headless, lockstep and realtime graph (wall clock)")
     bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
     bench.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
                        help="seconds of the realtime run (four processes and the recorder; default 60, "
@@ -133,7 +140,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _reach(args: argparse.Namespace) -> None:
+def reach(args: argparse.Namespace) -> None:
     """Keep the graph on this host unless --network; say so, with the domain, on stderr. The
     node processes the graph starts inherit the environment."""
     if not args.network:
@@ -165,7 +172,7 @@ def _sim(args: argparse.Namespace) -> int:
     if mode != "headless":
         if scenarios.get(args.scenario).nominal:
             raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
-        _reach(args)
+        reach(args)
     traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes,
                                        args.record, fault=fault)
     if args.json:
@@ -184,7 +191,7 @@ def _paper(args: argparse.Namespace) -> int:
     from . import paper
 
     result = paper.run(args.out, args.scenario, args.headless, args.duration,
-                       on_start=(lambda: None) if args.headless else (lambda: _reach(args)))
+                       on_start=(lambda: None) if args.headless else (lambda: reach(args)))
     print(paper.table(result.reports))
     print(f"metrics: {(result.out / 'metrics.json').resolve()}")
     print(f"figures: {result.out.resolve()} ({len(result.figures)} PNG files)")
@@ -222,7 +229,7 @@ def _bag(args: argparse.Namespace) -> int:
 
         options = player.PlayOptions(args.rate, tuple(args.topics), args.clock, args.loop, tuple(args.remap),
                                      args.wait_subscribers)
-        print(f"published {player.play(args.bag, options, on_start=lambda: _reach(args))} messages")
+        print(f"published {player.play(args.bag, options, on_start=lambda: reach(args))} messages")
     elif args.bag_command == "replay-controller":
         from . import replay
 
@@ -244,38 +251,27 @@ def _bench(args: argparse.Namespace) -> int:
 
     if args.scenario == "nominal":
         raise ValueError("the nominal scenario has no rig to run a graph on; choose another --scenario")
-    _reach(args)
+    reach(args)
     if args.soak:
         result = bench.soak(args.scenario, args.duration or 600.0)
-        print(json.dumps(experiment.json_safe(result)) if args.json else
-              f"soak {result['soak_duration_s']:g} s, {result['samples']} samples: rss growth "
-              + ", ".join(f"{k} {100 * v:+.1f}%" for k, v in result["rss_growth"].items())
-              + "; late fraction by third " + " / ".join(f"{100 * v:.2f}%" for v in result["late_fraction_by_third"])
-              + f"; bag messages lost {result['bag_messages_lost']}: {'PASSED' if result['passed'] else 'FAILED'}")
+        print(json.dumps(experiment.json_safe(result)) if args.json else bench.soak_text(result))
         return 0 if result["passed"] else 1
-    args.duration = args.duration or 60.0
-    result = bench.run(args.scenario, args.duration, args.lockstep_duration, args.graph)
-    if args.json:
-        print(json.dumps(experiment.json_safe(result)))
-        return 0
-    wall = result["headless_wall_s"]
-    print(f"headless {args.scenario}, {args.lockstep_duration:g} s: median {wall['median']:.3f} s wall "
-          f"(min {wall['min']:.3f} s), {result['headless_rtf']:.1f}x real time")
-    for part in ("controller_step", "plant_step"):
-        p = result[part]
-        print(f"  {part:16s} p50 {p['p50_us']:.1f} us  p99 {p['p99_us']:.1f} us  max {p['max_us']:.1f} us")
-    print(f"lockstep: one executor {result['lockstep_rtf']:.2f}x, four processes "
-          f"{result['lockstep_processes_rtf']:.2f}x real time")
-    print(f"realtime, four processes and the recorder, {args.duration:g} s: "
-          f"{100 * result['realtime_on_time_fraction']:.2f}% of {result['realtime_samples']} samples on time; "
-          f"latency p50 {result['realtime_latency_p50_us']:.0f} us, p99 {result['realtime_latency_p99_us']:.0f} us, "
-          f"max {result['realtime_latency_max_us']:.0f} us; period p99 {result['realtime_period_p99_us']:.0f} us; "
-          f"bag messages lost {result['bag_messages_lost']}")
-    for name, usage in result["nodes"].items():
-        print(f"  {name:16s} cpu {usage['cpu_pct']:5.1f}%  peak rss {usage['rss_mb']:.0f} MB")
-    for key, value in result.items():
-        if key.startswith("executor_"):
-            print(f"{key:46s} {value:.0f}")
+    result = bench.run(args.scenario, args.duration or 60.0, args.lockstep_duration, args.graph)
+    print(json.dumps(experiment.json_safe(result)) if args.json else bench.text(result))
+    return 0
+
+
+def _config(args: argparse.Namespace) -> int:
+    from . import configs
+
+    root = configs.source_root()
+    if args.check:
+        stale = configs.stale(root)
+        for path in stale:
+            print(f"rig config: stale: {path} (run `rig config`)", file=sys.stderr)
+        return 1 if stale else 0
+    for path in configs.write(root):
+        print(f"wrote {path}")
     return 0
 
 
@@ -287,7 +283,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)  # clean up nodes and processes as on Ctrl-C
     args = _parser().parse_args(argv)
     try:
-        return {"sim": _sim, "paper": _paper, "sweep": _sweep, "bench": _bench, "bag": _bag}[args.command](args)
+        return {"sim": _sim, "paper": _paper, "sweep": _sweep, "bench": _bench, "bag": _bag,
+                "config": _config}[args.command](args)
     except ValueError as error:
         print(f"rig: error: {error}", file=sys.stderr)
         return EXIT_USAGE

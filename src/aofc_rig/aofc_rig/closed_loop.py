@@ -6,54 +6,22 @@ Sample k (t_k = k·dt):
   3. the controller                               → u[k]
   4. the actuator                                 → g(u[k])
   5. the plant integrates one period, g(u[k]) held → x[k+1]
-The true modelling error Φ[k] of (37) is computed from x[k] and g(u[k]) (ground truth for
-analysis; the controller never sees it).
+The true modelling error Φ[k] of (37) is computed from x[k], u[k] and g(u[k])
+(analysis.modelling_error, as for the graph's runs; the controller never sees it).
 """
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
 from aofc_controller import controller as ctl
 from aofc_controller.batch import BatchController
 from aofc_controller.design import plant_model
-from pendulum_sim import actuator as act
-from pendulum_sim import encoder as enc
-from pendulum_sim import plant
+from pendulum_sim import actuator as act, encoder as enc, plant
 from reference_gen.reference import reference
 
+from .analysis import modelling_error
 from .scenarios import Scenario
-
-COLUMNS = ("t", "y_d", "y", "y_m", "u", "g_u", "u_lc", "u_dc", "u_nn", "e_hat1", "e_hat2", "phi",
-           "theta1", "theta2", "theta3")
-"""Recorded signals: time [s], angles [rad], voltages [V], Φ [V], ê = (ê1 [rad], ê2 [rad/s]);
-theta1..3 are the true disk angles (y is the measured θ3)."""
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A run: one array per name in COLUMNS, all of the same length."""
-
-    scenario: Scenario
-    data: dict[str, np.ndarray]
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self.data[name]
-
-    def __len__(self) -> int:
-        return len(self.data["t"])
-
-
-def sample_time(k: int, dt: float) -> float:
-    """t_k [s], computed from integer nanoseconds as a ROS clock carries it."""
-    return (k * round(dt * 1e9)) / 1e9
-
-
-def steps_for(duration: float, dt: float) -> int:
-    if not (np.isfinite(duration) and duration > 0.0):
-        raise ValueError(f"duration must be a finite number of seconds > 0, got {duration!r}")
-    return int(round(duration / dt))
+from .trajectory import COLUMNS, Row, Trajectory, sample_time, steps_for
 
 
 def run(scenario: Scenario, duration: float | None = None) -> Trajectory:
@@ -62,19 +30,16 @@ def run(scenario: Scenario, duration: float | None = None) -> Trajectory:
     dt = scenario.controller.dt
     n = steps_for(scenario.duration if duration is None else duration, dt)
     rows = _run_nominal(scenario, controller, n) if scenario.nominal else _run_rig(scenario, controller, n)
-    data = dict(zip(COLUMNS, np.array(rows, dtype=float).reshape(n, len(COLUMNS)).T))
-    return Trajectory(scenario, data)
+    return Trajectory.from_rows(scenario, rows)
 
 
-def _run_rig(s: Scenario, controller: ctl.Controller, n: int) -> list[tuple]:
+def _run_rig(s: Scenario, controller: ctl.Controller, n: int) -> list[Row]:
     pp, ap, ep, rp, cp = s.plant, s.actuator, s.encoder, s.reference, s.controller
     if abs(pp.dt - cp.dt) > 1e-15 or abs(ap.dt - cp.dt) > 1e-15:
         raise ValueError(f"plant, actuator and controller periods differ: {pp.dt}, {ap.dt}, {cp.dt}")
     noise = ep.noise(n)
     ideal = ep.ideal
-    measure, apply, step_plant, phi_of = enc.measure, act.apply, plant.step, plant.modelling_error
-    step_ctl, saturation = ctl.step, act.saturation
-    k_n, c, lim = cp.model_gain, cp.model_pole, cp.u_lim_hat
+    measure, apply, step_plant, step_ctl = enc.measure, act.apply, plant.step, ctl.step
     x = plant.PendulumState()
     a_state = act.ActuatorState()
     c_state = controller.initial_state()
@@ -87,9 +52,8 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int) -> list[tuple]:
         c_state, out = step_ctl(controller, c_state, y, y_d)
         a_state, applied = apply(ap, a_state, out.u)
         g = applied.applied
-        phi = phi_of(pp, x, g, saturation(out.u, lim), k_n, c)
-        append((t, y_d, y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, *out.e_hat, phi,
-                x.th1, x.th2, x.th3))
+        append(Row(t, y_d, y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, *out.e_hat,
+                   modelling_error(pp, cp, x, g, out.u), x.th1, x.th2, x.th3))
         x = step_plant(pp, x, g)
     return rows
 
@@ -114,7 +78,7 @@ def run_batch(batch: list[Scenario], duration: float | None = None) -> list[Traj
     rows = np.empty((n, len(COLUMNS), len(batch)))
     with np.errstate(over="ignore", invalid="ignore"):  # a diverging copy is expected, and reported
         _batch_loop(n, cp, rp, rig, controller, dead_zone, u_lim, x, rows)
-    return [Trajectory(s, dict(zip(COLUMNS, rows[:, :, i].T.copy()))) for i, s in enumerate(batch)]
+    return [Trajectory(s, dict(zip(COLUMNS, rows[:, :, i].T.copy(), strict=True))) for i, s in enumerate(batch)]
 
 
 def _batch_loop(n, cp, rp, rig, controller, dead_zone, u_lim, x, rows) -> None:
@@ -124,15 +88,14 @@ def _batch_loop(n, cp, rp, rig, controller, dead_zone, u_lim, x, rows) -> None:
         y_d = reference(rp, t)
         out = controller.step(y, np.full_like(y, y_d))
         g = act.dead_zone_saturation_array(out.u, dead_zone, u_lim)
-        phi = plant.modelling_error(rig.params, x, g, np.clip(out.u, -cp.u_lim_hat, cp.u_lim_hat),
-                                    cp.model_gain, cp.model_pole, exp=np.exp)
-        rows[k, 0], rows[k, 1] = t, y_d
-        rows[k, 2:] = (y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, out.e_hat1, out.e_hat2, phi,
-                       x.th1, x.th2, x.th3)
+        row = Row(t, y_d, y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, out.e_hat1, out.e_hat2,
+                  modelling_error(rig.params, cp, x, g, out.u), x.th1, x.th2, x.th3)
+        for column, value in enumerate(row):
+            rows[k, column] = value
         x = rig.step(x, g)
 
 
-def _run_nominal(s: Scenario, controller: ctl.Controller, n: int) -> list[tuple]:
+def _run_nominal(s: Scenario, controller: ctl.Controller, n: int) -> list[Row]:
     cp, rp = s.controller, s.reference
     model = plant_model(cp).discretize(cp.dt, "zoh")
     a11, a12, a21, a22 = (float(v) for v in model.A.ravel())
@@ -147,7 +110,6 @@ def _run_nominal(s: Scenario, controller: ctl.Controller, n: int) -> list[tuple]
         c_state, out = ctl.step(controller, c_state, x1, y_d)
         u = out.u
         phi = u - act.saturation(u, lim)  # (37) with the plant equal to its model
-        rows.append((t, y_d, x1, out.y_m, u, u, out.u_lc, out.u_dc, out.u_nn, *out.e_hat, phi,
-                     0.0, 0.0, x1))
+        rows.append(Row(t, y_d, x1, out.y_m, u, u, out.u_lc, out.u_dc, out.u_nn, *out.e_hat, phi, 0.0, 0.0, x1))
         x1, x2 = a11 * x1 + a12 * x2 + b1 * u, a21 * x1 + a22 * x2 + b2 * u
     return rows

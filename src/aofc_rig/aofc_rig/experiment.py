@@ -7,11 +7,12 @@ from pathlib import Path
 
 from . import closed_loop, metrics
 from .scenarios import Scenario
+from .trajectory import Trajectory
 
 
 def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "headless",
              processes: bool = False, record=None, progress=None, fault=None
-             ) -> tuple[closed_loop.Trajectory, dict[str, object]]:
+             ) -> tuple[Trajectory, dict[str, object]]:
     """The run, and its metrics with ``scenario``, ``mode``, ``duration_s`` and ``wall_s``
     (graph runs add ``messages``, the count received per topic, and ``bag`` when ``record``
     names a bag directory to record into).

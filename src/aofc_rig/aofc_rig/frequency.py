@@ -14,9 +14,9 @@ import numpy as np
 
 from aofc_controller.design import q_filter
 from aofc_controller.params import ControllerParams
-from pendulum_sim import actuator as act
-from pendulum_sim import plant
+from pendulum_sim import actuator as act, plant
 from pendulum_sim.plant import EQ35, PendulumParams
+from rig_common.schema import param, parameter_set
 
 
 def polynomial_response(num: np.ndarray, den: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -49,29 +49,23 @@ def q_and_complement(p: ControllerParams, w: np.ndarray) -> tuple[np.ndarray, np
 
 
 @dataclass(frozen=True)
+@parameter_set
 class Excitation:
-    """The multisine of the measurement.
+    """The multisine of the measurement. The defaults, and why: 1 V peak is inside the 1.2 V
+    saturation and large against the friction (0.2 V of Coulomb level per disk), so the rig
+    moves freely; a 25.6-s period puts the lowest harmonic at 0.245 rad/s, below the 0.5 rad/s
+    where the plot starts; the harmonics span both flexible modes of (35) (16 and 27.7 rad/s)
+    by a factor of about 3; of five periods the last two are analysed, because the slowest
+    transient of the linear rig (−0.087 ± 14.8j) decays by e^-6.7 in the three skipped."""
 
-    amplitude: peak of the input voltage [V]. 1.0: inside the 1.2 V saturation, and large
-        against the friction (0.2 V of Coulomb level per disk), so the rig moves freely.
-    period_samples: samples per period; 25600 (25.6 s) puts the lowest harmonic at
-        0.245 rad/s, below the 0.5 rad/s where the plot starts.
-    w_min, w_max, tones: the excited frequencies [rad/s], log-spaced harmonics of the period,
-        spanning both flexible modes of (35) (16 and 27.7 rad/s) by a factor of about 3.
-    periods, analysed: periods simulated and periods analysed (the last ones). Five and two:
-        the slowest transient of the linear rig (−0.087 ± 14.8j) decays by e^-6.7 in the
-        three periods skipped.
-    dt: sample period [s], the rig's 1 ms.
-    """
-
-    amplitude: float = 1.0
-    period_samples: int = 25600
-    w_min: float = 0.5
-    w_max: float = 80.0
-    tones: int = 36
-    periods: int = 5
-    analysed: int = 2
-    dt: float = 0.001
+    amplitude: float = param(1.0, "peak of the input voltage", "V", gt=0.0)
+    period_samples: int = param(25600, "samples per period", ge=1)
+    w_min: float = param(0.5, "lowest excited frequency (log-spaced harmonics of the period)", "rad/s", gt=0.0)
+    w_max: float = param(80.0, "highest excited frequency", "rad/s", gt=0.0)
+    tones: int = param(36, "excited harmonics", ge=1)
+    periods: int = param(5, "periods simulated", ge=1)
+    analysed: int = param(2, "periods analysed (the last ones)", ge=1)
+    dt: float = param(0.001, "sample period, the rig's 1 ms", "s", gt=0.0)
 
     @property
     def base_frequency(self) -> float:

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .closed_loop import COLUMNS, Trajectory
+from .trajectory import COLUMNS, Trajectory
 
 KEYS = ("rms_track", "rms_vs_nominal", "rms_model", "ss_error", "overshoot_pct", "rms_phi",
         "rms_phi_err", "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")

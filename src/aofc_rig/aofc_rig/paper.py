@@ -11,7 +11,7 @@ from typing import Callable, Sequence
 from tqdm import tqdm
 
 from . import experiment, plots, scenarios
-from .closed_loop import steps_for
+from .trajectory import steps_for
 
 COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("rms_vs_nominal", "rms_vs_nominal [rad]"), ("rms_model", "rms_model [rad]"),

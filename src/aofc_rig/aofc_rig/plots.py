@@ -15,7 +15,7 @@ from pendulum_sim.actuator import ActuatorParams  # noqa: E402
 from pendulum_sim.plant import PendulumParams  # noqa: E402
 
 from . import frequency  # noqa: E402
-from .closed_loop import Trajectory  # noqa: E402
+from .trajectory import Trajectory  # noqa: E402
 
 DPI = 110
 OFF_SCALE = 10.0
@@ -123,7 +123,7 @@ def outputs(traj: Trajectory, path: Path) -> Path:
 def extra_nonlinearities(runs: dict[str, Trajectory], out: Path) -> Path:
     """Beyond the paper: y of the proposed scheme and of C(s) alone for each extra nonlinearity."""
     fig, axes = plt.subplots(len(EXTRAS), 1, figsize=(8, 2.6 * len(EXTRAS)), sharex=True, constrained_layout=True)
-    for ax, name in zip(axes, EXTRAS):
+    for ax, name in zip(axes, EXTRAS, strict=True):
         proposed, baseline = runs[name], runs[f"{name}_baseline"]
         ax.plot(proposed["t"], proposed["y_d"], label=LABELS["y_d"][0], **LABELS["y_d"][1])
         ax.plot(baseline["t"], baseline["y"], lw=1.1, label="$y$, $C(s)$ alone")
@@ -149,11 +149,12 @@ def _bode_curve(mag, phase, w, h, label: str, **style) -> None:
     phase.semilogx(w, np.degrees(np.unwrap(np.angle(h))), label=label, **style)
 
 
-def bode(out: Path, plant: PendulumParams = PendulumParams(), amp: ActuatorParams = ActuatorParams(),
-         controller: ControllerParams = ControllerParams()) -> Path:
+def bode(out: Path) -> Path:
     """Fig. 9: the 6th-order model (35) as printed, (33) linearized, the plant model (36), and the
     response measured on the emulated rig (dead zone off): without friction, it checks the
-    integration against the linearization; with the friction (34), what the controller faces."""
+    integration against the linearization; with the friction (34), what the controller faces.
+    All for the paper's constants."""
+    plant, amp, controller = PendulumParams(), ActuatorParams(), ControllerParams()
     w = np.geomspace(0.3, 100.0, 800)
     fig, mag, phase = _bode_axes("Fig. 9: open-loop Bode plots, $\\theta_3 / g(u)$")
     _bode_curve(mag, phase, w, frequency.eq35(w), "6th-order model (35), as printed", color="0.6", lw=2.0)
@@ -167,8 +168,9 @@ def bode(out: Path, plant: PendulumParams = PendulumParams(), amp: ActuatorParam
     return _save(fig, out / "fig09_bode.png")
 
 
-def q_filter(out: Path, controller: ControllerParams = ControllerParams()) -> Path:
-    """Fig. 10: |Q(jω)| and |1 − Q(jω)| of (7)."""
+def q_filter(out: Path) -> Path:
+    """Fig. 10: |Q(jω)| and |1 − Q(jω)| of (7), for the paper's K(s)."""
+    controller = ControllerParams()
     w = np.geomspace(0.01, 1000.0, 800)
     q, complement = frequency.q_and_complement(controller, w)
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
@@ -192,7 +194,7 @@ def sweep(rows: list[dict[str, object]], path: Path) -> Path:
     """`rig sweep`: the empirical distributions (CDFs) of ss_error and rms_model per scheme,
     over the runs that stayed bounded (how many did is in the legend)."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
-    for ax, key in zip(axes, ("ss_error", "rms_model")):
+    for ax, key in zip(axes, ("ss_error", "rms_model"), strict=True):
         for scheme in dict.fromkeys(r["scheme"] for r in rows):
             mine = [r for r in rows if r["scheme"] == scheme]
             values = np.sort([r[key] for r in mine if r["bounded"] and np.isfinite(r[key])])

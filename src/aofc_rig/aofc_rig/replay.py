@@ -17,8 +17,7 @@ from aofc_controller import controller as ctl
 from aofc_controller.params import ControllerParams
 from rig_bag.bag import BagError
 from rig_bag.reader import iter_messages, read_info
-from rig_common import topics
-from rig_common.cdr import JointStateLayout
+from rig_common import messages, topics
 
 
 def params_from_file(path: Path | None) -> ControllerParams:
@@ -41,9 +40,7 @@ def params_from_file(path: Path | None) -> ControllerParams:
 
 
 def _records(bag: Path) -> dict[str, dict[int, tuple]]:
-    wanted = {"/" + topics.ENCODERS.name: JointStateLayout(topics.DISKS, "position"),
-              "/" + topics.REFERENCE.name: JointStateLayout(topics.DISKS[2:], "position"),
-              "/" + topics.COMMAND.name: JointStateLayout(topics.MOTOR, "effort")}
+    wanted = {"/" + t.name: messages.layout(t) for t in (topics.ENCODERS, topics.REFERENCE, topics.COMMAND)}
     rows: dict[str, dict[int, tuple]] = {name: {} for name in wanted}
     for channel, _, message in iter_messages(read_info(bag, verify=False), topics=list(wanted)):
         read = wanted[channel.topic].read(message.data)

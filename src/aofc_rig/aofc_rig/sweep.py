@@ -81,7 +81,8 @@ def _run_batch(job: tuple[str, list[Variation], float]) -> list[dict[str, object
     scheme, batch, duration = job
     nominal = closed_loop.run(scenarios.get(scheme).nominal_counterpart(), duration)
     rows = []
-    for variation, traj in zip(batch, closed_loop.run_batch([v.scenario(scheme) for v in batch], duration)):
+    runs = closed_loop.run_batch([v.scenario(scheme) for v in batch], duration)
+    for variation, traj in zip(batch, runs, strict=True):
         report = metrics.compute(traj, nominal)
         amplitude = traj.scenario.reference.amplitude
         report["bounded"] = bool(report["finite"] and np.max(np.abs(traj["y"])) <= BOUND * amplitude)

@@ -16,49 +16,43 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rig_common.schema import param, parameter_set
+
+HARDWARE = "amplifier characteristic (hardware)"
+
 
 @dataclass(frozen=True)
+@parameter_set
 class ActuatorParams:
-    """Amplifier characteristic g(u) [V → V].
+    """Amplifier characteristic g(u) [V → V], Section V / Fig. 8, plus elements not in the paper.
 
-    dead_zone: half-width u_d of the dead zone [V], Section V / Fig. 8 (0 disables).
-        Continuous form g = u − sgn(u)·u_d outside the band (slope 1), so that g is
-        Lipschitz as the fixed-point condition (18) needs.
-    u_lim: output saturation u_lim [V], Section V / Fig. 8; ĝ(u) of the hedge uses the same level.
-    rate_limit: slew limit [V/s] of the amplifier's input; 0 disables. Not in the paper.
-    backlash: half-width of a play operator [V] (output holds while the input reverses
-        through a band of 2·backlash); 0 disables. Not in the paper.
-    hysteresis: largest threshold [V] of a Prandtl–Ishlinskii operator made of
-        ``hysteresis_plays`` equally weighted play operators with thresholds evenly spread
-        over [0, hysteresis]; it has slope 1 far from a reversal, so the loop is a pure
-        hysteresis, not a gain change; 0 disables. Not in the paper.
-    hysteresis_plays: number of play operators in the Prandtl–Ishlinskii sum. 5: the loop's
-        branches are then piecewise linear with 5 slopes, close to a smooth loop at 5 cheap
-        operations per sample.
-    dt: period between calls [s] (for the rate limit).
+    The dead zone has the continuous form g = u − sgn(u)·u_d outside the band (slope 1), so
+    that g is Lipschitz as the fixed-point condition (18) needs; ĝ(u) of the hedge uses the
+    same u_lim. Backlash is a play operator (the output holds while the input reverses
+    through a band of 2·backlash). Hysteresis is a Prandtl–Ishlinskii operator of
+    ``hysteresis_plays`` equally weighted play operators with thresholds evenly spread over
+    [0, hysteresis]: slope 1 far from a reversal, so the loop is a pure hysteresis, not a gain
+    change. hysteresis_plays = 5: the branches are then piecewise linear with 5 slopes, close
+    to a smooth loop at 5 cheap operations per sample.
     """
 
-    dead_zone: float = 0.1
-    u_lim: float = 1.2
-    rate_limit: float = 0.0
-    backlash: float = 0.0
-    hysteresis: float = 0.0
-    hysteresis_plays: int = 5
-    dt: float = 0.001
+    dead_zone: float = param(0.1, f"dead-zone half-width u_d (Fig. 8: 0.1; 0: none), {HARDWARE}", "V",
+                             ge=0.0, le=10.0, read_only=True)
+    u_lim: float = param(1.2, f"output saturation u_lim (Fig. 8: 1.2), {HARDWARE}", "V", gt=0.0, le=100.0,
+                         read_only=True)
+    rate_limit: float = param(0.0, f"slew-rate limit of the input, 0 = off (not in the paper), {HARDWARE}",
+                              "V/s", ge=0.0, read_only=True)
+    backlash: float = param(0.0, f"backlash half-width, 0 = off (not in the paper), {HARDWARE}", "V",
+                            ge=0.0, le=10.0, read_only=True)
+    hysteresis: float = param(0.0, f"largest Prandtl-Ishlinskii threshold, 0 = off (not in the paper), "
+                              f"{HARDWARE}", "V", ge=0.0, le=10.0, read_only=True)
+    hysteresis_plays: int = param(5, "play operators in the hysteresis", ge=1, le=100, read_only=True)
+    dt: float = param(0.001, "period between samples (for the rate limit)", "s", ge=1e-5, le=1.0, read_only=True)
 
     def __post_init__(self) -> None:
-        for name in ("dead_zone", "rate_limit", "backlash", "hysteresis"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"ActuatorParams.{name} must be a finite number >= 0, got {value!r}")
-        if not (math.isfinite(self.u_lim) and self.u_lim > self.dead_zone):
+        if self.u_lim <= self.dead_zone:
             raise ValueError(f"ActuatorParams.u_lim must be a finite number > dead_zone ({self.dead_zone!r}), "
                              f"got {self.u_lim!r}")
-        if not (isinstance(self.hysteresis_plays, int) and self.hysteresis_plays >= 1):
-            raise ValueError(
-                f"ActuatorParams.hysteresis_plays must be an integer >= 1, got {self.hysteresis_plays!r}")
-        if not (math.isfinite(self.dt) and self.dt > 0.0):
-            raise ValueError(f"ActuatorParams.dt must be a finite number > 0, got {self.dt!r}")
 
     @property
     def has_memory(self) -> bool:
@@ -124,7 +118,7 @@ def apply(p: ActuatorParams, state: ActuatorState, u: float) -> tuple[ActuatorSt
     plays = state.plays
     if p.hysteresis > 0.0:
         previous = plays or (0.0,) * p.hysteresis_plays
-        plays = tuple(_play(v, y, r) for y, r in zip(previous, p.thresholds()))
+        plays = tuple(_play(v, y, r) for y, r in zip(previous, p.thresholds(), strict=True))
         v = sum(plays) / len(plays)
     applied = dead_zone_saturation(v, p.dead_zone, p.u_lim)
     return ActuatorState(slewed, backlash_out, plays), ActuatorOutput(applied, False)

@@ -6,28 +6,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rig_common.schema import param, parameter_set
+
 
 @dataclass(frozen=True)
+@parameter_set
 class EncoderParams:
-    """Angle measurement of each disk.
+    """Angle measurement of each disk. quantize is off by default: the paper's simulation has
+    no quantization."""
 
-    counts_per_rev: encoder resolution [counts/rev]; 16000 on the ECP 205 (manual).
-    quantize: round angles to whole counts (off by default: the paper's simulation has
-        no quantization).
-    noise_std: standard deviation of additive Gaussian noise [rad]; 0 disables.
-    seed: seed of the noise sequence, so that a run is reproducible.
-    """
-
-    counts_per_rev: int = 16000
-    quantize: bool = False
-    noise_std: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.counts_per_rev, int) and self.counts_per_rev > 0):
-            raise ValueError(f"EncoderParams.counts_per_rev must be an integer > 0, got {self.counts_per_rev!r}")
-        if not (math.isfinite(self.noise_std) and self.noise_std >= 0.0):
-            raise ValueError(f"EncoderParams.noise_std must be a finite number >= 0, got {self.noise_std!r}")
+    counts_per_rev: int = param(16000, "encoder resolution (ECP 205: 16000, manual)", "counts/rev", gt=0,
+                                read_only=True)
+    quantize: bool = param(False, "round the angles to whole counts")
+    noise_std: float = param(0.0, "standard deviation of additive Gaussian sensor noise (w of Fig. 2); 0: none",
+                             "rad", ge=0.0, le=1.0)
+    seed: int = param(0, "seed of the noise sequence, so that a run is reproducible", ge=0, read_only=True)
 
     @property
     def resolution(self) -> float:

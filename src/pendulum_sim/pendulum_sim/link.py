@@ -6,40 +6,29 @@ function of the seed and of the order of the messages, so a run can be repeated.
 """
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 import numpy as np
 
+from rig_common.schema import param, parameter_set
+
 T = TypeVar("T")
 
 
 @dataclass(frozen=True)
+@parameter_set
 class LinkParams:
-    """drop: probability that a message is lost, in [0, 1].
-    delay_ms: fixed delay of every message [ms].
-    jitter_ms: a further delay drawn uniformly in [0, jitter_ms] per message [ms].
-    pass_first: messages let through untouched before the faults start (a fault mid-run).
-    seed: seed of the random choices.
-    """
+    """A faulty link: losses, and a fixed delay plus a random jitter per message."""
 
-    drop: float = 0.0
-    delay_ms: float = 0.0
-    jitter_ms: float = 0.0
-    pass_first: int = 0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.drop) and 0.0 <= self.drop <= 1.0):
-            raise ValueError(f"drop must be a probability in [0, 1], got {self.drop!r}")
-        for name in ("delay_ms", "jitter_ms"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {getattr(self, name)!r}")
-        for name in ("pass_first", "seed"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 0):
-                raise ValueError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}")
+    drop: float = param(0.0, "probability that a message is lost", ge=0.0, le=1.0, read_only=True)
+    delay_ms: float = param(0.0, "fixed delay of every message", "ms", ge=0.0, le=10000.0, read_only=True)
+    jitter_ms: float = param(0.0, "further delay, uniform in [0, jitter_ms] per message", "ms", ge=0.0,
+                             le=10000.0, read_only=True)
+    pass_first: int = param(0, "messages relayed untouched before the faults start (a fault mid-run)", ge=0,
+                            read_only=True)
+    seed: int = param(0, "seed of the random losses and jitter", ge=0, read_only=True)
 
     @property
     def delays(self) -> bool:

@@ -18,6 +18,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rig_common.schema import param, parameter_set
+
 J_PRINTED = 0.103
 """kg·m², the inertia printed in Section V."""
 J_IMPLIED = 0.0103
@@ -25,58 +27,47 @@ J_IMPLIED = 0.0103
 σ2/J = c = 0.175 only hold for J ≈ 0.0103 (see README, "Where we differ")."""
 
 
-@dataclass(frozen=True)
-class PendulumParams:
-    """Physical constants of eq. (33)–(34). Defaults: Section V, except J (see below).
+PHYSICAL = "eq. (33)-(34)"
 
-    J1, J2, J3: disk inertias [kg·m²]. Default ``J_IMPLIED`` = 0.0103, not the printed
-        0.103 (a factor-10 typo: with 0.103 the modes of (33) fall to 4.7 and 8.1 rad/s,
-        far from the 16 and 27.7 rad/s of (35)). ``PendulumParams.as_printed()`` selects 0.103.
-    K: shaft stiffness [N·m/rad] (printed as kg·m²/s²), eq. (33).
-    K_vt: motor gain, voltage to torque [N·m/V], eq. (33).
-    T_c, T_s: Coulomb level and stiction torque [N·m] in G(v), eq. (34).
-    v_s: Stribeck velocity [rad/s], eq. (34).
-    sigma_f: bristle coefficient in the bristle dynamics [N·m/rad], eq. (34) as printed.
-    sigma_0: bristle stiffness in the friction torque [N·m/rad], eq. (34). The printed
-        σ_f ≠ σ0 makes the steady-state friction (σ0/σ_f)·G(v) + σ2·v, half of T_c at speed.
-    sigma_1: bristle damping [N·m·s/rad], eq. (34).
-    sigma_2: viscous damping [N·m·s/rad], eq. (34).
-    lugre: True = friction (34) on every disk; False = only the viscous σ2·ω term
-        (the linear plant behind (35)).
-    dt: control period over which the input is held [s]; the paper's 1 kHz.
-    substeps: RK4 sub-steps per period. 2 (h = 0.5 ms): halving the step then changes θ3 by
-        < 4e-7 rad over 5 s in every scenario (6e-9 in the proposed one), inside the 1e-6 rad
-        criterion of tests/test_plant.py. One sub-step passes for the proposed scheme (1.5e-8)
-        but not for the baseline (1.1e-6), whose stick-slip events the step must resolve.
+
+@dataclass(frozen=True)
+@parameter_set
+class PendulumParams:
+    """Physical constants of eq. (33)–(34). Defaults: Section V, except J.
+
+    J1, J2, J3 default to ``J_IMPLIED`` = 0.0103, not the printed 0.103 (a factor-10 typo: with
+    0.103 the modes of (33) fall to 4.7 and 8.1 rad/s, far from the 16 and 27.7 rad/s of (35));
+    ``PendulumParams.as_printed()`` selects 0.103. The printed σ_f ≠ σ0 makes the steady-state
+    friction (σ0/σ_f)·G(v) + σ2·v, half of T_c at speed (see :func:`steady_friction`).
+    substeps: 2 (h = 0.5 ms): halving the step then changes θ3 by < 4e-7 rad over 5 s in every
+    scenario (6e-9 in the proposed one), inside the 1e-6 rad criterion of tests/test_plant.py.
+    One sub-step passes for the proposed scheme (1.5e-8) but not for the baseline (1.1e-6),
+    whose stick-slip events the step must resolve.
     """
 
-    J1: float = J_IMPLIED
-    J2: float = J_IMPLIED
-    J3: float = J_IMPLIED
-    K: float = 2.2625
-    K_vt: float = 0.42
-    T_c: float = 0.075
-    T_s: float = 0.083
-    v_s: float = 0.0001
-    sigma_f: float = 4.0
-    sigma_0: float = 2.0
-    sigma_1: float = 0.1
-    sigma_2: float = 0.0018
-    lugre: bool = True
-    dt: float = 0.001
-    substeps: int = 2
-
-    def __post_init__(self) -> None:
-        for name in ("J1", "J2", "J3", "K", "K_vt", "T_c", "T_s", "v_s", "sigma_f", "dt"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"PendulumParams.{name} must be a finite number > 0, got {value!r}")
-        for name in ("sigma_0", "sigma_1", "sigma_2"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"PendulumParams.{name} must be a finite number >= 0, got {value!r}")
-        if not (isinstance(self.substeps, int) and self.substeps >= 1):
-            raise ValueError(f"PendulumParams.substeps must be an integer >= 1, got {self.substeps!r}")
+    J1: float = param(J_IMPLIED, f"inertia of disk 1, {PHYSICAL}; 0.0103, not the printed 0.103 (README)",
+                      "kg m^2", gt=0.0, read_only=True)
+    J2: float = param(J_IMPLIED, f"inertia of disk 2, {PHYSICAL}", "kg m^2", gt=0.0, read_only=True)
+    J3: float = param(J_IMPLIED, f"inertia of disk 3 (motor, output), {PHYSICAL}", "kg m^2", gt=0.0,
+                      read_only=True)
+    K: float = param(2.2625, f"shaft stiffness (printed as kg m^2/s^2), {PHYSICAL}", "N m/rad", gt=0.0,
+                     read_only=True)
+    K_vt: float = param(0.42, f"motor gain, voltage to torque, {PHYSICAL}", "N m/V", gt=0.0, read_only=True)
+    T_c: float = param(0.075, "Coulomb level in G(v), eq. (34)", "N m", gt=0.0, read_only=True)
+    T_s: float = param(0.083, "stiction torque in G(v), eq. (34)", "N m", gt=0.0, read_only=True)
+    v_s: float = param(0.0001, "Stribeck velocity, eq. (34)", "rad/s", gt=0.0, read_only=True)
+    sigma_f: float = param(4.0, "bristle coefficient in the bristle dynamics, eq. (34) as printed", "N m/rad",
+                           gt=0.0, read_only=True)
+    sigma_0: float = param(2.0, "bristle stiffness in the friction torque, eq. (34)", "N m/rad", ge=0.0,
+                           read_only=True)
+    sigma_1: float = param(0.1, "bristle damping, eq. (34)", "N m s/rad", ge=0.0, read_only=True)
+    sigma_2: float = param(0.0018, "viscous damping, eq. (34)", "N m s/rad", ge=0.0, read_only=True)
+    lugre: bool = param(True, "true: LuGre friction (34) on every disk; false: viscous sigma_2 only (the linear "
+                        "plant behind (35))", read_only=True)
+    dt: float = param(0.001, "control period over which the applied voltage is held; the paper's 1 kHz", "s",
+                      ge=1e-5, le=1.0, read_only=True)
+    substeps: int = param(2, "RK4 sub-steps per period (2 passes the convergence test)", ge=1, le=1000,
+                          read_only=True)
 
     @classmethod
     def as_printed(cls, **overrides: float) -> "PendulumParams":
@@ -87,6 +78,11 @@ class PendulumParams:
     def derivative(self):
         """The right-hand side f(x, g) of (33)–(34), specialised to these constants."""
         return _make_derivative(self)
+
+    @cached_property
+    def friction(self):
+        """f_ci of (34) for one disk: ``friction(rate, bristle)`` → (ż_i, f_ci) [rad/s, N·m]."""
+        return _make_friction(self)
 
     def linearization(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C) of (33) with f_ci = σ2·ω only and g(u) = u, states (θ, ω), output θ3."""
@@ -141,27 +137,35 @@ class PendulumState(NamedTuple):
     z3: float = 0.0
 
 
-def _make_derivative(p, exp=math.exp):
-    """f(x, torque) of (33)–(34) for the constants of ``p``: floats (a PendulumParams, with
-    math.exp), or arrays of one value per pendulum (a BatchPlant's, with numpy.exp)."""
-    K = p.K
-    ij1, ij2, ij3 = 1.0 / p.J1, 1.0 / p.J2, 1.0 / p.J3
+def _make_friction(p, exp=math.exp):
+    """f(rate, bristle) → (ż, f_c) of (34) for the constants of ``p``: floats (a PendulumParams,
+    with math.exp), or arrays of one value per pendulum (a BatchPlant's, with numpy.exp). The one
+    place the friction law is written."""
     tc, dts, inv_vs2 = p.T_c, p.T_s - p.T_c, 1.0 / (p.v_s * p.v_s)
     sf, s0, s1, s2 = p.sigma_f, p.sigma_0, p.sigma_1, p.sigma_2
-    lugre = p.lugre
+
+    if not p.lugre:
+        def viscous(w, z):
+            return 0.0, s2 * w
+        return viscous
+
+    def lugre(w, z):
+        # z' = ω − σ_f|ω| z / G(ω), G(ω) = T_c + (T_s − T_c) e^(−ω²/ω_s²), f = σ0 z + σ1 z' + σ2 ω   (34)
+        zd = w - sf * abs(w) * z / (tc + dts * exp(-w * w * inv_vs2))
+        return zd, s0 * z + s1 * zd + s2 * w
+    return lugre
+
+
+def _make_derivative(p, exp=math.exp):
+    """f(x, torque) of (33)–(34) for the constants of ``p`` (see :func:`_make_friction`)."""
+    K = p.K
+    ij1, ij2, ij3 = 1.0 / p.J1, 1.0 / p.J2, 1.0 / p.J3
+    friction = _make_friction(p, exp)
 
     def derivative(th1, th2, th3, w1, w2, w3, z1, z2, z3, torque_in):
-        if lugre:
-            # z' = ω − σ_f|ω| z / G(ω), f = σ0 z + σ1 z' + σ2 ω   (34)
-            zd1 = w1 - sf * abs(w1) * z1 / (tc + dts * exp(-w1 * w1 * inv_vs2))
-            zd2 = w2 - sf * abs(w2) * z2 / (tc + dts * exp(-w2 * w2 * inv_vs2))
-            zd3 = w3 - sf * abs(w3) * z3 / (tc + dts * exp(-w3 * w3 * inv_vs2))
-            f1 = s0 * z1 + s1 * zd1 + s2 * w1
-            f2 = s0 * z2 + s1 * zd2 + s2 * w2
-            f3 = s0 * z3 + s1 * zd3 + s2 * w3
-        else:
-            zd1 = zd2 = zd3 = 0.0
-            f1, f2, f3 = s2 * w1, s2 * w2, s2 * w3
+        zd1, f1 = friction(w1, z1)
+        zd2, f2 = friction(w2, z2)
+        zd3, f3 = friction(w3, z3)
         a1 = (K * (th2 - th1) - f1) * ij1
         a2 = (K * (th1 - 2.0 * th2 + th3) - f2) * ij2
         a3 = (K * (th2 - th3) - f3 + torque_in) * ij3
@@ -216,6 +220,7 @@ class BatchPlant:
         self.params = SimpleNamespace(**{f.name: np.array([getattr(p, f.name) for p in params])
                                          for f in fields(PendulumParams)})
         self.params.lugre = first.lugre
+        self.params.friction = _make_friction(self.params, exp=np.exp)
         self._derivative = _make_derivative(self.params, exp=np.exp)
         self._h, self._substeps = first.dt / first.substeps, first.substeps
 
@@ -228,33 +233,10 @@ class BatchPlant:
         return PendulumState(*_rk4(self._derivative, x, torque, self._h, self._substeps))
 
 
-def friction_torque(p: PendulumParams, rate: float, bristle: float, exp=math.exp) -> float:
-    """f_ci of (34) [N·m] for one disk at rate [rad/s] and bristle deflection [rad] (or, with
-    ``exp=numpy.exp``, for arrays of them and a BatchPlant's constants)."""
-    if not p.lugre:
-        return p.sigma_2 * rate
-    g = p.T_c + (p.T_s - p.T_c) * exp(-(rate / p.v_s) ** 2)
-    z_dot = rate - p.sigma_f * abs(rate) * bristle / g
-    return p.sigma_0 * bristle + p.sigma_1 * z_dot + p.sigma_2 * rate
-
-
 def steady_friction(p: PendulumParams, rate: float) -> float:
-    """Friction torque at constant rate once the bristles settle (z' = 0) [N·m]:
+    """Friction torque at constant rate once the bristles settle (ż = 0) [N·m]:
     (σ0/σ_f)·G(v)·sgn(v) + σ2·v for the friction (34) as printed."""
-    if not p.lugre or rate == 0.0:
-        return p.sigma_2 * rate
-    g = p.T_c + (p.T_s - p.T_c) * math.exp(-(rate / p.v_s) ** 2)
-    return p.sigma_0 / p.sigma_f * g * math.copysign(1.0, rate) + p.sigma_2 * rate
-
-
-def modelling_error(p: PendulumParams, x: PendulumState, applied: float, estimated: float,
-                    model_gain: float, model_pole: float, exp=math.exp) -> float:
-    """True modelling error Φ of eq. (37) [V-equivalent], from the plant state.
-
-    applied = g(u) [V]; estimated = ĝ(u) [V], the controller's saturation estimate;
-    model_gain, model_pole = K_n [rad/(V·s²)] and c [1/s] of the plant model (36).
-    ``exp=numpy.exp`` takes a BatchPlant's constants and state instead.
-    """
-    f3 = friction_torque(p, x.w3, x.z3, exp)
-    accel = (p.K * (x.th2 - x.th3) - f3 + p.K_vt * applied) / p.J3
-    return (accel + model_pole * x.w3) / model_gain - estimated
+    # ż is affine in z, ż = v − a·z (a = σ_f|v|/G(v); 0 at rest or without LuGre): two
+    # evaluations give the settled z = v/a
+    a = p.friction(rate, 0.0)[0] - p.friction(rate, 1.0)[0]
+    return p.friction(rate, rate / a if a else 0.0)[1]

@@ -13,40 +13,25 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from rig_common.schema import param, parameter_set
+
 SHAPES = ("square", "step", "sine", "chirp")
 
 
 @dataclass(frozen=True)
+@parameter_set
 class ReferenceParams:
-    """y_d(t).
+    """y_d(t): a square wave jumps by 2·amplitude; a chirp sweeps linearly from ``frequency``
+    to ``frequency_end`` over ``chirp_duration``, then holds its final frequency."""
 
-    shape: "square" (Section V), "step", "sine" or "chirp".
-    amplitude: [rad], the peak deviation from ``offset`` (a square wave jumps by 2·amplitude).
-    frequency: [Hz] of square and sine (0.2 Hz in Section V); the start of a chirp.
-    frequency_end: [Hz], the end of a chirp (linear sweep over ``chirp_duration``).
-    chirp_duration: [s] of the sweep; after it the chirp holds its final frequency.
-    offset: [rad] added to every shape.
-    start: [s] before which y_d = offset.
-    """
-
-    shape: str = "square"
-    amplitude: float = 1.0
-    frequency: float = 0.2
-    frequency_end: float = 5.0
-    chirp_duration: float = 20.0
-    offset: float = 0.0
-    start: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.shape not in SHAPES:
-            raise ValueError(f"ReferenceParams.shape must be one of {SHAPES}, got {self.shape!r}")
-        for name in ("amplitude", "offset", "start"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"ReferenceParams.{name} must be finite, got {getattr(self, name)!r}")
-        for name in ("frequency", "frequency_end", "chirp_duration"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"ReferenceParams.{name} must be a finite number > 0, got {value!r}")
+    shape: str = param("square", "reference shape (Section V: square)", choices=SHAPES)
+    amplitude: float = param(1.0, "peak deviation from the offset (Section V: 1; Fig. 14: 3)", "rad",
+                             ge=-100.0, le=100.0)
+    frequency: float = param(0.2, "square/sine frequency, chirp start (Section V: 0.2)", "Hz", gt=0.0, le=500.0)
+    frequency_end: float = param(5.0, "chirp end frequency", "Hz", gt=0.0, le=500.0)
+    chirp_duration: float = param(20.0, "chirp sweep duration", "s", gt=0.0)
+    offset: float = param(0.0, "offset added to every shape", "rad", ge=-100.0, le=100.0)
+    start: float = param(0.0, "time before which y_d = offset", "s", ge=0.0)
 
     @property
     def half_period(self) -> float | None:

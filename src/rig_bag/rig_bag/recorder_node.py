@@ -7,24 +7,21 @@ at most that much; SIGINT/SIGTERM finish the file and write metadata.yaml.
 """
 from __future__ import annotations
 
-import math
 import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from rclpy.node import Node
-
 from rig_common import topics
-from rig_common.diagnostics import Diagnostics
 from rig_common.health import OK
-from rig_common.parameters import DataclassParameters, ParameterError, Spec
+from rig_common.node import Group, RigNode, Status
+from rig_common.parameters import ParameterError
 from rig_common.runtime import main as node_main, steady_clock
+from rig_common.schema import param, parameter_set
 
 from .bag import BagError, BagWriter, TopicInfo
 
-RECORDED = (topics.ENCODERS, topics.REFERENCE, topics.COMMAND, topics.APPLIED, topics.INTERNALS_TOPIC,
-            topics.GROUND_TRUTH_TOPIC, topics.CLOCK, topics.DIAGNOSTICS)
+RECORDED = topics.ALL
 """Every topic of the rig; the first field of each type is a builtin_interfaces/Time stamp."""
 _STAMP = struct.Struct("<iI")
 
@@ -36,14 +33,14 @@ def source_time_ns(data: bytes) -> int:
 
 
 @dataclass(frozen=True)
+@parameter_set
 class RecorderOptions:
-    """bag: directory to create (must not exist or be empty); required.
-    topics: comma-separated names of the rig topics to record (empty: all).
-    flush_period_s: wall time between chunk flushes (the most a SIGKILL can lose)."""
+    """What to record, and how often to flush (the most a SIGKILL can lose)."""
 
-    bag: str = ""
-    topics: str = ""
-    flush_period_s: float = 0.5
+    bag: str = param("", "bag directory to create (must not exist or be empty); required", read_only=True)
+    topics: str = param("", "comma-separated rig topics to record (empty: all)", read_only=True)
+    flush_period_s: float = param(0.5, "wall time between chunk flushes: the most a SIGKILL can lose", "s",
+                                  gt=0.0, le=1.0, read_only=True)
 
     @property
     def topic_names(self) -> list[str]:
@@ -54,21 +51,15 @@ class RecorderOptions:
         unknown = [t for t in self.topic_names if t not in known]
         if unknown:
             raise ValueError(f"topics: not rig topics: {unknown}; choose from {sorted(known)}")
-        if not (math.isfinite(self.flush_period_s) and 0.0 < self.flush_period_s <= 1.0):
-            raise ValueError(f"flush_period_s must be in (0, 1] s, got {self.flush_period_s!r}")
 
 
-RECORDER_SPECS = {
-    "bag": Spec("bag directory to create", read_only=True),
-    "topics": Spec("comma-separated rig topics to record (empty: all)", read_only=True),
-    "flush_period_s": Spec("wall time between chunk flushes [s]: the most a SIGKILL can lose", 0.0, 1.0, True),
-}
+class RecorderNode(RigNode):
+    PARAMETERS = (Group(RecorderOptions),)
+    DIAGNOSTIC = ("bag", "rig_bag")
 
-
-class RecorderNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder_node", **kwargs)
-        self._options = DataclassParameters(self, RecorderOptions(), RECORDER_SPECS).value
+        self._options = self.params(RecorderOptions)
         if not self._options.bag:
             raise ParameterError("bag: name the directory to record into, e.g. -p bag:=bags/run1")
         names = self._options.topic_names
@@ -79,14 +70,14 @@ class RecorderNode(Node):
         except (BagError, OSError) as error:
             raise ParameterError(f"bag: {error}") from None
         self._closed = False
-        for topic, info in zip(chosen, infos):
+        for topic, info in zip(chosen, infos, strict=True):
             self.create_subscription(topic.msg_type, topic.name, self._writer(info.name), topics.RECORDER_QOS,
                                      raw=True)
         self.create_timer(self._options.flush_period_s, self._bag.flush, clock=steady_clock())
-        self.diagnostics = Diagnostics(self, "recorder_node: bag", "rig_bag", 1_000_000, False, self._status)
 
-    def _status(self, now: int) -> tuple[int, list[str], dict[str, str]]:
-        return OK, [], {"bag": str(self._bag.directory), **{f"recorded {k}": str(v) for k, v in self.counts().items()}}
+    def status(self, now: int) -> Status:
+        recorded = {f"recorded {k}": str(v) for k, v in self.recorded().items()}
+        return OK, [], {"bag": str(self._bag.directory), **recorded}
 
     def _writer(self, name: str):
         write, clock = self._bag.write, self.get_clock()
@@ -97,7 +88,8 @@ class RecorderNode(Node):
             write(name, data, now(), source_time_ns(data))
         return record
 
-    def counts(self) -> dict[str, int]:
+    def recorded(self) -> dict[str, int]:
+        """Messages written so far, per topic."""
         return self._bag.counts()
 
     def close(self) -> Path:

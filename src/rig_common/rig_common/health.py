@@ -12,47 +12,49 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .schema import param, parameter_set
+
 OK, WARN, ERROR = 0, 1, 2
 """diagnostic_msgs/DiagnosticStatus levels."""
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
 
 
 @dataclass(frozen=True)
+@parameter_set
 class HealthThresholds:
-    """When a node's status turns WARN or ERROR. The timing entries count in realtime mode
-    only: in lockstep nothing has a deadline.
+    """When a node's status turns WARN or ERROR (the ``diagnostics.*`` parameters of every node).
+    The timing entries count in realtime mode only: in lockstep nothing has a deadline.
 
-    period_warn_us, period_error_us: 99th percentile of the interval between samples [µs].
-        1500 / 5000: half a period late is what a stock kernel shows now and then (FACTS.md:
-        p99 1346 µs for a bare rclpy timer); five periods is a loop that lost its timing.
-    latency_warn_us, latency_error_us: 99th percentile of sample stamp → this node's answer
-        [µs]. 1000 / 5000: the answer is due within the sample's own 1-ms period.
-    miss_warn, miss_error: deadline misses per sample over the window. 0.005 / 0.05: the
-        99.5% on-time target, and ten times worse.
-    stale_ms: no input for this long is stale input (ERROR) [ms]. 100: a hundred samples.
-    window_s: the statistics cover the last window_s of samples [s]. 10: long enough for a
-        stable p99 (10,000 samples), short enough to show a recovery.
+    Why these defaults: a period p99 of 1500 µs is half a period late, what a stock kernel shows
+    now and then (a bare rclpy 1-kHz timer: p99 1346 µs here); 5000 µs, five periods, is a loop
+    that lost its timing. A latency p99 of 1000 µs: the answer is due within the sample's own
+    period. Misses 0.005 / 0.05: the 99.5% on-time target, and ten times worse. Stale input
+    after 100 ms: a hundred samples. A 10-s window: long enough for a stable p99 (10,000
+    samples), short enough to show a recovery.
     """
 
-    period_warn_us: float = 1500.0
-    period_error_us: float = 5000.0
-    latency_warn_us: float = 1000.0
-    latency_error_us: float = 5000.0
-    miss_warn: float = 0.005
-    miss_error: float = 0.05
-    stale_ms: float = 100.0
-    window_s: float = 10.0
+    period_warn_us: float = param(1500.0, "realtime: WARN when the p99 interval between samples exceeds this",
+                                  "us", gt=0.0)
+    period_error_us: float = param(5000.0, "realtime: ERROR when the p99 interval between samples exceeds this",
+                                   "us", gt=0.0)
+    latency_warn_us: float = param(1000.0, "realtime: WARN when the p99 sample stamp -> answer latency exceeds "
+                                   "this", "us", gt=0.0)
+    latency_error_us: float = param(5000.0, "realtime: ERROR when the p99 sample stamp -> answer latency exceeds "
+                                    "this", "us", gt=0.0)
+    miss_warn: float = param(0.005, "realtime: WARN above this fraction of samples missing their deadline",
+                             gt=0.0, le=1.0)
+    miss_error: float = param(0.05, "realtime: ERROR above this fraction of samples missing their deadline",
+                              gt=0.0, le=1.0)
+    stale_ms: float = param(100.0, "ERROR (stale input) when no input came for this long", "ms", gt=0.0)
+    window_s: float = param(10.0, "the statistics cover this much of the latest samples", "s", gt=0.0, le=3600.0,
+                            read_only=True)
 
     def __post_init__(self) -> None:
         for warn, error in (("period_warn_us", "period_error_us"), ("latency_warn_us", "latency_error_us"),
                             ("miss_warn", "miss_error")):
-            w, e = getattr(self, warn), getattr(self, error)
-            if not (math.isfinite(w) and math.isfinite(e) and 0.0 < w <= e):
+            if getattr(self, warn) > getattr(self, error):
                 raise ValueError(f"{warn} and {error} must be finite numbers with 0 < {warn} <= {error}, "
-                                 f"got {w!r} and {e!r}")
-        for name in ("stale_ms", "window_s"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
-                raise ValueError(f"{name} must be a finite number > 0, got {getattr(self, name)!r}")
+                                 f"got {getattr(self, warn)!r} and {getattr(self, error)!r}")
 
 
 def _grade(value: float, warn: float, error: float) -> int:
@@ -76,6 +78,7 @@ class Health:
 
     note_sample(now): a sample handled at ``now`` (its interval to the previous one is a period);
     note_latency(ns): the time from a sample's stamp to this node's answer;
+    note_answer(ns): the same, and a deadline miss when it is longer than a period;
     note_miss(): a sample not answered within its period (the node decides what that means);
     note_input(now): an input arrived (for the stale-input check)."""
 
@@ -103,6 +106,12 @@ class Health:
 
     def note_latency(self, ns: int) -> None:
         self._latencies.append(ns / 1e3)
+
+    def note_answer(self, latency_ns: int) -> None:
+        """A realtime answer ``latency_ns`` after its sample's stamp: a miss when later than a period."""
+        self.note_latency(latency_ns)
+        if latency_ns > self.period_ns:
+            self.note_miss()
 
     def note_miss(self) -> None:
         self.counts["deadline_misses"] += 1

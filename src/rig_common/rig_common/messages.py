@@ -11,6 +11,12 @@ from typing import Callable
 from builtin_interfaces.msg import Time
 
 from .cdr import NS_PER_S, JointStateLayout, decode_joint_state
+from .topics import Topic
+
+
+def layout(topic: Topic) -> JointStateLayout:
+    """The fixed layout of a loop topic's messages (its names and field)."""
+    return JointStateLayout(topic.names, topic.field)
 
 
 def time_msg(ns: int) -> Time:
@@ -18,11 +24,12 @@ def time_msg(ns: int) -> Time:
 
 
 class JointStateWriter:
-    """A publisher of JointState with fixed names and one filled field."""
+    """A publisher of the topic's JointState messages: its names and its one filled field (other
+    ``names`` make malformed messages, for tests)."""
 
-    def __init__(self, node, topic, names: tuple[str, ...], field: str) -> None:
+    def __init__(self, node, topic: Topic, names: tuple[str, ...] | None = None) -> None:
         self._pub = node.create_publisher(topic.msg_type, topic.name, topic.qos)
-        self._layout = JointStateLayout(names, field)
+        self._layout = JointStateLayout(topic.names if names is None else names, topic.field)
         self.topic = topic.name
         self.count = 0
         """Messages published so far."""
@@ -46,17 +53,15 @@ def describe(raw: bytes, names: tuple[str, ...], field: str) -> str:
             f"got names {list(msg.names)} with {len(getattr(msg, field))}")
 
 
-def subscribe(node, topic, names: tuple[str, ...], field: str, callback: Callable[[int, tuple], None],
-              rejected: Callable[[str], None]):
-    """A raw subscription: ``callback(stamp_ns, values)`` for each well-formed message,
-    ``rejected(reason)`` for any other."""
-    layout = JointStateLayout(names, field)
-    read = layout.read
+def subscribe(node, topic: Topic, callback: Callable[[int, tuple], None], rejected: Callable[[str], None]):
+    """A raw subscription: ``callback(stamp_ns, values)`` for each message with the topic's names
+    and field, ``rejected(reason)`` for any other."""
+    read = layout(topic).read
 
     def receive(raw: bytes) -> None:
         message = read(raw)
         if message is None:
-            rejected(f"{topic.name}: {describe(raw, names, field)}")
+            rejected(f"{topic.name}: {describe(raw, topic.names, topic.field)}")
         else:
             callback(*message)
     return node.create_subscription(topic.msg_type, topic.name, receive, topic.qos, raw=True)

@@ -1,51 +1,44 @@
-"""ROS parameters declared from the core's frozen parameter dataclasses.
+"""ROS parameters declared from the core's frozen parameter dataclasses (rig_common.schema).
 
-Each field becomes a parameter with a ParameterDescriptor (description, range, read_only);
-the dataclass's own validation is the single judge of a value: at start-up a refused value
-raises :class:`ParameterError` (the node exits with one line), at run time the change is
-refused with SetParametersResult(successful=False).
+Each field becomes a parameter with a ParameterDescriptor (description with unit, range,
+read_only) taken from its declaration; the dataclass's own validation is the single judge of
+a value: at start-up a refused value raises :class:`ParameterError` (the node exits with one
+line), at run time the change is refused with SetParametersResult(successful=False).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 from typing import Any, Callable
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+
+from . import schema
 
 
 class ParameterError(ValueError):
     """A parameter value the node cannot start with."""
 
 
-@dataclass(frozen=True)
-class Spec:
-    """How one dataclass field appears as a ROS parameter."""
-
-    description: str
-    low: float | None = None
-    high: float | None = None
-    read_only: bool = False
-
-
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+_INT_LIMIT = 2**62
 
 
-def descriptor(name: str, default: Any, spec: Spec) -> ParameterDescriptor:
+def descriptor(name: str, default: Any, spec: schema.Param) -> ParameterDescriptor:
     kind = type(default)
-    d = ParameterDescriptor(name=name, type=_TYPES[kind], description=spec.description, read_only=spec.read_only)
-    if kind is float and (spec.low is not None or spec.high is not None):
-        d.floating_point_range = [FloatingPointRange(
-            from_value=-math.inf if spec.low is None else float(spec.low),
-            to_value=math.inf if spec.high is None else float(spec.high), step=0.0)]
-    elif kind is int and (spec.low is not None or spec.high is not None):
-        d.integer_range = [IntegerRange(from_value=int(-2**62 if spec.low is None else spec.low),
-                                        to_value=int(2**62 if spec.high is None else spec.high), step=1)]
+    d = ParameterDescriptor(name=name, type=_TYPES[kind], description=spec.text(), read_only=spec.read_only)
+    low, high = spec.low, spec.high
+    if low is None and high is None:
+        return d
+    if kind is float:
+        d.floating_point_range = [FloatingPointRange(from_value=-math.inf if low is None else float(low),
+                                                     to_value=math.inf if high is None else float(high), step=0.0)]
+    elif kind is int:
+        d.integer_range = [IntegerRange(from_value=int(-_INT_LIMIT if low is None else low),
+                                        to_value=int(_INT_LIMIT if high is None else high), step=1)]
     return d
 
 
@@ -56,14 +49,10 @@ class DataclassParameters:
     accepted run-time change; ``check(new)``, if given, may refuse a value with ValueError for
     reasons beyond the dataclass (a controller design that is not stable, say)."""
 
-    def __init__(self, node: Node, default: Any, specs: dict[str, Spec], prefix: str = "",
+    def __init__(self, node: Node, default: Any, prefix: str = "",
                  on_change: Callable[[Any], None] | None = None,
                  check: Callable[[Any], object] | None = None) -> None:
-        fields = [f.name for f in dataclasses.fields(default)]
-        missing = set(fields) ^ set(specs)
-        if missing:
-            raise RuntimeError(f"parameter specs of {type(default).__name__} do not match its fields: {missing}")
-        self._names = {prefix + name: name for name in fields}
+        self._names = {prefix + name: name for name, _ in schema.fields(default)}
         self._on_change = on_change
         self._check = check
         self._pending: Any = None
@@ -71,7 +60,7 @@ class DataclassParameters:
         for full, name in self._names.items():
             value = getattr(default, name)
             try:
-                declared = node.declare_parameter(full, value, descriptor(full, value, specs[name]))
+                declared = node.declare_parameter(full, value, descriptor(full, value, schema.spec(default, name)))
             except ParameterException as error:
                 raise ParameterError(str(error)) from None
             values[name] = declared.value
@@ -104,3 +93,4 @@ class DataclassParameters:
         self.value, self._pending = self._pending, None
         if self._on_change is not None:
             self._on_change(self.value)
+

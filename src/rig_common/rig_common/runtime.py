@@ -1,48 +1,27 @@
-"""What every rig node shares: the lockstep/realtime mode, and the `main` of an executable."""
+"""How rig nodes run: the executor, spinning until a condition, and the `main` of a node executable."""
 from __future__ import annotations
 
 import os
 import signal
 import sys
 import time
-from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.node import Node
-from rclpy.task import Future
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 
-from .parameters import ParameterError, Spec
+from .parameters import ParameterError
 
-MODES = ("lockstep", "realtime")
+if TYPE_CHECKING:
+    from .node import RigNode
+
 SPIN_PERIOD_S = 0.1
 """spin_once timeout: how often a spinning process checks whether it should stop."""
 ACK_TIMEOUT_S = 1.0
 """How long a node that finished waits for its readers to acknowledge its last messages."""
-
-
-@dataclass(frozen=True)
-class ModeOptions:
-    """mode: "lockstep" (simulated time, every sample answered before the next) or
-    "realtime" (wall clock, 1 kHz, the plant holds the last applied voltage)."""
-
-    mode: str = "realtime"
-
-    def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
-
-    @property
-    def lockstep(self) -> bool:
-        return self.mode == "lockstep"
-
-
-MODE_SPECS = {"mode": Spec("lockstep (simulated time, /clock from pendulum_node) or realtime (wall clock)",
-                           read_only=True)}
 
 
 EXECUTORS = ("events", "single")
@@ -75,11 +54,12 @@ def spin_until(executor, done: Callable[[], bool], timeout_s: float | None = Non
     return done()
 
 
-def main(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
+def main(name: str, factory: Callable[[], "RigNode"], args: list[str] | None = None) -> int:
     """Entry point of one node executable: start, spin until finished or Ctrl-C/SIGTERM, clean up.
 
     A parameter the node cannot start with prints one line and exits with status 2; a node
-    that finishes with an error (node.exit_code() != 0) exits with that status.
+    that finishes with an error (node.exit_code() != 0) exits with that status; a node whose
+    run has no end (its ``done`` never completes) runs until Ctrl-C or SIGTERM.
 
     Ctrl-C and SIGTERM stop it through rclpy's signal handler (context shutdown), never as a
     KeyboardInterrupt: that could fire in the middle of a callback (a recorder between writing a
@@ -94,13 +74,12 @@ def main(name: str, factory: Callable[[], Node], args: list[str] | None = None) 
             return 2
         executor = make_executor()
         executor.add_node(node)
-        done = getattr(node, "done", None) or Future()  # a node without an end runs until shutdown
         try:
-            while rclpy.ok() and not done.done():
-                executor.spin_until_future_complete(done, timeout_sec=SPIN_PERIOD_S)
+            while rclpy.ok() and not node.done.done():
+                executor.spin_until_future_complete(node.done, timeout_sec=SPIN_PERIOD_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        code = getattr(node, "exit_code", lambda: 0)()
+        code = node.exit_code()
         if rclpy.ok():  # finished on its own: let reliable readers take the last messages first
             for publisher in node.publishers:
                 publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))

@@ -30,7 +30,7 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliabil
 DISKS = ("disk1", "disk2", "disk3")
 MOTOR = ("motor",)
 INTERNALS = ("u_lc", "u_dc", "u_nn", "y_m", "e_1", "e_hat1", "e_hat2")
-GROUND_TRUTH = ("phi", "theta1", "theta2", "theta3", "omega1", "omega2", "omega3", "z1", "z2", "z3")
+GROUND_TRUTH = ("theta1", "theta2", "theta3", "omega1", "omega2", "omega3", "z1", "z2", "z3")
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,10 @@ class Topic:
     content: str
     units: str
     rate: str
+    names: tuple[str, ...] = ()
+    """JointState topics: the entry names of every message."""
+    field: str = ""
+    """JointState topics: the one filled field ("position" or "effort")."""
 
     @property
     def type_name(self) -> str:
@@ -50,19 +54,20 @@ class Topic:
 
 
 ENCODERS = Topic("encoders", JointState, SAMPLE_QOS, "pendulum_node",
-                 f"position = encoder angles of {', '.join(DISKS)}", "rad", "1 kHz")
+                 f"position = encoder angles of {', '.join(DISKS)}", "rad", "1 kHz", DISKS, "position")
 REFERENCE = Topic("reference", JointState, SAMPLE_QOS, "reference_node",
-                  "position[0] = y_d (name disk3)", "rad", "1 kHz")
+                  "position[0] = y_d (name disk3)", "rad", "1 kHz", DISKS[2:], "position")
 COMMAND = Topic("motor/command", JointState, SAMPLE_QOS, "aofc_node",
-                "effort[0] = commanded voltage u (name motor)", "V", "1 kHz")
+                "effort[0] = commanded voltage u (name motor)", "V", "1 kHz", MOTOR, "effort")
 APPLIED = Topic("motor/applied", JointState, SAMPLE_QOS, "actuator_node",
-                "effort[0] = applied voltage g(u) (name motor)", "V", "1 kHz")
+                "effort[0] = applied voltage g(u) (name motor)", "V", "1 kHz", MOTOR, "effort")
 INTERNALS_TOPIC = Topic("controller/internals", JointState, SAMPLE_QOS, "aofc_node",
                         f"position = {', '.join(INTERNALS)}", "V (u_*), rad (y_m, e_1, e_hat1), rad/s (e_hat2)",
-                        "1 kHz")
+                        "1 kHz", INTERNALS, "position")
 GROUND_TRUTH_TOPIC = Topic("pendulum/ground_truth", JointState, SAMPLE_QOS, "pendulum_node",
-                           f"position = {', '.join(GROUND_TRUTH)} (for analysis; the controller never reads it)",
-                           "V (phi), rad, rad/s", "1 kHz")
+                           f"position = {', '.join(GROUND_TRUTH)}: the plant's physical state (for analysis, "
+                           "e.g. Phi of (37); the controller never reads it)", "rad, rad/s", "1 kHz",
+                           GROUND_TRUTH, "position")
 CLOCK = Topic("/clock", Clock, CLOCK_QOS, "pendulum_node", "simulated time (lockstep only)", "s", "1 kHz sim")
 DIAGNOSTICS = Topic("/diagnostics", DiagnosticArray, DIAGNOSTICS_QOS, "every node",
                     "each node's health: samples, period and latency p50/p99/max, deadline misses, rejected "
@@ -70,6 +75,8 @@ DIAGNOSTICS = Topic("/diagnostics", DiagnosticArray, DIAGNOSTICS_QOS, "every nod
                     "us, ms, rad (in the values)", "1 Hz, and at once on a watchdog trip")
 
 ALL = (ENCODERS, REFERENCE, COMMAND, APPLIED, INTERNALS_TOPIC, GROUND_TRUTH_TOPIC, CLOCK, DIAGNOSTICS)
+SAMPLES = tuple(t for t in ALL if t.names)
+"""The 1-kHz JointState topics of the loop."""
 
 
 def markdown_table() -> str:

@@ -1,0 +1,103 @@
+"""What a graph run is to do, before anything starts: the nodes' parameters for a scenario,
+the remappings of a faulty link, how many samples, and how it is observed."""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from pendulum_sim.link import LinkParams
+from rig_common import topics
+
+from .scenarios import Scenario
+from .trajectory import steps_for
+
+FAULT_READERS = {topics.ENCODERS.name: "aofc_node", topics.REFERENCE.name: "aofc_node",
+                 topics.COMMAND.name: "actuator_node", topics.APPLIED.name: "pendulum_node"}
+"""The loop's links a Fault can be put on, and the node reading each (the probe and the
+recorder keep reading the topic itself)."""
+
+
+class GraphError(RuntimeError):
+    """The graph did not run to the end (a node failed, a message never came)."""
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A faulty link (pendulum_sim.fault_node) on ``topic``, in front of the node that reads it."""
+
+    topic: str
+    link: LinkParams
+
+    def __post_init__(self) -> None:
+        if self.topic not in FAULT_READERS:
+            raise ValueError(f"a fault can be put on one of {', '.join(FAULT_READERS)}, not {self.topic!r}")
+
+    def remaps(self) -> dict[str, list[str]]:
+        """Per node, its remappings: the reader reads ``faulty/<topic>`` instead."""
+        faulty = f"faulty/{self.topic}"
+        return {FAULT_READERS[self.topic]: [f"{self.topic}:={faulty}"],
+                "fault_node": [f"in:={self.topic}", f"out:={faulty}"]}
+
+
+def _fields(obj, prefix: str = "") -> dict[str, object]:
+    return {prefix + f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+
+def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict[str, object]]:
+    """The ROS parameters that make the four nodes run ``scenario``."""
+    if scenario.nominal:
+        raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
+    common = {"mode": mode, "use_sim_time": mode == "lockstep"}
+    return {
+        "pendulum_node": {**common, **_fields(scenario.plant), **_fields(scenario.encoder, "encoder."),
+                          "max_steps": steps},
+        "actuator_node": {**common, **_fields(scenario.actuator)},
+        "aofc_node": {**common, **_fields(scenario.controller)},
+        "reference_node": {**common, **_fields(scenario.reference)},
+    }
+
+
+@dataclass
+class GraphPlan:
+    """One graph run. ``parameters`` and ``remaps`` are per node executable; a node without
+    parameters is not started (the reference, when a bag being played provides it)."""
+
+    scenario: Scenario
+    mode: str
+    steps: int
+    parameters: dict[str, dict[str, object]]
+    remaps: dict[str, list[str]] = field(default_factory=dict)
+    processes: bool = False
+    record: Path | None = None
+    progress: Callable[[int], None] | None = None
+    """Called now and then with the samples done so far."""
+
+    @classmethod
+    def make(cls, scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
+             record: Path | None = None, with_reference: bool = True,
+             progress: Callable[[int], None] | None = None, fault: Fault | None = None) -> "GraphPlan":
+        steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
+        parameters = node_parameters(scenario, mode, steps)
+        readers = 2 + (record is not None)  # the controller, the probe and the recorder hear the first sample
+        parameters["pendulum_node"]["start_subscribers"] = parameters["reference_node"]["start_subscribers"] = readers
+        if not with_reference:
+            del parameters["reference_node"]
+        remaps: dict[str, list[str]] = {}
+        if fault is not None:
+            parameters["fault_node"] = _fields(fault.link)
+            remaps = fault.remaps()
+        return cls(scenario, mode, steps, parameters, remaps, processes, record, progress)
+
+    @property
+    def lockstep(self) -> bool:
+        return self.mode == "lockstep"
+
+    @property
+    def dt(self) -> float:
+        return self.scenario.controller.dt
+
+    def remap_args(self, name: str) -> list[str]:
+        """The ``-r`` arguments of one node."""
+        return [arg for remap in self.remaps.get(name, []) for arg in ("-r", remap)]

@@ -1,0 +1,79 @@
+"""The probe: a node that subscribes to every 1-kHz topic of the loop, keeps the raw messages
+as they arrive (raw delivery keeps the loop fast), and decodes them once the run is over."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from rclpy.node import Node
+
+from rig_common import messages, topics
+
+OBSERVED = topics.SAMPLES
+"""The topics the probe records."""
+
+
+@dataclass
+class Probe:
+    """Per-topic records keyed by stamp [ns], their first arrival (system time [ns]), and
+    message counts."""
+
+    rows: dict[str, dict[int, tuple[float, ...]]] = field(default_factory=dict)
+    arrivals: dict[str, dict[int, int]] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def latencies(self) -> tuple[np.ndarray, np.ndarray]:
+        """(stamps, latencies): for each answered sample in stamp order, the arrival of its applied
+        voltage minus its stamp [ns] (meaningful in realtime, where stamps are wall time)."""
+        applied, samples = self.arrivals[topics.APPLIED.name], self.rows[topics.ENCODERS.name]
+        pairs = sorted((ns, arrival - ns) for ns, arrival in applied.items() if ns in samples)
+        return np.array([ns for ns, _ in pairs], dtype=np.int64), np.array([lat for _, lat in pairs])
+
+
+class ProbeNode(Node):
+    def __init__(self) -> None:
+        super().__init__("rig_probe")
+        self._raw: dict[str, list[tuple[bytes, int]]] = {}
+        """Per topic: (message, system time [ns] of its arrival)."""
+        self._subs = {}
+        for topic in OBSERVED:
+            self._raw[topic.name] = []
+            self._subs[topic.name] = self.create_subscription(topic.msg_type, topic.name,
+                                                              self._arrival(self._raw[topic.name]),
+                                                              topics.RECORDER_QOS, raw=True)
+
+    @staticmethod
+    def _arrival(store: list):
+        append, now = store.append, time.time_ns
+        return lambda raw: append((raw, now()))
+
+    def connected(self, topic_names) -> bool:
+        """Every listed subscription has met its publisher."""
+        return all(self._subs[name].get_publisher_count() >= 1 for name in topic_names)
+
+    def counts(self) -> dict[str, int]:
+        return {name: len(raw) for name, raw in self._raw.items()}
+
+    def counter(self, topic_name: str) -> Callable[[], int]:
+        """A cheap function giving the messages received so far on that topic."""
+        return self._raw[topic_name].__len__
+
+    def complete(self, steps: int) -> bool:
+        """Every observed topic has ``steps`` messages (lockstep: the whole run has arrived)."""
+        return all(len(raw) >= steps for raw in self._raw.values())
+
+    def decode(self) -> Probe:
+        """The records, decoded."""
+        data = Probe(counts=self.counts())
+        for topic in OBSERVED:
+            rows = data.rows[topic.name] = {}
+            arrivals = data.arrivals[topic.name] = {}
+            read = messages.layout(topic).read
+            for raw, arrival in self._raw[topic.name]:
+                message = read(raw)
+                if message is not None:
+                    rows[message[0]] = message[1]
+                    arrivals.setdefault(message[0], arrival)
+        return data

@@ -1,0 +1,121 @@
+"""The lockstep protocol, without ROS (README, "Two modes").
+
+The plant sends sample k stamped k·dt and waits for the applied voltage that answers it
+(:class:`Sender`: resend an unanswered sample, give up after a timeout). Every other node
+answers a stamp once it has all its inputs for that stamp (:class:`Receiver`: pairing by
+stamp), and answers a repeated sample (a resend) with the answer it stored, without stepping
+twice. Times are integers in nanoseconds passed in by the caller, so that the protocol is
+tested on simulated time.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Generic, TypeVar
+
+A = TypeVar("A")
+PENDING_LIMIT = 10_000
+"""Unpaired stamps held per input before the stale ones are dropped (a bag player may run
+~2 s of reference ahead of the graph)."""
+
+
+@dataclass(frozen=True)
+class Repeat(Generic[A]):
+    """A resent sample: publish ``answer`` again."""
+
+    answer: A
+
+
+@dataclass(frozen=True)
+class Ready:
+    """Every input of a new stamp has arrived: step with ``values`` (one per input)."""
+
+    values: tuple
+
+
+class Receiver(Generic[A]):
+    """The inputs of a node that answers each stamp once.
+
+    ``inputs`` names them; the first is the one the plant resends, so a repeat of it is
+    answered again, while a repeat of another input (the reference the reference node sends
+    again on a resent /clock tick) is ignored."""
+
+    def __init__(self, inputs: tuple[str, ...] = ("sample",)) -> None:
+        self._inputs = inputs
+        self._pending: list[dict[int, object]] = [{} for _ in inputs]
+        self._answered: tuple[int, A] | None = None
+
+    def receive(self, stamp: int, value: object, input_name: str | None = None) -> Repeat[A] | Ready | None:
+        """What to do with ``value`` for ``stamp`` on one input (the first by default)."""
+        index = 0 if input_name is None else self._inputs.index(input_name)
+        if self._answered is not None and stamp <= self._answered[0]:
+            if index == 0 and stamp == self._answered[0]:
+                return Repeat(self._answered[1])
+            return None  # already answered
+        self._pending[index][stamp] = value
+        if not all(stamp in pending for pending in self._pending):
+            return None
+        values = tuple(pending.pop(stamp) for pending in self._pending)
+        for pending in self._pending:  # stamps come in order: only a stray publisher piles up old ones
+            if len(pending) > PENDING_LIMIT:
+                for old in [s for s in pending if s < stamp]:
+                    del pending[old]
+        return Ready(values)
+
+    @property
+    def held(self) -> int:
+        """Values held for stamps that wait for another input."""
+        return sum(len(pending) for pending in self._pending)
+
+    def answered(self, stamp: int, answer: A) -> None:
+        """Store the answer to ``stamp``, for a repeat."""
+        self._answered = (stamp, answer)
+
+
+class Due(Enum):
+    NOTHING = "nothing"
+    RESEND = "resend"
+    TIMEOUT = "timeout"
+
+
+@dataclass
+class Sender:
+    """The plant's side: one outstanding sample at a time.
+
+    resend_after_ns: an unanswered sample is sent again this long after it last went out;
+    timeout_ns: once the run has had its first answer, a sample unanswered this long after it
+        first went out ends the run (before it, the graph may still be starting)."""
+
+    resend_after_ns: int
+    timeout_ns: int
+    stamp: int | None = None
+    """The outstanding sample's stamp (None: none outstanding)."""
+    answers: int = 0
+    resends: int = 0
+    _first_sent: int = field(default=0, repr=False)
+    _last_sent: int = field(default=0, repr=False)
+
+    def sent(self, stamp: int, now: int) -> None:
+        """Sample ``stamp`` went out for the first time at ``now``."""
+        self.stamp, self._first_sent, self._last_sent = stamp, now, now
+
+    def answer(self, stamp: int) -> bool:
+        """An answer for ``stamp`` arrived: True if it answers the outstanding sample (which is
+        then no longer outstanding), False for a repeat or a stray stamp."""
+        if stamp != self.stamp:
+            return False
+        self.stamp = None
+        self.answers += 1
+        return True
+
+    def due(self, now: int) -> Due:
+        """What the outstanding sample needs at ``now``; a RESEND counts as sent again."""
+        if self.stamp is None:
+            return Due.NOTHING
+        if self.answers > 0 and now - self._first_sent > self.timeout_ns:
+            return Due.TIMEOUT
+        if now - self._last_sent > self.resend_after_ns:
+            self._last_sent = now
+            self.resends += 1
+            return Due.RESEND
+        return Due.NOTHING

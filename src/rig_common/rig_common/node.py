@@ -1,0 +1,135 @@
+"""What every rig node shares: its parameters from the core dataclasses, the lockstep/realtime
+mode, its health and /diagnostics, counts, refusing bad input, and how it finishes.
+
+A node lists its parameter dataclasses in ``PARAMETERS`` (``rig config`` writes its
+config/*.yaml from the same list), picks its callbacks for the mode once, in its constructor,
+and forwards each message to a plain logic class or a core step function (the shape of
+ros2/demos pendulum_control).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, ClassVar, TypeVar
+
+from rclpy.node import Node
+from rclpy.task import Future
+
+from .diagnostics import Diagnostics, Status
+from .health import OK, Health, HealthThresholds
+from .parameters import DataclassParameters
+from .schema import param, parameter_set
+
+T = TypeVar("T")
+MODES = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True)
+@parameter_set
+class ModeOptions:
+    """How the loop's nodes keep time (README, "Two modes")."""
+
+    mode: str = param("realtime", "lockstep (simulated time, /clock from pendulum_node) or realtime (wall clock)",
+                      choices=MODES, read_only=True)
+
+    @property
+    def lockstep(self) -> bool:
+        return self.mode == "lockstep"
+
+
+@dataclass(frozen=True)
+class Group:
+    """One parameter dataclass of a node, declared under ``prefix``."""
+
+    cls: type
+    prefix: str = ""
+
+
+class RigNode(Node):
+    """Base of every rig node. Subclasses set ``PARAMETERS`` (their parameter dataclasses; the
+    ``diagnostics.*`` thresholds are added here) and ``DIAGNOSTIC`` (status name suffix and
+    hardware id), and may override :meth:`sample_period_s`, :meth:`check_parameters`,
+    :meth:`parameters_changed` and :meth:`status`."""
+
+    PARAMETERS: ClassVar[tuple[Group, ...]] = ()
+    DIAGNOSTIC: ClassVar[tuple[str, str]] = ("node", "rig")
+
+    @classmethod
+    def parameter_groups(cls) -> tuple[Group, ...]:
+        return (*cls.PARAMETERS, Group(HealthThresholds, "diagnostics."))
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.counts: dict[str, int] = {"malformed": 0}
+        """What the node handled, by kind (``malformed``: messages refused as unreadable)."""
+        self.done = Future()
+        """Completes when the node's run is over (True) or has failed (False)."""
+        self.error: str | None = None
+        self._groups = {g.cls: DataclassParameters(self, g.cls(), g.prefix, check=self.check_parameters,
+                                                   on_change=self._changed) for g in self.parameter_groups()}
+        self.health = Health(round(self.sample_period_s() * 1e9), self.params(HealthThresholds),
+                             realtime=ModeOptions in self._groups and not self.lockstep)
+        """Deadlines are judged for the loop's nodes in realtime only."""
+        role, hardware_id = self.DIAGNOSTIC
+        self.diagnostics = Diagnostics(self, f"{name}: {role}", hardware_id, self.health, self._status)
+
+    # -- parameters
+    def params(self, cls: type[T]) -> T:
+        """The current value of one of the node's parameter dataclasses."""
+        return self._groups[cls].value
+
+    @property
+    def lockstep(self) -> bool:
+        return ModeOptions in self._groups and self.params(ModeOptions).lockstep
+
+    def sample_period_s(self) -> float:
+        """The nominal interval between the node's samples [s] (the loop's 1 kHz)."""
+        return 0.001
+
+    def check_parameters(self, value: Any) -> None:
+        """Refuse a value (ValueError) for reasons beyond its dataclass; called at start-up too."""
+
+    def parameters_changed(self, value: Any) -> None:
+        """An accepted run-time change of one of the node's parameter dataclasses."""
+
+    def _changed(self, value: Any) -> None:
+        if isinstance(value, HealthThresholds):
+            self.health.thresholds = value
+        self.parameters_changed(value)
+
+    # -- input and output
+    def reject(self, reason: str) -> None:
+        """A message that cannot be read: counted, reported, logged (throttled), and dropped."""
+        self.counts["malformed"] += 1
+        self.health.note_rejected()
+        self.get_logger().warning(f"rejected a message on {reason}", throttle_duration_sec=1.0)
+
+    def note_handled(self) -> None:
+        """A sample handled now: an input that came and a sample for the period statistics."""
+        now = time.monotonic_ns()
+        self.health.note_input(now)
+        self.health.note_sample(now)
+
+    # -- the end of a run
+    def finish(self, error: str | None = None) -> None:
+        """End the run: complete ``done`` (False with ``error``, logged)."""
+        if self.done.done():
+            return
+        if error is not None:
+            self.error = error
+            self.get_logger().error(error)
+        else:
+            self.get_logger().info("finished: " + ", ".join(f"{k} {v}" for k, v in self.counts.items()))
+        self.done.set_result(error is None)
+
+    def exit_code(self) -> int:
+        return 0 if self.error is None else 1
+
+    # -- /diagnostics
+    def status(self, now: int) -> Status:
+        """The node's own level, reasons and values at monotonic time ``now`` [ns]."""
+        return OK, [], {}
+
+    def _status(self, now: int) -> Status:
+        level, reasons, values = self.status(now)
+        return level, reasons, {**values, "malformed": str(self.counts["malformed"])}
