@@ -96,8 +96,9 @@ def test_runs_are_deterministic():
 
 @pytest.mark.process
 def test_the_science_core_does_not_import_ros():
-    code = ("import sys, aofc_rig.closed_loop, aofc_rig.metrics, aofc_controller.controller, "
-            "pendulum_sim.plant, pendulum_sim.actuator, reference_gen.reference; "
+    code = ("import sys, aofc_rig.closed_loop, aofc_rig.metrics, aofc_rig.analysis, aofc_controller.controller, "
+            "pendulum_sim.plant, pendulum_sim.actuator, pendulum_sim.rig, reference_gen.reference, "
+            "rig_common.schema, rig_common.lockstep, rig_common.health; "
             "sys.exit(int(any(m.split('.')[0] in ('rclpy', 'rosidl_runtime_py') for m in sys.modules)))")
     assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
 

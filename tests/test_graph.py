@@ -115,3 +115,25 @@ def test_the_executor_choice(monkeypatch):
     monkeypatch.setenv(runtime.EXECUTOR_ENV, "bogus")
     with pytest.raises(ValueError, match=runtime.EXECUTOR_ENV):
         runtime.make_executor()
+
+
+def test_a_lockstep_record_missing_a_stamp_is_a_graph_error_not_a_key_error():
+    """graph.trajectory on the probe's records of a two-sample lockstep run, one topic short."""
+    from aofc_rig.probe import OBSERVED, Probe
+
+    values = {topics.ENCODERS.name: (0.0, 0.0, 0.1), topics.REFERENCE.name: (1.0,), topics.COMMAND.name: (0.6,),
+              topics.APPLIED.name: (0.5,), topics.INTERNALS_TOPIC.name: (0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+              topics.GROUND_TRUTH_TOPIC.name: (0.0,) * 9}
+    assert set(values) == {t.name for t in OBSERVED}
+    full = Probe(rows={name: {0: v, 1_000_000: v} for name, v in values.items()})
+    scenario = scenarios.get("proposed")
+    assert len(graph.trajectory(scenario, full, lockstep=True)) == 2
+    for name in values:
+        short = Probe(rows={n: dict(rows) for n, rows in full.rows.items()})
+        del short.rows[name][1_000_000]
+        if name == topics.ENCODERS.name:
+            assert len(graph.trajectory(scenario, short, lockstep=True)) == 1  # the plant sent one sample
+            continue
+        with pytest.raises(graph.GraphError, match="lockstep"):
+            graph.trajectory(scenario, short, lockstep=True)
+        assert len(graph.trajectory(scenario, short, lockstep=False)) == 1 + (name == topics.REFERENCE.name)

@@ -99,7 +99,12 @@ def test_package_xml_declares_every_package_the_code_imports(package):
     declared = {e.text for e in manifest if e.tag in ("depend", "exec_depend")}
     needed = {ROSDEP_KEYS.get(name, name) for name in _imported(package)}
     assert needed <= declared, f"{package}/package.xml misses {sorted(needed - declared)}"
-    assert "aofc_controller" not in needed or package != "pendulum_sim"
+
+
+def test_the_plant_package_names_no_controller():
+    """Φ of (37) is analysis (aofc_rig.analysis): the plant publishes physics only."""
+    assert "aofc_controller" not in _imported("pendulum_sim")
+    assert "aofc_controller" not in (REPO / "src" / "pendulum_sim" / "package.xml").read_text()
 
 
 def test_readme_lists_the_topics_as_defined_in_code():
