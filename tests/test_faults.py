@@ -111,13 +111,17 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         assert spin_until(executor, at_rest, 30.0), f"still moving: {got[topics.GROUND_TRUTH_TOPIC.name][-1][1][RATES]}"
         assert all(v == (0.0,) for _, v in got[topics.APPLIED.name][zero_volts_from:])
 
-        commands_before = len(got[topics.COMMAND.name])
+        commands_before, applied_before = len(got[topics.COMMAND.name]), len(got[topics.APPLIED.name])
         processes.start("aofc_node")  # a new process: its initial state (what it sends before this
         # listener has matched it is lost to the listener, so its very first u_nn = 0 is not observable here)
         assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > commands_before + 500, 60.0), \
             processes.logs_text()
         assert spin_until(executor, lambda: watchdog(listener.amplifier[-1]) == "ok", 30.0)
-        assert any(v != (0.0,) for _, v in got[topics.APPLIED.name][-100:]), "control did not resume"
+
+        def resumed() -> bool:  # a voltage other than the tripped watchdog's 0 V, after the restart (a
+            # loaded listener may still be working through the 0-V messages queued while it was tripped)
+            return any(v != (0.0,) for _, v in got[topics.APPLIED.name][applied_before:])
+        assert spin_until(executor, resumed, 30.0), f"control did not resume\n{processes.logs_text()}"
         assert killed_at > 0
 
         processes.stop("pendulum_node", signal.SIGKILL)  # now the plant: its readers see stale input

@@ -26,7 +26,6 @@ J_IMPLIED = 0.0103
 """kg·m², the inertia the paper's own (35)/(36) imply: K_vt/(3J) = K_n = 13.49 and
 σ2/J = c = 0.175 only hold for J ≈ 0.0103 (see README, "Where we differ")."""
 
-
 PHYSICAL = "eq. (33)-(34)"
 
 
@@ -122,6 +121,7 @@ class PrintedTransferFunction:
 
 
 EQ35 = PrintedTransferFunction()
+
 
 class PendulumState(NamedTuple):
     """Plant state: angles [rad], rates [rad/s], bristle deflections [rad]."""
