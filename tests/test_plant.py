@@ -150,3 +150,24 @@ def test_non_finite_voltage_never_produces_nan(voltage):
     out = plant.step(p, x, voltage)
     assert np.all(np.isfinite(out))
     assert out == plant.step(p, x, 0.0)
+
+
+def test_piecewise_constant_input_matches_an_independent_integration():
+    """The realtime plant's integration: a voltage held from each moment it changes (not on the
+    sample grid), against scipy's adaptive solver on the same piecewise-constant input."""
+    p = PendulumParams()
+    changes = [(0.0, 0.0), (0.00037, 0.9), (0.00141, -0.3), (0.00199, 1.2), (0.00652, 0.0), (0.0071, 0.5)]
+    end = 0.012
+    x = x0 = PendulumState(0.1, -0.05, 0.2, 0.3, -0.4, 1.5, 0.001, -0.002, 0.01)
+    for (t, volts), (t_next, _) in zip(changes, changes[1:] + [(end, None)], strict=True):
+        x = plant.advance(p, x, volts, t_next - t)
+    exact = np.array(x0, dtype=float)
+    for (t, volts), (t_next, _) in zip(changes, changes[1:] + [(end, None)], strict=True):
+        exact = solve_ivp(lambda _, s, v=volts: p.derivative(*s, p.K_vt * v), (t, t_next), exact,
+                          method="DOP853", rtol=1e-12, atol=1e-14).y[:, -1]
+    error = np.abs(np.array(x) - exact)
+    # RK4 at h <= 0.5 ms through the LuGre zero crossings (disk 1 reverses here): 12 on-grid
+    # `step`s of this state at 0.5 V err by 7e-7 rad/s in the rates and 6e-9 rad in the angles
+    assert np.max(error[3:]) < 1e-6 and np.max(error[:3]) < 1e-8
+    assert plant.advance(p, x0, 0.8, 0.0) == x0
+    assert plant.advance(p, x0, 0.8, p.dt) == plant.step(p, x0, 0.8)  # on the grid: the lockstep step exactly

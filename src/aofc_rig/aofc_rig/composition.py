@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rig_common import messages, topics
-from rig_common.runtime import make_executor, spin_until
+from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until
 
 from . import procstats
 from .plan import GraphError, GraphPlan
@@ -136,6 +136,7 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
                                            cli_args=["--ros-args", *plan.remap_args(name)]))
         for node in nodes:
             executor.add_node(node)
+        freeze_start_up_objects()
         plant = nodes[-1]
         start = time.monotonic()
         if plan.progress is None:
@@ -187,6 +188,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             if not spin_until(observed.executor, lambda: observed.probe.connected(downstream) or failure() is not None,
                               STARTUP_TIMEOUT_S) or failure() is not None:
                 raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
+            freeze_start_up_objects()
             plant = procs["pendulum_node"] = launch("pendulum_node")  # the plant last, once the probe hears the others
             monitor = procstats.Monitor({"rig": os.getpid(), **{name: p.pid for name, p in procs.items()}})
             samples = observed.probe.counter(topics.ENCODERS.name)

@@ -3,6 +3,7 @@ as they arrive (raw delivery keeps the loop fast), and decodes them once the run
 from __future__ import annotations
 
 import time
+from array import array
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -35,19 +36,25 @@ class Probe:
 class ProbeNode(Node):
     def __init__(self) -> None:
         super().__init__("rig_probe")
-        self._raw: dict[str, list[tuple[bytes, int]]] = {}
-        """Per topic: (message, system time [ns] of its arrival)."""
+        self._raw: dict[str, list[bytes]] = {}
+        """Per topic: the messages, as they arrived."""
+        self._arrivals: dict[str, array] = {}
+        """Per topic: the system time [ns] of each arrival. Kept apart from the messages, as
+        integers in an array: no object per message that the cyclic GC has to scan (a (message,
+        time) tuple each made a full collection of a 10-s run take 64 ms)."""
         self._subs = {}
         for topic in OBSERVED:
-            self._raw[topic.name] = []
-            self._subs[topic.name] = self.create_subscription(topic.msg_type, topic.name,
-                                                              self._arrival(self._raw[topic.name]),
+            self._raw[topic.name], self._arrivals[topic.name] = [], array("q")
+            self._subs[topic.name] = self.create_subscription(topic.msg_type, topic.name, self._arrival(topic.name),
                                                               topics.RECORDER_QOS, raw=True)
 
-    @staticmethod
-    def _arrival(store: list):
-        append, now = store.append, time.time_ns
-        return lambda raw: append((raw, now()))
+    def _arrival(self, name: str):
+        store, times, now = self._raw[name].append, self._arrivals[name].append, time.time_ns
+
+        def arrived(raw: bytes) -> None:
+            times(now())
+            store(raw)
+        return arrived
 
     def connected(self, topic_names) -> bool:
         """Every listed subscription has met its publisher."""
@@ -71,7 +78,7 @@ class ProbeNode(Node):
             rows = data.rows[topic.name] = {}
             arrivals = data.arrivals[topic.name] = {}
             read = messages.layout(topic).read
-            for raw, arrival in self._raw[topic.name]:
+            for raw, arrival in zip(self._raw[topic.name], self._arrivals[topic.name], strict=True):
                 message = read(raw)
                 if message is not None:
                     rows[message[0]] = message[1]

@@ -1,9 +1,10 @@
 """pendulum_node: owns the plant (33)-(34); publishes encoder samples, its physical state and,
 in lockstep, /clock.
 
-realtime: a 1-kHz wall timer samples the encoders, then integrates one period with the last
-applied voltage held (the rig's DAC); an applied voltage older than ``input_timeout_ms`` is
-taken as 0 V (the amplifier is gone; a real one outputs nothing then). lockstep: sample k is
+realtime: a 1-kHz wall timer samples the encoders; the plant integrates on the wall clock with
+each applied voltage held from the moment it arrives (the rig's DAC outputs a value when it is
+written) until the next; an applied voltage older than ``input_timeout_ms`` is taken as 0 V from
+then on (the amplifier is gone; a real one outputs nothing then). lockstep: sample k is
 published with stamp k·dt on /clock and `encoders`, and the plant integrates once
 `motor/applied` answers that stamp (rig_common.lockstep.Sender: resend, timeout).
 Its /diagnostics status (1 Hz) has the rig_common.health timing figures: a deadline miss is a
@@ -67,6 +68,8 @@ class PendulumNode(RigNode):
         self._answered_ns = -1
         """Realtime: the latest sample stamp an applied voltage answered."""
         self._last_sample_ns: int | None = None
+        self._t0_ns: int | None = None
+        """Realtime: monotonic time [ns] of the first sample, the plant's time 0."""
         self.counts.update(samples=0, applied=0)  # samples published, applied voltages taken
 
         self._encoders = messages.JointStateWriter(self, topics.ENCODERS)
@@ -95,8 +98,10 @@ class PendulumNode(RigNode):
         return self.rig.k
 
     def finished(self) -> bool:
+        """The run is over: failed, or max_steps periods integrated (lockstep) or sampled (realtime)."""
         limit = self.params(RunOptions).max_steps
-        return self.error is not None or (limit > 0 and self.rig.k >= limit)
+        done = self.rig.k if self.lockstep else self.counts["samples"]
+        return self.error is not None or (limit > 0 and done >= limit)
 
     def _graph_is_up(self) -> bool:
         wanted = self.params(RunOptions).start_subscribers
@@ -113,11 +118,6 @@ class PendulumNode(RigNode):
         self._encoders.publish(ns, self.rig.sample())
         self._truth.publish(ns, self.rig.state)
         self.counts["samples"] += 1
-
-    def _step(self, g: float) -> None:
-        self.rig.step(g)
-        if self.finished():
-            self.finish()
 
     # -- lockstep
     def _send(self, again: bool = False) -> None:
@@ -154,8 +154,10 @@ class PendulumNode(RigNode):
         if self.finished() or not self._sender.answer(ns):
             return  # a repeated answer to a sample already answered
         self.counts["applied"] += 1
-        self._step(g[0])
-        if not self.finished():
+        self.rig.step(g[0])
+        if self.finished():
+            self.finish()
+        else:
             self._send()
 
     # -- realtime
@@ -164,7 +166,7 @@ class PendulumNode(RigNode):
             return self.reject(f"{topics.APPLIED.name}: non-finite value {g[0]!r}")
         now = time.monotonic_ns()
         self.health.note_input(now)
-        self.rig.applied = g[0]
+        self.rig.apply_at(self._plant_time(now), g[0])  # the DAC outputs a value when it is written
         self._applied_at = now
         self.counts["applied"] += 1
         if ns > self._answered_ns:
@@ -174,23 +176,33 @@ class PendulumNode(RigNode):
     def _realtime_tick(self) -> None:
         if self.finished():
             return
+        now = time.monotonic_ns()
         if not self._started:
             self._started = self._graph_is_up()
             if not self._started:
                 return
-        now = time.monotonic_ns()
+            self._t0_ns = now
         if self._last_sample_ns is not None and self._answered_ns < self._last_sample_ns:
             self.health.note_miss()  # the previous sample's voltage has not come back
         if self._input_timed_out(now):
-            self.rig.applied = 0.0
+            self.rig.apply_at(self._plant_time(self._applied_at + self._input_timeout_ns()), 0.0)
+        self.rig.advance_to(self._plant_time(now))
         ns = self.get_clock().now().nanoseconds
         self._publish_sample(ns)
         self._last_sample_ns = ns
         self.health.note_sample(now)
-        self._step(self.rig.applied)
+        if self.finished():
+            self.finish()
+
+    def _plant_time(self, now: int) -> float:
+        """Realtime: the plant's time [s] at monotonic time ``now`` [ns] (0 at the first sample)."""
+        return 0.0 if self._t0_ns is None else (now - self._t0_ns) / 1e9
+
+    def _input_timeout_ns(self) -> float:
+        return self.params(RunOptions).input_timeout_ms * 1e6
 
     def _input_timed_out(self, now: int) -> bool:
-        return self._applied_at is not None and now - self._applied_at > self.params(RunOptions).input_timeout_ms * 1e6
+        return self._applied_at is not None and now - self._applied_at > self._input_timeout_ns()
 
     def status(self, now: int) -> Status:
         values = {"steps": str(self.rig.k), "resent": str(self._sender.resends)}

@@ -208,6 +208,18 @@ def step(p: PendulumParams, x: PendulumState, voltage: float) -> PendulumState:
     return PendulumState(*_rk4(p.derivative, x, torque, p.dt / p.substeps, p.substeps))
 
 
+def advance(p: PendulumParams, x: PendulumState, voltage: float, duration: float) -> PendulumState:
+    """Integrate (33)–(34) over ``duration`` [s] (any length ≥ 0) with the applied voltage held:
+    RK4 in equal sub-steps no longer than those of :func:`step` (dt/substeps). The realtime plant
+    integrates this way between the moments its input changes, as a DAC holds each value from
+    when it is written. A non-finite voltage is applied as 0 V."""
+    if not duration > 0.0:
+        return x
+    n = max(1, math.ceil(duration * p.substeps / p.dt - 1e-9))
+    torque = p.K_vt * voltage if math.isfinite(voltage) else 0.0
+    return PendulumState(*_rk4(p.derivative, x, torque, duration / n, n))
+
+
 class BatchPlant:
     """Many pendulums stepped together, each state variable an array with one entry per
     pendulum: the same (33)–(34) and RK4 as :func:`step`, for sweeps over plant variations.

@@ -1,5 +1,6 @@
 """The emulated rig without ROS: the pendulum (33)-(34), its encoders, and the voltage its
-amplifier applies, held between samples (the rig's DAC). pendulum_node forwards to it."""
+amplifier applies, held from when it is written until the next (the rig's DAC).
+pendulum_node forwards to it."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,14 +11,18 @@ from .plant import PendulumParams, PendulumState
 
 
 class Rig:
-    """Sample k reads the encoders from the state x[k]; :meth:`step` integrates one period with
-    ``applied`` held, to x[k+1]."""
+    """Lockstep: sample k reads the encoders from the state x[k]; :meth:`step` integrates one
+    period with ``applied`` held, to x[k+1]. Realtime: :meth:`apply_at` switches the voltage at
+    the moment it arrives and :meth:`advance_to` integrates up to a sample's time, so that a
+    voltage acts from when it is written, not from the next sample."""
 
     def __init__(self, params: PendulumParams, encoder: EncoderParams) -> None:
         self.params = params
         self.x = PendulumState()
         self.k = 0
-        """Periods integrated so far."""
+        """Lockstep: periods integrated so far."""
+        self.t = 0.0
+        """Realtime: the time the state ``x`` is at [s]."""
         self.applied = 0.0
         """The voltage g(u) held [V]."""
         self.angles = [0.0, 0.0, 0.0]
@@ -47,3 +52,14 @@ class Rig:
         self.applied = applied
         self.x = plant.step(self.params, self.x, applied)
         self.k += 1
+
+    def advance_to(self, t: float) -> None:
+        """Integrate up to time ``t`` [s] with the voltage held (nothing if ``t`` is not later)."""
+        if t > self.t:
+            self.x = plant.advance(self.params, self.x, self.applied, t - self.t)
+            self.t = t
+
+    def apply_at(self, t: float, applied: float) -> None:
+        """The voltage ``applied`` [V] is written at time ``t`` [s] (or now, if ``t`` has passed)."""
+        self.advance_to(t)
+        self.applied = applied

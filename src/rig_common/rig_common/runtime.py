@@ -1,6 +1,7 @@
 """How rig nodes run: the executor, spinning until a condition, and the `main` of a node executable."""
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -44,6 +45,15 @@ def steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+def freeze_start_up_objects() -> None:
+    """Keep the cyclic GC's full collections out of the 1-kHz loop: collect once, then move every
+    object made during start-up (modules, nodes, parameters) to the permanent generation, so that
+    later collections never scan them. A full collection of a process with rclpy, numpy and scipy
+    loaded takes ~12 ms here, of the rig process with its observers 64 ms; after this, ~0."""
+    gc.collect()
+    gc.freeze()
+
+
 def spin_until(executor, done: Callable[[], bool], timeout_s: float | None = None) -> bool:
     """Spin until ``done()`` (True) or ``timeout_s`` of wall time (False), or shutdown."""
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
@@ -74,6 +84,7 @@ def main(name: str, factory: Callable[[], "RigNode"], args: list[str] | None = N
             return 2
         executor = make_executor()
         executor.add_node(node)
+        freeze_start_up_objects()
         try:
             while rclpy.ok() and not node.done.done():
                 executor.spin_until_future_complete(node.done, timeout_sec=SPIN_PERIOD_S)
