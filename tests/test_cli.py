@@ -65,8 +65,10 @@ def test_bench_reports_its_figures(rig_exe):
     assert result["controller_step"]["p99_us"] > 0 and result["headless_wall_s"]["median"] > 0
     keys = {"headless_rtf", "lockstep_rtf", "lockstep_processes_rtf", "realtime_on_time_fraction",
             "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_period_p99_us", "bag_messages_lost",
-            "nodes"}
+            "realtime_ss_error", "realtime_rms_vs_nominal", "probe_on_time_fraction", "probe_latency_p99_us", "nodes"}
     assert keys <= set(result)
+    # at the plant: every one of its samples is in its record, answered or not
+    assert 0 < result["realtime_answered"] <= result["realtime_samples"]
     assert set(result["nodes"]) == {"rig", "pendulum_node", "actuator_node", "aofc_node", "reference_node"}
     for usage in result["nodes"].values():
         assert set(usage) == {"cpu_pct", "rss_mb"} and usage["rss_mb"] > 10  # every node measured while it ran

@@ -1,6 +1,7 @@
 """rig_common.health: the figures and levels of /diagnostics and the watchdog, in simulated time."""
 import math
 
+import numpy as np
 import pytest
 
 from rig_common.health import ERROR, OK, WARN, Health, HealthThresholds, Watchdog, percentiles
@@ -94,3 +95,19 @@ def test_watchdog_timing():
 def test_bad_thresholds_name_the_field(kwargs, words):
     with pytest.raises(ValueError, match=words):
         HealthThresholds(**kwargs)
+
+
+def test_the_plant_s_record_of_its_loop_has_every_sample_and_its_first_answer(tmp_path):
+    from rig_common.health import AnswerTimes
+
+    record = AnswerTimes()
+    for k in range(5):
+        record.sample(stamp=1000 + k, now=k * MS)
+    assert record.answer(1001, 1 * MS + 300_000) == 300_000
+    assert record.answer(1001, 1 * MS + 400_000) is None  # a repeat: the first arrival counts
+    assert record.answer(1003, 5 * MS) == 2 * MS  # late, past the next sample: recorded, and late
+    assert record.answer(999, 6 * MS) is None and record.answer(2000, 6 * MS) is None  # not sampled here
+    assert list(record.latency) == [-1, 300_000, -1, 2 * MS, -1]  # -1: no voltage came back
+    record.save(str(tmp_path / "t.npy"))
+    saved = np.load(tmp_path / "t.npy")
+    assert saved.shape == (2, 5) and list(saved[0]) == list(record.stamps) and list(saved[1]) == list(record.latency)

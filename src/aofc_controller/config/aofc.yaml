@@ -32,6 +32,9 @@ aofc_node:
     use_dc: true  # add u_dc, the RIC output (off: Fig. 13b)
     use_nn: true  # add u_nn and adapt the NN (off: Fig. 13a)
     use_hedge: true  # feed u_h = u - g_hat(u) into the model (13) (off: Fig. 14a)
+    # rig_common.node.SchedulingOptions
+    rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only
+    gc_freeze: true  # freeze the start-up objects out of the cyclic GC; read-only
     # rig_common.health.HealthThresholds
     diagnostics.period_warn_us: 1500.0  # realtime: WARN when the p99 interval between samples exceeds this [us]; > 0
     diagnostics.period_error_us: 5000.0  # realtime: ERROR when the p99 interval between samples exceeds this [us]; > 0

@@ -72,7 +72,7 @@ def lockstep(scenario_name: str, duration: float) -> dict[str, float]:
     return {"lockstep_rtf": duration / one.wall_s, "lockstep_processes_rtf": duration / four.wall_s}
 
 
-def _recorded_realtime_run(scenario_name: str, duration: float):
+def _recorded_realtime_run(scenario_name: str, duration: float, scheduling=None):
     """The realtime graph as four processes with the recorder, and what the bag lost per topic:
     messages stamped within the run (up to the last sample; nodes publish on until stopped)
     that the probe received but the bag does not hold."""
@@ -83,7 +83,8 @@ def _recorded_realtime_run(scenario_name: str, duration: float):
 
     with tempfile.TemporaryDirectory(prefix="rig_bench_") as tmp:
         bag = Path(tmp) / "bag"
-        run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True, record=bag)
+        run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True, record=bag,
+                        scheduling=scheduling)
         in_bag: dict[str, set[int]] = {}
         for channel, _, message in reader.iter_messages(reader.read_info(bag)):
             in_bag.setdefault(channel.topic.lstrip("/"), set()).add(message.publish_time)
@@ -96,21 +97,34 @@ def _recorded_realtime_run(scenario_name: str, duration: float):
     return run, lost
 
 
-def realtime(scenario_name: str, duration: float) -> dict[str, object]:
-    """The realtime graph as four processes with the recorder: timeliness, CPU, memory, and
-    what the bag lost against what the probe (a second subscriber of every topic) received."""
+def _on_time(latency_ns: np.ndarray) -> np.ndarray:
+    """Which samples had their voltage back within their own period (the plant's record)."""
+    return (latency_ns >= 0) & (latency_ns <= PERIOD_US * 1e3)
+
+
+def realtime(scenario_name: str, duration: float, scheduling=None) -> dict[str, object]:
+    """The realtime graph as four processes with the recorder: timeliness at the plant (its own
+    record of when each sample's voltage came back) and, under ``probe_*``, at the observer;
+    control quality; CPU, memory; and what the bag lost against what the probe received."""
     from rig_common import topics
 
-    run, lost = _recorded_realtime_run(scenario_name, duration)
-    samples = run.received[topics.ENCODERS.name]
-    latency_us = run.latency_ns / 1e3
-    latency = _percentiles(latency_us)
+    from . import closed_loop, metrics
+
+    run, lost = _recorded_realtime_run(scenario_name, duration, scheduling)
+    plant_latency = run.answers[1]
+    answered = plant_latency[plant_latency >= 0] / 1e3
+    latency, probe = _percentiles(answered), _percentiles(run.probe_latency_ns / 1e3)
+    quality = metrics.compute(run.trajectory, closed_loop.run(run.trajectory.scenario.nominal_counterpart(), duration))
     return {
-        "realtime_duration_s": duration, "realtime_samples": run.samples, "realtime_answered": int(len(latency_us)),
-        "realtime_on_time_fraction": float(np.sum(latency_us <= PERIOD_US)) / max(run.samples, 1),
+        "realtime_duration_s": duration, "realtime_samples": run.samples, "realtime_answered": int(len(answered)),
+        "realtime_on_time_fraction": float(np.mean(_on_time(plant_latency))) if len(plant_latency) else 0.0,
         "realtime_latency_p50_us": latency["p50_us"], "realtime_latency_p99_us": latency["p99_us"],
         "realtime_latency_max_us": latency["max_us"],
-        "realtime_period_p99_us": _percentiles(np.diff(samples) / 1e3)["p99_us"],
+        "realtime_period_p99_us": _percentiles(np.diff(run.received[topics.ENCODERS.name]) / 1e3)["p99_us"],
+        "realtime_ss_error": quality["ss_error"], "realtime_rms_vs_nominal": quality["rms_vs_nominal"],
+        "probe_on_time_fraction": float(np.sum(run.probe_latency_ns <= PERIOD_US * 1e3)) / max(run.samples, 1),
+        "probe_latency_p50_us": probe["p50_us"], "probe_latency_p99_us": probe["p99_us"],
+        "probe_latency_max_us": probe["max_us"],
         "bag_messages_lost": int(sum(lost.values())), "bag_lost_by_topic": lost,
         "nodes": run.usage,
     }
@@ -125,20 +139,16 @@ MISS_GROWTH_LIMIT = 0.01
 most one percentage point: more is a loop that degrades with time."""
 
 
-def soak(scenario_name: str = "proposed", duration: float = 600.0) -> dict[str, object]:
+def soak(scenario_name: str = "proposed", duration: float = 600.0, scheduling=None) -> dict[str, object]:
     """`rig bench --soak`: the realtime graph (four processes and the recorder) for ``duration``:
-    memory growth per process, late samples over time, and the bag's completeness."""
-    from rig_common import topics
-
-    run, lost = _recorded_realtime_run(scenario_name, duration)
+    memory growth per process, late samples (at the plant) over time, and the bag's completeness."""
+    run, lost = _recorded_realtime_run(scenario_name, duration, scheduling)
     growth = {}
     for name, series in run.rss_mb.items():
         t0 = series[0][0]
         settled = [rss for t, rss in series if t - t0 >= min(60.0, duration / 3)]
         growth[name] = settled[-1] / settled[0] - 1.0 if settled else float("nan")
-    on_time = run.latency_stamps_ns[run.latency_ns <= PERIOD_US * 1e3]
-    late_by_third = [1.0 - float(np.mean(np.isin(part, on_time)))
-                     for part in np.array_split(run.received[topics.ENCODERS.name], 3)]
+    late_by_third = [1.0 - float(np.mean(_on_time(part))) for part in np.array_split(run.answers[1], 3)]
     result = {"soak_duration_s": duration, "samples": run.samples, "rss_growth": growth,
               "late_fraction_by_third": late_by_third, "bag_messages_lost": int(sum(lost.values()))}
     result["passed"] = bool(all(g <= RSS_GROWTH_LIMIT for name, g in growth.items() if name != "rig")
@@ -172,12 +182,13 @@ def executors(duration: float = 2.0) -> dict[str, float]:
 
 
 def run(scenario_name: str = "proposed", duration: float = 60.0, lockstep_duration: float = 20.0,
-        with_executors: bool = False) -> dict[str, object]:
-    """Every figure of `rig bench` (the keys of its --json)."""
+        with_executors: bool = False, scheduling=None) -> dict[str, object]:
+    """Every figure of `rig bench` (the keys of its --json); ``scheduling``: of the loop's node
+    processes in the realtime run (default: graph's)."""
     result: dict[str, object] = {"scenario": scenario_name, "lockstep_duration_s": lockstep_duration}
     result.update(headless(scenario_name, lockstep_duration))
     result.update(lockstep(scenario_name, lockstep_duration))
-    result.update(realtime(scenario_name, duration))
+    result.update(realtime(scenario_name, duration, scheduling))
     if with_executors:
         result.update(executors())
     return result
@@ -193,12 +204,16 @@ def text(result: dict[str, object]) -> str:
         lines.append(f"  {part:16s} p50 {p['p50_us']:.1f} us  p99 {p['p99_us']:.1f} us  max {p['max_us']:.1f} us")
     lines.append(f"lockstep: one executor {result['lockstep_rtf']:.2f}x, four processes "
                  f"{result['lockstep_processes_rtf']:.2f}x real time")
-    lines.append(f"realtime, four processes and the recorder, {result['realtime_duration_s']:g} s: "
+    lines.append(f"realtime, four processes and the recorder, {result['realtime_duration_s']:g} s, at the plant: "
                  f"{100 * result['realtime_on_time_fraction']:.2f}% of {result['realtime_samples']} samples on time; "
                  f"latency p50 {result['realtime_latency_p50_us']:.0f} us, "
                  f"p99 {result['realtime_latency_p99_us']:.0f} us, max {result['realtime_latency_max_us']:.0f} us; "
                  f"period p99 {result['realtime_period_p99_us']:.0f} us; "
+                 f"ss_error {result['realtime_ss_error']:.4f} rad, "
+                 f"rms_vs_nominal {result['realtime_rms_vs_nominal']:.4f} rad; "
                  f"bag messages lost {result['bag_messages_lost']}")
+    lines.append(f"  at the probe: {100 * result['probe_on_time_fraction']:.2f}% on time, "
+                 f"latency p99 {result['probe_latency_p99_us']:.0f} us, max {result['probe_latency_max_us']:.0f} us")
     for name, usage in result["nodes"].items():
         lines.append(f"  {name:16s} cpu {usage['cpu_pct']:5.1f}%  peak rss {usage['rss_mb']:.0f} MB")
     lines += [f"{key:46s} {value:.0f}" for key, value in result.items() if key.startswith("executor_")]

@@ -1,4 +1,4 @@
-"""The `rig` command."""
+"""The `rig` command: what each subcommand does (its arguments: aofc_rig.arguments)."""
 from __future__ import annotations
 
 import argparse
@@ -6,138 +6,16 @@ import json
 import os
 import signal
 import sys
-from pathlib import Path
 
 from . import scenarios
-
-EXIT_USAGE = 2
-
-
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value > 0.0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
-    return value
+from .arguments import EXIT_USAGE, parser
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
+def _scheduling(args: argparse.Namespace):
+    """The loop's node processes' scheduling asked for, or None for the default."""
+    from rig_common.node import SchedulingOptions
 
-
-class _OneLineErrors(argparse.ArgumentParser):
-    """Usage mistakes print one line naming what is wrong (and `--help` the rest)."""
-
-    def error(self, message: str):
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
-def _parser() -> argparse.ArgumentParser:
-    parser = _OneLineErrors(prog="rig", description=(
-        "Emulated ECP 205 torsional pendulum running the augmented adaptive output-feedback "
-        "controller of the paper."))
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineErrors)
-    reach = argparse.ArgumentParser(add_help=False)
-    reach.add_argument("--network", action="store_true",
-                       help="let the graph be discovered from other machines (default: this host only, "
-                            "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)")
-
-    sim = sub.add_parser("sim", parents=[reach], help="run one scenario and print its metrics")
-    sim.add_argument("--headless", action="store_true", help="run the ROS-free closed loop instead of the graph")
-    sim.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
-                     help="graph timing: simulated time in lockstep (default) or the wall clock")
-    sim.add_argument("--processes", action="store_true",
-                     help="run the four nodes as four processes (default: one process, one executor)")
-    sim.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS),
-                     metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
-    sim.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
-                     help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
-    sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
-    sim.add_argument("--record", type=Path, default=None, metavar="DIR",
-                     help="record every topic of the graph run into this new bag directory (MCAP)")
-    sim.add_argument("--plot", type=Path, default=None, metavar="PNG",
-                     help="also write a plot of y_d, y and y_m to this file")
-    faults = sim.add_argument_group("fault injection (graph runs): a faulty link in front of the topic's reader")
-    faults.add_argument("--fault-topic", default=None, metavar="TOPIC",
-                        help="encoders, reference, motor/command or motor/applied")
-    faults.add_argument("--drop", type=float, default=0.0, metavar="P", help="probability a message is lost")
-    faults.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="fixed delay of every message")
-    faults.add_argument("--jitter-ms", type=float, default=0.0, metavar="MS", help="further delay, uniform in [0, MS]")
-    faults.add_argument("--fault-after", type=int, default=0, metavar="N", help="let the first N messages through")
-    faults.add_argument("--fault-seed", type=int, default=0, metavar="S", help="seed of the losses and jitter")
-
-    paper = sub.add_parser("paper", parents=[reach],
-                           help="reproduce Section V: every scenario, metrics.json/md and Figs. 9-14")
-    paper.add_argument("--out", type=Path, required=True, metavar="DIR",
-                       help="folder for metrics.json, metrics.md, the figures and bags/<scenario>/")
-    paper.add_argument("--headless", action="store_true",
-                       help="run the ROS-free loop (default: the node graph in lockstep, each run recorded)")
-    paper.add_argument("--scenario", nargs="+", default=list(scenarios.SCENARIOS), choices=list(scenarios.SCENARIOS),
-                       metavar="NAME", help="run only these (default: all of them)")
-    paper.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
-                       help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
-
-    sweep = sub.add_parser("sweep", help="baseline and proposed scheme over random plant variations (headless)")
-    sweep.add_argument("--runs", type=_positive_int, default=100, metavar="N", help="rigs to draw (default 100)")
-    sweep.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
-    sweep.add_argument("--out", type=Path, default=Path("out/sweep"), metavar="DIR",
-                       help="folder for sweep.json, sweep.md and sweep.png (default: out/sweep)")
-    sweep.add_argument("--duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION, metavar="S",
-                       help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
-    sweep.add_argument("--workers", type=_positive_int, default=None, metavar="N",
-                       help="processes to use (default: one per core)")
-
-    bag = sub.add_parser("bag", help="inspect, recover and replay recorded bags")
-    bag_sub = bag.add_subparsers(dest="bag_command", required=True, parser_class=_OneLineErrors)
-    info = bag_sub.add_parser("info", help="topics, types, counts, duration, rates and QoS of a bag")
-    info.add_argument("bag", type=Path, metavar="BAG", help="bag directory (or its .mcap file)")
-    info.add_argument("--json", action="store_true", help="print the summary as JSON")
-    recover = bag_sub.add_parser("recover", help="rebuild a valid, indexed bag from an interrupted recording")
-    recover.add_argument("source", type=Path, metavar="IN")
-    recover.add_argument("target", type=Path, metavar="OUT", help="new bag directory")
-    play = bag_sub.add_parser("play", parents=[reach],
-                              help="republish a bag's messages with their recorded timing and QoS")
-    play.add_argument("bag", type=Path, metavar="BAG")
-    play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
-    play.add_argument("--topics", nargs="+", default=[], metavar="T", help="play only these topics")
-    play.add_argument("--clock", action="store_true", help="publish /clock from the recorded log times")
-    play.add_argument("--loop", action="store_true", help="play again and again until interrupted")
-    play.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name")
-    play.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
-                      help="start once every played topic has N subscribers (default 0: at once)")
-    replay = bag_sub.add_parser("replay-controller",
-                                help="run a fresh controller on a bag's samples and compare its commands")
-    replay.add_argument("bag", type=Path, metavar="BAG")
-    replay.add_argument("--params", type=Path, default=None, metavar="FILE",
-                        help="aofc_node parameter file (default: the controller's defaults)")
-    replay.add_argument("--json", action="store_true", help="print the comparison as JSON")
-
-    config = sub.add_parser("config", help="write every node's config/*.yaml from its parameter declarations")
-    config.add_argument("--check", action="store_true",
-                        help="write nothing; exit 1 naming the files that are not what would be written")
-
-    bench = sub.add_parser("bench", parents=[reach],
-                           help="measure this machine: headless, lockstep and realtime graph (wall clock)")
-    bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
-    bench.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
-                       help="seconds of the realtime run (four processes and the recorder; default 60, "
-                            "with --soak 600)")
-    bench.add_argument("--lockstep-duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION,
-                       metavar="S", help=f"simulated seconds of the headless and lockstep runs "
-                                         f"(default {scenarios.DEFAULT_DURATION:g})")
-    bench.add_argument("--json", action="store_true", help="print the figures as one JSON object")
-    bench.add_argument("--graph", action="store_true", help="also compare the two executors (lockstep, 2 s)")
-    bench.add_argument("--soak", action="store_true",
-                       help="only the soak test: realtime with recording; memory and lateness over time")
-    return parser
+    return None if args.rt_priority is None else SchedulingOptions(rt_priority=args.rt_priority)
 
 
 def reach(args: argparse.Namespace) -> None:
@@ -174,7 +52,7 @@ def _sim(args: argparse.Namespace) -> int:
             raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
         reach(args)
     traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes,
-                                       args.record, fault=fault)
+                                       args.record, fault=fault, scheduling=_scheduling(args))
     if args.json:
         print(json.dumps(experiment.json_safe(report)))
     else:
@@ -253,10 +131,10 @@ def _bench(args: argparse.Namespace) -> int:
         raise ValueError("the nominal scenario has no rig to run a graph on; choose another --scenario")
     reach(args)
     if args.soak:
-        result = bench.soak(args.scenario, args.duration or 600.0)
+        result = bench.soak(args.scenario, args.duration or 600.0, _scheduling(args))
         print(json.dumps(experiment.json_safe(result)) if args.json else bench.soak_text(result))
         return 0 if result["passed"] else 1
-    result = bench.run(args.scenario, args.duration or 60.0, args.lockstep_duration, args.graph)
+    result = bench.run(args.scenario, args.duration or 60.0, args.lockstep_duration, args.graph, _scheduling(args))
     print(json.dumps(experiment.json_safe(result)) if args.json else bench.text(result))
     return 0
 
@@ -264,15 +142,7 @@ def _bench(args: argparse.Namespace) -> int:
 def _config(args: argparse.Namespace) -> int:
     from . import configs
 
-    root = configs.source_root()
-    if args.check:
-        stale = configs.stale(root)
-        for path in stale:
-            print(f"rig config: stale: {path} (run `rig config`)", file=sys.stderr)
-        return 1 if stale else 0
-    for path in configs.write(root):
-        print(f"wrote {path}")
-    return 0
+    return configs.command(args.check)
 
 
 def _interrupt(signum, frame):
@@ -281,7 +151,7 @@ def _interrupt(signum, frame):
 
 def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)  # clean up nodes and processes as on Ctrl-C
-    args = _parser().parse_args(argv)
+    args = parser().parse_args(argv)
     try:
         return {"sim": _sim, "paper": _paper, "sweep": _sweep, "bench": _bench, "bag": _bag,
                 "config": _config}[args.command](args)

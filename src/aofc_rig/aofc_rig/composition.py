@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
+import numpy as np
 import rclpy
 import yaml
 from rclpy.node import Node
@@ -63,12 +64,14 @@ class Observers:
 class Finished:
     """How a run ended: wall time from the first sample to the plant's last, the samples the
     plant published (None: count them at the probe), per-topic publisher counts (one-process
-    runs), and the process monitor (process runs)."""
+    runs), the process monitor (process runs), and the plant's record of its loop (realtime)."""
 
     wall_s: float
     samples: int | None = None
     published: dict[str, int] = field(default_factory=dict)
     monitor: procstats.Monitor | None = None
+    answers: np.ndarray | None = None
+    """Realtime: the plant's record, (stamps, answer latencies) [ns] per sample (-1: unanswered)."""
 
 
 @contextmanager
@@ -149,7 +152,8 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
         wall = _wait(plan, observed, start, plant.finished, lambda: plant.error)
         published = {w.topic: w.count for node in nodes for w in vars(node).values()
                      if isinstance(w, messages.JointStateWriter)}
-        return Finished(wall, plant.counts["samples"], published)
+        answers = None if plan.lockstep else np.array([plant.answer_times.stamps, plant.answer_times.latency])
+        return Finished(wall, plant.counts["samples"], published, answers=answers)
     finally:
         for node in nodes:
             executor.remove_node(node)
@@ -180,6 +184,9 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                                          *plan.remap_args(name)],
                                         stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
 
+        timing = Path(tmp) / "plant_timing.npy"
+        if not plan.lockstep:
+            plan.parameters["pendulum_node"]["timing_file"] = str(timing)
         try:
             for name in NODES[:-1]:
                 if name in plan.parameters:
@@ -199,9 +206,18 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                     plan.progress(samples())
             wall = _wait(plan, observed, time.monotonic(), lambda: plant.poll() == 0, failure, report)
             monitor.sample(force=True)
-            return Finished(wall, monitor=monitor)
+            return Finished(wall, monitor=monitor, answers=None if plan.lockstep else _load(timing, plant))
         finally:
             stop(procs.values())
+
+
+def _load(timing: Path, plant: subprocess.Popen) -> np.ndarray:
+    """The plant process's record of its loop, written as it ended."""
+    try:
+        plant.wait(timeout=STOP_TIMEOUT_S)
+        return np.load(timing)
+    except (subprocess.TimeoutExpired, OSError, ValueError) as error:
+        raise GraphError(f"the plant's timing record {timing.name} could not be read: {error}") from None
 
 
 def stop(procs) -> None:

@@ -3,6 +3,7 @@ declares (rig_common.schema): each parameter with its default, description, unit
 from __future__ import annotations
 
 import importlib
+import sys
 from pathlib import Path
 
 import yaml
@@ -70,3 +71,16 @@ def write(root: Path) -> list[Path]:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(files[path])
     return changed
+
+
+def command(check: bool) -> int:
+    """`rig config [--check]`: write the stale files (or, with ``check``, name them and fail)."""
+    root = source_root()
+    if check:
+        found = stale(root)
+        for path in found:
+            print(f"rig config: stale: {path} (run `rig config`)", file=sys.stderr)
+        return 1 if found else 0
+    for path in write(root):
+        print(f"wrote {path}")
+    return 0

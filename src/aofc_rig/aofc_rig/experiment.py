@@ -11,7 +11,7 @@ from .trajectory import Trajectory
 
 
 def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "headless",
-             processes: bool = False, record=None, progress=None, fault=None
+             processes: bool = False, record=None, progress=None, fault=None, scheduling=None
              ) -> tuple[Trajectory, dict[str, object]]:
     """The run, and its metrics with ``scenario``, ``mode``, ``duration_s`` and ``wall_s``
     (graph runs add ``messages``, the count received per topic, and ``bag`` when ``record``
@@ -19,8 +19,9 @@ def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "hea
 
     mode: "headless" (no ROS), "lockstep" or "realtime" (the node graph; ``processes`` runs
     the four nodes as four processes; ``progress(samples)`` is called now and then; ``fault``, a
-    graph.Fault, puts a faulty link on one topic). wall_s is the time of the scenario's own run; the
-    nominal reference run for ``rms_vs_nominal`` (always headless) is not counted."""
+    graph.Fault, puts a faulty link on one topic; ``scheduling``, of the loop's node processes).
+    wall_s is the time of the scenario's own run; the nominal reference run for
+    ``rms_vs_nominal`` (always headless) is not counted."""
     extra: dict[str, object] = {}
     if mode == "headless":
         start = time.perf_counter()
@@ -29,7 +30,8 @@ def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "hea
     else:
         from . import graph
 
-        result = graph.run(scenario, mode, duration, processes, record, progress=progress, fault=fault)
+        result = graph.run(scenario, mode, duration, processes, record, progress=progress, fault=fault,
+                           scheduling=scheduling)
         traj, wall, extra = result.trajectory, result.wall_s, {"messages": result.counts}
         if record is not None:
             extra["bag"] = str(Path(record).resolve())

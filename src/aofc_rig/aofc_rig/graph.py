@@ -13,6 +13,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from pendulum_sim.plant import PendulumState
 from rig_common import messages, topics
+from rig_common.node import SchedulingOptions
 
 from . import composition
 from .analysis import modelling_error
@@ -34,11 +35,15 @@ class GraphRun:
     """Samples the plant published (lockstep: exactly the requested steps)."""
     received: dict[str, np.ndarray]
     """Per topic, the sorted distinct stamps the probe received [ns]."""
-    latency_ns: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """Realtime: arrival at the probe of each applied voltage minus the stamp of the sample it
-    answers (sample → controller → amplifier → probe) [ns], in stamp order; empty in lockstep."""
-    latency_stamps_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    """The stamps of the samples ``latency_ns`` is for."""
+    answers: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), dtype=np.int64))
+    """Realtime: the plant's own record of its loop, (stamps, latencies) [ns] with one column per
+    sample: when the voltage answering it arrived, after the sample was taken (-1: none did).
+    Empty in lockstep."""
+    probe_latency_ns: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Realtime: the observer's view: arrival at the probe of each applied voltage minus the stamp
+    of the sample it answers (sample → controller → amplifier → probe) [ns], in stamp order."""
+    probe_latency_stamps_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """The stamps of the samples ``probe_latency_ns`` is for."""
     published: dict[str, int] = field(default_factory=dict)
     """Messages each loop topic's publisher sent (one-process runs only)."""
     usage: dict[str, dict[str, float]] = field(default_factory=dict)
@@ -55,13 +60,14 @@ class GraphRun:
 
 def run(scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
         record: Path | None = None, with_reference: bool = True,
-        progress: Callable[[int], None] | None = None, fault: Fault | None = None) -> GraphRun:
+        progress: Callable[[int], None] | None = None, fault: Fault | None = None,
+        scheduling: SchedulingOptions | None = None) -> GraphRun:
     """Run the scenario through the node graph, recording every topic into the bag directory
     ``record`` if given. ``with_reference=False`` leaves the reference to someone else (a bag
     being played, say). ``progress`` is called now and then with the samples done so far.
-    ``fault`` puts a faulty link on one of the loop's topics. Raises GraphError if the run
-    cannot complete."""
-    plan = GraphPlan.make(scenario, mode, duration, processes, record, with_reference, progress, fault)
+    ``fault`` puts a faulty link on one of the loop's topics; ``scheduling``, of the loop's node
+    processes (GraphPlan.make). Raises GraphError if the run cannot complete."""
+    plan = GraphPlan.make(scenario, mode, duration, processes, record, with_reference, progress, fault, scheduling)
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
@@ -84,7 +90,8 @@ def _result(plan: GraphPlan, data: Probe, finished: composition.Finished) -> Gra
                    {name: np.array(sorted(rows)) for name, rows in data.rows.items()},
                    published=finished.published)
     if not plan.lockstep:
-        run.latency_stamps_ns, run.latency_ns = data.latencies()
+        run.probe_latency_stamps_ns, run.probe_latency_ns = data.latencies()
+        run.answers = finished.answers
     if finished.monitor is not None:
         run.usage = finished.monitor.report()
         run.rss_mb = {name: [(t, u.rss_mb) for t, u in series] for name, series in finished.monitor.history.items()}
@@ -93,12 +100,15 @@ def _result(plan: GraphPlan, data: Probe, finished: composition.Finished) -> Gra
 
 def trajectory(scenario: Scenario, probe: Probe, lockstep: bool) -> Trajectory:
     """Rows for the samples that were answered, in stamp order. Lockstep: every sample has its
-    reference of the same stamp (GraphError otherwise); realtime: the latest reference the
-    controller can have seen, and a sample the loop did not answer is left out."""
+    reference of the same stamp (GraphError otherwise), and t = 0 at the first sample.
+    Realtime: the latest reference the controller can have seen, t = 0 where the reference's
+    own time starts (its first message, y_d(0)), so that the metrics find its edges where they
+    are even when the plant started later; a sample the loop did not answer is left out."""
     rows = probe.rows
     samples = sorted(rows[topics.ENCODERS.name])
     references = rows[topics.REFERENCE.name]
     ref_stamps = np.array(sorted(references))
+    origin = samples[0] if lockstep or not len(ref_stamps) else int(ref_stamps[0])
     truths, commands = rows[topics.GROUND_TRUTH_TOPIC.name], rows[topics.COMMAND.name]
     applied, internals = rows[topics.APPLIED.name], rows[topics.INTERNALS_TOPIC.name]
     table = []
@@ -117,7 +127,7 @@ def trajectory(scenario: Scenario, probe: Probe, lockstep: bool) -> Trajectory:
         x = PendulumState(*truths[ns])
         u, g = commands[ns][0], applied[ns][0]
         u_lc, u_dc, u_nn, y_m, _, e_hat1, e_hat2 = internals[ns]
-        table.append(Row((ns - samples[0]) / messages.NS_PER_S, y_d, rows[topics.ENCODERS.name][ns][2], y_m, u, g,
+        table.append(Row((ns - origin) / messages.NS_PER_S, y_d, rows[topics.ENCODERS.name][ns][2], y_m, u, g,
                          u_lc, u_dc, u_nn, e_hat1, e_hat2,
                          modelling_error(scenario.plant, scenario.controller, x, g, u), x.th1, x.th2, x.th3))
     return Trajectory.from_rows(scenario, table)

@@ -9,10 +9,19 @@ from typing import Callable
 
 from pendulum_sim.link import LinkParams
 from rig_common import topics
+from rig_common.node import SchedulingOptions
 
 from .scenarios import Scenario
 from .trajectory import steps_for
 
+LOOP_NODES = ("pendulum_node", "actuator_node", "aofc_node", "reference_node")
+"""The rig's nodes, which a realtime run schedules at a real-time priority (the reference too: a
+starved reference leaves the controller with a stale y_d); the recorder and the probe stay at
+normal priority."""
+LOOP_PRIORITY = 50
+"""SCHED_FIFO priority of the loop's node processes in realtime runs: ros2_control's controller
+manager default (its thread_priority). Scheduling was measured the largest single lever here
+(README, "Real time")."""
 FAULT_READERS = {topics.ENCODERS.name: "aofc_node", topics.REFERENCE.name: "aofc_node",
                  topics.COMMAND.name: "actuator_node", topics.APPLIED.name: "pendulum_node"}
 """The loop's links a Fault can be put on, and the node reading each (the probe and the
@@ -77,9 +86,17 @@ class GraphPlan:
     @classmethod
     def make(cls, scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
              record: Path | None = None, with_reference: bool = True,
-             progress: Callable[[int], None] | None = None, fault: Fault | None = None) -> "GraphPlan":
+             progress: Callable[[int], None] | None = None, fault: Fault | None = None,
+             scheduling: SchedulingOptions | None = None) -> "GraphPlan":
+        """``scheduling``: of the loop's node processes (process runs only; the default:
+        LOOP_PRIORITY in realtime, normal scheduling in lockstep)."""
         steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
         parameters = node_parameters(scenario, mode, steps)
+        if processes:
+            if scheduling is None:
+                scheduling = SchedulingOptions(rt_priority=LOOP_PRIORITY if mode == "realtime" else 0)
+            for name in LOOP_NODES:
+                parameters[name].update(_fields(scheduling))
         readers = 2 + (record is not None)  # the controller, the probe and the recorder hear the first sample
         parameters["pendulum_node"]["start_subscribers"] = parameters["reference_node"]["start_subscribers"] = readers
         if not with_reference:

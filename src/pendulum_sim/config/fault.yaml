@@ -8,6 +8,9 @@ fault_node:
     jitter_ms: 0.0  # further delay, uniform in [0, jitter_ms] per message [ms]; >= 0 and <= 10000, read-only
     pass_first: 0  # messages relayed untouched before the faults start (a fault mid-run); >= 0, read-only
     seed: 0  # seed of the random losses and jitter; >= 0, read-only
+    # rig_common.node.SchedulingOptions
+    rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only
+    gc_freeze: true  # freeze the start-up objects out of the cyclic GC; read-only
     # rig_common.health.HealthThresholds
     diagnostics.period_warn_us: 1500.0  # realtime: WARN when the p99 interval between samples exceeds this [us]; > 0
     diagnostics.period_error_us: 5000.0  # realtime: ERROR when the p99 interval between samples exceeds this [us]; > 0

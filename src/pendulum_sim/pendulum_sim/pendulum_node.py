@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from rosgraph_msgs.msg import Clock
 
 from rig_common import messages, topics
-from rig_common.health import ERROR, OK
+from rig_common.health import ERROR, OK, AnswerTimes
 from rig_common.lockstep import Due, Sender
 from rig_common.node import Group, ModeOptions, RigNode, Status
 from rig_common.runtime import main as node_main, steady_clock
@@ -48,6 +48,8 @@ class RunOptions:
                                    le=1000, read_only=True)
     input_timeout_ms: float = param(20.0, "realtime: hold the applied voltage at most this long, then take 0 V",
                                     "ms", gt=0.0)
+    timing_file: str = param("", "realtime: write each sample's stamp and answer latency here (.npy) when the "
+                             "node ends (empty: not written)", read_only=True)
 
 
 class PendulumNode(RigNode):
@@ -67,6 +69,9 @@ class PendulumNode(RigNode):
         """Realtime: monotonic time [ns] the latest applied voltage arrived."""
         self._answered_ns = -1
         """Realtime: the latest sample stamp an applied voltage answered."""
+        self.answer_times = AnswerTimes()
+        """Realtime: when each sample's voltage came back: the loop's timing, measured where the
+        plant sees it."""
         self._last_sample_ns: int | None = None
         self._t0_ns: int | None = None
         """Realtime: monotonic time [ns] of the first sample, the plant's time 0."""
@@ -169,9 +174,10 @@ class PendulumNode(RigNode):
         self.rig.apply_at(self._plant_time(now), g[0])  # the DAC outputs a value when it is written
         self._applied_at = now
         self.counts["applied"] += 1
-        if ns > self._answered_ns:
-            self._answered_ns = ns
-            self.health.note_latency(time.time_ns() - ns)  # stamps are wall time
+        latency = self.answer_times.answer(ns, now)
+        if latency is not None:
+            self._answered_ns = max(self._answered_ns, ns)
+            self.health.note_latency(latency)
 
     def _realtime_tick(self) -> None:
         if self.finished():
@@ -189,6 +195,7 @@ class PendulumNode(RigNode):
         self.rig.advance_to(self._plant_time(now))
         ns = self.get_clock().now().nanoseconds
         self._publish_sample(ns)
+        self.answer_times.sample(ns, now)
         self._last_sample_ns = ns
         self.health.note_sample(now)
         if self.finished():
@@ -203,6 +210,11 @@ class PendulumNode(RigNode):
 
     def _input_timed_out(self, now: int) -> bool:
         return self._applied_at is not None and now - self._applied_at > self._input_timeout_ns()
+
+    def destroy_node(self) -> None:
+        if self.params(RunOptions).timing_file and not self.lockstep:
+            self.answer_times.save(self.params(RunOptions).timing_file)
+        super().destroy_node()
 
     def status(self, now: int) -> Status:
         values = {"steps": str(self.rig.k), "resent": str(self._sender.resends)}

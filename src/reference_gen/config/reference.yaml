@@ -14,6 +14,9 @@ reference_node:
     start: 0.0  # time before which y_d = offset [s]; >= 0
     # reference_gen.reference_node.StartOptions
     start_subscribers: 1  # realtime: readers of reference to wait for before the first message; >= 0 and <= 1000, read-only
+    # rig_common.node.SchedulingOptions
+    rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only
+    gc_freeze: true  # freeze the start-up objects out of the cyclic GC; read-only
     # rig_common.health.HealthThresholds
     diagnostics.period_warn_us: 1500.0  # realtime: WARN when the p99 interval between samples exceeds this [us]; > 0
     diagnostics.period_error_us: 5000.0  # realtime: ERROR when the p99 interval between samples exceeds this [us]; > 0

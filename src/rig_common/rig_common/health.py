@@ -7,6 +7,7 @@ ROS clock, or simulated time in the tests), so the logic is deterministic under 
 from __future__ import annotations
 
 import math
+from array import array
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -177,3 +178,41 @@ class Watchdog:
         self.tripped = True
         self.trips += 1
         return True
+
+
+class AnswerTimes:
+    """The plant's record of its loop (realtime): for every sample, its stamp and how long after
+    it was taken the voltage answering it arrived (-1: none arrived). Times in integer
+    nanoseconds from the caller's clock; integer arrays, so that a long run costs the cyclic GC
+    nothing."""
+
+    SEARCH = 1000
+    """How many of the latest samples an answer is looked for among (a second at 1 kHz)."""
+
+    def __init__(self) -> None:
+        self.stamps = array("q")
+        self.latency = array("q")
+        self._taken = array("q")
+
+    def sample(self, stamp: int, now: int) -> None:
+        """Sample ``stamp`` was taken at ``now``."""
+        self.stamps.append(stamp)
+        self._taken.append(now)
+        self.latency.append(-1)
+
+    def answer(self, stamp: int, now: int) -> int | None:
+        """A voltage answering ``stamp`` arrived at ``now``: its latency [ns] if it is the first
+        answer to a recent sample, else None (a repeat, or a stamp not sampled here)."""
+        for i in range(len(self.stamps) - 1, max(-1, len(self.stamps) - 1 - self.SEARCH), -1):
+            if self.stamps[i] == stamp:
+                if self.latency[i] >= 0:
+                    return None
+                self.latency[i] = now - self._taken[i]
+                return self.latency[i]
+            if self.stamps[i] < stamp:
+                return None
+        return None
+
+    def save(self, path: str) -> None:
+        """Write (stamps, latencies) as one .npy array of shape (2, samples)."""
+        np.save(path, np.array([self.stamps, self.latency], dtype=np.int64))

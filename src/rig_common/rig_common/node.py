@@ -18,6 +18,7 @@ from rclpy.task import Future
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
 from .parameters import DataclassParameters
+from .runtime import freeze_start_up_objects, use_realtime_priority
 from .schema import param, parameter_set
 
 T = TypeVar("T")
@@ -38,6 +39,22 @@ class ModeOptions:
 
 
 @dataclass(frozen=True)
+@parameter_set
+class SchedulingOptions:
+    """How a node executable's process is scheduled (rig_common.runtime.main; nodes composed into
+    another process leave that process as it is). rt_priority 0 keeps normal scheduling: a
+    real-time priority is for the loop's nodes (plant, amplifier, controller), as ros2_control's
+    controller manager runs its loop at SCHED_FIFO 50; the recorder and anything else outside
+    the loop stay at normal priority. gc_freeze: after start-up, collect once and freeze the
+    objects made so far out of the cyclic GC (a full collection costs ~12 ms in a node process
+    here); off only to measure what it is worth."""
+
+    rt_priority: int = param(0, "SCHED_FIFO priority of the process (0: normal scheduling)", ge=0, le=99,
+                             read_only=True)
+    gc_freeze: bool = param(True, "freeze the start-up objects out of the cyclic GC", read_only=True)
+
+
+@dataclass(frozen=True)
 class Group:
     """One parameter dataclass of a node, declared under ``prefix``."""
 
@@ -47,7 +64,7 @@ class Group:
 
 class RigNode(Node):
     """Base of every rig node. Subclasses set ``PARAMETERS`` (their parameter dataclasses; the
-    ``diagnostics.*`` thresholds are added here) and ``DIAGNOSTIC`` (status name suffix and
+    scheduling options and the ``diagnostics.*`` thresholds are added here) and ``DIAGNOSTIC`` (status name suffix and
     hardware id), and may override :meth:`sample_period_s`, :meth:`check_parameters`,
     :meth:`parameters_changed` and :meth:`status`."""
 
@@ -56,7 +73,7 @@ class RigNode(Node):
 
     @classmethod
     def parameter_groups(cls) -> tuple[Group, ...]:
-        return (*cls.PARAMETERS, Group(HealthThresholds, "diagnostics."))
+        return (*cls.PARAMETERS, Group(SchedulingOptions), Group(HealthThresholds, "diagnostics."))
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
@@ -96,6 +113,14 @@ class RigNode(Node):
         if isinstance(value, HealthThresholds):
             self.health.thresholds = value
         self.parameters_changed(value)
+
+    def settle_process(self) -> None:
+        """This node runs as its own executable: give the process its scheduling options."""
+        scheduling = self.params(SchedulingOptions)
+        if scheduling.rt_priority:
+            use_realtime_priority(scheduling.rt_priority, self.get_name())
+        if scheduling.gc_freeze:
+            freeze_start_up_objects()
 
     # -- input and output
     def reject(self, reason: str) -> None:

@@ -45,6 +45,20 @@ def steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+def use_realtime_priority(priority: int, name: str) -> bool:
+    """SCHED_FIFO at ``priority`` for every thread of this process (the executor's and the DDS
+    middleware's receive threads); when the OS refuses, one line on stderr and normal scheduling."""
+    try:
+        for tid in os.listdir("/proc/self/task"):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as error:
+        reason = getattr(error, "strerror", None) or error
+        print(f"{name}: warning: real-time priority {priority} refused ({reason}); running with normal "
+              "scheduling", file=sys.stderr)
+        return False
+    return True
+
+
 def freeze_start_up_objects() -> None:
     """Keep the cyclic GC's full collections out of the 1-kHz loop: collect once, then move every
     object made during start-up (modules, nodes, parameters) to the permanent generation, so that
@@ -84,7 +98,7 @@ def main(name: str, factory: Callable[[], "RigNode"], args: list[str] | None = N
             return 2
         executor = make_executor()
         executor.add_node(node)
-        freeze_start_up_objects()
+        node.settle_process()
         try:
             while rclpy.ok() and not node.done.done():
                 executor.spin_until_future_complete(node.done, timeout_sec=SPIN_PERIOD_S)
