@@ -53,8 +53,8 @@ def parser() -> argparse.ArgumentParser:
                             "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)")
     sched = argparse.ArgumentParser(add_help=False)
     sched.add_argument("--rt-priority", type=_priority, default=None, metavar="P",
-                       help="SCHED_FIFO priority of the loop's node processes in realtime process runs (0: normal "
-                            "scheduling; default 50)")
+                       help="SCHED_FIFO priority of the rig's node processes in realtime process runs (0: normal "
+                            "scheduling; default 50, or 0 when recording, which it would starve)")
 
     sim = sub.add_parser("sim", parents=[reach, sched], help="run one scenario and print its metrics")
     sim.add_argument("--headless", action="store_true", help="run the ROS-free closed loop instead of the graph")

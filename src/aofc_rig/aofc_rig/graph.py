@@ -85,7 +85,9 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
 
 
 def _result(plan: GraphPlan, data: Probe, finished: composition.Finished) -> GraphRun:
-    samples = len(data.rows[topics.ENCODERS.name]) if finished.samples is None else finished.samples
+    samples = finished.samples
+    if samples is None:  # process runs: the plant's record, or what the probe heard
+        samples = len(data.rows[topics.ENCODERS.name]) if finished.answers is None else finished.answers.shape[1]
     run = GraphRun(trajectory(plan.scenario, data, plan.lockstep), data.counts, finished.wall_s, samples,
                    {name: np.array(sorted(rows)) for name, rows in data.rows.items()},
                    published=finished.published)

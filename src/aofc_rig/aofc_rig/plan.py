@@ -88,13 +88,16 @@ class GraphPlan:
              record: Path | None = None, with_reference: bool = True,
              progress: Callable[[int], None] | None = None, fault: Fault | None = None,
              scheduling: SchedulingOptions | None = None) -> "GraphPlan":
-        """``scheduling``: of the loop's node processes (process runs only; the default:
-        LOOP_PRIORITY in realtime, normal scheduling in lockstep)."""
+        """``scheduling``: of the loop's node processes (process runs only). The default:
+        LOOP_PRIORITY in realtime runs that record nothing, else normal scheduling. On two cores
+        the loop at a real-time priority starves the normal-priority recorder, which then loses
+        messages (README, "Real time"): a recording stays complete unless asked otherwise."""
         steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
         parameters = node_parameters(scenario, mode, steps)
         if processes:
             if scheduling is None:
-                scheduling = SchedulingOptions(rt_priority=LOOP_PRIORITY if mode == "realtime" else 0)
+                scheduling = SchedulingOptions(rt_priority=LOOP_PRIORITY if mode == "realtime" and record is None
+                                               else 0)
             for name in LOOP_NODES:
                 parameters[name].update(_fields(scheduling))
         readers = 2 + (record is not None)  # the controller, the probe and the recorder hear the first sample
