@@ -55,8 +55,10 @@ def test_lockstep_processes_equal_the_headless_loop():
     assert_same_as_headless(run, 5.0)
     for name in LOOP_TOPICS:
         assert run.stamps[name] == 5000, name
-        # a duplicate can only be a resend of an unanswered sample, at start-up discovery
-        assert 5000 <= run.counts[name] <= 5005, name
+        # a duplicate can only be a resend of an unanswered sample, at start-up discovery (every
+        # 0.2 s until the last endpoints have matched): of the first samples, never mid-run
+        assert run.counts[name] == 5000 + len(run.repeated.get(name, [])), name
+        assert all(ns < 50 * 1_000_000 for ns in run.repeated.get(name, [])), (name, run.repeated[name][:5])
     assert_no_child_processes()
 
 

@@ -47,8 +47,8 @@ class AofcNode(RigNode):
             on_sample, on_reference = self._on_sample_lockstep, self._on_reference_lockstep
         else:
             on_sample, on_reference = self._on_sample_realtime, self._on_reference_realtime
-        messages.subscribe(self, topics.ENCODERS, on_sample, self.reject)
-        messages.subscribe(self, topics.REFERENCE, on_reference, self.reject)
+        self.subscribe(topics.ENCODERS, on_sample)
+        self.subscribe(topics.REFERENCE, on_reference)
 
     def sample_period_s(self) -> float:
         return self.params(ControllerParams).dt

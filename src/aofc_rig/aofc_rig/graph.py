@@ -30,6 +30,8 @@ class GraphRun:
     trajectory: Trajectory
     counts: dict[str, int]
     """Messages received by the probe, per topic (a resent lockstep sample counts twice)."""
+    repeated: dict[str, list[int]]
+    """Per topic, the stamps the probe received more than once."""
     wall_s: float
     samples: int
     """Samples the plant published (lockstep: exactly the requested steps)."""
@@ -88,7 +90,7 @@ def _result(plan: GraphPlan, data: Probe, finished: composition.Finished) -> Gra
     samples = finished.samples
     if samples is None:  # process runs: the plant's record, or what the probe heard
         samples = len(data.rows[topics.ENCODERS.name]) if finished.answers is None else finished.answers.shape[1]
-    run = GraphRun(trajectory(plan.scenario, data, plan.lockstep), data.counts, finished.wall_s, samples,
+    run = GraphRun(trajectory(plan.scenario, data, plan.lockstep), data.counts, data.repeated, finished.wall_s, samples,
                    {name: np.array(sorted(rows)) for name, rows in data.rows.items()},
                    published=finished.published)
     if not plan.lockstep:

@@ -24,6 +24,8 @@ class Probe:
     rows: dict[str, dict[int, tuple[float, ...]]] = field(default_factory=dict)
     arrivals: dict[str, dict[int, int]] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+    repeated: dict[str, list[int]] = field(default_factory=dict)
+    """Per topic, the stamps that arrived more than once (lockstep: resent samples)."""
 
     def latencies(self) -> tuple[np.ndarray, np.ndarray]:
         """(stamps, latencies): for each answered sample in stamp order, the arrival of its applied
@@ -81,6 +83,8 @@ class ProbeNode(Node):
             for raw, arrival in zip(self._raw[topic.name], self._arrivals[topic.name], strict=True):
                 message = read(raw)
                 if message is not None:
+                    if message[0] in rows:
+                        data.repeated.setdefault(topic.name, []).append(message[0])
                     rows[message[0]] = message[1]
                     arrivals.setdefault(message[0], arrival)
         return data

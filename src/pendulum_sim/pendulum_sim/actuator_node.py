@@ -46,7 +46,7 @@ class ActuatorNode(RigNode):
 
         self._applied = messages.JointStateWriter(self, topics.APPLIED)
         on_command = self._on_command_lockstep if self.lockstep else self._on_command_realtime
-        messages.subscribe(self, topics.COMMAND, on_command, self.reject)
+        self.subscribe(topics.COMMAND, on_command)
         if not self.lockstep:
             self.create_timer(self.params(WatchdogOptions).timeout_ms / 4000.0, self._check_watchdog,
                               clock=steady_clock())

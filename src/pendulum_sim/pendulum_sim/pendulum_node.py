@@ -80,7 +80,7 @@ class PendulumNode(RigNode):
         self._encoders = messages.JointStateWriter(self, topics.ENCODERS)
         self._truth = messages.JointStateWriter(self, topics.GROUND_TRUTH_TOPIC)
         on_applied = self._on_applied_lockstep if self.lockstep else self._on_applied_realtime
-        self._applied_sub = messages.subscribe(self, topics.APPLIED, on_applied, self.reject)
+        self._applied_sub = self.subscribe(topics.APPLIED, on_applied)
         if self.lockstep:
             self._clock_pub = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.qos)
             self.create_timer(min(0.01, run.resend_period_s / 2), self._lockstep_tick, clock=steady_clock())

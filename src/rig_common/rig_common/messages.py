@@ -53,9 +53,10 @@ def describe(raw: bytes, names: tuple[str, ...], field: str) -> str:
             f"got names {list(msg.names)} with {len(getattr(msg, field))}")
 
 
-def subscribe(node, topic: Topic, callback: Callable[[int, tuple], None], rejected: Callable[[str], None]):
-    """A raw subscription: ``callback(stamp_ns, values)`` for each message with the topic's names
-    and field, ``rejected(reason)`` for any other."""
+def subscribe(node, topic: Topic, callback: Callable[[int, tuple], None], rejected: Callable[[str], None],
+              qos=None):
+    """A raw subscription (with the topic's QoS unless ``qos``): ``callback(stamp_ns, values)``
+    for each message with the topic's names and field, ``rejected(reason)`` for any other."""
     read = layout(topic).read
 
     def receive(raw: bytes) -> None:
@@ -64,4 +65,4 @@ def subscribe(node, topic: Topic, callback: Callable[[int, tuple], None], reject
             rejected(f"{topic.name}: {describe(raw, topic.names, topic.field)}")
         else:
             callback(*message)
-    return node.create_subscription(topic.msg_type, topic.name, receive, topic.qos, raw=True)
+    return node.create_subscription(topic.msg_type, topic.name, receive, topic.qos if qos is None else qos, raw=True)

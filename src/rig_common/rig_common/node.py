@@ -15,6 +15,7 @@ from typing import Any, ClassVar, TypeVar
 from rclpy.node import Node
 from rclpy.task import Future
 
+from . import messages, topics
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
 from .parameters import DataclassParameters
@@ -128,6 +129,12 @@ class RigNode(Node):
         self.counts["malformed"] += 1
         self.health.note_rejected()
         self.get_logger().warning(f"rejected a message on {reason}", throttle_duration_sec=1.0)
+
+    def subscribe(self, topic: topics.Topic, callback):
+        """Read one of the loop's topics: every sample in lockstep, the newest only in realtime
+        (topics.NEWEST_QOS); a malformed message is refused (:meth:`reject`)."""
+        return messages.subscribe(self, topic, callback, self.reject,
+                                  topic.qos if self.lockstep else topics.NEWEST_QOS)
 
     def note_handled(self) -> None:
         """A sample handled now: an input that came and a sample for the period statistics."""

@@ -19,6 +19,12 @@ SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability
 """The 1-kHz loop: reliable, volatile, and a history of a second (1000 samples): a reader
 that falls behind for a moment (a scheduling hiccup, a burst from a bag player) catches up
 instead of losing samples, which a depth of 10 did, measurably."""
+NEWEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+"""What the loop's nodes read the loop's topics with in realtime: the newest sample only. A
+reader that fell behind then acts on the present, not on a queue of stale samples (readers
+with a second of history turned an overload into latencies of 681 ms, 2026-12-14). In
+lockstep they read with SAMPLE_QOS: there every sample must be answered."""
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 """/clock: reliable depth 1, as simulators publish it (rclpy's TimeSource reads it best-effort)."""
