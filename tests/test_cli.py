@@ -69,7 +69,9 @@ def test_bench_reports_its_figures(rig_exe):
     assert keys <= set(result)
     # at the plant: every one of its samples is in its record, answered or not
     assert 0 < result["realtime_answered"] <= result["realtime_samples"]
-    assert set(result["nodes"]) == {"rig", "pendulum_node", "actuator_node", "aofc_node", "reference_node"}
+    # the recorder runs as a process of its own, as `ros2 bag record` does
+    assert set(result["nodes"]) == {"rig", "pendulum_node", "actuator_node", "aofc_node", "reference_node",
+                                    "recorder_node"}
     for usage in result["nodes"].values():
         assert set(usage) == {"cpu_pct", "rss_mb"} and usage["rss_mb"] > 10  # every node measured while it ran
     assert 0.0 <= result["realtime_on_time_fraction"] <= 1.0 and result["realtime_samples"] == 2000

@@ -54,7 +54,7 @@ def parser() -> argparse.ArgumentParser:
     sched = argparse.ArgumentParser(add_help=False)
     sched.add_argument("--rt-priority", type=_priority, default=None, metavar="P",
                        help="SCHED_FIFO priority of the rig's node processes in realtime process runs (0: normal "
-                            "scheduling; default 50, or 0 when recording, which it would starve)")
+                            "scheduling; default 50)")
 
     sim = sub.add_parser("sim", parents=[reach, sched], help="run one scenario and print its metrics")
     sim.add_argument("--headless", action="store_true", help="run the ROS-free closed loop instead of the graph")

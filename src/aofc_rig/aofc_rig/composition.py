@@ -26,9 +26,9 @@ from . import procstats
 from .plan import GraphError, GraphPlan
 from .probe import OBSERVED, ProbeNode
 
-NODES = ("reference_node", "fault_node", "aofc_node", "actuator_node", "pendulum_node")
+NODES = ("recorder_node", "reference_node", "fault_node", "aofc_node", "actuator_node", "pendulum_node")
 """The executables, in start order: everything downstream first, the plant (which sends the
-first sample) last; fault_node only runs when a Fault is asked for."""
+first sample) last; fault_node and recorder_node only run when the plan has them."""
 DOWNSTREAM = tuple(t.name for t in OBSERVED if t.publisher != "pendulum_node")
 """The observed topics published by the nodes other than the plant."""
 STARTUP_TIMEOUT_S = 30.0
@@ -78,7 +78,7 @@ class Finished:
 def observers(plan: GraphPlan) -> Iterator[Observers]:
     """The observers of a run; the bag is finished and every observer destroyed on the way out."""
     observed = Observers(make_executor(), ProbeNode())
-    if plan.record is not None:
+    if plan.record is not None and "recorder_node" not in plan.parameters:
         from rig_bag.recorder_node import RecorderNode
 
         observed.recorders.append(RecorderNode(parameter_overrides=[

@@ -71,7 +71,9 @@ def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict
 @dataclass
 class GraphPlan:
     """One graph run. ``parameters`` and ``remaps`` are per node executable; a node without
-    parameters is not started (the reference, when a bag being played provides it)."""
+    parameters is not started (the reference, when a bag being played provides it). A realtime
+    process run records with a recorder_node process of its own; any other run records in the
+    observers' executor (lockstep waits for the recorder's counts)."""
 
     scenario: Scenario
     mode: str
@@ -89,21 +91,20 @@ class GraphPlan:
              progress: Callable[[int], None] | None = None, fault: Fault | None = None,
              scheduling: SchedulingOptions | None = None) -> "GraphPlan":
         """``scheduling``: of the loop's node processes (process runs only). The default:
-        LOOP_PRIORITY in realtime runs that record nothing, else normal scheduling. On two cores
-        the loop at a real-time priority starves the normal-priority recorder, which then loses
-        messages (README, "Real time"): a recording stays complete unless asked otherwise."""
+        LOOP_PRIORITY in realtime, normal scheduling in lockstep."""
         steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
         parameters = node_parameters(scenario, mode, steps)
         if processes:
             if scheduling is None:
-                scheduling = SchedulingOptions(rt_priority=LOOP_PRIORITY if mode == "realtime" and record is None
-                                               else 0)
+                scheduling = SchedulingOptions(rt_priority=LOOP_PRIORITY if mode == "realtime" else 0)
             for name in LOOP_NODES:
                 parameters[name].update(_fields(scheduling))
         readers = 2 + (record is not None)  # the controller, the probe and the recorder hear the first sample
         parameters["pendulum_node"]["start_subscribers"] = parameters["reference_node"]["start_subscribers"] = readers
         if not with_reference:
             del parameters["reference_node"]
+        if record is not None and processes and mode == "realtime":  # as `ros2 bag record` runs
+            parameters["recorder_node"] = {"bag": str(record)}
         remaps: dict[str, list[str]] = {}
         if fault is not None:
             parameters["fault_node"] = _fields(fault.link)
