@@ -100,14 +100,28 @@ def test_bad_thresholds_name_the_field(kwargs, words):
 def test_the_plant_s_record_of_its_loop_has_every_sample_and_its_first_answer(tmp_path):
     from rig_common.health import AnswerTimes
 
-    record = AnswerTimes()
+    record = AnswerTimes(keep=True)
+    assert record.last_answered()  # nothing sampled yet: nothing missed
     for k in range(5):
         record.sample(stamp=1000 + k, now=k * MS)
-    assert record.answer(1001, 1 * MS + 300_000) == 300_000
+        if k == 1:
+            assert record.answer(1001, 1 * MS + 300_000) == 300_000
+            assert record.last_answered()
+    assert not record.last_answered()
     assert record.answer(1001, 1 * MS + 400_000) is None  # a repeat: the first arrival counts
     assert record.answer(1003, 5 * MS) == 2 * MS  # late, past the next sample: recorded, and late
     assert record.answer(999, 6 * MS) is None and record.answer(2000, 6 * MS) is None  # not sampled here
-    assert list(record.latency) == [-1, 300_000, -1, 2 * MS, -1]  # -1: no voltage came back
+    assert list(record.latency_us) == [-1, 300, -1, 2000, -1]  # -1: no voltage came back
     record.save(str(tmp_path / "t.npy"))
-    saved = np.load(tmp_path / "t.npy")
-    assert saved.shape == (2, 5) and list(saved[0]) == list(record.stamps) and list(saved[1]) == list(record.latency)
+    assert list(np.load(tmp_path / "t.npy")) == list(record.latency_us)
+
+
+def test_without_keep_the_record_holds_only_the_recent_samples():
+    from rig_common.health import AnswerTimes
+
+    record = AnswerTimes()
+    for k in range(3 * AnswerTimes.RECENT):
+        record.sample(stamp=k, now=k * MS)
+    assert len(record.latency_us) == 0 and record.samples == 3 * AnswerTimes.RECENT
+    assert record.answer(0, 0) is None  # long gone: not matched
+    assert record.answer(3 * AnswerTimes.RECENT - 1, (3 * AnswerTimes.RECENT - 1) * MS + 500) == 500

@@ -14,6 +14,7 @@ import numpy as np
 
 from aofc_controller import controller as ctl
 from pendulum_sim import plant
+from rig_common.health import percentiles
 
 from . import closed_loop, scenarios
 
@@ -22,11 +23,8 @@ PERIOD_US = 1000.0
 
 
 def _percentiles(samples_us) -> dict[str, float]:
-    us = np.asarray(samples_us, dtype=float)
-    if not len(us):
-        return {"p50_us": float("nan"), "p99_us": float("nan"), "max_us": float("nan")}
-    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
-            "max_us": float(us.max())}
+    """p50, p99 and max [µs] (rig_common.health.percentiles), keyed as `rig bench` prints them."""
+    return {f"{key}_us": value for key, value in percentiles(np.asarray(samples_us, dtype=float)).items()}
 
 
 def headless(scenario_name: str = "proposed", duration: float = 20.0, repeats: int = 3) -> dict[str, object]:
@@ -97,9 +95,9 @@ def _recorded_realtime_run(scenario_name: str, duration: float, scheduling=None)
     return run, lost
 
 
-def _on_time(latency_ns: np.ndarray) -> np.ndarray:
+def _on_time(latency_us: np.ndarray) -> np.ndarray:
     """Which samples had their voltage back within their own period (the plant's record)."""
-    return (latency_ns >= 0) & (latency_ns <= PERIOD_US * 1e3)
+    return (latency_us >= 0) & (latency_us <= PERIOD_US)
 
 
 def realtime(scenario_name: str, duration: float, scheduling=None) -> dict[str, object]:
@@ -111,8 +109,8 @@ def realtime(scenario_name: str, duration: float, scheduling=None) -> dict[str, 
     from . import closed_loop, metrics
 
     run, lost = _recorded_realtime_run(scenario_name, duration, scheduling)
-    plant_latency = run.answers[1]
-    answered = plant_latency[plant_latency >= 0] / 1e3
+    plant_latency = run.answer_latency_us
+    answered = plant_latency[plant_latency >= 0]
     latency, probe = _percentiles(answered), _percentiles(run.probe_latency_ns / 1e3)
     quality = metrics.compute(run.trajectory, closed_loop.run(run.trajectory.scenario.nominal_counterpart(), duration))
     return {
@@ -148,7 +146,7 @@ def soak(scenario_name: str = "proposed", duration: float = 600.0, scheduling=No
         t0 = series[0][0]
         settled = [rss for t, rss in series if t - t0 >= min(60.0, duration / 3)]
         growth[name] = settled[-1] / settled[0] - 1.0 if settled else float("nan")
-    late_by_third = [1.0 - float(np.mean(_on_time(part))) for part in np.array_split(run.answers[1], 3)]
+    late_by_third = [1.0 - float(np.mean(_on_time(part))) for part in np.array_split(run.answer_latency_us, 3)]
     result = {"soak_duration_s": duration, "samples": run.samples, "rss_growth": growth,
               "late_fraction_by_third": late_by_third, "bag_messages_lost": int(sum(lost.values()))}
     result["passed"] = bool(all(g <= RSS_GROWTH_LIMIT for name, g in growth.items() if name != "rig")

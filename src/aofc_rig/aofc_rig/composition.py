@@ -70,8 +70,8 @@ class Finished:
     samples: int | None = None
     published: dict[str, int] = field(default_factory=dict)
     monitor: procstats.Monitor | None = None
-    answers: np.ndarray | None = None
-    """Realtime: the plant's record, (stamps, answer latencies) [ns] per sample (-1: unanswered)."""
+    answer_latency_us: np.ndarray | None = None
+    """Realtime: the plant's record, each sample's answer latency [µs] (-1: unanswered)."""
 
 
 @contextmanager
@@ -131,33 +131,36 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
                "actuator_node": ActuatorNode, "pendulum_node": PendulumNode}
     executor = observed.executor
     nodes: list[Node] = []
-    try:
-        for name in NODES:
-            if name in plan.parameters:
-                overrides = [Parameter(k, value=v) for k, v in plan.parameters[name].items()]
-                nodes.append(classes[name](parameter_overrides=overrides,
-                                           cli_args=["--ros-args", *plan.remap_args(name)]))
-        for node in nodes:
-            executor.add_node(node)
-        freeze_start_up_objects()
-        plant = nodes[-1]
-        start = time.monotonic()
-        if plan.progress is None:
-            executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
-        else:  # the same, PROGRESS_PERIOD_S at a time
-            deadline = start + _budget(plan)
-            while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
-                executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
-                plan.progress(plant.counts["samples"])
-        wall = _wait(plan, observed, start, plant.finished, lambda: plant.error)
-        published = {w.topic: w.count for node in nodes for w in vars(node).values()
-                     if isinstance(w, messages.JointStateWriter)}
-        answers = None if plan.lockstep else np.array([plant.answer_times.stamps, plant.answer_times.latency])
-        return Finished(wall, plant.counts["samples"], published, answers=answers)
-    finally:
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()
+    with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
+        timing = _ask_timing(plan, Path(tmp))
+        try:
+            for name in NODES:
+                if name in plan.parameters:
+                    overrides = [Parameter(k, value=v) for k, v in plan.parameters[name].items()]
+                    nodes.append(classes[name](parameter_overrides=overrides,
+                                               cli_args=["--ros-args", *plan.remap_args(name)]))
+            for node in nodes:
+                executor.add_node(node)
+            freeze_start_up_objects()
+            plant = nodes[-1]
+            start = time.monotonic()
+            if plan.progress is None:
+                executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
+            else:  # the same, PROGRESS_PERIOD_S at a time
+                deadline = start + _budget(plan)
+                while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
+                    executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
+                    plan.progress(plant.counts["samples"])
+            wall = _wait(plan, observed, start, plant.finished, lambda: plant.error)
+            published = {w.topic: w.count for node in nodes for w in vars(node).values()
+                         if isinstance(w, messages.JointStateWriter)}
+            finished = Finished(wall, plant.counts["samples"], published)
+        finally:
+            for node in nodes:
+                executor.remove_node(node)
+                node.destroy_node()  # the plant's writes its timing record
+        finished.answer_latency_us = _load(timing)
+        return finished
 
 
 def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
@@ -184,9 +187,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                                          *plan.remap_args(name)],
                                         stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
 
-        timing = Path(tmp) / "plant_timing.npy"
-        if not plan.lockstep:
-            plan.parameters["pendulum_node"]["timing_file"] = str(timing)
+        timing = _ask_timing(plan, Path(tmp))
         try:
             for name in NODES[:-1]:
                 if name in plan.parameters:
@@ -206,17 +207,25 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                     plan.progress(samples())
             wall = _wait(plan, observed, time.monotonic(), lambda: plant.poll() == 0, failure, report)
             monitor.sample(force=True)
-            return Finished(wall, monitor=monitor, answers=None if plan.lockstep else _load(timing, plant))
+            return Finished(wall, monitor=monitor, answer_latency_us=_load(timing))
         finally:
             stop(procs.values())
 
 
-def _load(timing: Path, plant: subprocess.Popen) -> np.ndarray:
-    """The plant process's record of its loop, written as it ended."""
+def _ask_timing(plan: GraphPlan, folder: Path) -> Path | None:
+    """Realtime: have the plant keep its record of the loop and write it into ``folder``."""
+    if plan.lockstep:
+        return None
+    timing = folder / "plant_timing.npy"
+    plan.parameters["pendulum_node"]["timing_file"] = str(timing)
+    return timing
+
+
+def _load(timing: Path | None) -> np.ndarray | None:
+    """The plant's record of its loop, written as it ended."""
     try:
-        plant.wait(timeout=STOP_TIMEOUT_S)
-        return np.load(timing)
-    except (subprocess.TimeoutExpired, OSError, ValueError) as error:
+        return None if timing is None else np.load(timing)
+    except (OSError, ValueError) as error:
         raise GraphError(f"the plant's timing record {timing.name} could not be read: {error}") from None
 
 

@@ -37,10 +37,9 @@ class GraphRun:
     """Samples the plant published (lockstep: exactly the requested steps)."""
     received: dict[str, np.ndarray]
     """Per topic, the sorted distinct stamps the probe received [ns]."""
-    answers: np.ndarray = field(default_factory=lambda: np.zeros((2, 0), dtype=np.int64))
-    """Realtime: the plant's own record of its loop, (stamps, latencies) [ns] with one column per
-    sample: when the voltage answering it arrived, after the sample was taken (-1: none did).
-    Empty in lockstep."""
+    answer_latency_us: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.float32))
+    """Realtime: the plant's own record of its loop, for every sample in order, when the voltage
+    answering it arrived after the sample was taken [µs] (-1: none did). Empty in lockstep."""
     probe_latency_ns: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Realtime: the observer's view: arrival at the probe of each applied voltage minus the stamp
     of the sample it answers (sample → controller → amplifier → probe) [ns], in stamp order."""
@@ -89,13 +88,14 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
 def _result(plan: GraphPlan, data: Probe, finished: composition.Finished) -> GraphRun:
     samples = finished.samples
     if samples is None:  # process runs: the plant's record, or what the probe heard
-        samples = len(data.rows[topics.ENCODERS.name]) if finished.answers is None else finished.answers.shape[1]
+        samples = len(data.rows[topics.ENCODERS.name]) if finished.answer_latency_us is None \
+            else len(finished.answer_latency_us)
     run = GraphRun(trajectory(plan.scenario, data, plan.lockstep), data.counts, data.repeated, finished.wall_s, samples,
                    {name: np.array(sorted(rows)) for name, rows in data.rows.items()},
                    published=finished.published)
     if not plan.lockstep:
         run.probe_latency_stamps_ns, run.probe_latency_ns = data.latencies()
-        run.answers = finished.answers
+        run.answer_latency_us = finished.answer_latency_us
     if finished.monitor is not None:
         run.usage = finished.monitor.report()
         run.rss_mb = {name: [(t, u.rss_mb) for t, u in series] for name, series in finished.monitor.history.items()}

@@ -31,7 +31,7 @@ pendulum_node:
     resend_period_s: 0.2  # lockstep: wall time after which an unanswered sample is resent [s]; > 0
     start_subscribers: 1  # subscribers of encoders to wait for before the first sample; >= 0 and <= 1000, read-only
     input_timeout_ms: 20.0  # realtime: hold the applied voltage at most this long, then take 0 V [ms]; > 0
-    timing_file: ''  # realtime: write each sample's stamp and answer latency here (.npy) when the node ends (empty: not written); read-only
+    timing_file: ''  # realtime: keep every sample's answer latency and write them here (.npy, us, -1: unanswered) when the node ends (empty: neither); read-only
     # rig_common.node.SchedulingOptions
     rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only
     gc_freeze: true  # freeze the start-up objects out of the cyclic GC; read-only

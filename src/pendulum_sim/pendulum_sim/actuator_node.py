@@ -84,8 +84,8 @@ class ActuatorNode(RigNode):
 
     def _on_command_realtime(self, ns: int, u: tuple[float]) -> None:
         now = time.monotonic_ns()
-        self.health.note_input(now)
-        if self._watchdog.feed(now):  # reported at once, as the trip is
+        if self._watchdog.feed(now):  # reported at once, as the trip is, with the input fresh
+            self.health.note_input(now)
             self.get_logger().info("commands resumed: watchdog cleared")
             self.diagnostics.publish()
         self._apply(ns, u[0])

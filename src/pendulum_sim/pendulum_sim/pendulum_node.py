@@ -48,8 +48,8 @@ class RunOptions:
                                    le=1000, read_only=True)
     input_timeout_ms: float = param(20.0, "realtime: hold the applied voltage at most this long, then take 0 V",
                                     "ms", gt=0.0)
-    timing_file: str = param("", "realtime: write each sample's stamp and answer latency here (.npy) when the "
-                             "node ends (empty: not written)", read_only=True)
+    timing_file: str = param("", "realtime: keep every sample's answer latency and write them here (.npy, us, "
+                             "-1: unanswered) when the node ends (empty: neither)", read_only=True)
 
 
 class PendulumNode(RigNode):
@@ -67,12 +67,9 @@ class PendulumNode(RigNode):
         self._started = False
         self._applied_at: int | None = None
         """Realtime: monotonic time [ns] the latest applied voltage arrived."""
-        self._answered_ns = -1
-        """Realtime: the latest sample stamp an applied voltage answered."""
-        self.answer_times = AnswerTimes()
+        self.answer_times = AnswerTimes(keep=bool(run.timing_file))
         """Realtime: when each sample's voltage came back: the loop's timing, measured where the
         plant sees it."""
-        self._last_sample_ns: int | None = None
         self._t0_ns: int | None = None
         """Realtime: monotonic time [ns] of the first sample, the plant's time 0."""
         self.counts.update(samples=0, applied=0)  # samples published, applied voltages taken
@@ -130,8 +127,9 @@ class PendulumNode(RigNode):
         self._clock_pub.publish(Clock(clock=messages.time_msg(ns)))
         self._publish_sample(ns, again)
         if not again:
-            self._sender.sent(ns, time.monotonic_ns())
-            self.health.note_sample(time.monotonic_ns())
+            now = time.monotonic_ns()
+            self._sender.sent(ns, now)
+            self.health.note_sample(now)
 
     def _lockstep_tick(self) -> None:
         if self.finished():
@@ -176,7 +174,6 @@ class PendulumNode(RigNode):
         self.counts["applied"] += 1
         latency = self.answer_times.answer(ns, now)
         if latency is not None:
-            self._answered_ns = max(self._answered_ns, ns)
             self.health.note_latency(latency)
 
     def _realtime_tick(self) -> None:
@@ -188,7 +185,7 @@ class PendulumNode(RigNode):
             if not self._started:
                 return
             self._t0_ns = now
-        if self._last_sample_ns is not None and self._answered_ns < self._last_sample_ns:
+        if not self.answer_times.last_answered():
             self.health.note_miss()  # the previous sample's voltage has not come back
         if self._input_timed_out(now):
             self.rig.apply_at(self._plant_time(self._applied_at + self._input_timeout_ns()), 0.0)
@@ -196,7 +193,6 @@ class PendulumNode(RigNode):
         ns = self.get_clock().now().nanoseconds
         self._publish_sample(ns)
         self.answer_times.sample(ns, now)
-        self._last_sample_ns = ns
         self.health.note_sample(now)
         if self.finished():
             self.finish()

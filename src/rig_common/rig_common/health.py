@@ -181,38 +181,48 @@ class Watchdog:
 
 
 class AnswerTimes:
-    """The plant's record of its loop (realtime): for every sample, its stamp and how long after
-    it was taken the voltage answering it arrived (-1: none arrived). Times in integer
-    nanoseconds from the caller's clock; integer arrays, so that a long run costs the cyclic GC
-    nothing."""
+    """The plant's record of its loop (realtime): for every sample, how long after it was taken
+    the voltage answering it arrived. Times are integers in nanoseconds from the caller's clock.
+    Only the latest RECENT samples are held to match answers against; with ``keep`` the whole
+    run's latencies are kept too, as 4-byte floats [µs] (-1: none arrived), 14 MB an hour."""
 
-    SEARCH = 1000
+    RECENT = 1000
     """How many of the latest samples an answer is looked for among (a second at 1 kHz)."""
 
-    def __init__(self) -> None:
-        self.stamps = array("q")
-        self.latency = array("q")
-        self._taken = array("q")
+    def __init__(self, keep: bool = False) -> None:
+        self._recent: deque[list[int]] = deque(maxlen=self.RECENT)
+        """[stamp, time taken, latency (-1: not yet), index] of the latest samples."""
+        self.latency_us = array("f")
+        """With ``keep``: every sample's answer latency [µs], -1 where none arrived."""
+        self._keep = keep
+        self.samples = 0
 
     def sample(self, stamp: int, now: int) -> None:
         """Sample ``stamp`` was taken at ``now``."""
-        self.stamps.append(stamp)
-        self._taken.append(now)
-        self.latency.append(-1)
+        self._recent.append([stamp, now, -1, self.samples])
+        self.samples += 1
+        if self._keep:
+            self.latency_us.append(-1.0)
 
     def answer(self, stamp: int, now: int) -> int | None:
         """A voltage answering ``stamp`` arrived at ``now``: its latency [ns] if it is the first
         answer to a recent sample, else None (a repeat, or a stamp not sampled here)."""
-        for i in range(len(self.stamps) - 1, max(-1, len(self.stamps) - 1 - self.SEARCH), -1):
-            if self.stamps[i] == stamp:
-                if self.latency[i] >= 0:
+        for entry in reversed(self._recent):
+            if entry[0] == stamp:
+                if entry[2] >= 0:
                     return None
-                self.latency[i] = now - self._taken[i]
-                return self.latency[i]
-            if self.stamps[i] < stamp:
+                entry[2] = now - entry[1]
+                if self._keep:
+                    self.latency_us[entry[3]] = entry[2] / 1e3
+                return entry[2]
+            if entry[0] < stamp:
                 return None
         return None
 
+    def last_answered(self) -> bool:
+        """The latest sample has had its answer (True before the first sample)."""
+        return not self._recent or self._recent[-1][2] >= 0
+
     def save(self, path: str) -> None:
-        """Write (stamps, latencies) as one .npy array of shape (2, samples)."""
-        np.save(path, np.array([self.stamps, self.latency], dtype=np.int64))
+        """Write the kept latencies [µs] as one .npy array."""
+        np.save(path, np.array(self.latency_us, dtype=np.float32))
