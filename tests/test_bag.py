@@ -39,7 +39,8 @@ def test_recorded_bag_is_a_ros2_mcap_with_full_schemas_and_channel_metadata(reco
         summary = r.get_summary()
         per_topic = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
         diagnostics = per_topic.get("/diagnostics", 0)  # 1 Hz of wall time per node: as many as the run lasted
-        assert summary.chunk_indexes and summary.statistics.message_count == 14000 + diagnostics
+        # 2000 a topic, the reference one more (sent a tick ahead: y_d of the tick after the last)
+        assert summary.chunk_indexes and summary.statistics.message_count == 14001 + diagnostics
         schemas = {s.name: s for s in summary.schemas.values()}
         assert set(schemas) == {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
                                 "diagnostic_msgs/msg/DiagnosticArray"}
@@ -70,7 +71,7 @@ def test_every_message_decodes_and_counts_match_what_was_published(recorded):
             assert message.log_time >= last_log, "log times go backwards"
             last_log = message.log_time
     for topic, published in run.counts.items():
-        assert counts["/" + topic] == published == 2000, topic
+        assert counts["/" + topic] == published == 2000 + (topic == "reference"), topic
     assert counts["/clock"] == 2000  # and every /diagnostics status the nodes sent at 1 Hz decoded above
 
 
@@ -226,7 +227,7 @@ def test_playing_the_recorded_reference_into_a_fresh_graph_reproduces_the_run(re
                               "--wait-subscribers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     again = graph.run(scenarios.get("proposed"), "lockstep", 2.0, with_reference=False)
     out, err = player.communicate(timeout=60)
-    assert player.returncode == 0 and "published 2000 messages" in out, err
+    assert player.returncode == 0 and "published 2001 messages" in out, err
     for column in run.trajectory.data:
         assert (again.trajectory[column] == run.trajectory[column]).all(), column
 

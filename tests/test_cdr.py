@@ -1,12 +1,13 @@
-"""Our JointState CDR path against rclpy's own serialization, both ways."""
+"""Our JointState and Clock CDR paths against rclpy's own serialization, both ways."""
 import math
 
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from rig_common import topics
-from rig_common.cdr import JointStateLayout, decode_joint_state
+from rig_common.cdr import JointStateLayout, decode_joint_state, encode_clock, read_clock
 
 LAYOUTS = [(topics.DISKS, "position"), (topics.MOTOR, "effort"), (topics.INTERNALS, "position"),
            (topics.DISKS[2:], "position"), (topics.GROUND_TRUTH, "position"), (("m",), "velocity"), ((), "effort")]
@@ -33,6 +34,16 @@ def test_round_trips_with_rclpy(names, field, stamp_ns):
     assert layout.read(theirs) == (stamp_ns, tuple(values))  # padding bytes of theirs are not ours
     assert layout.read(ours) == (stamp_ns, tuple(values))
     assert decode_joint_state(theirs)[:2] == (stamp_ns, tuple(names))
+
+
+@pytest.mark.parametrize("stamp_ns", [0, 1_000_000, 12_345_678_901, 2**31 * 10**9 - 1])
+def test_clock_round_trips_with_rclpy(stamp_ns):
+    theirs = Clock()
+    theirs.clock.sec, theirs.clock.nanosec = divmod(stamp_ns, 10**9)
+    back = deserialize_message(encode_clock(stamp_ns), Clock)
+    assert back.clock.sec * 10**9 + back.clock.nanosec == stamp_ns
+    assert read_clock(serialize_message(theirs)) == stamp_ns
+    assert read_clock(serialize_message(JointState())) is None
 
 
 def test_read_refuses_other_names_fields_and_lengths():

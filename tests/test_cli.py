@@ -65,7 +65,8 @@ def test_bench_reports_its_figures(rig_exe):
     assert result["controller_step"]["p99_us"] > 0 and result["headless_wall_s"]["median"] > 0
     keys = {"headless_rtf", "lockstep_rtf", "lockstep_processes_rtf", "realtime_on_time_fraction",
             "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_period_p99_us", "bag_messages_lost",
-            "realtime_ss_error", "realtime_rms_vs_nominal", "probe_on_time_fraction", "probe_latency_p99_us", "nodes"}
+            "realtime_ss_error", "realtime_rms_vs_nominal", "probe_on_time_fraction", "probe_latency_p99_us", "nodes",
+            "floor_realtime_on_time_fraction", "floor_realtime_latency_p99_us", "floor_ring_steps_per_s"}
     assert keys <= set(result)
     # at the plant: every one of its samples is in its record, answered or not
     assert 0 < result["realtime_answered"] <= result["realtime_samples"]
@@ -75,6 +76,9 @@ def test_bench_reports_its_figures(rig_exe):
     for usage in result["nodes"].values():
         assert set(usage) == {"cpu_pct", "rss_mb"} and usage["rss_mb"] > 10  # every node measured while it ran
     assert 0.0 <= result["realtime_on_time_fraction"] <= 1.0 and result["realtime_samples"] == 2000
+    # the floor ran beside the loop: its bare chain answered samples, its ring went round
+    assert 0.0 < result["floor_realtime_on_time_fraction"] <= 1.0 and result["floor_realtime_latency_p99_us"] > 0
+    assert result["floor_ring_steps_per_s"] > 0
 
 
 def test_sim_through_the_graph_reports_the_headless_metrics(rig_exe):

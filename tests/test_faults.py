@@ -5,6 +5,7 @@ Every process started here is ended here."""
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -98,18 +99,20 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         # readers miss what was sent before they matched)
         assert spin_until(executor, lambda: all(len(v) > 500 for v in got.values()), 60.0), "the loop did not start"
 
+        killed_ns = time.time_ns()  # realtime stamps are system time: later ones cannot answer a command
         processes.stop("aofc_node", signal.SIGKILL)
         killed_at = len(got[topics.APPLIED.name])
         assert spin_until(executor, lambda: any(s.level == DiagnosticStatus.ERROR and "watchdog" in s.message
                                                 for s in listener.amplifier), 30.0)
-        assert spin_until(executor, lambda: got[topics.APPLIED.name][-1][1] == (0.0,), 5.0)
-        zero_volts_from = len(got[topics.APPLIED.name])
+        assert spin_until(executor, lambda: got[topics.APPLIED.name][-1][0] > killed_ns, 5.0)
 
         def at_rest() -> bool:  # no controller: the plant coasts, and the friction (34) stops it
             truth = got[topics.GROUND_TRUTH_TOPIC.name][-1][1]
             return all(abs(w) < 1e-3 for w in truth[RATES])
         assert spin_until(executor, at_rest, 30.0), f"still moving: {got[topics.GROUND_TRUTH_TOPIC.name][-1][1][RATES]}"
-        assert all(v == (0.0,) for _, v in got[topics.APPLIED.name][zero_volts_from:])
+        # after the kill only the tripped watchdog speaks: 0 V (the dead zone can also give an exact
+        # 0 V before it, so the check is by stamp, not by the first 0 V seen)
+        assert all(v == (0.0,) for ns, v in got[topics.APPLIED.name] if ns > killed_ns)
 
         commands_before, applied_before = len(got[topics.COMMAND.name]), len(got[topics.APPLIED.name])
         processes.start("aofc_node")  # a new process: its initial state (what it sends before this

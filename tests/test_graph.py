@@ -34,7 +34,8 @@ def test_lockstep_one_executor_equals_the_headless_loop(lockstep_in_process):
     run = lockstep_in_process
     print(f"\nlockstep, one executor: 5 s in {run.wall_s:.2f} s; max |graph - headless| = "
           f"{assert_same_as_headless(run, 5.0)}")
-    assert run.counts == {name: 5000 for name in run.counts}  # every topic, exactly, no resend
+    # every topic exactly once a sample, no resend; the reference runs one tick ahead
+    assert run.counts == {name: 5000 + (name == topics.REFERENCE.name) for name in run.counts}
     assert run.samples == 5000
 
 

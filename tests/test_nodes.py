@@ -129,6 +129,35 @@ def test_controller_rejects_malformed_samples_and_keeps_running(harness):
     assert node.counts["steps"] == 1
 
 
+def test_lockstep_reference_runs_one_tick_ahead(harness):
+    """Each /clock tick is answered with the next tick's y_d (the interval learnt from the ticks);
+    a tick not sent ahead (the first, a resent one) with its own; a malformed tick is refused."""
+    from rosgraph_msgs.msg import Clock
+
+    from reference_gen.reference import ReferenceParams, reference
+    from reference_gen.reference_node import ReferenceNode
+    from rig_common.cdr import encode_clock
+
+    node = ReferenceNode(parameter_overrides=[Parameter("mode", value="lockstep"), Parameter("start", value=0.0015)])
+    h = harness(node)
+    got = h.listen(topics.REFERENCE)
+    clock = h.peer.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.qos)
+    assert h.until(lambda: clock.get_subscription_count() >= 1)
+    ms = 1_000_000
+    for tick, expected in ((0, [0]), (ms, [ms, 2 * ms]), (ms, [ms]), (2 * ms, [3 * ms]), (b"\x00\x01", [])):
+        before, rejected = len(got), node.counts["malformed"]
+        clock.publish(encode_clock(tick) if isinstance(tick, int) else tick)
+        wanted = before + len(expected)
+        if expected:
+            assert h.until(lambda n=wanted: len(got) >= n)
+        else:
+            assert h.until(lambda n=rejected: node.counts["malformed"] > n)
+        assert [ns for ns, _ in got[before:]] == expected
+    params = node.params(ReferenceParams)
+    assert all(values == (reference(params, ns / 1e9),) for ns, values in got)
+    assert {values[0] for _, values in got} == {0.0, 1.0}  # y_d(t) of each stamp's own time
+
+
 def test_topics_are_remappable(ros):
     from aofc_controller.aofc_node import AofcNode
 

@@ -1,7 +1,9 @@
 """`rig bench`: wall-clock figures of this machine (not a test; README, "Speed").
 
 One run measures the headless loop and its parts, the graph in lockstep (one executor and
-four processes), and the graph in real time as four processes with the recorder.
+four processes), the graph in real time as four processes with the recorder, and, beside them,
+the platform's floor (aofc_rig.floor: the same transport and scheduling with no computation),
+so that the loop's figures read as ratios to the platform's own.
 """
 from __future__ import annotations
 
@@ -68,6 +70,23 @@ def lockstep(scenario_name: str, duration: float) -> dict[str, float]:
     one = graph.run(scenario, "lockstep", duration)
     four = graph.run(scenario, "lockstep", duration, processes=True)
     return {"lockstep_rtf": duration / one.wall_s, "lockstep_processes_rtf": duration / four.wall_s}
+
+
+def platform_floor(duration: float, ring_steps: int, scheduling=None) -> dict[str, float]:
+    """The floor beside the loop: the bare 1-kHz chain for ``duration`` at the realtime run's
+    scheduling (GraphPlan's default unless ``scheduling``), the bare ring for ``ring_steps`` at the
+    lockstep process runs' (normal scheduling)."""
+    from . import floor
+    from .plan import LOOP_PRIORITY
+
+    priority = LOOP_PRIORITY if scheduling is None else scheduling.rt_priority
+    latency = np.asarray(floor.measure("chain", round(duration * 1000), priority)["latency_us"])
+    ring = floor.measure("ring", ring_steps)
+    answered = _percentiles(latency[latency >= 0])
+    return {"floor_realtime_on_time_fraction": float(np.mean(_on_time(latency))) if len(latency) else 0.0,
+            "floor_realtime_latency_p50_us": answered["p50_us"], "floor_realtime_latency_p99_us": answered["p99_us"],
+            "floor_realtime_latency_max_us": answered["max_us"],
+            "floor_ring_steps_per_s": ring["steps"] / ring["wall_s"]}
 
 
 def _recorded_realtime_run(scenario_name: str, duration: float, scheduling=None):
@@ -187,6 +206,8 @@ def run(scenario_name: str = "proposed", duration: float = 60.0, lockstep_durati
     result.update(headless(scenario_name, lockstep_duration))
     result.update(lockstep(scenario_name, lockstep_duration))
     result.update(realtime(scenario_name, duration, scheduling))
+    result.update(platform_floor(duration, round(lockstep_duration * 1000), scheduling))
+    result["ring_fraction_of_floor"] = result["lockstep_processes_rtf"] * 1000 / result["floor_ring_steps_per_s"]
     if with_executors:
         result.update(executors())
     return result
@@ -212,6 +233,12 @@ def text(result: dict[str, object]) -> str:
                  f"bag messages lost {result['bag_messages_lost']}")
     lines.append(f"  at the probe: {100 * result['probe_on_time_fraction']:.2f}% on time, "
                  f"latency p99 {result['probe_latency_p99_us']:.0f} us, max {result['probe_latency_max_us']:.0f} us")
+    lines.append(f"floor (no computation): 1-kHz chain {100 * result['floor_realtime_on_time_fraction']:.2f}% on time, "
+                 f"latency p50 {result['floor_realtime_latency_p50_us']:.0f} us, "
+                 f"p99 {result['floor_realtime_latency_p99_us']:.0f} us, "
+                 f"max {result['floor_realtime_latency_max_us']:.0f} us; ring "
+                 f"{result['floor_ring_steps_per_s']:.0f} steps/s, lockstep four processes at "
+                 f"{100 * result['ring_fraction_of_floor']:.0f}% of it")
     for name, usage in result["nodes"].items():
         lines.append(f"  {name:16s} cpu {usage['cpu_pct']:5.1f}%  peak rss {usage['rss_mb']:.0f} MB")
     lines += [f"{key:46s} {value:.0f}" for key, value in result.items() if key.startswith("executor_")]

@@ -62,7 +62,7 @@ class Observers:
 
 @dataclass
 class Finished:
-    """How a run ended: wall time from the first sample to the plant's last, the samples the
+    """How a run ended: the sampling's wall time (ProbeNode.sampling_wall_s), the samples the
     plant published (None: count them at the probe), per-topic publisher counts (one-process
     runs), the process monitor (process runs), and the plant's record of its loop (realtime)."""
 
@@ -99,10 +99,10 @@ def _budget(plan: GraphPlan) -> float:
     return STARTUP_TIMEOUT_S + plan.steps * plan.dt / SLOWEST
 
 
-def _wait(plan: GraphPlan, observed: Observers, start: float, plant_done: Callable[[], bool],
+def _wait(plan: GraphPlan, observed: Observers, plant_done: Callable[[], bool],
           plant_error: Callable[[], str | None], progress: Callable[[], None] = lambda: None) -> float:
     """Spin until the plant has published its samples and the observers have the answers;
-    returns the wall time from ``start`` to the plant's last sample. ``progress`` is called on
+    returns the wall time of the sampling (ProbeNode.sampling_wall_s). ``progress`` is called on
     every turn."""
     budget = _budget(plan)
     executor = observed.executor
@@ -110,13 +110,12 @@ def _wait(plan: GraphPlan, observed: Observers, start: float, plant_done: Callab
         raise GraphError(f"the graph did not finish {plan.steps} samples within {budget:.0f} s")
     if plant_error() is not None:
         raise GraphError(plant_error())
-    wall = time.monotonic() - start
     if plan.lockstep and not spin_until(executor, lambda: observed.complete(plan.steps), DRAIN_TIMEOUT_S):
         raise GraphError(f"the run's last messages did not all arrive within {DRAIN_TIMEOUT_S:.0f} s "
                          f"(of {plan.steps} per topic)")
     if not plan.lockstep:
         spin_until(executor, lambda: False, 0.2)  # let the answers to the last samples arrive
-    return wall
+    return observed.probe.sampling_wall_s()
 
 
 def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
@@ -143,15 +142,14 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
                 executor.add_node(node)
             freeze_start_up_objects()
             plant = nodes[-1]
-            start = time.monotonic()
             if plan.progress is None:
                 executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
             else:  # the same, PROGRESS_PERIOD_S at a time
-                deadline = start + _budget(plan)
+                deadline = time.monotonic() + _budget(plan)
                 while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
                     executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
                     plan.progress(plant.counts["samples"])
-            wall = _wait(plan, observed, start, plant.finished, lambda: plant.error)
+            wall = _wait(plan, observed, plant.finished, lambda: plant.error)
             published = {w.topic: w.count for node in nodes for w in vars(node).values()
                          if isinstance(w, messages.JointStateWriter)}
             finished = Finished(wall, plant.counts["samples"], published)
@@ -205,7 +203,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                 monitor.sample()
                 if plan.progress is not None:
                     plan.progress(samples())
-            wall = _wait(plan, observed, time.monotonic(), lambda: plant.poll() == 0, failure, report)
+            wall = _wait(plan, observed, lambda: plant.poll() == 0, failure, report)
             monitor.sample(force=True)
             return Finished(wall, monitor=monitor, answer_latency_us=_load(timing))
         finally:

@@ -12,7 +12,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from pendulum_sim.plant import PendulumState
-from rig_common import messages, topics
+from rig_common import cdr, topics
 from rig_common.node import SchedulingOptions
 
 from . import composition
@@ -123,7 +123,7 @@ def trajectory(scenario: Scenario, probe: Probe, lockstep: bool) -> Trajectory:
             continue
         if lockstep:
             if ns not in references:
-                raise GraphError(f"lockstep: no reference for the sample at {ns / messages.NS_PER_S:.3f} s")
+                raise GraphError(f"lockstep: no reference for the sample at {ns / cdr.NS_PER_S:.3f} s")
             y_d = references[ns][0]
         else:
             i = np.searchsorted(ref_stamps, ns, side="right") - 1
@@ -131,7 +131,7 @@ def trajectory(scenario: Scenario, probe: Probe, lockstep: bool) -> Trajectory:
         x = PendulumState(*truths[ns])
         u, g = commands[ns][0], applied[ns][0]
         u_lc, u_dc, u_nn, y_m, _, e_hat1, e_hat2 = internals[ns]
-        table.append(Row((ns - origin) / messages.NS_PER_S, y_d, rows[topics.ENCODERS.name][ns][2], y_m, u, g,
+        table.append(Row((ns - origin) / cdr.NS_PER_S, y_d, rows[topics.ENCODERS.name][ns][2], y_m, u, g,
                          u_lc, u_dc, u_nn, e_hat1, e_hat2,
                          modelling_error(scenario.plant, scenario.controller, x, g, u), x.th1, x.th2, x.th3))
     return Trajectory.from_rows(scenario, table)

@@ -58,7 +58,9 @@ def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict
     """The ROS parameters that make the four nodes run ``scenario``."""
     if scenario.nominal:
         raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
-    common = {"mode": mode, "use_sim_time": mode == "lockstep"}
+    # use_sim_time stays off: in lockstep every loop message carries its sample's stamp and no
+    # node reads its ROS clock, while an rclpy time source costs each node a /clock message a step
+    common = {"mode": mode, "use_sim_time": False}
     return {
         "pendulum_node": {**common, **_fields(scenario.plant), **_fields(scenario.encoder, "encoder."),
                           "max_steps": steps},

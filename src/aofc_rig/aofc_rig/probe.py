@@ -69,6 +69,13 @@ class ProbeNode(Node):
         """A cheap function giving the messages received so far on that topic."""
         return self._raw[topic_name].__len__
 
+    def sampling_wall_s(self) -> float:
+        """Wall time the plant took per sample times the samples: from the first sample's arrival
+        here to the last's, scaled by n/(n − 1) (the start-up of the processes left out)."""
+        times = self._arrivals[topics.ENCODERS.name]
+        n = len(times)
+        return (times[-1] - times[0]) / 1e9 * n / (n - 1) if n > 1 else 0.0
+
     def complete(self, steps: int) -> bool:
         """Every observed topic has ``steps`` messages (lockstep: the whole run has arrived)."""
         return all(len(raw) >= steps for raw in self._raw.values())

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from rosgraph_msgs.msg import Clock
 
-from rig_common import messages, topics
+from rig_common import cdr, messages, topics
 from rig_common.health import ERROR, OK, AnswerTimes
 from rig_common.lockstep import Due, Sender
 from rig_common.node import Group, ModeOptions, RigNode, Status
@@ -34,8 +34,9 @@ from .rig import Rig
 @parameter_set
 class RunOptions:
     """How long the plant runs and how it waits. start_subscribers: `encoders` (and the ground
-    truth, one fewer) must have this many readers, `motor/applied` a publisher and, in
-    lockstep, /clock a reader before the first sample, so that no node misses it.
+    truth, one fewer) must have this many readers and `motor/applied` a publisher before the
+    first sample, so that no node misses it (/clock is not waited for: its reader, the reference
+    node, may be a bag being played instead; a tick it missed comes again with the resent sample).
     input_timeout_ms = 20: the amplifier watchdog's default timeout, so that plant and
     amplifier agree."""
 
@@ -108,7 +109,6 @@ class PendulumNode(RigNode):
     def _graph_is_up(self) -> bool:
         wanted = self.params(RunOptions).start_subscribers
         return (self._encoders.subscribers() >= wanted and self._truth.subscribers() >= wanted - 1
-                and (not self.lockstep or self._clock_pub.get_subscription_count() >= 1)
                 and self._applied_sub.get_publisher_count() >= 1)
 
     def _publish_sample(self, ns: int, again: bool = False) -> None:
@@ -124,8 +124,8 @@ class PendulumNode(RigNode):
     # -- lockstep
     def _send(self, again: bool = False) -> None:
         ns = self.rig.k * self._period_ns
-        self._clock_pub.publish(Clock(clock=messages.time_msg(ns)))
-        self._publish_sample(ns, again)
+        self._publish_sample(ns, again)  # the controller's input first: the reference is a tick ahead
+        self._clock_pub.publish(cdr.encode_clock(ns))
         if not again:
             now = time.monotonic_ns()
             self._sender.sent(ns, now)

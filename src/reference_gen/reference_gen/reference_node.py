@@ -1,7 +1,10 @@
 """reference_node: publishes y_d(t) on `reference`.
 
-lockstep: one message per /clock tick, stamped with that tick, y_d(t) at t = the tick's
-time; realtime: a timer at the loop's 1 kHz, t measured from the first tick, which comes once
+lockstep: y_d(t) stamped t, one tick ahead: y_d is known in advance, so each /clock tick k is
+answered with the reference of tick k+1 (the interval learnt from the ticks), and the controller
+has it when sample k+1 arrives, off the loop's serial path. A tick whose reference was not sent
+ahead (the first, or a resent one) is answered with its own as well.
+realtime: a timer at the loop's 1 kHz, t measured from the first tick, which comes once
 `reference` has ``start_subscribers`` readers (so that none misses the start).
 Its /diagnostics status (1 Hz) has the rig_common.health timing figures: a deadline miss is
 a realtime tick more than two periods after the previous one (a sample skipped).
@@ -13,7 +16,7 @@ from dataclasses import dataclass
 
 from rosgraph_msgs.msg import Clock
 
-from rig_common import messages, topics
+from rig_common import cdr, messages, topics
 from rig_common.node import Group, ModeOptions, RigNode
 from rig_common.runtime import main as node_main
 from rig_common.schema import param, parameter_set
@@ -40,13 +43,17 @@ class ReferenceNode(RigNode):
         self._pub = messages.JointStateWriter(self, topics.REFERENCE)
         self._t0_ns: int | None = None
         self._last_tick: int | None = None
+        self._clock_tick: int | None = None
+        """Lockstep: the latest /clock tick [ns]."""
+        self._ahead: int | None = None
+        """Lockstep: the stamp [ns] last sent ahead of its tick."""
         if self.lockstep:
-            self.create_subscription(Clock, topics.CLOCK.name, self._on_clock, topics.CLOCK.qos)
+            self.create_subscription(Clock, topics.CLOCK.name, self._on_clock, topics.CLOCK.qos, raw=True)
         else:
             self.create_timer(self.sample_period_s(), self._on_timer)
 
     def _publish(self, stamp_ns: int, t_ns: int) -> None:
-        y_d = reference(self.params(ReferenceParams), t_ns / messages.NS_PER_S)
+        y_d = reference(self.params(ReferenceParams), t_ns / cdr.NS_PER_S)
         self._pub.publish(stamp_ns, [y_d])
         now = time.monotonic_ns()
         if not self.lockstep and self._last_tick is not None and now - self._last_tick > 2 * self.health.period_ns:
@@ -54,10 +61,17 @@ class ReferenceNode(RigNode):
         self._last_tick = now
         self.health.note_sample(now)
 
-    def _on_clock(self, msg: Clock) -> None:
+    def _on_clock(self, raw: bytes) -> None:
+        ns = cdr.read_clock(raw)
+        if ns is None:
+            return self.reject(f"{topics.CLOCK.name}: not a rosgraph_msgs/Clock")
         self.health.note_input(time.monotonic_ns())
-        ns = msg.clock.sec * messages.NS_PER_S + msg.clock.nanosec
-        self._publish(ns, ns)
+        if ns != self._ahead:
+            self._publish(ns, ns)
+        if self._clock_tick is not None and ns > self._clock_tick:
+            self._ahead = 2 * ns - self._clock_tick
+            self._publish(self._ahead, self._ahead)
+        self._clock_tick = ns
 
     def _on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds

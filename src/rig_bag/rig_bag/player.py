@@ -13,7 +13,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from rig_common.messages import time_msg
+from rig_common.cdr import encode_clock
 
 from .bag import BagError
 from .reader import BagInfo, iter_messages, read_info
@@ -126,7 +126,7 @@ def _play_once(info: BagInfo, publishers: dict, clock, rate: float) -> int:
         if delay > 0:
             time.sleep(delay)
         if clock is not None:
-            clock.publish(Clock(clock=time_msg(message.log_time)))
+            clock.publish(encode_clock(message.log_time))
         publishers[channel.topic].publish(message.data)
         published += 1
     return published

@@ -1,4 +1,5 @@
-"""CDR (little-endian, XCDR1) encoding and decoding of sensor_msgs/JointState.
+"""CDR (little-endian, XCDR1) encoding and decoding of sensor_msgs/JointState and
+rosgraph_msgs/Clock.
 
 rclpy turns every received message into Python objects (~15 µs for a JointState, three
 nested constructors); the loop's nodes instead take raw delivery and decode with
@@ -17,6 +18,19 @@ ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE
 NS_PER_S = 1_000_000_000
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
+
+
+def encode_clock(ns: int) -> bytes:
+    """A rosgraph_msgs/Clock for time ``ns`` [ns] (its one field, a builtin_interfaces/Time)."""
+    return ENCAPSULATION + _STAMP.pack(*divmod(ns, NS_PER_S))
+
+
+def read_clock(raw: bytes) -> int | None:
+    """The time [ns] of a serialized rosgraph_msgs/Clock; None if the bytes are not one."""
+    if len(raw) != 4 + _STAMP.size or raw[:2] != b"\x00\x01":
+        return None
+    sec, nanosec = _STAMP.unpack_from(raw, 4)
+    return sec * NS_PER_S + nanosec
 
 
 class DecodedJointState(NamedTuple):

@@ -8,19 +8,13 @@ from __future__ import annotations
 
 from typing import Callable
 
-from builtin_interfaces.msg import Time
-
-from .cdr import NS_PER_S, JointStateLayout, decode_joint_state
+from .cdr import JointStateLayout, decode_joint_state
 from .topics import Topic
 
 
 def layout(topic: Topic) -> JointStateLayout:
     """The fixed layout of a loop topic's messages (its names and field)."""
     return JointStateLayout(topic.names, topic.field)
-
-
-def time_msg(ns: int) -> Time:
-    return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
 
 
 class JointStateWriter:

@@ -1,0 +1,34 @@
+"""The platform's floor (aofc_rig.floor): three bare processes, the loop's hops, no computation."""
+import os
+
+import numpy as np
+import pytest
+
+from aofc_rig import floor
+
+
+def assert_no_child_processes():
+    with pytest.raises(ChildProcessError):
+        os.waitpid(-1, os.WNOHANG)
+
+
+@pytest.mark.process
+def test_the_ring_goes_round_exactly_the_steps_asked():
+    result = floor.measure("ring", 300)
+    assert result["steps"] == 300 and result["wall_s"] > 0
+    assert_no_child_processes()
+
+
+@pytest.mark.realtime
+def test_the_chain_records_every_sample_as_the_plant_does():
+    latency = np.asarray(floor.measure("chain", 300)["latency_us"])
+    assert len(latency) == 300  # one entry per sample: its latency, or -1 when no answer came
+    answered = latency[latency >= 0]
+    assert len(answered) > 0 and np.all(answered > 0)
+    assert_no_child_processes()
+
+
+def test_a_bad_role_is_refused_in_one_line(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        floor.main(["plant", "ring"])
+    assert exit_info.value.code == 2 and "invalid choice: 'plant'" in capsys.readouterr().err
