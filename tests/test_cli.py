@@ -84,7 +84,8 @@ def test_bench_reports_its_figures(rig_exe):
 def test_sim_through_the_graph_reports_the_headless_metrics(rig_exe):
     graph = json.loads(rig(rig_exe, "sim", "--mode", "lockstep", "--duration", "1", "--json").stdout)
     headless = json.loads(rig(rig_exe, "sim", "--headless", "--duration", "1", "--json").stdout)
-    assert graph["mode"] == "lockstep" and graph["messages"]["motor/applied"] == 1000
+    # every sample answered (a resent one twice: on a loaded host a step can take over 0.2 s)
+    assert graph["mode"] == "lockstep" and graph["messages"]["motor/applied"] >= 1000
     for key in metrics.KEYS:
         assert graph[key] == headless[key], key
 

@@ -34,8 +34,11 @@ def test_lockstep_one_executor_equals_the_headless_loop(lockstep_in_process):
     run = lockstep_in_process
     print(f"\nlockstep, one executor: 5 s in {run.wall_s:.2f} s; max |graph - headless| = "
           f"{assert_same_as_headless(run, 5.0)}")
-    # every topic exactly once a sample, no resend; the reference runs one tick ahead
-    assert run.counts == {name: 5000 + (name == topics.REFERENCE.name) for name in run.counts}
+    # every topic once a sample (the reference one more: it runs a tick ahead), and again for a
+    # sample the plant resent (none on a quiet host; a loaded one can hold a step past 0.2 s)
+    for name, count in run.counts.items():
+        assert run.stamps[name] == 5000 + (name == topics.REFERENCE.name), name
+        assert count == run.stamps[name] + len(run.repeated.get(name, [])), name
     assert run.samples == 5000
 
 

@@ -40,8 +40,8 @@ def test_graph_runs_are_recorded_one_bag_each(graph_paper):
             assert not bag.exists()
             continue
         info = reader.read_info(bag)
-        counts = {topic.name: topic.count for topic in info.topics}
-        assert counts["/motor/applied"] == steps, name
+        applied = [m.publish_time for _, _, m in reader.iter_messages(info, topics=["/motor/applied"])]
+        assert len(set(applied)) == steps, name  # every sample's answer (and a resent one again, on a loaded host)
         assert report["bag"] == str(bag.resolve())
 
 

@@ -62,11 +62,18 @@ def headless(scenario_name: str = "proposed", duration: float = 20.0, repeats: i
             "plant_step": _percentiles(np.array(plant_ns) / 1e3)}
 
 
+WARM_UP_S = 1.0
+"""Simulated seconds of an untimed lockstep run first: the first graph run of a process was the
+slowest of its repeats in each of six series here (by 15-45%), whatever the code."""
+
+
 def lockstep(scenario_name: str, duration: float) -> dict[str, float]:
-    """Real-time factors of the lockstep graph, one executor and four processes."""
+    """Real-time factors of the lockstep graph, one executor and four processes (each from the
+    probe's first sample to its last: ProbeNode.sampling_wall_s), after a warm-up run."""
     from . import graph
 
     scenario = scenarios.get(scenario_name)
+    graph.run(scenario, "lockstep", WARM_UP_S)
     one = graph.run(scenario, "lockstep", duration)
     four = graph.run(scenario, "lockstep", duration, processes=True)
     return {"lockstep_rtf": duration / one.wall_s, "lockstep_processes_rtf": duration / four.wall_s}

@@ -80,7 +80,9 @@ class FloorNode(Node):
         self._in = messages.subscribe(self, _hop(first), callback, self._malformed,
                                       topics.NEWEST_QOS if self.chain else topics.SAMPLE_QOS)
         self._started = 0
+        """Monotonic time [ns] the ping's answer came back (0: not yet)."""
         self._last = 0
+        """Monotonic time [ns] the latest ping or chain sample went out."""
 
     def _malformed(self, reason: str) -> None:
         if not self.done.done():
