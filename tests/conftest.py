@@ -115,6 +115,12 @@ def processes():
     procs.end_all()
 
 
+def assert_no_child_processes() -> None:
+    """Every process the test started has ended and been reaped."""
+    with pytest.raises(ChildProcessError):
+        os.waitpid(-1, os.WNOHANG)
+
+
 def run_process(args: list[str], timeout: float, **popen_kwargs) -> subprocess.CompletedProcess:
     """``subprocess.run(args, capture_output=True, text=True, timeout=timeout)``, except that the
     process leads a group of its own and whatever is left of the group is killed when it returns,

@@ -1,15 +1,10 @@
 """The platform's floor (aofc_rig.floor): three bare processes, the loop's hops, no computation."""
-import os
 
 import numpy as np
 import pytest
 
 from aofc_rig import floor
-
-
-def assert_no_child_processes():
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)
+from conftest import assert_no_child_processes
 
 
 @pytest.mark.process

@@ -1,5 +1,4 @@
 """The node graph in lockstep and real time, composed without launch (as `rig sim` does)."""
-import os
 import time
 
 import numpy as np
@@ -7,14 +6,10 @@ import pytest
 from rclpy.parameter import Parameter
 
 from aofc_rig import closed_loop, experiment, graph, scenarios
+from conftest import assert_no_child_processes
 from rig_common import runtime, topics
 
 LOOP_TOPICS = (topics.ENCODERS.name, topics.COMMAND.name, topics.APPLIED.name)
-
-
-def assert_no_child_processes():
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)
 
 
 def assert_same_as_headless(run: graph.GraphRun, duration: float):

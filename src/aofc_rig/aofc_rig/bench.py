@@ -87,12 +87,9 @@ def platform_floor(duration: float, ring_steps: int, scheduling=None) -> dict[st
     from .plan import LOOP_PRIORITY
 
     priority = LOOP_PRIORITY if scheduling is None else scheduling.rt_priority
-    latency = np.asarray(floor.measure("chain", round(duration * 1000), priority)["latency_us"])
+    chain = floor.measure("chain", round(duration * 1000), priority)
     ring = floor.measure("ring", ring_steps)
-    answered = _percentiles(latency[latency >= 0])
-    return {"floor_realtime_on_time_fraction": float(np.mean(_on_time(latency))) if len(latency) else 0.0,
-            "floor_realtime_latency_p50_us": answered["p50_us"], "floor_realtime_latency_p99_us": answered["p99_us"],
-            "floor_realtime_latency_max_us": answered["max_us"],
+    return {**_timing("floor_realtime", np.asarray(chain["latency_us"])),
             "floor_ring_steps_per_s": ring["steps"] / ring["wall_s"]}
 
 
@@ -126,6 +123,14 @@ def _on_time(latency_us: np.ndarray) -> np.ndarray:
     return (latency_us >= 0) & (latency_us <= PERIOD_US)
 
 
+def _timing(prefix: str, latency_us: np.ndarray) -> dict[str, float]:
+    """A record of answer latencies [µs] (-1: unanswered, rig_common.health.AnswerTimes) as
+    ``<prefix>_on_time_fraction`` and ``<prefix>_latency_p50/p99/max_us`` of the answered ones."""
+    answered = _percentiles(latency_us[latency_us >= 0])
+    return {f"{prefix}_on_time_fraction": float(np.mean(_on_time(latency_us))) if len(latency_us) else 0.0,
+            **{f"{prefix}_latency_{key}": value for key, value in answered.items()}}
+
+
 def realtime(scenario_name: str, duration: float, scheduling=None) -> dict[str, object]:
     """The realtime graph as four processes with the recorder: timeliness at the plant (its own
     record of when each sample's voltage came back) and, under ``probe_*``, at the observer;
@@ -136,14 +141,11 @@ def realtime(scenario_name: str, duration: float, scheduling=None) -> dict[str, 
 
     run, lost = _recorded_realtime_run(scenario_name, duration, scheduling)
     plant_latency = run.answer_latency_us
-    answered = plant_latency[plant_latency >= 0]
-    latency, probe = _percentiles(answered), _percentiles(run.probe_latency_ns / 1e3)
+    probe = _percentiles(run.probe_latency_ns / 1e3)
     quality = metrics.compute(run.trajectory, closed_loop.run(run.trajectory.scenario.nominal_counterpart(), duration))
     return {
-        "realtime_duration_s": duration, "realtime_samples": run.samples, "realtime_answered": int(len(answered)),
-        "realtime_on_time_fraction": float(np.mean(_on_time(plant_latency))) if len(plant_latency) else 0.0,
-        "realtime_latency_p50_us": latency["p50_us"], "realtime_latency_p99_us": latency["p99_us"],
-        "realtime_latency_max_us": latency["max_us"],
+        "realtime_duration_s": duration, "realtime_samples": run.samples,
+        "realtime_answered": int(np.sum(plant_latency >= 0)), **_timing("realtime", plant_latency),
         "realtime_period_p99_us": _percentiles(np.diff(run.received[topics.ENCODERS.name]) / 1e3)["p99_us"],
         "realtime_ss_error": quality["ss_error"], "realtime_rms_vs_nominal": quality["rms_vs_nominal"],
         "probe_on_time_fraction": float(np.sum(run.probe_latency_ns <= PERIOD_US * 1e3)) / max(run.samples, 1),
@@ -214,7 +216,6 @@ def run(scenario_name: str = "proposed", duration: float = 60.0, lockstep_durati
     result.update(lockstep(scenario_name, lockstep_duration))
     result.update(realtime(scenario_name, duration, scheduling))
     result.update(platform_floor(duration, round(lockstep_duration * 1000), scheduling))
-    result["ring_fraction_of_floor"] = result["lockstep_processes_rtf"] * 1000 / result["floor_ring_steps_per_s"]
     if with_executors:
         result.update(executors())
     return result
@@ -245,7 +246,7 @@ def text(result: dict[str, object]) -> str:
                  f"p99 {result['floor_realtime_latency_p99_us']:.0f} us, "
                  f"max {result['floor_realtime_latency_max_us']:.0f} us; ring "
                  f"{result['floor_ring_steps_per_s']:.0f} steps/s, lockstep four processes at "
-                 f"{100 * result['ring_fraction_of_floor']:.0f}% of it")
+                 f"{100 * result['lockstep_processes_rtf'] * 1000 / result['floor_ring_steps_per_s']:.0f}% of it")
     for name, usage in result["nodes"].items():
         lines.append(f"  {name:16s} cpu {usage['cpu_pct']:5.1f}%  peak rss {usage['rss_mb']:.0f} MB")
     lines += [f"{key:46s} {value:.0f}" for key, value in result.items() if key.startswith("executor_")]

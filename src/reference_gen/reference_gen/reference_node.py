@@ -42,7 +42,8 @@ class ReferenceNode(RigNode):
         super().__init__("reference_node", **kwargs)
         self._pub = messages.JointStateWriter(self, topics.REFERENCE)
         self._t0_ns: int | None = None
-        self._last_tick: int | None = None
+        self._published_at: int | None = None
+        """Realtime: monotonic time [ns] of the latest message, for the skipped-sample check."""
         self._clock_tick: int | None = None
         """Lockstep: the latest /clock tick [ns]."""
         self._ahead: int | None = None
@@ -56,9 +57,10 @@ class ReferenceNode(RigNode):
         y_d = reference(self.params(ReferenceParams), t_ns / cdr.NS_PER_S)
         self._pub.publish(stamp_ns, [y_d])
         now = time.monotonic_ns()
-        if not self.lockstep and self._last_tick is not None and now - self._last_tick > 2 * self.health.period_ns:
+        skipped = self._published_at is not None and now - self._published_at > 2 * self.health.period_ns
+        if skipped and not self.lockstep:
             self.health.note_miss()
-        self._last_tick = now
+        self._published_at = now
         self.health.note_sample(now)
 
     def _on_clock(self, raw: bytes) -> None:
