@@ -23,6 +23,9 @@ def ros():
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    from rig_common.runtime import publish_synchronously
+
+    publish_synchronously()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     yield
     rclpy.try_shutdown()

@@ -29,7 +29,7 @@ from rclpy.task import Future
 
 from rig_common import messages, topics
 from rig_common.health import AnswerTimes
-from rig_common.runtime import freeze_start_up_objects, make_executor, use_realtime_priority
+from rig_common.runtime import freeze_start_up_objects, make_executor, publish_synchronously, use_realtime_priority
 
 HOPS = (topics.ENCODERS, topics.COMMAND, topics.APPLIED)
 """The loop's hops in order; the floor's topics carry their layouts, under ``floor/``."""
@@ -139,6 +139,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority (0: normal scheduling)")
     parser.add_argument("--out", type=Path, help="source: write the figures here (JSON)")
     options = parser.parse_args(args)
+    publish_synchronously()
     rclpy.init(args=[])
     try:
         node = FloorNode(options.role, options.mode, options.steps)

@@ -14,6 +14,7 @@ from rclpy.signals import SignalHandlerOptions
 from pendulum_sim.plant import PendulumState
 from rig_common import cdr, topics
 from rig_common.node import SchedulingOptions
+from rig_common.runtime import publish_synchronously
 
 from . import composition
 from .analysis import modelling_error
@@ -71,6 +72,7 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     plan = GraphPlan.make(scenario, mode, duration, processes, record, with_reference, progress, fault, scheduling)
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
+        publish_synchronously()
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     try:
         with composition.observers(plan) as observed:

@@ -14,6 +14,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from rig_common.cdr import encode_clock
+from rig_common.runtime import publish_synchronously
 
 from .bag import BagError
 from .reader import BagInfo, iter_messages, read_info
@@ -78,6 +79,7 @@ def play(bag: Path, options: PlayOptions, on_start: Callable[[], None] = lambda:
     wanted = [t for t in _select(info, options.topics) if not (options.clock and t.name == "/clock")]
     remaps = parse_remaps(list(options.remaps))
     on_start()
+    publish_synchronously()
     rclpy.init(args=[])
     node = Node("rig_bag_player")
     try:

@@ -45,18 +45,45 @@ def steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+PUBLICATION_MODE_ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
+ASYNC_WRITER_THREAD = "dds.asyn"
+"""Name prefix of Fast DDS's asynchronous writer thread (one per participant)."""
+
+
+def publish_synchronously() -> None:
+    """Fast DDS sends each sample from the publishing thread (the executor's, at the loop's
+    priority) instead of handing it to its asynchronous writer thread, which rmw_fastrtps uses by
+    default. Call before rclpy.init; a user's own RMW_FASTRTPS_PUBLICATION_MODE is kept."""
+    os.environ.setdefault(PUBLICATION_MODE_ENV, "SYNCHRONOUS")
+
+
 def use_realtime_priority(priority: int, name: str) -> bool:
     """SCHED_FIFO at ``priority`` for every thread of this process (the executor's and the DDS
-    middleware's receive threads); when the OS refuses, one line on stderr and normal scheduling."""
+    middleware's receive and event threads) except Fast DDS's asynchronous writer thread; when
+    the OS refuses, one line on stderr and normal scheduling.
+
+    The writer thread stays at normal scheduling because its send loop retries a writer's lock
+    without blocking (ros2/rmw_fastrtps#666): at SCHED_FIFO it can spin on a CPU that the lock's
+    holder, at the same priority, then never gets. Seen here as two such threads taking both cores
+    for good beside a loaded machine, the loop's threads starved."""
     try:
         for tid in os.listdir("/proc/self/task"):
-            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+            if not _thread_name(tid).startswith(ASYNC_WRITER_THREAD):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
     except (OSError, AttributeError) as error:
         reason = getattr(error, "strerror", None) or error
         print(f"{name}: warning: real-time priority {priority} refused ({reason}); running with normal "
               "scheduling", file=sys.stderr)
         return False
     return True
+
+
+def _thread_name(tid: str) -> str:
+    try:
+        with open(f"/proc/self/task/{tid}/comm", encoding="utf-8") as comm:
+            return comm.read().strip()
+    except OSError:  # the thread has ended
+        return ""
 
 
 def freeze_start_up_objects() -> None:
@@ -89,6 +116,7 @@ def main(name: str, factory: Callable[[], "RigNode"], args: list[str] | None = N
     KeyboardInterrupt: that could fire in the middle of a callback (a recorder between writing a
     message and counting it) and leave the node's state half-updated."""
     signal.signal(signal.SIGINT, lambda signum, frame: None)  # before rclpy.init, which chains to it
+    publish_synchronously()
     rclpy.init(args=sys.argv if args is None else args)
     try:
         try:
