@@ -1,6 +1,7 @@
 """Recording: MCAP bags in the ros2 profile that rosbag2 and other tools read, metadata.yaml
 that agrees with them, crash safety and recovery, and bad input to every `rig bag` command."""
 import hashlib
+import json
 import random
 import signal
 import subprocess
@@ -39,11 +40,14 @@ def test_recorded_bag_is_a_ros2_mcap_with_full_schemas_and_channel_metadata(reco
         summary = r.get_summary()
         per_topic = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
         diagnostics = per_topic.get("/diagnostics", 0)  # 1 Hz of wall time per node: as many as the run lasted
+        # every node's parameters: its declaration event (or the recorder's snapshot of it), one per node
+        assert per_topic["/parameter_events"] >= 4
         # 2000 a topic, the reference one more (sent a tick ahead: y_d of the tick after the last)
-        assert summary.chunk_indexes and summary.statistics.message_count == 14001 + diagnostics
+        assert summary.chunk_indexes and summary.statistics.message_count == (14001 + diagnostics
+                                                                              + per_topic["/parameter_events"])
         schemas = {s.name: s for s in summary.schemas.values()}
         assert set(schemas) == {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
-                                "diagnostic_msgs/msg/DiagnosticArray"}
+                                "diagnostic_msgs/msg/DiagnosticArray", "rcl_interfaces/msg/ParameterEvent"}
         joint = schemas["sensor_msgs/msg/JointState"].data.decode()
         assert all(s.encoding == "ros2msg" for s in schemas.values())
         assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in joint
@@ -235,7 +239,7 @@ def test_playing_the_recorded_reference_into_a_fresh_graph_reproduces_the_run(re
 def test_replay_controller_reports_identical_commands_and_summarises_differences(recorded, tmp_path, capsys):
     _, bag = recorded
     assert cli.main(["bag", "replay-controller", str(bag)]) == 0
-    assert capsys.readouterr().out.strip() == "identical: 2000 commands"
+    assert capsys.readouterr().out.strip() == "identical: 2000 commands (parameters: bag)"
     params = tmp_path / "no_nn.yaml"
     params.write_text("aofc_node:\n  ros__parameters:\n    use_nn: false\n    mode: lockstep\n")
     assert cli.main(["bag", "replay-controller", str(bag), "--params", str(params), "--json"]) == 1
@@ -276,3 +280,113 @@ def test_play_remaps_topics_and_publishes_the_clock(recorded, ros, processes):
         executor.remove_node(node)
         node.destroy_node()
         executor.shutdown()
+
+
+# -- bags as a recorder started after the loop, or a realtime run, leaves them: rewritten from `recorded`
+
+REALTIME_EPOCH_NS = 1_797_227_355_000_000_000
+"""Where a realtime run's stamps start: the wall clock (lockstep ones start at 0)."""
+
+
+def rewrite(source: Path, target: Path, keep=lambda topic, log_ns: True, shift_ns: int = 0) -> Path:
+    """A copy of the bag ``source`` with the messages ``keep(topic, log_ns)`` accepts; with
+    ``shift_ns``, only the loop's sample topics, every time (log, publish, sample stamp) moved by it."""
+    from rig_bag.bag import BagWriter, TopicInfo
+    from rig_common import messages, topics
+
+    info = reader.read_info(source)
+    layouts = {"/" + t.name: messages.layout(t) for t in topics.SAMPLES}
+    chosen = [t for t in info.topics if not shift_ns or t.name in layouts]
+    writer = BagWriter(target, [TopicInfo(t.name, t.type_name, definitions.message_definition(t.type_name),
+                                          tuple(t.qos_profiles), t.type_hash) for t in chosen])
+    for channel, _, message in reader.iter_messages(info, topics=[t.name for t in chosen]):
+        if keep(channel.topic, message.log_time):
+            data = message.data
+            if shift_ns:
+                stamp, values = layouts[channel.topic].read(data)
+                data = layouts[channel.topic].encode(stamp + shift_ns, values)
+            writer.write(channel.topic, data, message.log_time + shift_ns, message.publish_time + shift_ns)
+    writer.close()
+    return target
+
+
+def late_recorder(recorded_bag: Path, target: Path, from_s: float = 0.5, internals_from_s: float | None = None):
+    """The sample topics from ``from_s`` (the internals from ``internals_from_s``), /clock throughout."""
+    def keep(topic, log_ns):
+        start = internals_from_s if topic == "/controller/internals" and internals_from_s is not None else from_s
+        return topic == "/clock" or log_ns >= start * 1e9
+    return rewrite(recorded_bag, target, keep)
+
+
+def test_bag_info_gives_each_topic_its_rate_over_its_own_span(recorded, tmp_path, capsys):
+    _, bag = recorded
+    late = late_recorder(bag, tmp_path / "late")  # 1.5 s of samples in a bag 2 s long
+    spans: dict[str, list[int]] = {}
+    for channel, _, message in reader.iter_messages(reader.read_info(late)):
+        spans.setdefault(channel.topic, []).append(message.log_time)
+    assert cli.main(["bag", "info", str(late), "--json"]) == 0
+    listed = {t["name"]: t for t in json.loads(capsys.readouterr().out)["topics"]}
+    for name, times in spans.items():
+        assert (listed[name]["first_ns"], listed[name]["last_ns"]) == (times[0], times[-1]), name
+        if times[-1] == times[0]:  # /parameter_events: every node declared at the same (simulated) time
+            assert listed[name]["rate_hz"] is None, name
+            continue
+        expected = (len(times) - 1) / ((times[-1] - times[0]) / 1e9)
+        assert listed[name]["rate_hz"] == pytest.approx(expected, rel=1e-12), name
+        if name not in ("/diagnostics", "/parameter_events"):  # 1 Hz of wall time; at start-up
+            assert listed[name]["rate_hz"] == pytest.approx(1000.0, abs=1.0), name  # not 750 Hz (1500 over 2 s)
+    assert cli.main(["bag", "info", str(late)]) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if "/motor/command" in line)
+    assert f"{listed['/motor/command']['rate_hz']:.1f} Hz" in row
+
+
+def test_replay_controller_refuses_a_bag_that_starts_after_the_loop(recorded, tmp_path, capsys):
+    _, bag = recorded
+    late = late_recorder(bag, tmp_path / "late")
+    assert cli.main(["bag", "replay-controller", str(late)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.strip().splitlines()) == 1, err
+    assert "does not start at the controller's initial state" in err and "y_m " in err
+    assert cli.main(["bag", "replay-controller", str(late), "--json"]) == 2
+    result = json.loads(capsys.readouterr().out)
+    assert result["starts_at_initial_state"] is False and result["start_stamp_s"] == pytest.approx(0.5, abs=0.002)
+    assert result["state_at_start"]["y_m"] != 0.0 and result["compared"] == result["differing"] > 0
+
+
+def test_replay_controller_gives_times_after_the_bags_first_sample(recorded, tmp_path, capsys):
+    _, bag = recorded
+    params = tmp_path / "no_nn.yaml"
+    params.write_text("aofc_node:\n  ros__parameters:\n    use_nn: false\n")
+    assert cli.main(["bag", "replay-controller", str(bag), "--params", str(params), "--json"]) == 1
+    lockstep = json.loads(capsys.readouterr().out)
+    realtime = rewrite(bag, tmp_path / "realtime", shift_ns=REALTIME_EPOCH_NS)
+    assert cli.main(["bag", "replay-controller", str(realtime), "--params", str(params), "--json"]) == 1
+    result = json.loads(capsys.readouterr().out)
+    assert result["starts_at_initial_state"] is True and result["differing"] == lockstep["differing"]
+    assert result["start_stamp_s"] == REALTIME_EPOCH_NS / 1e9  # the old keys keep their meaning: stamps
+    assert result["first_difference_s"] == pytest.approx(REALTIME_EPOCH_NS / 1e9 + lockstep["first_difference_s"])
+    assert result["first_difference_after_start_s"] == lockstep["first_difference_s"]
+    assert cli.main(["bag", "replay-controller", str(realtime), "--params", str(params)]) == 1
+    out = capsys.readouterr().out
+    assert out.startswith(f"different: {lockstep['differing']} of 2000 commands") and "1797" not in out
+    assert f"first at t = {lockstep['first_difference_s']:.3f} s after the bag's first sample" in out
+
+
+def test_replay_controller_says_when_the_bag_cannot_show_the_controllers_start(recorded, tmp_path, capsys):
+    _, bag = recorded
+    params = tmp_path / "no_nn.yaml"
+    params.write_text("aofc_node:\n  ros__parameters:\n    use_nn: false\n")
+    partial = late_recorder(bag, tmp_path / "partial", from_s=0.0, internals_from_s=0.5)
+    assert cli.main(["bag", "replay-controller", str(partial), "--params", str(params)]) == 1
+    out = capsys.readouterr().out.strip()
+    assert out.startswith("different: ") and len(out.splitlines()) == 1
+    assert "whether it starts at the controller's initial state is unknown" in out
+    assert cli.main(["bag", "replay-controller", str(partial)]) == 0  # the commands are still the recorded ones
+
+
+def test_bag_commands_end_quietly_on_a_closed_stdout(recorded):
+    from test_cli import closed_pipe_run
+
+    _, bag = recorded
+    for args in (["info", str(bag)], ["info", str(bag), "--json"], ["replay-controller", str(bag)]):
+        assert closed_pipe_run([str(BIN / "rig"), "bag", *args]) == (141, ""), args

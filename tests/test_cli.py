@@ -1,5 +1,6 @@
 """`rig sim --headless` and `rig bench` as a user runs them."""
 import json
+import os
 import signal
 import subprocess
 import time
@@ -7,7 +8,7 @@ import time
 import pytest
 
 from aofc_rig import metrics
-from conftest import run_process
+from conftest import end_process, run_process
 
 pytestmark = pytest.mark.process
 
@@ -125,3 +126,36 @@ def test_graph_runs_stay_on_this_host_unless_asked(rig_exe, monkeypatch):
     assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ  # --network leaves the ROS default
     cli.reach(argparse.Namespace(network=False))
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+
+
+def test_sim_text_is_a_table_with_nested_rows_and_null_metrics_with_their_reason(rig_exe):
+    out = rig(rig_exe, "sim", "--mode", "lockstep", "--duration", "0.2")
+    assert out.returncode == 0, out.stderr
+    rows = out.stdout.splitlines()
+    assert "{" not in out.stdout and "nan" not in out.stdout
+    assert rows[rows.index("messages") + 1].split() == ["encoders", "200"]  # nested: indented rows under the key
+    ss_error = next(row for row in rows if row.startswith("ss_error"))
+    assert ss_error.split(None, 1)[1] == "null (run shorter than one reference period plus a half-period)"
+
+
+def closed_pipe_run(args, timeout=120):
+    """``args`` with stdout a pipe whose reader has gone (`rig ... | head` once head has exited)."""
+    read, write = os.pipe()
+    os.close(read)  # before the process starts: every write it makes fails
+    try:
+        with subprocess.Popen(args, stdout=write, stderr=subprocess.PIPE, text=True, start_new_session=True) as proc:
+            try:
+                _, err = proc.communicate(timeout=timeout)
+            finally:
+                end_process(proc, signal.SIGKILL, group=True)
+    finally:
+        os.close(write)
+    return proc.returncode, err
+
+
+@pytest.mark.parametrize("args", [["sim", "--headless", "--duration", "0.1", "--json"],
+                                  ["sim", "--headless", "--duration", "0.1"]])
+def test_a_closed_stdout_ends_rig_quietly_with_the_shells_sigpipe_status(rig_exe, args):
+    code, err = closed_pipe_run([rig_exe, *args])
+    assert (code, err) == (141, "")
+

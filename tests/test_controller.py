@@ -110,6 +110,22 @@ def test_a_k_s_that_destabilises_the_error_dynamics_is_refused():
         ctl.Controller(ControllerParams(k_zero=100.0))
 
 
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(c_pole=0.1786), r"lead compensator, c_zero \(0.1786\) below c_pole \(0.1786\)"),  # a bare gain
+    (dict(c_zero=5.0), "lead compensator"),                                                 # a lag
+    (dict(u_lim_hat=0.05), r"u_lim_hat \(0.05 V\) .* must exceed the amplifier's dead zone dead_zone_hat \(0.1 V\)"),
+    (dict(u_lim_hat=0.1), "must exceed the amplifier's dead zone"),
+    (dict(k_zero=0.0), "Hurwitz"),                                                          # an eigenvalue at 0
+])
+def test_a_design_the_paper_rules_out_is_refused(kwargs, words):
+    p = ControllerParams(**kwargs)  # each field is within its own range
+    with pytest.raises(ValueError, match=words):
+        design.check(p)
+    with pytest.raises(ValueError, match=words):
+        ctl.Controller(p)
+    design.check(ControllerParams(u_lim_hat=0.05, dead_zone_hat=0.0))  # no dead zone: any positive limit
+
+
 @pytest.mark.parametrize("switches", [{}, {"use_dc": False}, {"use_nn": False}, {"use_hedge": False},
                                       {"use_dc": False, "use_nn": False}])
 def test_the_batch_controller_equals_the_scalar_one(switches):

@@ -87,3 +87,33 @@ def test_a_run_that_lost_samples_is_compared_with_the_nominal_at_its_own_times()
     lossy = Trajectory(run.scenario, {c: v[kept] for c, v in run.data.items()})
     assert metrics.compute(lossy, nominal)["rms_vs_nominal"] == pytest.approx(0.1)
     assert metrics.compute(run, nominal)["rms_vs_nominal"] == pytest.approx(0.1)
+
+
+def test_every_metric_a_run_cannot_define_is_nan_and_says_why():
+    def reason(value):
+        assert math.isnan(value)
+        return value.reason
+    short = metrics.compute(synthetic(lambda t, yd: yd, duration=7.0), None)  # 1.4 periods: no steady window
+    assert reason(short["ss_error"]) == "run shorter than one reference period plus a half-period"
+    assert reason(short["rms_vs_nominal"]) == "no nominal run"
+    assert math.isfinite(metrics.compute(synthetic(lambda t, yd: yd, duration=7.5), None)["ss_error"])
+    sine = synthetic(lambda t, yd: yd, duration=8.0, ref=ReferenceParams(shape="sine"))
+    assert reason(metrics.ss_error(sine)) == "a sine reference has no steady state"
+    assert reason(metrics.overshoot_pct(sine)) == "no jump of the reference within the run"
+    late_step = synthetic(lambda t, yd: yd, duration=1.0, ref=ReferenceParams(shape="step", start=2.0))
+    assert reason(metrics.ss_error(late_step)) == "run ends before the step"
+    diverged = synthetic(lambda t, yd: np.where(t < 6.0, yd, np.nan))
+    values = metrics.compute(diverged, None)
+    assert values["finite"] is False and reason(values["rms_track"]) == "a signal of the run is not finite"
+    assert reason(metrics.rms(np.array([]))) == "no samples"
+
+
+def test_an_undefined_metric_keeps_its_reason_through_a_process_pool_and_is_null_in_json():
+    import json
+    import pickle
+
+    from aofc_rig import experiment
+
+    value = pickle.loads(pickle.dumps(metrics.Undefined("no nominal run")))
+    assert math.isnan(value) and value.reason == "no nominal run"
+    assert json.dumps(experiment.json_safe({"ss_error": value})) == '{"ss_error": null}'

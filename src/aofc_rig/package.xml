@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rig_common</exec_depend>
   <exec_depend>rig_bag</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>pendulum_sim</exec_depend>
   <exec_depend>aofc_controller</exec_depend>
   <exec_depend>reference_gen</exec_depend>

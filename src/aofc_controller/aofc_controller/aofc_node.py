@@ -43,11 +43,12 @@ class AofcNode(RigNode):
 
         self._command = messages.JointStateWriter(self, topics.COMMAND)
         self._internals = messages.JointStateWriter(self, topics.INTERNALS_TOPIC)
+        self.expect_readers(topics.COMMAND)
         if self.lockstep:
             on_sample, on_reference = self._on_sample_lockstep, self._on_reference_lockstep
         else:
             on_sample, on_reference = self._on_sample_realtime, self._on_reference_realtime
-        self.subscribe(topics.ENCODERS, on_sample)
+        self._samples = self.subscribe(topics.ENCODERS, on_sample)
         self.subscribe(topics.REFERENCE, on_reference)
 
     def sample_period_s(self) -> float:
@@ -93,6 +94,8 @@ class AofcNode(RigNode):
             self.get_logger().warning("non-finite sample or reference: holding the last command",
                                       throttle_duration_sec=1.0)
         self._publish(ns, out)
+        if self.counts["steps"] == 1:  # said once the answer is out
+            self.loop_closed(f"first sample on {self._samples.topic_name} answered")
         self._errors.append((out.e_1, out.teaching))
         self.note_handled()  # a sample and its reference: the controller's input is stale when steps stop
         return out

@@ -71,14 +71,34 @@ def error_dynamics(p: ControllerParams) -> tuple[np.ndarray, np.ndarray]:
     return a_bar, b_bar
 
 
-def lyapunov_p(p: ControllerParams) -> np.ndarray:
-    """P > 0 solving Āᵀ P + P Ā + Q = 0, eq. (28), with Q = q·I."""
-    a_bar, _ = error_dynamics(p)
-    eigenvalues = np.linalg.eigvals(a_bar)
+def check(p: ControllerParams) -> None:
+    """ValueError naming the first rule of the design that ``p`` breaks, rules the paper implies
+    across parameters (each field's own range is ControllerParams's):
+
+    - C(s) = K1 (s + b1)/(s + a1) of (4) is a lead compensator (Section V): its zero b1 below
+      its pole a1. With b1 = a1 they cancel and C(s) is a bare gain; with b1 > a1 it is a lag.
+    - u_lim_hat, the saturation level of ĝ(u) in the hedge u_h = u − ĝ(u) of (13) (Section
+      III-B), estimates the amplifier's u_lim, which lies above its dead zone u_d (Fig. 8): at
+      or below u_d (dead_zone_hat), every command that moves the motor at all is taken as
+      saturated and hedged out of the model.
+    - Ā of (27) is Hurwitz: the premise of (28), whose P > 0 shapes the teaching signal of (32).
+    """
+    if not p.c_zero < p.c_pole:
+        raise ValueError(f"ControllerParams: C(s) of (4) must be a lead compensator, c_zero ({p.c_zero:g}) "
+                         f"below c_pole ({p.c_pole:g})")
+    if not p.u_lim_hat > p.dead_zone_hat:
+        raise ValueError(f"ControllerParams: u_lim_hat ({p.u_lim_hat:g} V) of the hedge estimate g_hat(u) must "
+                         f"exceed the amplifier's dead zone dead_zone_hat ({p.dead_zone_hat:g} V)")
+    eigenvalues = np.linalg.eigvals(error_dynamics(p)[0])
     if np.any(eigenvalues.real >= 0.0):
         listed = ", ".join(f"{e:.4g}" for e in eigenvalues)
         raise ValueError(f"ControllerParams: Ā of (27) is not Hurwitz (eigenvalues {listed}); "
                          "check k_gain, k_zero, k_pole against the plant model")
+
+
+def lyapunov_p(p: ControllerParams) -> np.ndarray:
+    """P > 0 solving Āᵀ P + P Ā + Q = 0, eq. (28), with Q = q·I (for ``p`` that passes :func:`check`)."""
+    a_bar, _ = error_dynamics(p)
     return solve_continuous_lyapunov(a_bar.T, -p.lyapunov_q * np.eye(a_bar.shape[0]))
 
 
@@ -106,6 +126,8 @@ class Design:
 
     @classmethod
     def from_params(cls, p: ControllerParams) -> "Design":
+        """ValueError if ``p`` breaks a rule of :func:`check`."""
+        check(p)
         _, b_bar = error_dynamics(p)
         return cls(
             lead_c=lead(p.c_gain, p.c_zero, p.c_pole).discretize(p.dt, p.discretization),

@@ -36,6 +36,9 @@ class ControllerParams:
           (31) are always discretized by ZOH: their inputs are held over the period, so ZOH is
           exact for them, and it leaves them without feedthrough, hence no algebraic loop.
 
+    Rules across fields that the paper implies (a lead C(s), u_lim_hat above the dead zone, a
+    Hurwitz Ā of (27)) are aofc_controller.design.check, applied whenever a design is made.
+
     Switches (ablations of Fig. 13 and 14): with use_dc off, K(s) still runs: its state is part
     of the NN teaching signal Ê of (32).
     """
@@ -53,6 +56,9 @@ class ControllerParams:
     k_pole: float = param(32.0, "pole p of K(s)", "1/s", gt=0.0)
     u_lim_hat: float = param(1.2, "saturation level u_lim_hat of the hedge estimate g_hat(u), Section III-B "
                              "(= u_lim)", "V", gt=0.0)
+    dead_zone_hat: float = param(0.1, "the amplifier's dead-zone half-width u_d as the controller takes it (Fig. 8: "
+                                 "0.1); g_hat(u) leaves the dead zone out (Section V): only u_lim_hat must exceed it",
+                                 "V", ge=0.0)
     observer_pole_re: float = param(-82.12, "real part of the error-observer poles, eigenvalues of A_m - L c_m^T "
                                     "of (31)", "1/s", lt=0.0)
     observer_pole_im: float = param(82.12, "imaginary part of the error-observer poles (0: a double real pole)",

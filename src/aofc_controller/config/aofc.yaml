@@ -15,6 +15,7 @@ aofc_node:
     k_zero: 0.18  # zero z of K(s) [1/s]; >= 0
     k_pole: 32.0  # pole p of K(s) [1/s]; > 0
     u_lim_hat: 1.2  # saturation level u_lim_hat of the hedge estimate g_hat(u), Section III-B (= u_lim) [V]; > 0
+    dead_zone_hat: 0.1  # the amplifier's dead-zone half-width u_d as the controller takes it (Fig. 8: 0.1); g_hat(u) leaves the dead zone out (Section V): only u_lim_hat must exceed it [V]; >= 0
     observer_pole_re: -82.12  # real part of the error-observer poles, eigenvalues of A_m - L c_m^T of (31) [1/s]; < 0
     observer_pole_im: 82.12  # imaginary part of the error-observer poles (0: a double real pole) [1/s]
     n_hidden: 20  # hidden neurons of the single-hidden-layer NN (23); sets the controller's structure or initial state: fixed once running; >= 1 and <= 1000, read-only
@@ -32,9 +33,13 @@ aofc_node:
     use_dc: true  # add u_dc, the RIC output (off: Fig. 13b)
     use_nn: true  # add u_nn and adapt the NN (off: Fig. 13a)
     use_hedge: true  # feed u_h = u - g_hat(u) into the model (13) (off: Fig. 14a)
+    # rig_common.peers.StartupOptions
+    startup_timeout_s: 60.0  # wall time for the loop to close (the first sample handled) before the node fails naming the missing peer (0: wait for ever) [s]; >= 0
     # rig_common.node.SchedulingOptions
     rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only
     gc_freeze: true  # freeze the start-up objects out of the cyclic GC; read-only
+    # rig_common.params_file.ParamsFileOptions
+    strict: false  # a params-file key that this node does not declare, or a node key that names no rig node, is an error (exit 2) instead of a warning; read-only
     # rig_common.health.HealthThresholds
     diagnostics.period_warn_us: 1500.0  # realtime: WARN when the p99 interval between samples exceeds this [us]; > 0
     diagnostics.period_error_us: 5000.0  # realtime: ERROR when the p99 interval between samples exceeds this [us]; > 0

@@ -42,6 +42,58 @@ class _OneLineErrors(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _operator_commands(sub, reach: argparse.ArgumentParser) -> None:
+    """`rig topic`, `rig node`, `rig param` and `rig diag`: a running graph from a terminal, as
+    their ros2cli namesakes (aofc_rig.operate)."""
+    terminal = argparse.ArgumentParser(add_help=False, parents=[reach])
+    terminal.add_argument("--spin-time", type=_positive_seconds, default=3.0, metavar="S",
+                          help="seconds a listing (and `diag`) spends discovering the graph (default 3)")
+    terminal.add_argument("--timeout", type=_positive_seconds, default=5.0, metavar="S",
+                          help="seconds to wait for a named node or topic to be discovered, or to answer "
+                               "(default 5)")
+
+    def verbs(name: str, text: str) -> argparse._SubParsersAction:
+        return sub.add_parser(name, help=text).add_subparsers(dest="verb", required=True,
+                                                              parser_class=_OneLineErrors)
+
+    topic = verbs("topic", "list, measure and print the graph's topics")
+    listing = topic.add_parser("list", parents=[terminal], help="every topic of the graph")
+    listing.add_argument("-t", "--show-types", action="store_true", help="also the message type")
+    hz = topic.add_parser("hz", parents=[terminal], help="a topic's rate, every second, until Ctrl-C")
+    hz.add_argument("topic", metavar="TOPIC")
+    hz.add_argument("--window", "-w", type=_positive_int, default=10000, metavar="N",
+                    help="messages the statistics are taken over (default 10000)")
+    hz.add_argument("--duration", type=_positive_seconds, default=None, metavar="S", help="stop after S seconds")
+    echo = topic.add_parser("echo", parents=[terminal], help="print a topic's messages as YAML")
+    echo.add_argument("topic", metavar="TOPIC")
+    echo.add_argument("--once", action="store_true", help="print one message and exit")
+    echo.add_argument("--field", default=None, metavar="NAME", help="print only this field (dotted: header.stamp)")
+
+    node = verbs("node", "list the graph's nodes and what each offers")
+    node.add_parser("list", parents=[terminal], help="every node of the graph")
+    info = node.add_parser("info", parents=[terminal], help="a node's publishers, subscribers and services")
+    info.add_argument("node", metavar="NODE")
+
+    param = verbs("param", "list, get, set and dump a running node's parameters")
+    plist = param.add_parser("list", parents=[terminal], help="the parameters of one node or of every node")
+    plist.add_argument("node", nargs="?", default=None, metavar="NODE")
+    get = param.add_parser("get", parents=[terminal], help="one parameter's value")
+    get.add_argument("node", metavar="NODE")
+    get.add_argument("name", metavar="NAME")
+    put = param.add_parser("set", parents=[terminal], help="change a parameter (the node may refuse, with a reason)")
+    put.add_argument("node", metavar="NODE")
+    put.add_argument("name", metavar="NAME")
+    put.add_argument("value", metavar="VALUE", help="YAML: 1 is an integer (taken as 1.0 for a float), true a bool")
+    dump = param.add_parser("dump", parents=[terminal], help="every parameter, as a params file the node loads")
+    dump.add_argument("node", metavar="NODE")
+    dump.add_argument("--output", type=Path, default=None, metavar="FILE", help="write it here (default: stdout)")
+
+    diag = sub.add_parser("diag", parents=[terminal],
+                          help="every node's level, rate, latency p99, misses and message, refreshed each second")
+    diag.add_argument("--once", action="store_true",
+                      help="print the table once and exit: 0 if every node is OK, 1 otherwise")
+
+
 def parser() -> argparse.ArgumentParser:
     parser = _OneLineErrors(prog="rig", description=(
         "Emulated ECP 205 torsional pendulum running the augmented adaptive output-feedback "
@@ -123,8 +175,11 @@ def parser() -> argparse.ArgumentParser:
                                 help="run a fresh controller on a bag's samples and compare its commands")
     replay.add_argument("bag", type=Path, metavar="BAG")
     replay.add_argument("--params", type=Path, default=None, metavar="FILE",
-                        help="aofc_node parameter file (default: the controller's defaults)")
+                        help="aofc_node parameter file (default: the controller's parameters recorded in the bag, "
+                             "else its defaults)")
     replay.add_argument("--json", action="store_true", help="print the comparison as JSON")
+
+    _operator_commands(sub, reach)
 
     config = sub.add_parser("config", help="write every node's config/*.yaml from its parameter declarations")
     config.add_argument("--check", action="store_true",

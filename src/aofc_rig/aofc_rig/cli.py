@@ -56,8 +56,7 @@ def _sim(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(experiment.json_safe(report)))
     else:
-        for key, value in report.items():
-            print(f"{key:18s} {value:.6g}" if isinstance(value, float) else f"{key:18s} {value}")
+        print(experiment.text(report))
     if args.plot is not None:
         from . import plots
 
@@ -111,16 +110,12 @@ def _bag(args: argparse.Namespace) -> int:
     elif args.bag_command == "replay-controller":
         from . import replay
 
-        result = replay.replay(args.bag, replay.params_from_file(args.params))
-        if args.json:
-            print(json.dumps(result))
-        elif result["identical"]:
-            print(f"identical: {result['compared']} commands")
-        else:
-            print(f"different: {result['differing']} of {result['compared']} commands; max |du| "
-                  f"{result['max_abs_du']:.6g} V, rms {result['rms_du']:.6g} V, first at t = "
-                  f"{result['first_difference_s']} s")
-        return 0 if result["identical"] else 1
+        result = replay.replay(args.bag, replay.replay_params(args.bag, args.params))
+        code = replay.exit_status(result)
+        if not args.json and code == EXIT_USAGE:
+            raise reader.BagError(f"{args.bag}: {replay.text(result)}")
+        print(json.dumps(result) if args.json else replay.text(result))
+        return code
     return 0
 
 
@@ -145,16 +140,23 @@ def _config(args: argparse.Namespace) -> int:
     return configs.command(args.check)
 
 
+def _operate(args: argparse.Namespace) -> int:
+    from . import operate_cli
+
+    return operate_cli.run(args)
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(argv: list[str] | None = None) -> int:
+def _command(argv: list[str] | None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)  # clean up nodes and processes as on Ctrl-C
     args = parser().parse_args(argv)
     try:
         return {"sim": _sim, "paper": _paper, "sweep": _sweep, "bench": _bench, "bag": _bag,
-                "config": _config}[args.command](args)
+                "config": _config, "topic": _operate, "node": _operate, "param": _operate,
+                "diag": _operate}[args.command](args)
     except ValueError as error:
         print(f"rig: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -164,6 +166,23 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)
         return 130
+
+
+EXIT_CLOSED_PIPE = 128 + signal.SIGPIPE
+"""What a shell reports for a writer killed by SIGPIPE (`rig ... | head`)."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one `rig` subcommand; its exit status. A reader that closes stdout early ends it
+    quietly with EXIT_CLOSED_PIPE (the recipe of Python's signal module documentation)."""
+    try:
+        try:
+            return _command(argv)
+        finally:
+            sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing more to flush at exit
+        return EXIT_CLOSED_PIPE
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ def render(node_name: str, node_class) -> str:
         lines.append(f"    # {group.cls.__module__}.{group.cls.__name__}")
         default = group.cls()
         for name, spec in schema.fields(group.cls):
-            rules = ", ".join(r for r in (spec.bounds_text(), "read-only" if spec.read_only else "") if r)
+            rules = spec.rules_text()
             comment = spec.text() + (f"; {rules}" if rules else "")
             lines.append(f"    {group.prefix}{name}: {_scalar(getattr(default, name))}  # {comment}")
     return "\n".join(lines) + "\n"

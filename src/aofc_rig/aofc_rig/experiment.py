@@ -51,3 +51,30 @@ def json_safe(report):
     if isinstance(report, list):
         return [json_safe(v) for v in report]
     return None if isinstance(report, float) and not math.isfinite(report) else report
+
+
+def text(report: dict[str, object]) -> str:
+    """The report as a two-column table, a nested dict as indented rows under its key; a number
+    the run cannot define is null, with the metric's reason when it has one (metrics.Undefined)."""
+    rows = _rows(report, "")
+    width = max(len(name) for name, _ in rows)
+    return "\n".join(f"{name:{width}s}  {cell}".rstrip() for name, cell in rows)
+
+
+def _rows(report: dict[str, object], indent: str) -> list[tuple[str, str]]:
+    rows = []
+    for key, value in report.items():
+        if isinstance(value, dict) and value:
+            rows += [(indent + key, ""), *_rows(value, indent + "  ")]
+        else:
+            rows.append((indent + key, _cell(value)))
+    return rows
+
+
+def _cell(value: object) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        reason = getattr(value, "reason", None)
+        return "null" if reason is None else f"null ({reason})"
+    if isinstance(value, dict):
+        return "-"
+    return f"{value:.6g}" if isinstance(value, float) else str(value)

@@ -1,7 +1,7 @@
 """The metrics every run reports, one definition each (README, "Metrics").
 
 A metric that the run cannot define (a steady state of a sine, a window past the end of a
-short run) is NaN, written as null in JSON.
+short run) is NaN, written as null in JSON: an :class:`Undefined`, which says why.
 """
 from __future__ import annotations
 
@@ -17,8 +17,22 @@ STEADY_FRACTION = 0.1
 """The last 10% of each half-period counts as steady state."""
 
 
+class Undefined(float):
+    """NaN, for a metric the run cannot define, with the reason (what `rig sim` prints after null)."""
+
+    reason: str
+
+    def __new__(cls, reason: str) -> "Undefined":
+        value = super().__new__(cls, math.nan)
+        value.reason = reason
+        return value
+
+    def __reduce__(self):  # through a process pool (rig sweep) with its reason
+        return Undefined, (self.reason,)
+
+
 def rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else math.nan
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else Undefined("no samples")
 
 
 def _edges(traj: Trajectory) -> list[tuple[float, float]]:
@@ -40,6 +54,8 @@ def ss_error(traj: Trajectory) -> float:
     square wave (of the run, for a step); NaN for the other shapes or a run too short."""
     t, err = traj["t"], np.abs(traj["y_d"] - traj["y"])
     ref = traj.scenario.reference
+    if ref.shape not in ("square", "step"):
+        return Undefined(f"a {ref.shape} reference has no steady state")
     stretches = _edges(traj)
     if ref.shape == "square":
         h = ref.half_period
@@ -47,7 +63,10 @@ def ss_error(traj: Trajectory) -> float:
                      if a >= ref.start + 2.0 * h - 1e-9 and b >= a + h - 1e-9]
     masks = [(t >= b - STEADY_FRACTION * (b - a) - 1e-9) & (t < b - 1e-9) for a, b in stretches]
     values = [float(np.mean(err[m])) for m in masks if m.any()]
-    return float(np.mean(values)) if values else math.nan
+    if not values:
+        return Undefined("run shorter than one reference period plus a half-period" if ref.shape == "square"
+                         else "run ends before the step")
+    return float(np.mean(values))
 
 
 def overshoot_pct(traj: Trajectory) -> float:
@@ -69,7 +88,7 @@ def overshoot_pct(traj: Trajectory) -> float:
             continue
         excursion = np.max((y[m] - target) * math.copysign(1.0, jump))
         values.append(100.0 * max(0.0, float(excursion)) / abs(jump))
-    return float(np.mean(values)) if values else math.nan
+    return float(np.mean(values)) if values else Undefined("no jump of the reference within the run")
 
 
 def _at(t: np.ndarray, nominal: Trajectory) -> np.ndarray:
@@ -83,9 +102,9 @@ def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | b
     y, u = traj["y"], traj["u"]
     act = traj.scenario.actuator
     finite = bool(all(np.all(np.isfinite(traj[c])) for c in COLUMNS))
-    return {
+    values = {
         "rms_track": rms(traj["y_d"] - y),
-        "rms_vs_nominal": rms(y - _at(traj["t"], nominal)) if nominal is not None else math.nan,
+        "rms_vs_nominal": rms(y - _at(traj["t"], nominal)) if nominal is not None else Undefined("no nominal run"),
         "rms_model": rms(traj["y_m"] - y),
         "ss_error": ss_error(traj),
         "overshoot_pct": overshoot_pct(traj),
@@ -96,3 +115,10 @@ def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | b
         "max_abs_u": float(np.max(np.abs(u))),
         "finite": finite,
     }
+    return {key: Undefined("a signal of the run is not finite") if _unexplained(value) else value
+            for key, value in values.items()}
+
+
+def _unexplained(value: object) -> bool:
+    """A NaN or infinity from the signals themselves, not a metric the run cannot define."""
+    return isinstance(value, float) and not math.isfinite(value) and not isinstance(value, Undefined)

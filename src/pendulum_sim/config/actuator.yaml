@@ -14,9 +14,13 @@ actuator_node:
     dt: 0.001  # period between samples (for the rate limit) [s]; >= 1e-05 and <= 1, read-only
     # pendulum_sim.actuator_node.WatchdogOptions
     timeout_ms: 20.0  # watchdog: command timeout before the output drops to 0 V [ms]; >= 1 and <= 10000
+    # rig_common.peers.StartupOptions
+    startup_timeout_s: 60.0  # wall time for the loop to close (the first sample handled) before the node fails naming the missing peer (0: wait for ever) [s]; >= 0
     # rig_common.node.SchedulingOptions
     rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only
     gc_freeze: true  # freeze the start-up objects out of the cyclic GC; read-only
+    # rig_common.params_file.ParamsFileOptions
+    strict: false  # a params-file key that this node does not declare, or a node key that names no rig node, is an error (exit 2) instead of a warning; read-only
     # rig_common.health.HealthThresholds
     diagnostics.period_warn_us: 1500.0  # realtime: WARN when the p99 interval between samples exceeds this [us]; > 0
     diagnostics.period_error_us: 5000.0  # realtime: ERROR when the p99 interval between samples exceeds this [us]; > 0

@@ -11,6 +11,8 @@ fault_node:
     # rig_common.node.SchedulingOptions
     rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only
     gc_freeze: true  # freeze the start-up objects out of the cyclic GC; read-only
+    # rig_common.params_file.ParamsFileOptions
+    strict: false  # a params-file key that this node does not declare, or a node key that names no rig node, is an error (exit 2) instead of a warning; read-only
     # rig_common.health.HealthThresholds
     diagnostics.period_warn_us: 1500.0  # realtime: WARN when the p99 interval between samples exceeds this [us]; > 0
     diagnostics.period_error_us: 5000.0  # realtime: ERROR when the p99 interval between samples exceeds this [us]; > 0

@@ -17,6 +17,7 @@ from rig_common import messages, topics
 from rig_common.health import ERROR, OK, WARN, Watchdog
 from rig_common.lockstep import Ready, Receiver, Repeat
 from rig_common.node import Group, ModeOptions, RigNode, Status
+from rig_common.peers import ended_upstream
 from rig_common.runtime import main as node_main, steady_clock
 from rig_common.schema import param, parameter_set
 
@@ -45,8 +46,9 @@ class ActuatorNode(RigNode):
         self.counts.update(commands=0, non_finite=0)
 
         self._applied = messages.JointStateWriter(self, topics.APPLIED)
+        self.expect_readers(topics.APPLIED)
         on_command = self._on_command_lockstep if self.lockstep else self._on_command_realtime
-        self.subscribe(topics.COMMAND, on_command)
+        self._commands = self.subscribe(topics.COMMAND, on_command)
         if not self.lockstep:
             self.create_timer(self.params(WatchdogOptions).timeout_ms / 4000.0, self._check_watchdog,
                               clock=steady_clock())
@@ -73,6 +75,8 @@ class ActuatorNode(RigNode):
                                     f"({self.counts['non_finite']} so far)", throttle_duration_sec=1.0)
         self._applied.publish(ns, [out.applied])
         self.note_handled()
+        if self.counts["commands"] == 1:  # said once the answer is out
+            self.loop_closed(f"first command on {self._commands.topic_name} answered")
         return out.applied
 
     def _on_command_lockstep(self, ns: int, u: tuple[float]) -> None:
@@ -94,8 +98,14 @@ class ActuatorNode(RigNode):
     def _check_watchdog(self) -> None:
         now = time.monotonic_ns()
         if self._watchdog.check(now):
-            self.get_logger().error(f"watchdog: no command for {(now - self._watchdog.last_fed) / 1e6:.0f} ms "
-                                    f"(timeout {self.params(WatchdogOptions).timeout_ms:g} ms): output 0 V")
+            silent = f"no command for {(now - self._watchdog.last_fed) / 1e6:.0f} ms"
+            ended = ended_upstream(self, self._commands.topic_name)  # a clean stop upstream is no fault
+            if ended is not None:
+                self.get_logger().info(f"watchdog: {silent}, output 0 V: the loop ended upstream ({ended} has "
+                                       "no publisher left)")
+            else:
+                self.get_logger().error(f"watchdog: {silent} (timeout {self.params(WatchdogOptions).timeout_ms:g} "
+                                        "ms): output 0 V")
             self.diagnostics.publish()
         if self._watchdog.tripped:
             self._applied.publish(self.get_clock().now().nanoseconds, [0.0])

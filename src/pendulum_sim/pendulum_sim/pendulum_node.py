@@ -77,10 +77,12 @@ class PendulumNode(RigNode):
 
         self._encoders = messages.JointStateWriter(self, topics.ENCODERS)
         self._truth = messages.JointStateWriter(self, topics.GROUND_TRUTH_TOPIC)
+        self.expect_readers(topics.ENCODERS)
         on_applied = self._on_applied_lockstep if self.lockstep else self._on_applied_realtime
         self._applied_sub = self.subscribe(topics.APPLIED, on_applied)
         if self.lockstep:
             self._clock_pub = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.qos)
+            self.expect_readers(topics.CLOCK)
             self.create_timer(min(0.01, run.resend_period_s / 2), self._lockstep_tick, clock=steady_clock())
         else:
             self.create_timer(plant.dt, self._realtime_tick)
@@ -137,10 +139,7 @@ class PendulumNode(RigNode):
         if not self._started:
             self._started = self._graph_is_up()
             if self._started:
-                self._send()
-            else:
-                self.get_logger().info("lockstep: waiting for the graph (controller, actuator, reference) to come up",
-                                       throttle_duration_sec=5.0)
+                self._send()  # until the loop closes, self.peers names what it waits for
             return
         due = self._sender.due(time.monotonic_ns())
         if due is Due.TIMEOUT:
@@ -156,12 +155,17 @@ class PendulumNode(RigNode):
         self.health.note_input(time.monotonic_ns())
         if self.finished() or not self._sender.answer(ns):
             return  # a repeated answer to a sample already answered
-        self.counts["applied"] += 1
+        self._count_applied()
         self.rig.step(g[0])
         if self.finished():
             self.finish()
         else:
             self._send()
+
+    def _count_applied(self) -> None:
+        self.counts["applied"] += 1
+        if self.counts["applied"] == 1:
+            self.loop_closed(f"first applied voltage received on {self._applied_sub.topic_name}")
 
     # -- realtime
     def _on_applied_realtime(self, ns: int, g: tuple[float]) -> None:
@@ -171,7 +175,7 @@ class PendulumNode(RigNode):
         self.health.note_input(now)
         self.rig.apply_at(self._plant_time(now), g[0])  # the DAC outputs a value when it is written
         self._applied_at = now
-        self.counts["applied"] += 1
+        self._count_applied()
         latency = self.answer_times.answer(ns, now)
         if latency is not None:
             self.health.note_latency(latency)

@@ -18,6 +18,7 @@ from rosgraph_msgs.msg import Clock
 
 from rig_common import cdr, messages, topics
 from rig_common.node import Group, ModeOptions, RigNode
+from rig_common.peers import PUBLISHER
 from rig_common.runtime import main as node_main
 from rig_common.schema import param, parameter_set
 
@@ -41,6 +42,7 @@ class ReferenceNode(RigNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("reference_node", **kwargs)
         self._pub = messages.JointStateWriter(self, topics.REFERENCE)
+        self.expect_readers(topics.REFERENCE)
         self._t0_ns: int | None = None
         self._published_at: int | None = None
         """Realtime: monotonic time [ns] of the latest message, for the skipped-sample check."""
@@ -50,6 +52,7 @@ class ReferenceNode(RigNode):
         """Lockstep: the stamp [ns] last sent ahead of its tick."""
         if self.lockstep:
             self.create_subscription(Clock, topics.CLOCK.name, self._on_clock, topics.CLOCK.qos, raw=True)
+            self.peers.expect(topics.CLOCK, PUBLISHER)
         else:
             self.create_timer(self.sample_period_s(), self._on_timer)
 
@@ -62,6 +65,8 @@ class ReferenceNode(RigNode):
             self.health.note_miss()
         self._published_at = now
         self.health.note_sample(now)
+        if self.health.counts["samples"] == 1:
+            self.loop_closed(f"first reference sent on {self.resolve_topic_name(topics.REFERENCE.name)}")
 
     def _on_clock(self, raw: bytes) -> None:
         ns = cdr.read_clock(raw)

@@ -26,6 +26,19 @@ class TopicSummary:
     count: int
     qos_profiles: list
     type_hash: str
+    first_ns: int | None = None
+    """Log time of the topic's first message [ns] (None unless :func:`read_info` verified the bag)."""
+    last_ns: int | None = None
+    """Log time of its last message [ns] (likewise)."""
+
+    @property
+    def rate_hz(self) -> float | None:
+        """Messages per second over the topic's own span, (count − 1) / (last − first log time): a
+        topic that starts late or stops early is not diluted by the bag's span. None for fewer than
+        two messages, a zero span or an unverified bag."""
+        if self.first_ns is None or self.last_ns is None or self.count < 2 or self.last_ns <= self.first_ns:
+            return None
+        return (self.count - 1) / ((self.last_ns - self.first_ns) / 1e9)
 
 
 @dataclass(frozen=True)
@@ -76,7 +89,7 @@ def _check_header(mcap: Path) -> None:
 def read_info(path: Path, verify: bool = True) -> BagInfo:
     """The bag's topics, counts and time span, from the MCAP summary; BagError if it is not a
     complete ros2 MCAP bag. ``verify`` also reads every chunk once, so that its CRC catches
-    damage before anything acts on the bag."""
+    damage before anything acts on the bag, and notes each topic's first and last log time."""
     path = Path(path)
     mcap = _mcap_path(path)
     if not mcap.is_file():
@@ -87,9 +100,11 @@ def read_info(path: Path, verify: bool = True) -> BagInfo:
             reader = make_reader(f, validate_crcs=True)
             header = reader.get_header()
             summary = reader.get_summary()
+            spans: dict[int, tuple[int, int]] = {}
             if verify and header.profile == "ros2" and summary is not None:
-                for _ in reader.iter_messages():
-                    pass
+                for _, channel, message in reader.iter_messages():
+                    first, last = spans.get(channel.id, (message.log_time, message.log_time))
+                    spans[channel.id] = (min(first, message.log_time), max(last, message.log_time))
     except Exception as error:  # a damaged file can fail the parser anywhere
         raise BagError(f"{mcap}: damaged MCAP ({type(error).__name__}); try `rig bag recover`") from None
     if header.profile != "ros2":
@@ -107,7 +122,7 @@ def read_info(path: Path, verify: bool = True) -> BagInfo:
             raise BagError(f"{mcap}: channel {channel.topic} has unreadable offered_qos_profiles") from None
         topics.append(TopicSummary(channel.topic, schema.name,
                                    summary.statistics.channel_message_counts.get(channel.id, 0), qos,
-                                   channel.metadata.get("topic_type_hash", "")))
+                                   channel.metadata.get("topic_type_hash", ""), *spans.get(channel.id, (None, None))))
     stats = summary.statistics
     return BagInfo(path, mcap, stats.message_start_time, stats.message_end_time, topics)
 

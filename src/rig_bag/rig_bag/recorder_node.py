@@ -20,9 +20,12 @@ from rig_common.runtime import main as node_main, steady_clock
 from rig_common.schema import param, parameter_set
 
 from .bag import BagError, BagWriter, TopicInfo
+from .parameter_log import ParameterSnapshots
 
 RECORDED = topics.ALL
 """Every topic of the rig; the first field of each type is a builtin_interfaces/Time stamp."""
+SNAPSHOT_PERIOD_S = 1.0
+"""Wall time between two looks for nodes whose parameters the bag does not hold yet."""
 _STAMP = struct.Struct("<iI")
 
 
@@ -71,8 +74,10 @@ class RecorderNode(RigNode):
             raise ParameterError(f"bag: {error}") from None
         self._closed = False
         for topic, info in zip(chosen, infos, strict=True):
-            self.create_subscription(topic.msg_type, topic.name, self._writer(info.name), topics.RECORDER_QOS,
-                                     raw=True)
+            record = self._writer(info.name)
+            if topic is topics.PARAMETER_EVENTS:
+                record = self._parameter_recorder(record)
+            self.create_subscription(topic.msg_type, topic.name, record, topics.RECORDER_QOS, raw=True)
         self.create_timer(self._options.flush_period_s, self._bag.flush, clock=steady_clock())
 
     def status(self, now: int) -> Status:
@@ -87,6 +92,16 @@ class RecorderNode(RigNode):
         def record(data: bytes) -> None:
             write(name, data, now(), source_time_ns(data))
         return record
+
+    def _parameter_recorder(self, record):
+        """Record /parameter_events, and ask the nodes that declared nothing while we listened."""
+        snapshots = ParameterSnapshots(self, record)
+        self.create_timer(SNAPSHOT_PERIOD_S, snapshots.poll, clock=steady_clock())
+
+        def record_event(data: bytes) -> None:
+            record(data)
+            snapshots.note_event(data)
+        return record_event
 
     def recorded(self) -> dict[str, int]:
         """Messages written so far, per topic."""

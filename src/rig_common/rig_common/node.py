@@ -12,13 +12,16 @@ import time
 from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
+import rclpy.logging
 from rclpy.node import Node
 from rclpy.task import Future
 
 from . import messages, topics
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
-from .parameters import DataclassParameters
+from .parameters import DataclassParameters, accept_integers_for_doubles
+from .params_file import ParamsFileOptions
+from .peers import PUBLISHER, SUBSCRIBER, PeerWatch, StartupOptions
 from .runtime import freeze_start_up_objects, use_realtime_priority
 from .schema import param, parameter_set
 
@@ -74,7 +77,9 @@ class RigNode(Node):
 
     @classmethod
     def parameter_groups(cls) -> tuple[Group, ...]:
-        return (*cls.PARAMETERS, Group(SchedulingOptions), Group(HealthThresholds, "diagnostics."))
+        loop = (Group(StartupOptions),) if any(g.cls is ModeOptions for g in cls.PARAMETERS) else ()
+        return (*cls.PARAMETERS, *loop, Group(SchedulingOptions), Group(ParamsFileOptions),
+                Group(HealthThresholds, "diagnostics."))
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
@@ -83,11 +88,15 @@ class RigNode(Node):
         self.done = Future()
         """Completes when the node's run is over (True) or has failed (False)."""
         self.error: str | None = None
+        accept_integers_for_doubles(self)
         self._groups = {g.cls: DataclassParameters(self, g.cls(), g.prefix, check=self.check_parameters,
                                                    on_change=self._changed) for g in self.parameter_groups()}
         self.health = Health(round(self.sample_period_s() * 1e9), self.params(HealthThresholds),
                              realtime=ModeOptions in self._groups and not self.lockstep)
         """Deadlines are judged for the loop's nodes in realtime only."""
+        self.peers = (PeerWatch(self, self.lockstep, self.params(StartupOptions).startup_timeout_s, self.finish)
+                      if StartupOptions in self._groups else None)
+        """The loop's nodes: what they need to close their loop, and mixed modes (rig_common.peers)."""
         role, hardware_id = self.DIAGNOSTIC
         self.diagnostics = Diagnostics(self, f"{name}: {role}", hardware_id, self.health, self._status)
 
@@ -113,6 +122,8 @@ class RigNode(Node):
     def _changed(self, value: Any) -> None:
         if isinstance(value, HealthThresholds):
             self.health.thresholds = value
+        elif isinstance(value, StartupOptions):
+            self.peers.timeout_s = value.startup_timeout_s
         self.parameters_changed(value)
 
     def settle_process(self) -> None:
@@ -132,7 +143,11 @@ class RigNode(Node):
 
     def subscribe(self, topic: topics.Topic, callback):
         """Read one of the loop's topics: every sample in lockstep, the newest only in realtime
-        (topics.NEWEST_QOS); a malformed message is refused (:meth:`reject`)."""
+        (topics.NEWEST_QOS); a malformed message is refused (:meth:`reject`), and so is one stamped
+        in the other mode (rig_common.peers); the loop needs a publisher of ``topic``."""
+        if self.peers is not None:
+            self.peers.expect(topic, PUBLISHER)
+            callback = self.peers.checked(topic, callback)
         return messages.subscribe(self, topic, callback, self.reject,
                                   topic.qos if self.lockstep else topics.NEWEST_QOS)
 
@@ -142,17 +157,43 @@ class RigNode(Node):
         self.health.note_input(now)
         self.health.note_sample(now)
 
+    def expect_readers(self, topic: topics.Topic) -> None:
+        """The loop needs a subscriber of ``topic``, which this node writes."""
+        self.peers.expect(topic, SUBSCRIBER)
+
+    def loop_closed(self, what: str) -> None:
+        """The node's loop closed: ``what`` happened first (one INFO line)."""
+        self.peers.close(what)
+
     # -- the end of a run
+    def summary(self) -> str:
+        """The run in one line: samples, deadline misses, rejected inputs and the node's own counts."""
+        health = self.health.counts
+        own = ", ".join(f"{k} {v}" for k, v in self.counts.items() if k not in ("samples", "rejected", "malformed"))
+        return (f"samples {health['samples']}, deadline misses {health['deadline_misses']}, rejected inputs "
+                f"{health['rejected']} (malformed {self.counts['malformed']})" + (f", {own}" if own else ""))
+
     def finish(self, error: str | None = None) -> None:
-        """End the run: complete ``done`` (False with ``error``, logged)."""
+        """End the run: complete ``done`` (False with ``error``, logged after the summary)."""
         if self.done.done():
             return
+        if self.peers is not None:
+            self.peers.flush()
+        self.get_logger().info(("failed: " if error is not None else "finished: ") + self.summary())
         if error is not None:
             self.error = error
             self.get_logger().error(error)
-        else:
-            self.get_logger().info("finished: " + ", ".join(f"{k} {v}" for k, v in self.counts.items()))
         self.done.set_result(error is None)
+
+    def stopped(self) -> None:
+        """Stopped from outside (Ctrl-C, SIGTERM) before its run was over: the summary. Logged as
+        ``<node>.stop``: the node's own logger would also try /rosout, whose context is shut down
+        by then ("Failed to publish log message to rosout")."""
+        if not self.done.done():
+            logger = rclpy.logging.get_logger(f"{self.get_logger().name}.stop")
+            if self.peers is not None:
+                self.peers.flush(logger)
+            logger.info("stopped: " + self.summary())
 
     def exit_code(self) -> int:
         return 0 if self.error is None else 1
@@ -164,4 +205,7 @@ class RigNode(Node):
 
     def _status(self, now: int) -> Status:
         level, reasons, values = self.status(now)
+        if self.peers is not None:
+            peer_level, peer_reasons = self.peers.status()
+            level, reasons = max(level, peer_level), reasons + peer_reasons
         return level, reasons, {**values, "malformed": str(self.counts["malformed"])}

@@ -3,7 +3,9 @@
 Each field becomes a parameter with a ParameterDescriptor (description with unit, range,
 read_only) taken from its declaration; the dataclass's own validation is the single judge of
 a value: at start-up a refused value raises :class:`ParameterError` (the node exits with one
-line), at run time the change is refused with SetParametersResult(successful=False).
+line), at run time the change is refused with SetParametersResult(successful=False); an accepted
+change is logged (INFO ``parameter NAME: OLD -> NEW``). An integer is taken for a float parameter
+(``J1: 1`` in a params file, ``ros2 param set ... J1 1``): rclpy refuses INTEGER for a DOUBLE.
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ from typing import Any, Callable
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from . import schema
 
@@ -42,6 +45,31 @@ def descriptor(name: str, default: Any, spec: schema.Param) -> ParameterDescript
     return d
 
 
+def accept_integers_for_doubles(node: Node) -> None:
+    """Run-time sets (set_parameters, the parameter services) of an integer to a DOUBLE parameter
+    become that float before rclpy checks the type. One per node: rclpy concatenates what each
+    pre-set callback returns."""
+    def to_double(parameters: list[Parameter]) -> list[Parameter]:
+        return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value)) if _double_given_integer(node, p) else p
+                for p in parameters]
+    node.add_pre_set_parameters_callback(to_double)
+
+
+def _double_given_integer(node: Node, p: Parameter) -> bool:
+    return (p.type_ == Parameter.Type.INTEGER and node.has_parameter(p.name)
+            and node.describe_parameter(p.name).type == ParameterType.PARAMETER_DOUBLE)
+
+
+def _declare(node: Node, name: str, default: Any, d: ParameterDescriptor) -> Any:
+    """Declare one parameter with its override (params file, ``-p``, ``parameter_overrides``), an
+    integer override of a float parameter as that float. rclpy reads the overrides from
+    Node._parameter_overrides in declare_parameter and offers no public accessor of them."""
+    override = node._parameter_overrides.get(name)
+    if isinstance(default, float) and override is not None and override.type_ == Parameter.Type.INTEGER:
+        return node.declare_parameter(name, float(override.value), d, ignore_override=True).value
+    return node.declare_parameter(name, default, d).value
+
+
 class DataclassParameters:
     """The fields of one parameter dataclass, declared on a node under an optional prefix.
 
@@ -53,6 +81,7 @@ class DataclassParameters:
                  on_change: Callable[[Any], None] | None = None,
                  check: Callable[[Any], object] | None = None) -> None:
         self._names = {prefix + name: name for name, _ in schema.fields(default)}
+        self._logger = node.get_logger()
         self._on_change = on_change
         self._check = check
         self._pending: Any = None
@@ -60,10 +89,9 @@ class DataclassParameters:
         for full, name in self._names.items():
             value = getattr(default, name)
             try:
-                declared = node.declare_parameter(full, value, descriptor(full, value, schema.spec(default, name)))
+                values[name] = _declare(node, full, value, descriptor(full, value, schema.spec(default, name)))
             except ParameterException as error:
                 raise ParameterError(str(error)) from None
-            values[name] = declared.value
         self.value = self._build(values, default)
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._apply)
@@ -90,7 +118,11 @@ class DataclassParameters:
     def _apply(self, parameters) -> None:
         if self._pending is None or not any(p.name in self._names for p in parameters):
             return
-        self.value, self._pending = self._pending, None
+        old, self.value, self._pending = self.value, self._pending, None
+        for p in parameters:
+            if p.name in self._names:
+                name = self._names[p.name]
+                self._logger.info(f"parameter {p.name}: {getattr(old, name)!r} -> {getattr(self.value, name)!r}")
         if self._on_change is not None:
             self._on_change(self.value)
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import gc
 import os
+import re
 import signal
 import sys
 import time
@@ -13,7 +14,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 
+from . import node_help, params_file
 from .parameters import ParameterError
 
 if TYPE_CHECKING:
@@ -105,25 +108,51 @@ def spin_until(executor, done: Callable[[], bool], timeout_s: float | None = Non
     return done()
 
 
-def main(name: str, factory: Callable[[], "RigNode"], args: list[str] | None = None) -> int:
-    """Entry point of one node executable: start, spin until finished or Ctrl-C/SIGTERM, clean up.
+def _refuse(name: str, error: object) -> int:
+    """A usage error of node executable ``name``: one line, status 2."""
+    print(f"{name}: error: {error}", file=sys.stderr)
+    return 2
 
-    A parameter the node cannot start with prints one line and exits with status 2; a node
+
+def main(name: str, factory: type["RigNode"], args: list[str] | None = None) -> int:
+    """Entry point of one node executable (``factory``: its node class): start, spin until finished
+    or Ctrl-C/SIGTERM, clean up. ``-h``/``--help`` prints the node's parameters and exits 0
+    without starting ROS.
+
+    A parameter the node cannot start with, a params file that cannot be read, ROS arguments rcl
+    refuses, and with ``strict`` what a params file gives that the node does not take
+    (params_file.report; a warning each without it) print one line and exit with status 2; a node
     that finishes with an error (node.exit_code() != 0) exits with that status; a node whose
     run has no end (its ``done`` never completes) runs until Ctrl-C or SIGTERM.
 
     Ctrl-C and SIGTERM stop it through rclpy's signal handler (context shutdown), never as a
     KeyboardInterrupt: that could fire in the middle of a callback (a recorder between writing a
     message and counting it) and leave the node's state half-updated."""
+    argv = sys.argv if args is None else args
+    user_arguments, paths = params_file.split_arguments(argv[1:])
+    if node_help.wants_help(user_arguments):
+        print(node_help.help_text(name, factory), end="")
+        return 0
+    try:
+        files = {path: params_file.load(path) for path in paths}
+    except params_file.ParamsFileError as error:
+        return _refuse(name, error)
     signal.signal(signal.SIGINT, lambda signum, frame: None)  # before rclpy.init, which chains to it
     publish_synchronously()
-    rclpy.init(args=sys.argv if args is None else args)
+    try:
+        rclpy.init(args=argv)
+    except rclpy_implementation.RCLError as error:  # rcl has logged its own line before
+        return _refuse(name, re.sub(r", at [^,]+:[0-9]+", "", str(error)))
     try:
         try:
             node = factory()
         except ParameterError as error:
-            print(f"{name}: error: {error}", file=sys.stderr)
-            return 2
+            return _refuse(name, error)
+        try:
+            params_file.report(node, files)
+        except params_file.ParamsFileError as error:
+            node.destroy_node()
+            return _refuse(name, error)
         executor = make_executor()
         executor.add_node(node)
         node.settle_process()
@@ -132,6 +161,7 @@ def main(name: str, factory: Callable[[], "RigNode"], args: list[str] | None = N
                 executor.spin_until_future_complete(node.done, timeout_sec=SPIN_PERIOD_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        node.stopped()  # its summary, when Ctrl-C or SIGTERM ended it (finish() gave it otherwise)
         code = node.exit_code()
         if rclpy.ok():  # finished on its own: let reliable readers take the last messages first
             for publisher in node.publishers:

@@ -54,6 +54,10 @@ class Param:
                                                       ("<", self.lt)) if bound is not None]
         return " and ".join(parts)
 
+    def rules_text(self) -> str:
+        """The bounds and whether it is read-only, as the docstrings, config files and --help show them."""
+        return ", ".join(r for r in (self.bounds_text(), "read-only" if self.read_only else "") if r)
+
 
 def param(default: Any, description: str, unit: str = "", **rules: Any) -> Any:
     """A dataclass field with its :class:`Param` (``rules``: ge, gt, le, lt, choices, read_only)."""
@@ -130,6 +134,5 @@ def parameter_set(cls: type[T]) -> type[T]:
 
 
 def _field_doc(name: str, default: Any, p: Param) -> str:
-    bounds = p.bounds_text()
-    rules = ", ".join(r for r in (bounds, "read-only" if p.read_only else "") if r)
+    rules = p.rules_text()
     return f"    {name} = {default!r}: {p.text()}" + (f"; {rules}" if rules else "")

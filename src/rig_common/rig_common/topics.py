@@ -10,7 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_parameter_events
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -79,8 +80,13 @@ DIAGNOSTICS = Topic("/diagnostics", DiagnosticArray, DIAGNOSTICS_QOS, "every nod
                     "each node's health: samples, period and latency p50/p99/max, deadline misses, rejected "
                     "and stale input; amplifier watchdog; NN weight norms and tracking errors",
                     "us, ms, rad (in the values)", "1 Hz, and at once on a watchdog trip")
+PARAMETER_EVENTS = Topic("/parameter_events", ParameterEvent, qos_profile_parameter_events, "every node (rclpy)",
+                         "each node's parameters as it declares them, and every accepted change; in a bag also "
+                         "the parameters of a node running before the recorder (rig_bag.parameter_log)",
+                         "as declared", "at start-up and on a change")
 
-ALL = (ENCODERS, REFERENCE, COMMAND, APPLIED, INTERNALS_TOPIC, GROUND_TRUTH_TOPIC, CLOCK, DIAGNOSTICS)
+ALL = (ENCODERS, REFERENCE, COMMAND, APPLIED, INTERNALS_TOPIC, GROUND_TRUTH_TOPIC, CLOCK, DIAGNOSTICS,
+       PARAMETER_EVENTS)
 SAMPLES = tuple(t for t in ALL if t.names)
 """The 1-kHz JointState topics of the loop."""
 

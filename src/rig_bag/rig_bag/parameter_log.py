@@ -1,0 +1,105 @@
+"""Every node's parameters in the bag, as rosbag2 records them: the /parameter_events topic
+(rcl_interfaces/msg/ParameterEvent). A node declaring its parameters publishes them there as
+``new_parameters``, and every accepted change as ``changed_parameters``; a node that was already
+running when the recorder started is asked for its parameters through its parameter services,
+and the answer is written as one such declaration event, so that every bag starts with the
+parameters of every node it saw. :func:`parameters_in` reads them back."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+from rcl_interfaces.msg import Parameter, ParameterEvent
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.serialization import deserialize_message, serialize_message
+
+from rig_common import topics
+
+from .reader import BagInfo, iter_messages
+
+Write = Callable[[bytes], None]
+"""Writes one serialized ParameterEvent into the bag."""
+
+
+class ParameterSnapshots:
+    """Asks every node that did not declare its parameters on /parameter_events while the
+    recorder listened for all of them, once, without blocking the recorder's executor."""
+
+    def __init__(self, node: Node, write: Write) -> None:
+        self._node, self._write = node, write
+        self._declared: set[str] = set()
+        self._clients: dict[str, AsyncParameterClient] = {}
+        self._asked: set[str] = set()
+
+    def note_event(self, data: bytes) -> None:
+        """A recorded event: a node that declared its parameters needs no snapshot."""
+        event = deserialize_message(data, ParameterEvent)
+        if event.new_parameters:
+            self._declared.add(event.node)
+
+    def poll(self) -> None:
+        """Ask the nodes now in the graph that have neither declared nor been asked (hidden nodes,
+        a leading underscore, are left out, as `ros2 node list` leaves them out)."""
+        own = self._node.get_fully_qualified_name()
+        for name, namespace in self._node.get_node_names_and_namespaces():
+            full = namespace.rstrip("/") + "/" + name
+            if name.startswith("_") or full == own or full in self._declared:
+                continue
+            if full in self._asked:
+                continue
+            client = self._clients.setdefault(full, AsyncParameterClient(self._node, full))
+            if client.services_are_ready():
+                self._asked.add(full)
+                client.list_parameters(callback=lambda future, c=client, n=full: self._got_names(c, n, future))
+
+    def _got_names(self, client: AsyncParameterClient, full: str, future) -> None:
+        names = list(future.result().result.names) if future.result() is not None else []
+        if names:
+            client.get_parameters(names, callback=lambda f: self._got_values(full, names, f))
+
+    def _got_values(self, full: str, names: list[str], future) -> None:
+        if future.result() is None or full in self._declared:
+            return
+        values = future.result().values
+        event = ParameterEvent(node=full, new_parameters=[Parameter(name=n, value=v)
+                                                          for n, v in zip(names, values, strict=False)])
+        event.stamp = self._node.get_clock().now().to_msg()
+        self._declared.add(full)
+        self._write(serialize_message(event))
+
+
+@dataclass
+class NodeParameters:
+    """One node's parameters in a bag: the values it declared (or was found with), and each
+    accepted change after that, with its log time [ns]."""
+
+    initial: dict[str, object] = field(default_factory=dict)
+    changes: list[tuple[int, str, object]] = field(default_factory=list)
+
+    def at(self, log_time_ns: int) -> dict[str, object]:
+        """The values in force at ``log_time_ns``: the initial ones and the changes up to then."""
+        values = dict(self.initial)
+        values.update({name: value for t, name, value in self.changes if t <= log_time_ns})
+        return values
+
+
+def _python(parameter: Parameter) -> object:
+    value = parameter_value_to_python(parameter.value)
+    return list(value) if isinstance(value, (tuple, bytes)) or hasattr(value, "tolist") else value
+
+
+def parameters_in(info: BagInfo) -> dict[str, NodeParameters]:
+    """Every node's parameters recorded in the bag, by the node's full name (empty if the bag has
+    no /parameter_events)."""
+    name = topics.PARAMETER_EVENTS.name
+    if name not in {t.name for t in info.topics}:
+        return {}
+    nodes: dict[str, NodeParameters] = {}
+    for _, _, message in iter_messages(info, topics=[name]):
+        event = deserialize_message(message.data, ParameterEvent)
+        record = nodes.setdefault(event.node, NodeParameters())
+        record.initial.update({p.name: _python(p) for p in event.new_parameters})
+        record.changes += [(message.log_time, p.name, _python(p)) for p in event.changed_parameters]
+    return nodes

@@ -1,0 +1,96 @@
+"""Another node's ROS parameters through its parameter services, synchronously: list, describe,
+get and set, as `ros2 param` does (rclpy.parameter_client.AsyncParameterClient underneath).
+
+Used by `rig param`, by the recorder (every node's parameters at the start of a bag) and by
+anything else that reads or tunes a running graph."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterDescriptor, ParameterType, ParameterValue
+from rclpy.node import Node
+from rclpy.parameter import get_parameter_value, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+
+from .runtime import spin_until
+
+TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "Boolean", ParameterType.PARAMETER_INTEGER: "Integer",
+              ParameterType.PARAMETER_DOUBLE: "Double", ParameterType.PARAMETER_STRING: "String",
+              ParameterType.PARAMETER_BYTE_ARRAY: "Byte array", ParameterType.PARAMETER_BOOL_ARRAY: "Boolean array",
+              ParameterType.PARAMETER_INTEGER_ARRAY: "Integer array",
+              ParameterType.PARAMETER_DOUBLE_ARRAY: "Double array",
+              ParameterType.PARAMETER_STRING_ARRAY: "String array", ParameterType.PARAMETER_NOT_SET: "Not set"}
+"""How `ros2 param get` names a value's type ("Double value is: 0.5")."""
+
+
+class ParameterClientError(RuntimeError):
+    """The node has no parameter services, or did not answer in time."""
+
+
+@dataclass(frozen=True)
+class SetResult:
+    name: str
+    successful: bool
+    reason: str
+
+
+def parse_value(text: str, descriptor: ParameterDescriptor | None = None) -> ParameterValue:
+    """A command-line value as `ros2 param set` reads it (YAML: 1 is an integer, 1.0 a double,
+    true a bool); an integer for a double parameter is taken as that double."""
+    value = get_parameter_value(text)
+    if (descriptor is not None and descriptor.type == ParameterType.PARAMETER_DOUBLE
+            and value.type == ParameterType.PARAMETER_INTEGER):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value.integer_value))
+    return value
+
+
+def python_value(value: ParameterValue) -> Any:
+    """The Python value of a ParameterValue (lists for arrays)."""
+    result = parameter_value_to_python(value)
+    return list(result) if isinstance(result, (tuple, bytes)) or hasattr(result, "tolist") else result
+
+
+class ParameterClient:
+    """The parameters of the node ``target`` (its fully qualified name, e.g. /aofc_node), seen
+    from ``node``, whose ``executor`` is spun while a call is under way."""
+
+    def __init__(self, node: Node, executor, target: str, timeout_s: float = 5.0) -> None:
+        self.target = target if target.startswith("/") else "/" + target
+        self._node, self._executor, self._timeout_s = node, executor, timeout_s
+        self._client = AsyncParameterClient(node, self.target)
+
+    def _call(self, future, what: str):
+        if not spin_until(self._executor, future.done, self._timeout_s) or future.result() is None:
+            raise ParameterClientError(f"{self.target} did not answer {what} within {self._timeout_s:g} s")
+        return future.result()
+
+    def wait(self) -> None:
+        """Wait for the node's parameter services; ParameterClientError naming the node if none."""
+        if not spin_until(self._executor, self._client.services_are_ready, self._timeout_s):
+            raise ParameterClientError(f"no node {self.target} with parameter services "
+                                       f"(found within {self._timeout_s:g} s)")
+
+    def names(self) -> list[str]:
+        return sorted(self._call(self._client.list_parameters(), "list_parameters").result.names)
+
+    def describe(self, names: list[str]) -> dict[str, ParameterDescriptor]:
+        found = self._call(self._client.describe_parameters(names), "describe_parameters").descriptors
+        return dict(zip(names, found, strict=False))  # a name the node lacks empties the answer
+
+    def get(self, names: list[str]) -> dict[str, ParameterValue]:
+        """Each name's value; the node answers nothing at all when one of them is not declared."""
+        values = self._call(self._client.get_parameters(names), "get_parameters").values
+        return dict(zip(names, values, strict=False))
+
+    def values(self) -> dict[str, Any]:
+        """Every parameter of the node, as Python values, by name."""
+        return {name: python_value(value) for name, value in self.get(self.names()).items()}
+
+    def set(self, values: dict[str, str]) -> list[SetResult]:
+        """Set parameters from command-line texts (parse_value); the node's verdict on each."""
+        descriptors = self.describe(list(values))
+        messages = [ParameterMsg(name=name, value=parse_value(text, descriptors.get(name)))
+                    for name, text in values.items()]
+        results = self._call(self._client.set_parameters(messages), "set_parameters").results
+        return [SetResult(m.name, r.successful, r.reason) for m, r in zip(messages, results, strict=True)]
