@@ -130,7 +130,7 @@ def test_param_dump_writes_a_file_a_node_loads(graph, tmp_path):
 
 
 def test_diag_once_tables_every_node(graph):
-    done = rig("diag", "--once", "--spin-time", "3")
+    done = rig("diag", "--once", "--spin-time", "8")  # Fast DDS re-announces participants every 3 s
     lines = done.stdout.splitlines()
     assert lines[0].split() == ["NODE", "LEVEL", "RATE_HZ", "LATENCY_P99_MS", "MISSES", "MESSAGE"]
     rows = {line.split(":")[0]: line for line in lines[1:]}
@@ -170,8 +170,9 @@ def test_a_parameter_set_is_logged_recorded_and_replayed(tmp_path):
     info = rig("bag", "info", str(bag), "--json")
     recorded = json.loads(info.stdout)["parameters"]["/aofc_node"]
     history = [recorded["initial"]["gamma_m"]] + [c["value"] for c in recorded["changes"] if c["name"] == "gamma_m"]
-    # declared (0.5) then changed, or, had the recorder come up after the declaration, found at 1.0
-    assert history in ([0.5, 1.0], [1.0])
+    # declared (0.5) then changed; or, had the recorder come up after the declaration, found by its
+    # snapshot (at 1.0 if taken after the change), the change itself recorded or not
+    assert history[-1] == 1.0 and set(history) <= {0.5, 1.0}
     replayed = rig("bag", "replay-controller", str(bag))
     assert (replayed.returncode, replayed.stdout.strip()) == (0, f"identical: {steps} commands (parameters: bag)")
     defaults = tmp_path / "defaults.yaml"

@@ -72,6 +72,11 @@ def _paper(args: argparse.Namespace) -> int:
     print(paper.table(result.reports))
     print(f"metrics: {(result.out / 'metrics.json').resolve()}")
     print(f"figures: {result.out.resolve()} ({len(result.figures)} PNG files)")
+    bags = result.out / "bags"
+    if bags.is_dir():
+        size = sum(f.stat().st_size for f in bags.rglob("*") if f.is_file())
+        print(f"bags:    {bags.resolve()} ({sum(1 for b in bags.iterdir() if b.is_dir())} bags, "
+              f"{size / 1e6:.0f} MB; delete the folder when done)")
     return 0
 
 

@@ -97,8 +97,9 @@ def diag_table(rows: list[dict[str, str]]) -> list[str]:
 
 def diag(terminal: Session, once: bool, out: Print) -> int:
     """The table of every node's latest status: refreshed each second until Ctrl-C, or once after
-    ``spin_time_s`` (statuses come at 1 Hz). Exit status: 0 when every node is OK, 1 when one is
-    not (WARN, ERROR, STALE) or no status came."""
+    ``spin_time_s`` of discovery and a status from each publisher of /diagnostics found (they come
+    at 1 Hz; up to ``timeout_s``). Exit status: 0 when every node is OK, 1 when one is not (WARN,
+    ERROR, STALE) or no status came."""
     latest: dict[str, Seen] = {}
 
     def take(array: DiagnosticArray) -> None:
@@ -107,6 +108,8 @@ def diag(terminal: Session, once: bool, out: Print) -> int:
 
     terminal.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, take, OBSERVER_QOS)
     terminal.discover()
+    terminal.wait_for(lambda: len(latest) >= terminal.node.count_publishers(topics.DIAGNOSTICS.name),
+                      terminal.timeout_s)  # a status from every publisher found
     try:
         while True:
             rows = [diag_row(seen, time.monotonic()) for _, seen in sorted(latest.items())]
