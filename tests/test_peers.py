@@ -149,6 +149,7 @@ def test_a_clean_stop_upstream_is_no_watchdog_error(harness, capfd):
     plant.destroy_node()  # the plant stops: the controller's input and then the commands end
     h.nodes.remove(plant)
     assert h.until(lambda: actuator.tripped, 10.0)
+    assert h.until(lambda: not actuator.trip_unreported, 10.0)  # judged once a clean stop had time to leave the graph
     lines = [x for x in lines_of(capfd.readouterr().err, "actuator_node") if "watchdog" in x]
     assert len(lines) == 1 and lines[0].startswith("[INFO]"), lines
     assert lines[0].endswith("output 0 V: the loop ended upstream (/encoders has no publisher left)")

@@ -139,6 +139,7 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
                     nodes.append(classes[name](parameter_overrides=overrides,
                                                cli_args=["--ros-args", *plan.remap_args(name)]))
             for node in nodes:
+                node.announce_start()
                 executor.add_node(node)
             freeze_start_up_objects()
             plant = nodes[-1]
@@ -149,6 +150,8 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
                 while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
                     executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
                     plan.progress(plant.counts["samples"])
+            for node in nodes[:-1]:  # the run is over for every node: summaries, no watchdog trip
+                node.finish()
             wall = _wait(plan, observed, plant.finished, lambda: plant.error)
             published = {w.topic: w.count for node in nodes for w in vars(node).values()
                          if isinstance(w, messages.JointStateWriter)}

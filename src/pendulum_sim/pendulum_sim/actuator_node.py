@@ -18,11 +18,17 @@ from rig_common.health import ERROR, OK, WARN, Watchdog
 from rig_common.lockstep import Ready, Receiver, Repeat
 from rig_common.node import Group, ModeOptions, RigNode, Status
 from rig_common.peers import ended_upstream
-from rig_common.runtime import main as node_main, steady_clock
+from rig_common.runtime import ACK_TIMEOUT_S, main as node_main, steady_clock
 from rig_common.schema import param, parameter_set
 
 from . import actuator
 from .actuator import ActuatorParams, ActuatorState
+
+TRIP_JUDGED_AFTER_NS = round((ACK_TIMEOUT_S + 0.5) * 1e9)
+"""When a trip is logged, and how: a node that ends its run waits up to ACK_TIMEOUT_S for its
+readers before it leaves the graph, so a stream that has ended upstream by then was a clean stop
+(INFO), and one still there, or commands that came back, a fault (ERROR). The output drops to
+0 V, and /diagnostics says so, at the trip itself."""
 
 
 @dataclass(frozen=True)
@@ -43,6 +49,8 @@ class ActuatorNode(RigNode):
         self._state = ActuatorState()
         self._lockstep = Receiver[float]()
         self._watchdog = Watchdog(round(self.params(WatchdogOptions).timeout_ms * 1e6))
+        self._trip: tuple[int, str] | None = None
+        """(when, how long it had been silent) of a trip not logged yet."""
         self.counts.update(commands=0, non_finite=0)
 
         self._applied = messages.JointStateWriter(self, topics.APPLIED)
@@ -63,6 +71,11 @@ class ActuatorNode(RigNode):
     @property
     def tripped(self) -> bool:
         return self._watchdog.tripped
+
+    @property
+    def trip_unreported(self) -> bool:
+        """A trip whose log line is still to come (TRIP_JUDGED_AFTER_NS)."""
+        return self._trip is not None
 
     def _apply(self, ns: int, u: float) -> float:
         """One sample of the amplifier: g(u), published."""
@@ -89,6 +102,7 @@ class ActuatorNode(RigNode):
     def _on_command_realtime(self, ns: int, u: tuple[float]) -> None:
         now = time.monotonic_ns()
         if self._watchdog.feed(now):  # reported at once, as the trip is, with the input fresh
+            self._log_trip()
             self.health.note_input(now)
             self.get_logger().info("commands resumed: watchdog cleared")
             self.diagnostics.publish()
@@ -96,19 +110,29 @@ class ActuatorNode(RigNode):
         self.health.note_answer(time.time_ns() - ns)  # stamps are wall time: the sample's age now
 
     def _check_watchdog(self) -> None:
+        if self.done.done():  # the run is over: nothing to guard
+            return
         now = time.monotonic_ns()
         if self._watchdog.check(now):
-            silent = f"no command for {(now - self._watchdog.last_fed) / 1e6:.0f} ms"
-            ended = ended_upstream(self, self._commands.topic_name)  # a clean stop upstream is no fault
-            if ended is not None:
-                self.get_logger().info(f"watchdog: {silent}, output 0 V: the loop ended upstream ({ended} has "
-                                       "no publisher left)")
-            else:
-                self.get_logger().error(f"watchdog: {silent} (timeout {self.params(WatchdogOptions).timeout_ms:g} "
-                                        "ms): output 0 V")
+            self._trip = (now, f"no command for {(now - self._watchdog.last_fed) / 1e6:.0f} ms")
             self.diagnostics.publish()
+        if self._trip is not None and now - self._trip[0] >= TRIP_JUDGED_AFTER_NS:
+            self._log_trip()
         if self._watchdog.tripped:
             self._applied.publish(self.get_clock().now().nanoseconds, [0.0])
+
+    def _log_trip(self) -> None:
+        """The trip not logged yet, if any: INFO when the loop ended upstream, ERROR otherwise."""
+        if self._trip is None:
+            return
+        silent, self._trip = self._trip[1], None
+        ended = ended_upstream(self, self._commands.topic_name) if self._watchdog.tripped else None
+        if ended is not None:
+            self.get_logger().info(f"watchdog: {silent}, output 0 V: the loop ended upstream ({ended} has "
+                                   "no publisher left)")
+        else:
+            self.get_logger().error(f"watchdog: {silent} (timeout {self.params(WatchdogOptions).timeout_ms:g} "
+                                    "ms): output 0 V")
 
     def status(self, now: int) -> Status:
         values = {"watchdog": "tripped" if self.tripped else "ok", "watchdog_trips": str(self._watchdog.trips),

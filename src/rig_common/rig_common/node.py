@@ -126,6 +126,13 @@ class RigNode(Node):
             self.peers.timeout_s = value.startup_timeout_s
         self.parameters_changed(value)
 
+    def announce_start(self) -> None:
+        """One INFO line once the node is set up. It also pays, before the loop, what a process's
+        first log line costs (~10 ms here), which a first "loop closed" line would otherwise take
+        out of the loop (in one process, enough for the amplifier's watchdog to trip)."""
+        self.get_logger().info("started" + (f" in {self.params(ModeOptions).mode}" if ModeOptions in self._groups
+                                            else ""))
+
     def settle_process(self) -> None:
         """This node runs as its own executable: give the process its scheduling options."""
         scheduling = self.params(SchedulingOptions)

@@ -153,6 +153,7 @@ def main(name: str, factory: type["RigNode"], args: list[str] | None = None) -> 
         except params_file.ParamsFileError as error:
             node.destroy_node()
             return _refuse(name, error)
+        node.announce_start()
         executor = make_executor()
         executor.add_node(node)
         node.settle_process()
