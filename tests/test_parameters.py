@@ -69,12 +69,6 @@ def test_what_a_node_would_ignore_is_named_with_its_file():
     assert params_file.problems("rig.yaml", data, "aofc_node", "/", lambda name: True) == found[-1:]
 
 
-def test_the_rig_nodes_are_those_the_graph_starts():
-    from aofc_rig.composition import NODES
-
-    assert sorted(params_file.RIG_NODES) == sorted(NODES)
-
-
 # -- node executables
 @pytest.mark.process
 @pytest.mark.parametrize("exe", sorted(EXECUTABLES))

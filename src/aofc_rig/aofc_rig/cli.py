@@ -115,7 +115,8 @@ def _bag(args: argparse.Namespace) -> int:
     elif args.bag_command == "replay-controller":
         from . import replay
 
-        result = replay.replay(args.bag, replay.replay_params(args.bag, args.params))
+        info = reader.read_info(args.bag)  # read and checked once, for the parameters and the samples
+        result = replay.replay(info, replay.replay_params(info, args.params))
         code = replay.exit_status(result)
         if not args.json and code == EXIT_USAGE:
             raise reader.BagError(f"{args.bag}: {replay.text(result)}")

@@ -20,15 +20,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rig_common import messages, topics
+from rig_common.params_file import RIG_NODES
 from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until
 
 from . import procstats
 from .plan import GraphError, GraphPlan
 from .probe import OBSERVED, ProbeNode
 
-NODES = ("recorder_node", "reference_node", "fault_node", "aofc_node", "actuator_node", "pendulum_node")
-"""The executables, in start order: everything downstream first, the plant (which sends the
-first sample) last; fault_node and recorder_node only run when the plan has them."""
+NODES = RIG_NODES
+"""The executables, in start order (rig_common.params_file.RIG_NODES); fault_node and
+recorder_node only run when the plan has them."""
 DOWNSTREAM = tuple(t.name for t in OBSERVED if t.publisher != "pendulum_node")
 """The observed topics published by the nodes other than the plant."""
 STARTUP_TIMEOUT_S = 30.0

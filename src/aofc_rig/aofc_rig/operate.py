@@ -17,6 +17,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from rig_bag.player import message_class
+from rig_common.param_client import full_name, visible_nodes
 from rig_common.runtime import make_executor, spin_until
 
 OBSERVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -56,23 +57,18 @@ class Session:
             self.spin_for(self.spin_time_s)
             self._discovered = True
 
-    def _visible_nodes(self) -> list[str]:
-        return sorted({(ns.rstrip("/") + "/" + name) for name, ns in self.node.get_node_names_and_namespaces()
-                       if not name.startswith("_")})
-
     def nodes(self) -> list[str]:
         """The graph's nodes by full name, without hidden ones (a leading underscore)."""
         self.discover()
-        return self._visible_nodes()
+        return visible_nodes(self.node)
 
-    def find_node(self, name: str) -> tuple[str, str]:
-        """(name, namespace) of a node given as `aofc_node` or `/aofc_node`, waiting for it to be
+    def find_node(self, name: str) -> str:
+        """The full name of a node given as `aofc_node` or `/aofc_node`, waiting for it to be
         discovered; OperateError if it is not there."""
-        full = name if name.startswith("/") else "/" + name
-        if not self.wait_for(lambda: full in self._visible_nodes(), self.timeout_s):
+        full = full_name(name)
+        if not self.wait_for(lambda: full in visible_nodes(self.node), self.timeout_s):
             raise OperateError(f"Unable to find node '{full}' (waited {self.timeout_s:g} s)")
-        namespace, _, base = full.rpartition("/")
-        return base, namespace or "/"
+        return full
 
     def topic_type(self, topic: str) -> str:
         """The type of ``topic``, waiting for a publisher of it to be discovered."""
@@ -131,20 +127,19 @@ def topic_hz(terminal: Session, topic: str, window: int, duration_s: float | Non
     terminal.node.create_subscription(message_class(terminal.topic_type(topic)), topic,
                                       lambda data: arrivals.append(time.monotonic()), OBSERVER_QOS, raw=True)
     end = None if duration_s is None else time.monotonic() + duration_s
-    seen = 0
+    printed_up_to = None
     try:
         while end is None or time.monotonic() < end:
             terminal.spin_for(HZ_PERIOD_S if end is None else min(HZ_PERIOD_S, max(0.0, end - time.monotonic())))
-            count = len(arrivals)
-            if count >= 2 and arrivals[-1] != seen:
-                seen = arrivals[-1]
+            if len(arrivals) >= 2 and arrivals[-1] != printed_up_to:
+                printed_up_to = arrivals[-1]
                 for line in hz_lines(np.asarray(arrivals)):
                     out(line)
             else:
                 out("no new messages")
     except KeyboardInterrupt:
         pass
-    return 0 if seen else 1
+    return 0 if printed_up_to is not None else 1
 
 
 def plain(value: Any) -> Any:
@@ -196,13 +191,15 @@ def topic_echo(terminal: Session, topic: str, once: bool, field: str | None, out
 # -- rig node
 def node_info(terminal: Session, name: str) -> list[str]:
     """`ros2 node info`'s sections for one node."""
-    base, namespace = terminal.find_node(name)
+    full = terminal.find_node(name)
+    namespace, _, base = full.rpartition("/")
+    namespace = namespace or "/"
     graph = terminal.node
     sections = (("Subscribers", graph.get_subscriber_names_and_types_by_node),
                 ("Publishers", graph.get_publisher_names_and_types_by_node),
                 ("Service Servers", graph.get_service_names_and_types_by_node),
                 ("Service Clients", graph.get_client_names_and_types_by_node))
-    lines = [namespace.rstrip("/") + "/" + base]
+    lines = [full]
     for title, query in sections:
         lines.append(f"  {title}:")
         lines.extend(f"    {topic}: {', '.join(types)}" for topic, types in sorted(query(base, namespace)))

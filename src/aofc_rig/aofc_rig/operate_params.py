@@ -21,8 +21,7 @@ DIAG_COLUMNS = ("node", "level", "rate_hz", "latency_p99_ms", "misses", "message
 
 
 def _client(terminal: Session, node: str) -> ParameterClient:
-    base, namespace = terminal.find_node(node)
-    client = ParameterClient(terminal.node, terminal.executor, namespace.rstrip("/") + "/" + base, terminal.timeout_s)
+    client = ParameterClient(terminal.node, terminal.executor, terminal.find_node(node), terminal.timeout_s)
     client.wait()
     return client
 

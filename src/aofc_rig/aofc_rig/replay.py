@@ -29,7 +29,7 @@ from aofc_controller import controller as ctl
 from aofc_controller.params import ControllerParams
 from rig_bag.bag import BagError
 from rig_bag.parameter_log import parameters_in
-from rig_bag.reader import iter_messages, read_info
+from rig_bag.reader import BagInfo, iter_messages
 from rig_common import messages, topics
 
 from .arguments import EXIT_USAGE
@@ -71,32 +71,31 @@ class ReplayParams:
     later_changes: int = 0
 
 
-def replay_params(bag: Path, path: Path | None) -> ReplayParams:
+def replay_params(info: BagInfo, path: Path | None) -> ReplayParams:
     if path is not None:
         return ReplayParams(params_from_file(path), "file")
-    info = read_info(bag)
     recorded = [r for node, r in parameters_in(info).items() if node.rpartition("/")[2] == CONTROLLER_NODE]
     first = next((t.first_ns for t in info.topics if t.name == "/" + topics.ENCODERS.name), None)
     if not recorded or first is None:
         return ReplayParams(ControllerParams(), "defaults")
     record = recorded[0]
-    return ReplayParams(_params(record.at(first), f"{bag}: the recorded {CONTROLLER_NODE} parameters"), "bag",
+    return ReplayParams(_params(record.at(first), f"{info.path}: the recorded {CONTROLLER_NODE} parameters"), "bag",
                         sum(t > first for t, _, _ in record.changes))
 
 
-def _records(bag: Path) -> dict[str, dict[int, tuple]]:
+def _records(info: BagInfo) -> dict[str, dict[int, tuple]]:
     """Per topic, the values by stamp; the internals are optional."""
     required = ["/" + t.name for t in (topics.ENCODERS, topics.REFERENCE, topics.COMMAND)]
     wanted = {"/" + t.name: messages.layout(t) for t in (topics.ENCODERS, topics.REFERENCE, topics.COMMAND,
                                                            topics.INTERNALS_TOPIC)}
     rows: dict[str, dict[int, tuple]] = {name: {} for name in wanted}
-    for channel, _, message in iter_messages(read_info(bag, verify=False), topics=list(wanted)):
+    for channel, _, message in iter_messages(info, topics=list(wanted)):
         read = wanted[channel.topic].read(message.data)
         if read is not None:
             rows[channel.topic][read[0]] = read[1]
     missing = [name for name in required if not rows[name]]
     if missing:
-        raise BagError(f"{bag}: no messages on {missing}; record the encoders, reference and command topics")
+        raise BagError(f"{info.path}: no messages on {missing}; record the encoders, reference and command topics")
     return rows
 
 
@@ -106,13 +105,13 @@ def _state_at(internals: dict[int, tuple], stamp: int | None) -> dict[str, float
     return None if values is None else {name: values[topics.INTERNALS.index(name)] for name in ZERO_AT_START}
 
 
-def replay(bag: Path, chosen: ReplayParams) -> dict[str, object]:
+def replay(info: BagInfo, chosen: ReplayParams) -> dict[str, object]:
     """The comparison. Keys: compared, differing, identical, max_abs_du, rms_du; first_difference_s
     (its stamp [s]), start_stamp_s (the first replayed sample's), first_difference_after_start_s;
     state_at_start (the recorded ZERO_AT_START there, or None) and starts_at_initial_state (True,
     False, or None when unknown); params_source and later_parameter_changes (ReplayParams)."""
     params = chosen.params
-    rows = _records(bag)
+    rows = _records(info)
     samples, references, commands = (rows["/" + t.name] for t in (topics.ENCODERS, topics.REFERENCE, topics.COMMAND))
     ref_stamps = sorted(references)
     controller = ctl.Controller(params)

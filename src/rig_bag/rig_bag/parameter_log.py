@@ -11,11 +11,11 @@ from typing import Callable
 
 from rcl_interfaces.msg import Parameter, ParameterEvent
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import deserialize_message, serialize_message
 
 from rig_common import topics
+from rig_common.param_client import python_value, visible_nodes
 
 from .reader import BagInfo, iter_messages
 
@@ -43,13 +43,12 @@ class ParameterSnapshots:
         """Ask the nodes now in the graph that have neither declared nor been asked (hidden nodes,
         a leading underscore, are left out, as `ros2 node list` leaves them out)."""
         own = self._node.get_fully_qualified_name()
-        for name, namespace in self._node.get_node_names_and_namespaces():
-            full = namespace.rstrip("/") + "/" + name
-            if name.startswith("_") or full == own or full in self._declared:
+        for full in visible_nodes(self._node):
+            if full == own or full in self._declared or full in self._asked:
                 continue
-            if full in self._asked:
-                continue
-            client = self._clients.setdefault(full, AsyncParameterClient(self._node, full))
+            if full not in self._clients:
+                self._clients[full] = AsyncParameterClient(self._node, full)
+            client = self._clients[full]
             if client.services_are_ready():
                 self._asked.add(full)
                 client.list_parameters(callback=lambda future, c=client, n=full: self._got_names(c, n, future))
@@ -85,11 +84,6 @@ class NodeParameters:
         return values
 
 
-def _python(parameter: Parameter) -> object:
-    value = parameter_value_to_python(parameter.value)
-    return list(value) if isinstance(value, (tuple, bytes)) or hasattr(value, "tolist") else value
-
-
 def parameters_in(info: BagInfo) -> dict[str, NodeParameters]:
     """Every node's parameters recorded in the bag, by the node's full name (empty if the bag has
     no /parameter_events)."""
@@ -100,6 +94,6 @@ def parameters_in(info: BagInfo) -> dict[str, NodeParameters]:
     for _, _, message in iter_messages(info, topics=[name]):
         event = deserialize_message(message.data, ParameterEvent)
         record = nodes.setdefault(event.node, NodeParameters())
-        record.initial.update({p.name: _python(p) for p in event.new_parameters})
-        record.changes += [(message.log_time, p.name, _python(p)) for p in event.changed_parameters]
+        record.initial.update({p.name: python_value(p.value) for p in event.new_parameters})
+        record.changes += [(message.log_time, p.name, python_value(p.value)) for p in event.changed_parameters]
     return nodes

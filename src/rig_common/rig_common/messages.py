@@ -11,6 +11,10 @@ from typing import Callable
 from .cdr import JointStateLayout, decode_joint_state
 from .topics import Topic
 
+WALL_CLOCK_NS = 10**17
+"""Stamps from here on [ns] are wall-clock epoch time (1973 on), stamps below it simulated time
+from 0: a lockstep run would need three years of simulated time to reach it."""
+
 
 def layout(topic: Topic) -> JointStateLayout:
     """The fixed layout of a loop topic's messages (its names and field)."""
@@ -48,15 +52,19 @@ def describe(raw: bytes, names: tuple[str, ...], field: str) -> str:
 
 
 def subscribe(node, topic: Topic, callback: Callable[[int, tuple], None], rejected: Callable[[str], None],
-              qos=None):
+              qos=None, lockstep: bool | None = None, mixed: Callable[[str, int], None] | None = None):
     """A raw subscription (with the topic's QoS unless ``qos``): ``callback(stamp_ns, values)``
-    for each message with the topic's names and field, ``rejected(reason)`` for any other."""
+    for each message with the topic's names and field, ``rejected(reason)`` for any other; with
+    ``lockstep`` given, ``mixed(topic name, stamp)`` instead for a stamp of the other mode."""
     read = layout(topic).read
+    checked = lockstep is not None
 
     def receive(raw: bytes) -> None:
         message = read(raw)
         if message is None:
             rejected(f"{topic.name}: {describe(raw, topic.names, topic.field)}")
+        elif checked and (message[0] >= WALL_CLOCK_NS) == lockstep:
+            mixed(topic.name, message[0])
         else:
             callback(*message)
     return node.create_subscription(topic.msg_type, topic.name, receive, topic.qos if qos is None else qos, raw=True)

@@ -152,11 +152,11 @@ class RigNode(Node):
         """Read one of the loop's topics: every sample in lockstep, the newest only in realtime
         (topics.NEWEST_QOS); a malformed message is refused (:meth:`reject`), and so is one stamped
         in the other mode (rig_common.peers); the loop needs a publisher of ``topic``."""
-        if self.peers is not None:
-            self.peers.expect(topic, PUBLISHER)
-            callback = self.peers.checked(topic, callback)
-        return messages.subscribe(self, topic, callback, self.reject,
-                                  topic.qos if self.lockstep else topics.NEWEST_QOS)
+        qos = topic.qos if self.lockstep else topics.NEWEST_QOS
+        if self.peers is None:
+            return messages.subscribe(self, topic, callback, self.reject, qos)
+        self.peers.expect(topic, PUBLISHER)
+        return messages.subscribe(self, topic, callback, self.reject, qos, self.lockstep, self.peers.mixed_stamp)
 
     def note_handled(self) -> None:
         """A sample handled now: an input that came and a sample for the period statistics."""

@@ -24,6 +24,19 @@ TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "Boolean", ParameterType.PARAMETER_I
 """How `ros2 param get` names a value's type ("Double value is: 0.5")."""
 
 
+def full_name(name: str, namespace: str = "/") -> str:
+    """A node's fully qualified name: ``aofc_node`` in ``/`` is ``/aofc_node``; a name that is
+    already absolute is kept."""
+    return name if name.startswith("/") else namespace.rstrip("/") + "/" + name
+
+
+def visible_nodes(node: Node) -> list[str]:
+    """The graph's nodes as ``node`` sees them, by full name, without hidden ones (a leading
+    underscore, as `ros2 node list` leaves them out)."""
+    return sorted({full_name(name, namespace) for name, namespace in node.get_node_names_and_namespaces()
+                   if not name.startswith("_")})
+
+
 class ParameterClientError(RuntimeError):
     """The node has no parameter services, or did not answer in time."""
 
@@ -56,7 +69,7 @@ class ParameterClient:
     from ``node``, whose ``executor`` is spun while a call is under way."""
 
     def __init__(self, node: Node, executor, target: str, timeout_s: float = 5.0) -> None:
-        self.target = target if target.startswith("/") else "/" + target
+        self.target = full_name(target)
         self._node, self._executor, self._timeout_s = node, executor, timeout_s
         self._client = AsyncParameterClient(node, self.target)
 

@@ -17,8 +17,9 @@ import yaml
 
 from .schema import param, parameter_set
 
-RIG_NODES = ("pendulum_node", "actuator_node", "aofc_node", "reference_node", "recorder_node", "fault_node")
-"""The node names of the rig's executables (aofc_rig.composition.NODES lists them in start order)."""
+RIG_NODES = ("recorder_node", "reference_node", "fault_node", "aofc_node", "actuator_node", "pendulum_node")
+"""The node names of the rig's executables, in the order a graph run starts them
+(aofc_rig.composition): everything downstream first, the plant (which sends the first sample) last."""
 ROS_ARGS, END_OF_ROS_ARGS, PARAMS_FILE = "--ros-args", "--", "--params-file"
 PARAMETERS_KEY = "ros__parameters"
 

@@ -19,9 +19,6 @@ from .schema import param, parameter_set
 from .topics import Topic
 
 PUBLISHER, SUBSCRIBER = "publisher", "subscriber"
-WALL_CLOCK_NS = 10**17
-"""Stamps from here on [ns] are wall-clock epoch time (1973 on), stamps below it simulated time
-from 0: a lockstep run would need three years of simulated time to reach it."""
 WATCH_PERIOD_S = 0.5
 """Wall time between two looks at the graph while the loop is open."""
 QUIET_S = 2.0
@@ -104,18 +101,9 @@ class PeerWatch:
         elif waited > QUIET_S:
             self._node.get_logger().warning(f"waiting for peers: {self.waiting()}", throttle_duration_sec=LOG_PERIOD_S)
 
-    def checked(self, topic: Topic, callback: Callable[[int, tuple], None]) -> Callable[[int, tuple], None]:
-        """``callback`` for the samples whose stamps are of this node's mode; the others are
-        reported (once per topic) and dropped: they can never pair with this node's."""
-        lockstep = self._lockstep
-
-        def receive(ns: int, values: tuple) -> None:
-            if (ns >= WALL_CLOCK_NS) == lockstep:
-                return self._mixed(topic.name, ns)
-            callback(ns, values)
-        return receive
-
-    def _mixed(self, name: str, ns: int) -> None:
+    def mixed_stamp(self, name: str, ns: int) -> None:
+        """A sample on ``name`` stamped in the other mode (messages.subscribe): reported once per
+        topic and dropped, since it can never pair with this node's."""
         if name in self.mixed:
             return
         mine, theirs = ("lockstep", "realtime") if self._lockstep else ("realtime", "lockstep")
