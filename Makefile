@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_rig
+PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/rig_foxglove src/aofc_rig
 
 .PHONY: demo test lint bench sweep clean
 
@@ -22,6 +22,7 @@ demo: $(STAMP)
 	$(BIN)/rig paper --out $(OUT)
 	$(BIN)/rig bag info $(OUT)/bags/proposed
 	@echo "figures and metrics: $(OUT)"
+	@echo "watch the rig live in Foxglove: $(BIN)/rig sim --mode realtime --duration 120 --live (README, Live view)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

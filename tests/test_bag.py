@@ -19,7 +19,7 @@ from aofc_rig import cli, graph, scenarios
 from conftest import run_process
 from rig_bag import definitions, reader
 from rig_bag.player import message_class
-from rig_bag.recorder_node import RECORDED
+from rig_common import topics
 
 BIN = Path(sys.executable).parent
 
@@ -89,7 +89,7 @@ def test_metadata_yaml_agrees_with_the_file(recorded):
     assert meta["starting_time"]["nanoseconds_since_epoch"] == info.start_ns
     assert meta["duration"]["nanoseconds"] == info.end_ns - info.start_ns
     listed = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
-    assert set(listed) == {t.name for t in info.topics} == {"/" + t.name.lstrip("/") for t in RECORDED}
+    assert set(listed) == {t.name for t in info.topics} == {"/" + t.name.lstrip("/") for t in topics.ALL}
     for topic in info.topics:
         entry = listed[topic.name]
         md = entry["topic_metadata"]
@@ -259,7 +259,7 @@ def test_play_remaps_topics_and_publishes_the_clock(recorded, ros, processes):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from rig_common import runtime, topics
+    from rig_common import runtime
 
     _, bag = recorded
     node = Node("play_listener")
@@ -292,7 +292,7 @@ def rewrite(source: Path, target: Path, keep=lambda topic, log_ns: True, shift_n
     """A copy of the bag ``source`` with the messages ``keep(topic, log_ns)`` accepts; with
     ``shift_ns``, only the loop's sample topics, every time (log, publish, sample stamp) moved by it."""
     from rig_bag.bag import BagWriter, TopicInfo
-    from rig_common import messages, topics
+    from rig_common import messages
 
     info = reader.read_info(source)
     layouts = {"/" + t.name: messages.layout(t) for t in topics.SAMPLES}

@@ -78,8 +78,8 @@ def test_watchdog_drops_to_zero_volts_and_recovers(harness):
     assert h.until(lambda: command.subscribers() >= 1 and node.count_subscribers(topics.APPLIED.name) >= 1)
 
     command.publish(time.time_ns(), [1.0])  # realtime stamps are wall time (the latency is taken from them)
+    last_command = time.monotonic()  # when it was sent, not when its answer was seen (later on a loaded host)
     assert h.until(lambda: any(v == (0.9,) for _, v in applied))  # 1.0 V − 0.1 V dead zone
-    last_command = time.monotonic()
     assert h.until(lambda: applied[-1][1] == (0.0,)), "no 0 V after the commands stopped"
     assert time.monotonic() - last_command >= 0.100
     assert node.tripped
@@ -209,6 +209,9 @@ BIN = Path(sys.executable).parent
     ("reference_node", ["-p", "shape:=triangle"], "shape"),
     ("pendulum_node", ["-p", "mode:=fast"], "mode"),
     ("aofc_node", ["-p", "use_dc:=3"], "use_dc"),                 # wrong type
+    ("foxglove_node", ["-p", "port:=70000"], "port"),
+    ("foxglove_node", ["-p", "topics:=encoders,odom"], "odom"),
+    ("foxglove_node", ["-p", "host:=no.such.host.invalid"], "no.such.host.invalid"),  # refused by the SDK
 ])
 @pytest.mark.process
 def test_invalid_start_up_parameter_exits_with_one_line(exe, args, name):
@@ -224,13 +227,15 @@ def test_config_files_list_every_declared_parameter_with_its_default(ros, packag
     import importlib
 
     path = REPO / "src" / package / "config" / filename
-    node = getattr(importlib.import_module(module), cls)(cli_args=["--ros-args", "--params-file", str(path)])
+    overrides = {"FoxgloveNode": {"port": 0}}.get(cls, {})  # a port of the system's choice, free for sure
+    args = [a for k, v in overrides.items() for a in ("-p", f"{k}:={v}")]
+    node = getattr(importlib.import_module(module), cls)(cli_args=["--ros-args", "--params-file", str(path), *args])
     try:
         names = [n for n in node.list_parameters([], 0).names
                  if n not in ("use_sim_time", "start_type_description_service")]
         declared = {p.name: p.value for p in node.get_parameters(names)}
         in_file = yaml.safe_load(path.read_text())[node.get_name()]["ros__parameters"]
-        assert in_file == declared
+        assert in_file == {**declared, **{k: in_file[k] for k in overrides}}
         for name in declared:
             assert node.describe_parameter(name).description, name
     finally:

@@ -65,7 +65,7 @@ def test_what_a_node_would_ignore_is_named_with_its_file():
         "params file rig.yaml: 'encoder.nois' under 'pendulum_node' is not a parameter of pendulum_node (ignored)",
         "params file rig.yaml: 'mdoe' under '/**' is not a parameter of pendulum_node (ignored)",
         "params file rig.yaml: node key 'pendulum' matches no rig node (ignored); the nodes are "
-        + ", ".join(params_file.RIG_NODES)]
+        + ", ".join(params_file.KNOWN_NODES)]
     assert params_file.problems("rig.yaml", data, "aofc_node", "/", lambda name: True) == found[-1:]
 
 

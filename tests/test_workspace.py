@@ -12,7 +12,7 @@ import pytest
 from aofc_rig import configs
 from conftest import REPO, run_process
 
-PACKAGES = ("rig_common", "rig_bag", "pendulum_sim", "aofc_controller", "reference_gen", "aofc_rig")
+PACKAGES = ("rig_common", "rig_bag", "pendulum_sim", "aofc_controller", "reference_gen", "rig_foxglove", "aofc_rig")
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -70,6 +70,7 @@ def test_a_stale_parameter_file_is_found(tmp_path):
     root = tmp_path / "src"
     for package, _, _, _ in configs.CONFIGS:
         shutil.copytree(REPO / "src" / package / "config", root / package / "config", dirs_exist_ok=True)
+    shutil.copytree(REPO / "src" / "rig_foxglove" / "layouts", root / "rig_foxglove" / "layouts")
     path = root / "aofc_controller" / "config" / "aofc.yaml"
     path.write_text(path.read_text().replace("c_gain: 0.67", "c_gain: 0.7"))
     assert configs.stale(root) == [path]
@@ -78,7 +79,8 @@ def test_a_stale_parameter_file_is_found(tmp_path):
 
 STDLIB = set(sys.stdlib_module_names)
 ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "mcap": "python3-mcap",
-               "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "control": "python3-control"}
+               "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "control": "python3-control",
+               "websockets": "python3-websockets", "foxglove": "python3-foxglove-sdk-pip"}
 """The rosdep key of each third-party Python module the packages import (ROS packages are their own key)."""
 
 

@@ -14,6 +14,7 @@
   <exec_depend>pendulum_sim</exec_depend>
   <exec_depend>aofc_controller</exec_depend>
   <exec_depend>reference_gen</exec_depend>
+  <exec_depend>rig_foxglove</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>

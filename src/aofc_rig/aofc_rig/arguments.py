@@ -7,6 +7,8 @@ from pathlib import Path
 from . import scenarios
 
 EXIT_USAGE = 2
+LIVE_PORT = 8765
+"""Foxglove's default port for a WebSocket connection."""
 
 
 def _positive_seconds(text: str) -> float:
@@ -33,6 +35,18 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
     return value
+
+
+def _port(text: str) -> int:
+    if not text.isdigit() or int(text) > 65535:
+        raise argparse.ArgumentTypeError(f"must be a TCP port from 0 to 65535, got {text!r}")
+    return int(text)
+
+
+def _live(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--live", type=_port, nargs="?", const=LIVE_PORT, default=None, metavar="PORT",
+                        help=f"serve the graph to the Foxglove app while it runs: the Foxglove bridge in a process "
+                             f"of its own on ws://127.0.0.1:PORT (default {LIVE_PORT}; 0: any free port)")
 
 
 class _OneLineErrors(argparse.ArgumentParser):
@@ -123,6 +137,7 @@ def parser() -> argparse.ArgumentParser:
                      help="record every topic of the graph run into this new bag directory (MCAP)")
     sim.add_argument("--plot", type=Path, default=None, metavar="PNG",
                      help="also write a plot of y_d, y and y_m to this file")
+    _live(sim)
     faults = sim.add_argument_group("fault injection (graph runs): a faulty link in front of the topic's reader")
     faults.add_argument("--fault-topic", default=None, metavar="TOPIC",
                         help="encoders, reference, motor/command or motor/applied")
@@ -171,6 +186,7 @@ def parser() -> argparse.ArgumentParser:
     play.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name")
     play.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                       help="start once every played topic has N subscribers (default 0: at once)")
+    _live(play)
     replay = bag_sub.add_parser("replay-controller",
                                 help="run a fresh controller on a bag's samples and compare its commands")
     replay.add_argument("bag", type=Path, metavar="BAG")
@@ -196,6 +212,9 @@ def parser() -> argparse.ArgumentParser:
                                          f"(default {scenarios.DEFAULT_DURATION:g})")
     bench.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     bench.add_argument("--graph", action="store_true", help="also compare the two executors (lockstep, 2 s)")
+    bench.add_argument("--live", action="store_true",
+                       help="only the live view's cost: the realtime loop without the Foxglove bridge, with it idle, "
+                            "with a client at full rate and at max_rate_hz 50 (--duration each; default 20)")
     bench.add_argument("--soak", action="store_true",
                        help="only the soak test: realtime with recording; memory and lateness over time")
     return parser

@@ -89,7 +89,7 @@ def platform_floor(duration: float, ring_steps: int, scheduling=None) -> dict[st
     priority = LOOP_PRIORITY if scheduling is None else scheduling.rt_priority
     chain = floor.measure("chain", round(duration * 1000), priority)
     ring = floor.measure("ring", ring_steps)
-    return {**_timing("floor_realtime", np.asarray(chain["latency_us"])),
+    return {**timing("floor_realtime", np.asarray(chain["latency_us"])),
             "floor_ring_steps_per_s": ring["steps"] / ring["wall_s"]}
 
 
@@ -123,7 +123,7 @@ def _on_time(latency_us: np.ndarray) -> np.ndarray:
     return (latency_us >= 0) & (latency_us <= PERIOD_US)
 
 
-def _timing(prefix: str, latency_us: np.ndarray) -> dict[str, float]:
+def timing(prefix: str, latency_us: np.ndarray) -> dict[str, float]:
     """A record of answer latencies [µs] (-1: unanswered, rig_common.health.AnswerTimes) as
     ``<prefix>_on_time_fraction`` and ``<prefix>_latency_p50/p99/max_us`` of the answered ones."""
     answered = _percentiles(latency_us[latency_us >= 0])
@@ -145,7 +145,7 @@ def realtime(scenario_name: str, duration: float, scheduling=None) -> dict[str, 
     quality = metrics.compute(run.trajectory, closed_loop.run(run.trajectory.scenario.nominal_counterpart(), duration))
     return {
         "realtime_duration_s": duration, "realtime_samples": run.samples,
-        "realtime_answered": int(np.sum(plant_latency >= 0)), **_timing("realtime", plant_latency),
+        "realtime_answered": int(np.sum(plant_latency >= 0)), **timing("realtime", plant_latency),
         "realtime_period_p99_us": _percentiles(np.diff(run.received[topics.ENCODERS.name]) / 1e3)["p99_us"],
         "realtime_ss_error": quality["ss_error"], "realtime_rms_vs_nominal": quality["rms_vs_nominal"],
         "probe_on_time_fraction": float(np.sum(run.probe_latency_ns <= PERIOD_US * 1e3)) / max(run.samples, 1),

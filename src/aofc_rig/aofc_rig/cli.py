@@ -6,6 +6,7 @@ import json
 import os
 import signal
 import sys
+from contextlib import contextmanager
 
 from . import scenarios
 from .arguments import EXIT_USAGE, parser
@@ -29,14 +30,27 @@ def reach(args: argparse.Namespace) -> None:
           f"{where}", file=sys.stderr)
 
 
+@contextmanager
+def _live(args: argparse.Namespace):
+    """With ``--live``, the Foxglove bridge for the length of the block (aofc_rig.live)."""
+    if args.live is None:
+        yield
+        return
+    from . import live
+
+    with live.bridge(args.live) as bridge:
+        print(live.connect_text(bridge.url), file=sys.stderr, flush=True)
+        yield
+
+
 def _sim(args: argparse.Namespace) -> int:
     from . import experiment
 
     if args.headless and (args.processes or args.record is not None):
         print("rig sim: error: --processes and --record need the graph; drop --headless", file=sys.stderr)
         return EXIT_USAGE
-    if args.headless and args.fault_topic is not None:
-        print("rig sim: error: --fault-topic needs the graph; drop --headless", file=sys.stderr)
+    if args.headless and (args.fault_topic is not None or args.live is not None):
+        print("rig sim: error: --fault-topic and --live need the graph; drop --headless", file=sys.stderr)
         return EXIT_USAGE
     mode = "headless" if args.headless else args.mode
     fault = None
@@ -51,8 +65,9 @@ def _sim(args: argparse.Namespace) -> int:
         if scenarios.get(args.scenario).nominal:
             raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
         reach(args)
-    traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes,
-                                       args.record, fault=fault, scheduling=_scheduling(args))
+    with _live(args):
+        traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes,
+                                           args.record, fault=fault, scheduling=_scheduling(args))
     if args.json:
         print(json.dumps(experiment.json_safe(report)))
     else:
@@ -111,7 +126,12 @@ def _bag(args: argparse.Namespace) -> int:
 
         options = player.PlayOptions(args.rate, tuple(args.topics), args.clock, args.loop, tuple(args.remap),
                                      args.wait_subscribers)
-        print(f"published {player.play(args.bag, options, on_start=lambda: reach(args))} messages")
+        live = args.live is not None
+        if live:
+            reach(args)  # before the bridge starts: it inherits the discovery range
+        with _live(args):
+            count = player.play(args.bag, options, on_start=(lambda: None) if live else (lambda: reach(args)))
+        print(f"published {count} messages")
     elif args.bag_command == "replay-controller":
         from . import replay
 
@@ -131,6 +151,12 @@ def _bench(args: argparse.Namespace) -> int:
     if args.scenario == "nominal":
         raise ValueError("the nominal scenario has no rig to run a graph on; choose another --scenario")
     reach(args)
+    if args.live:
+        from . import bench_live
+
+        result = bench_live.run(args.scenario, args.duration or 20.0, _scheduling(args))
+        print(json.dumps(experiment.json_safe(result)) if args.json else bench_live.text(result))
+        return 0
     if args.soak:
         result = bench.soak(args.scenario, args.duration or 600.0, _scheduling(args))
         print(json.dumps(experiment.json_safe(result)) if args.json else bench.soak_text(result))

@@ -22,15 +22,13 @@ from rig_common.schema import param, parameter_set
 from .bag import BagError, BagWriter, TopicInfo
 from .parameter_log import ParameterSnapshots
 
-RECORDED = topics.ALL
-"""Every topic of the rig; the first field of each type is a builtin_interfaces/Time stamp."""
 SNAPSHOT_PERIOD_S = 1.0
 """Wall time between two looks for nodes whose parameters the bag does not hold yet."""
 _STAMP = struct.Struct("<iI")
 
 
 def source_time_ns(data: bytes) -> int:
-    """The stamp at the start of every recorded type (Header.stamp, or Clock.clock) [ns]."""
+    """The stamp at the start of every rig topic's type (Header.stamp, or Clock.clock) [ns]."""
     sec, nanosec = _STAMP.unpack_from(data, 4)
     return sec * 1_000_000_000 + nanosec
 
@@ -45,15 +43,8 @@ class RecorderOptions:
     flush_period_s: float = param(0.5, "wall time between chunk flushes: the most a SIGKILL can lose", "s",
                                   gt=0.0, le=1.0, read_only=True)
 
-    @property
-    def topic_names(self) -> list[str]:
-        return [t.strip() for t in self.topics.split(",") if t.strip()]
-
     def __post_init__(self) -> None:
-        known = {t.name for t in RECORDED}
-        unknown = [t for t in self.topic_names if t not in known]
-        if unknown:
-            raise ValueError(f"topics: not rig topics: {unknown}; choose from {sorted(known)}")
+        topics.chosen(self.topics)  # refuses a name that is not a rig topic
 
 
 class RecorderNode(RigNode):
@@ -65,8 +56,7 @@ class RecorderNode(RigNode):
         self._options = self.params(RecorderOptions)
         if not self._options.bag:
             raise ParameterError("bag: name the directory to record into, e.g. -p bag:=bags/run1")
-        names = self._options.topic_names
-        chosen = [t for t in RECORDED if not names or t.name in names]
+        chosen = topics.chosen(self._options.topics)
         infos = [TopicInfo.of(self.resolve_topic_name(t.name), t.type_name, t.qos) for t in chosen]
         try:
             self._bag = BagWriter(Path(self._options.bag), infos)

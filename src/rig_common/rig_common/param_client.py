@@ -1,16 +1,16 @@
 """Another node's ROS parameters through its parameter services, synchronously: list, describe,
 get and set, as `ros2 param` does (rclpy.parameter_client.AsyncParameterClient underneath).
 
-Used by `rig param`, by the recorder (every node's parameters at the start of a bag) and by
-anything else that reads or tunes a running graph."""
+Used by `rig param`, by the recorder (every node's parameters at the start of a bag), by the
+Foxglove bridge's Parameters capability and by anything else that reads or tunes a running graph."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterDescriptor, ParameterType, ParameterValue
 from rclpy.node import Node
-from rclpy.parameter import get_parameter_value, parameter_value_to_python
+from rclpy.parameter import Parameter, get_parameter_value, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
 from .runtime import spin_until
@@ -51,7 +51,23 @@ class SetResult:
 def parse_value(text: str, descriptor: ParameterDescriptor | None = None) -> ParameterValue:
     """A command-line value as `ros2 param set` reads it (YAML: 1 is an integer, 1.0 a double,
     true a bool); an integer for a double parameter is taken as that double."""
-    value = get_parameter_value(text)
+    return _as_declared(get_parameter_value(text), descriptor)
+
+
+def to_value(python: Any, descriptor: ParameterDescriptor | None = None) -> ParameterValue:
+    """A Python value (bool, int, float, str, or a list of one of them) as a ParameterValue; an
+    integer for a double parameter is taken as that double. TypeError for any other value (None
+    too: setting a parameter to NOT_SET would undeclare it)."""
+    if python is None:
+        raise TypeError("an unset value: a parameter can be changed, not undeclared")
+    try:
+        value = Parameter("value", value=python).get_parameter_value()
+    except (TypeError, ValueError):
+        raise TypeError(f"{python!r} is not a ROS parameter value") from None
+    return _as_declared(value, descriptor)
+
+
+def _as_declared(value: ParameterValue, descriptor: ParameterDescriptor | None) -> ParameterValue:
     if (descriptor is not None and descriptor.type == ParameterType.PARAMETER_DOUBLE
             and value.type == ParameterType.PARAMETER_INTEGER):
         return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value.integer_value))
@@ -102,8 +118,16 @@ class ParameterClient:
 
     def set(self, values: dict[str, str]) -> list[SetResult]:
         """Set parameters from command-line texts (parse_value); the node's verdict on each."""
+        return self._set(values, parse_value)
+
+    def set_values(self, values: dict[str, Any]) -> list[SetResult]:
+        """Set parameters to Python values (to_value); the node's verdict on each."""
+        return self._set(values, to_value)
+
+    def _set(self, values: dict[str, Any], convert: Callable[[Any, ParameterDescriptor | None], ParameterValue]
+             ) -> list[SetResult]:
         descriptors = self.describe(list(values))
-        messages = [ParameterMsg(name=name, value=parse_value(text, descriptors.get(name)))
-                    for name, text in values.items()]
+        messages = [ParameterMsg(name=name, value=convert(value, descriptors.get(name)))
+                    for name, value in values.items()]
         results = self._call(self._client.set_parameters(messages), "set_parameters").results
         return [SetResult(m.name, r.successful, r.reason) for m, r in zip(messages, results, strict=True)]

@@ -20,6 +20,8 @@ from .schema import param, parameter_set
 RIG_NODES = ("recorder_node", "reference_node", "fault_node", "aofc_node", "actuator_node", "pendulum_node")
 """The node names of the rig's executables, in the order a graph run starts them
 (aofc_rig.composition): everything downstream first, the plant (which sends the first sample) last."""
+KNOWN_NODES = (*RIG_NODES, "foxglove_node")
+"""Every node executable of the project: the rig's and the live view's bridge (rig_foxglove)."""
 ROS_ARGS, END_OF_ROS_ARGS, PARAMS_FILE = "--ros-args", "--", "--params-file"
 PARAMETERS_KEY = "ros__parameters"
 
@@ -107,9 +109,9 @@ def problems(path: str, data: dict[str, Any], node_name: str, namespace: str,
             parameters = section.get(PARAMETERS_KEY) if isinstance(section, dict) else None
             found += [f"params file {path}: {name!r} under {key!r} is not a parameter of {node_name} (ignored)"
                       for name in _flatten(parameters) if not declares(name)]
-        elif not any(node_pattern(f"/**/{str(key).rsplit('/', 1)[-1]}").fullmatch("/" + rig) for rig in RIG_NODES):
+        elif not any(node_pattern(f"/**/{str(key).rsplit('/', 1)[-1]}").fullmatch("/" + rig) for rig in KNOWN_NODES):
             found.append(f"params file {path}: node key {key!r} matches no rig node (ignored); the nodes are "
-                         + ", ".join(RIG_NODES))
+                         + ", ".join(KNOWN_NODES))
     return found
 
 

@@ -91,6 +91,17 @@ SAMPLES = tuple(t for t in ALL if t.names)
 """The 1-kHz JointState topics of the loop."""
 
 
+def chosen(text: str) -> tuple[Topic, ...]:
+    """The topics a comma-separated list of rig topic names picks (empty: all of them), in the order
+    of ALL; ValueError naming any that is not a rig topic (as a node's ``topics`` parameter)."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    known = {t.name for t in ALL}
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"topics: not rig topics: {unknown}; choose from {sorted(known)}")
+    return tuple(t for t in ALL if not names or t.name in names)
+
+
 def markdown_table() -> str:
     """The README's topic table, generated from the definitions above."""
     rows = ["| topic | type | publisher | content | units | rate | QoS |", "|---|---|---|---|---|---|---|"]

@@ -1,0 +1,142 @@
+"""A headless client of the Foxglove WebSocket protocol (subprotocol ``foxglove.sdk.v1``), on
+websockets' synchronous client: what the tests and `rig bench --live` watch the bridge with.
+
+Server to client: JSON text messages (``serverInfo``, ``advertise``, ``status``,
+``parameterValues``, ...) and binary data frames: opcode 0x01, u32 subscription id, u64 log
+time [ns], then the message's bytes (the Foxglove WebSocket protocol specification)."""
+from __future__ import annotations
+
+import json
+import struct
+import threading
+import time
+from dataclasses import dataclass, field
+
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect
+
+SUBPROTOCOL = "foxglove.sdk.v1"
+MESSAGE_DATA = 0x01
+CLOSE_TIMEOUT_S = 1.0
+"""How long closing waits for the server to end the TCP connection (websockets' default: 10 s;
+the SDK's server leaves that to the client)."""
+_FRAME = struct.Struct("<BIQ")
+
+
+@dataclass(frozen=True)
+class Frame:
+    subscription: int
+    log_time_ns: int
+    payload: bytes
+
+
+def parse_frame(data: bytes) -> Frame:
+    opcode, subscription, log_time = _FRAME.unpack_from(data)
+    if opcode != MESSAGE_DATA:
+        raise ValueError(f"binary opcode {opcode:#x} is not message data")
+    return Frame(subscription, log_time, data[_FRAME.size:])
+
+
+@dataclass
+class Received:
+    """What a reader thread kept: per subscription id, each frame's payload, and every JSON message."""
+
+    payloads: dict[int, list[bytes]] = field(default_factory=dict)
+    texts: list[dict] = field(default_factory=list)
+
+
+class Client:
+    """One connection. The constructor reads ``serverInfo`` and waits for the server's channels
+    (``advertise``, all of them at once on connecting); then ``subscribe`` and either ``read`` or a
+    reader thread (``start_reading``)."""
+
+    def __init__(self, url: str, timeout_s: float = 10.0) -> None:
+        self.ws = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout_s, max_size=None,
+                          compression=None, close_timeout=CLOSE_TIMEOUT_S, legacy=True)
+        self.timeout_s = timeout_s
+        self.received = Received()
+        self.server_info = self.expect("serverInfo")
+        self.channels: dict[str, dict] = {c["topic"]: c for c in self.expect("advertise")["channels"]}
+        """Advertised channels by topic."""
+        self._next_id = 1
+        self._reader: threading.Thread | None = None
+        self._stop = threading.Event()
+
+    def send(self, message: dict | str) -> None:
+        self.ws.send(message if isinstance(message, str) else json.dumps(message))
+
+    def read(self, timeout_s: float | None = None) -> dict | Frame:
+        data = self.ws.recv(timeout=self.timeout_s if timeout_s is None else timeout_s)
+        return parse_frame(data) if isinstance(data, bytes) else json.loads(data)
+
+    def expect(self, op: str, timeout_s: float | None = None, **match) -> dict:
+        """The first JSON message with this ``op`` (and these field values) among those kept in
+        ``received`` or, if none is, the next to come; frames and other messages before it are
+        kept in ``received``. TimeoutError if none comes in time."""
+        def wanted(message: dict) -> bool:
+            return message.get("op") == op and all(message.get(k) == v for k, v in match.items())
+
+        for i, message in enumerate(self.received.texts):
+            if wanted(message):
+                return self.received.texts.pop(i)
+        deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
+        while True:
+            message = self.read(max(0.0, deadline - time.monotonic()))
+            if isinstance(message, Frame):
+                self.received.payloads.setdefault(message.subscription, []).append(message.payload)
+            elif wanted(message):
+                return message
+            else:
+                self.received.texts.append(message)
+
+    def subscribe(self, *topics: str) -> dict[str, int]:
+        """Subscribe to the channels of ``topics``; their subscription ids by topic."""
+        ids = {}
+        for topic in topics:
+            ids[topic] = self._next_id
+            self._next_id += 1
+        self.send({"op": "subscribe", "subscriptions": [{"id": ids[t], "channelId": self.channels[t]["id"]}
+                                                        for t in topics]})
+        return ids
+
+    def unsubscribe(self, *ids: int) -> None:
+        self.send({"op": "unsubscribe", "subscriptionIds": list(ids)})
+
+    def get_parameters(self, names: list[str], request_id: str = "get") -> list[dict]:
+        self.send({"op": "getParameters", "parameterNames": names, "id": request_id})
+        return self.expect("parameterValues", id=request_id)["parameters"]
+
+    def set_parameters(self, values: dict[str, object], request_id: str = "set") -> list[dict]:
+        """Set parameters; the values the server reports back (the nodes' values afterwards)."""
+        self.send({"op": "setParameters", "id": request_id,
+                   "parameters": [{"name": name, "value": value} for name, value in values.items()]})
+        return self.expect("parameterValues", id=request_id)["parameters"]
+
+    def start_reading(self) -> None:
+        """Keep every frame and message from now on in ``received``, in a thread, until ``close``."""
+        def run() -> None:
+            while not self._stop.is_set():
+                try:
+                    message = self.read(0.1)
+                except TimeoutError:
+                    continue
+                except ConnectionClosed:
+                    return
+                if isinstance(message, Frame):
+                    self.received.payloads.setdefault(message.subscription, []).append(message.payload)
+                else:
+                    self.received.texts.append(message)
+        self._reader = threading.Thread(target=run, name="foxglove-client", daemon=True)
+        self._reader.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._reader is not None:
+            self._reader.join(timeout=self.timeout_s)
+        self.ws.close()
+
+    def __enter__(self) -> "Client":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,183 @@
+"""foxglove_node: the graph seen from the Foxglove app, over the Foxglove WebSocket protocol
+(the SDK's subprotocol ``foxglove.sdk.v1``), as foxglove_bridge serves a robot.
+
+Every topic of the graph (rig_common.topics) is a channel (rig_foxglove.channels); the bridge
+subscribes to a topic, raw, only while some client subscribes to its channel, so that an idle
+bridge costs the graph nothing; the clients' subscribes and unsubscribes (from the SDK's threads)
+are followed every FOLLOW_PERIOD_S, by their net change. The parameters capability lists, gets
+and sets the nodes' ROS parameters (rig_foxglove.parameters); a refused change comes back as a
+warning status with the node's reason, and the value the node kept.
+
+Run it in a process of its own, never in a loop node's: with a client connected the SDK's
+``log()`` has millisecond outliers in the calling process (README, "Live view").
+"""
+from __future__ import annotations
+
+import queue
+from dataclasses import dataclass
+
+import foxglove
+from foxglove.websocket import Capability, StatusLevel
+from rcl_interfaces.msg import ParameterEvent
+
+from rig_common import topics
+from rig_common.health import OK
+from rig_common.node import Group, RigNode, Status
+from rig_common.parameters import ParameterError
+from rig_common.runtime import main as node_main, steady_clock
+from rig_common.schema import param, parameter_set
+
+from . import channels, sdk_log
+from .parameters import SEPARATOR, ParameterBridge, to_foxglove
+
+FOLLOW_PERIOD_S = 0.05
+"""Wall time between two looks at the clients' subscriptions (the executor here has no guard
+conditions to be woken by the SDK's threads)."""
+STORM_CHANGES = 100
+"""Subscription changes by one client within one look that are reported as a subscribe storm."""
+BACKLOG = 8192
+"""Messages the SDK queues per client (its default is 1024): 1.4 s of six 1-kHz channels, so that
+a client held up for a moment (a parameter call on its connection) loses nothing."""
+
+
+@dataclass(frozen=True)
+@parameter_set
+class BridgeOptions:
+    """Where the bridge listens and what it offers (README, "Live view")."""
+
+    host: str = param("127.0.0.1", "address to listen on; the default keeps the rig to this host (0.0.0.0: "
+                      "anyone who reaches the machine can watch the rig and change its parameters)", read_only=True)
+    port: int = param(8765, "TCP port to listen on (8765: Foxglove's default; 0: any free port, logged)",
+                      ge=0, le=65535, read_only=True)
+    topics: str = param("", "comma-separated rig topics to offer (empty: every topic of the graph)", read_only=True)
+    max_rate_hz: float = param(0.0, "most messages a second forwarded on each channel (0: every message)", "Hz",
+                               ge=0.0, le=1e6)
+
+    def __post_init__(self) -> None:
+        if not self.host.strip():
+            raise ValueError("host: name an address to listen on, e.g. 127.0.0.1")
+        topics.chosen(self.topics)  # refuses a name that is not a rig topic
+
+
+class FoxgloveNode(RigNode):
+    PARAMETERS = (Group(BridgeOptions),)
+    DIAGNOSTIC = ("foxglove bridge", "rig_foxglove")
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("foxglove_node", **kwargs)
+        options = self.params(BridgeOptions)
+        self._relays = {}
+        for topic in topics.chosen(options.topics):
+            relay = channels.Relay(topic, channels.channel(topic, self.resolve_topic_name(topic.name)),
+                                   options.max_rate_hz)
+            self._relays[relay.channel.id()] = relay
+        self._changes: queue.SimpleQueue[tuple[int, int, int]] = queue.SimpleQueue()
+        self._subscribers = dict.fromkeys(self._relays, 0)
+        self._watched: set[str] = set()
+        self._parameter_bridge = ParameterBridge(self.context, self._refused, self.get_logger())
+        sdk_log.forward_to(self.get_logger())
+        try:
+            self._server = foxglove.start_server(
+                name=f"rig {self.get_fully_qualified_name()}", host=options.host, port=options.port,
+                capabilities=[Capability.Parameters], server_listener=self, message_backlog_size=BACKLOG)
+        except RuntimeError as error:
+            self._parameter_bridge.close()
+            raise ParameterError(f"port {options.port} on {options.host}: "
+                                 f"{str(error).removeprefix('FoxgloveError: ')}") from None
+        self.url = f"ws://{options.host}:{self._server.port}"
+        self.create_timer(FOLLOW_PERIOD_S, self._follow_clients, clock=steady_clock())
+        self.create_subscription(ParameterEvent, topics.PARAMETER_EVENTS.name, self._parameter_event,
+                                 topics.PARAMETER_EVENTS.qos)
+        self.get_logger().info(f"serving {self.url}: {len(self._relays)} channels "
+                               "(Foxglove: Open connection, Foxglove WebSocket)")
+
+    # -- the SDK's listener (called from its threads)
+    def on_subscribe(self, client, channel) -> None:
+        self._changes.put((channel.id, 1, client.id))
+
+    def on_unsubscribe(self, client, channel) -> None:
+        self._changes.put((channel.id, -1, client.id))
+
+    def on_get_parameters(self, client, param_names: list[str], request_id: str | None = None):
+        return self._guarded(lambda: self._parameter_bridge.get(param_names), "get parameters")
+
+    def on_set_parameters(self, client, parameters, request_id: str | None = None):
+        return self._guarded(lambda: self._parameter_bridge.set(parameters), "set parameters")
+
+    def on_parameters_subscribe(self, param_names: list[str]) -> None:
+        self._watched.update(param_names)
+
+    def on_parameters_unsubscribe(self, param_names: list[str]) -> None:
+        self._watched.difference_update(param_names)
+
+    def _guarded(self, call, what: str):
+        """An error in a call from the SDK is a line on the log and no answer, never an exception
+        into the SDK's thread."""
+        try:
+            return call()
+        except Exception as error:  # noqa: BLE001 (whatever it is, the bridge serves on)
+            self.get_logger().error(f"{what}: {type(error).__name__}: {error}", throttle_duration_sec=1.0)
+            return []
+
+    def _refused(self, text: str) -> None:
+        self.get_logger().warning(text)
+        self._server.publish_status(text, StatusLevel.Warning)
+
+    # -- the executor's thread
+    def _follow_clients(self) -> None:
+        """Apply the net change of the clients' subscriptions since the last look."""
+        by_client: dict[int, int] = {}
+        while True:
+            try:
+                channel_id, change, client_id = self._changes.get_nowait()
+            except queue.Empty:
+                break
+            if channel_id in self._subscribers:
+                self._subscribers[channel_id] += change
+            by_client[client_id] = by_client.get(client_id, 0) + 1
+        for client_id, count in by_client.items():
+            if count >= STORM_CHANGES:
+                self.get_logger().warning(f"client {client_id}: {count} subscription changes within "
+                                          f"{1000 * FOLLOW_PERIOD_S:.0f} ms (a subscribe storm); the bridge "
+                                          "follows their net change", throttle_duration_sec=1.0)
+        for channel_id, relay in self._relays.items():
+            wanted = self._subscribers[channel_id] > 0
+            if wanted and relay.subscription is None:
+                relay.subscription = self.create_subscription(relay.topic.msg_type, relay.topic.name, relay.forward,
+                                                              relay.topic.qos, raw=True)
+            elif not wanted and relay.subscription is not None:
+                self.destroy_subscription(relay.subscription)
+                relay.subscription = None
+
+    def _parameter_event(self, event: ParameterEvent) -> None:
+        """Tell the clients that watch a parameter of its new value (changed by anyone)."""
+        if not self._watched:
+            return
+        changed = [p for p in (to_foxglove(event.node, q.name, q.value)
+                               for q in [*event.new_parameters, *event.changed_parameters]
+                               if event.node + SEPARATOR + q.name in self._watched) if p is not None]
+        if changed:
+            self._server.publish_parameter_values(changed)
+
+    def parameters_changed(self, value) -> None:
+        if isinstance(value, BridgeOptions):
+            for relay in self._relays.values():
+                relay.set_rate(value.max_rate_hz)
+
+    def status(self, now: int) -> Status:
+        subscribed = [r for r in self._relays.values() if r.subscription is not None]
+        values = {"url": self.url, "subscribed channels": str(len(subscribed)),
+                  **{f"forwarded {r.channel.topic()}": str(r.forwarded) for r in self._relays.values()},
+                  "skipped (max_rate_hz)": str(sum(r.skipped for r in self._relays.values()))}
+        return OK, [], values
+
+    def destroy_node(self) -> None:
+        self._server.stop()
+        for relay in self._relays.values():
+            relay.channel.close()
+        self._parameter_bridge.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return node_main("foxglove_node", FoxgloveNode, args)

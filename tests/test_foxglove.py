@@ -1,0 +1,314 @@
+"""The Foxglove bridge (rig_foxglove) seen from a client of our own that speaks foxglove.sdk.v1:
+the graph's topics as cdr/ros2msg channels, lossless in lockstep, no ROS subscription while no
+client wants a channel, parameters through the protocol, bad clients, and `--live` on a busy port."""
+import socket
+import struct
+import time
+
+import pytest
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+
+from aofc_rig import graph, live, scenarios
+from conftest import run_process
+from rig_bag.definitions import message_definition
+from rig_common import cdr, topics
+from rig_foxglove.client import SUBPROTOCOL, Client
+
+WAIT_S = 20.0
+"""Wall time for an event (a subscription matched, a frame, a log line) before the test fails."""
+LOOP_NAMES = {"/" + t.name: t for t in topics.SAMPLES}
+
+
+def wait_for(condition, what: str, timeout_s: float = WAIT_S):
+    deadline = time.monotonic() + timeout_s
+    while not (result := condition()):
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.01)
+    return result
+
+
+@pytest.fixture
+def bridge():
+    """A bridge process on a free port; ended after the test, pass or fail."""
+    with live.bridge(0, echo=None) as running:
+        yield running
+
+
+def stamp_ns(payload: bytes) -> int:
+    message = deserialize_message(payload, JointState)
+    return message.header.stamp.sec * cdr.NS_PER_S + message.header.stamp.nanosec
+
+
+def test_a_lockstep_run_reaches_a_client_whole(ros, bridge):
+    import rclpy
+
+    with Client(bridge.url) as client:
+        assert client.ws.subprotocol == SUBPROTOCOL
+        assert "parameters" in client.server_info["capabilities"]
+        assert set(client.channels) == {"/" + t.name.lstrip("/") for t in topics.ALL}
+        for t in topics.ALL:
+            channel = client.channels["/" + t.name.lstrip("/")]
+            assert (channel["encoding"], channel["schemaEncoding"], channel["schemaName"]) == \
+                ("cdr", "ros2msg", t.type_name)
+            assert channel["schema"] == message_definition(t.type_name)
+        watcher = rclpy.create_node("watcher")
+        try:
+            sid = client.subscribe("/encoders")["/encoders"]
+            wait_for(lambda: watcher.count_subscribers("/encoders") == 1, "the bridge's subscription to /encoders")
+        finally:
+            watcher.destroy_node()
+        client.start_reading()
+        run = graph.run(scenarios.get("proposed"), "lockstep", 3.0)
+        published = run.received[topics.ENCODERS.name].tolist()
+        frames = client.received.payloads
+        wait_for(lambda: frames.get(sid) and stamp_ns(frames[sid][-1]) == published[-1], "the run's last sample")
+    messages = [deserialize_message(p, JointState) for p in frames[sid]]
+    assert all(tuple(m.name) == topics.DISKS and len(m.position) == 3 for m in messages)
+    got = sorted({stamp_ns(p) for p in frames[sid]})
+    after = [ns for ns in published if ns >= got[0]]
+    assert got == after, f"{len(after) - len(got)} of {len(after)} samples lost"
+    assert len(got) >= 0.5 * len(published), f"the subscription took effect late: {len(got)} of {len(published)}"
+
+
+def test_an_idle_bridge_holds_no_subscription_on_the_loop(ros, bridge):
+    import rclpy
+
+    node = rclpy.create_node("loop_publishers")
+    try:
+        publishers = {name: node.create_publisher(t.msg_type, t.name, t.qos) for name, t in LOOP_NAMES.items()}
+        wait_for(lambda: any(i.node_name == "foxglove_node"
+                             for i in node.get_subscriptions_info_by_topic(topics.PARAMETER_EVENTS.name)),
+                 "the bridge's endpoints")
+        assert {name: p.get_subscription_count() for name, p in publishers.items()} == dict.fromkeys(publishers, 0)
+        with Client(bridge.url) as client:
+            ids = client.subscribe("/encoders", "/motor/applied")
+            wait_for(lambda: publishers["/encoders"].get_subscription_count() == 1
+                     and publishers["/motor/applied"].get_subscription_count() == 1, "the bridge's subscriptions")
+            assert publishers["/reference"].get_subscription_count() == 0
+            client.unsubscribe(ids["/encoders"])
+            wait_for(lambda: publishers["/encoders"].get_subscription_count() == 0, "the unsubscribe")
+        wait_for(lambda: publishers["/motor/applied"].get_subscription_count() == 0, "the end of the client")
+    finally:
+        node.destroy_node()
+
+
+@pytest.fixture
+def controller(processes):
+    """aofc_node as a process, waiting for samples (lockstep, no start-up timeout)."""
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).parent / "aofc_node"
+    processes.start([str(exe), "--ros-args", "-p", "mode:=lockstep", "-p", "startup_timeout_s:=0.0"])
+    yield "/aofc_node"
+
+
+def test_parameters_through_the_protocol(ros, bridge, controller):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from rig_common.param_client import ParameterClient
+
+    node, executor = rclpy.create_node("reader"), SingleThreadedExecutor()
+    executor.add_node(node)
+    ros_side = ParameterClient(node, executor, controller, timeout_s=WAIT_S)
+    try:
+        ros_side.wait()
+        with Client(bridge.url, timeout_s=WAIT_S) as client:
+            # the bridge's discovery of a node started just now can take up to Fast DDS's 3-s re-announcement
+            wait_for(lambda: client.get_parameters(["/aofc_node.gamma_m"]), "the bridge to find aofc_node")
+            client.received.texts.clear()  # the statuses of the tries before
+            every = client.get_parameters([])
+            wanted = {"/aofc_node.gamma_m", "/aofc_node.use_nn", "/foxglove_node.max_rate_hz"}
+            assert wanted <= {p["name"] for p in every}
+            gain = {p["name"]: p for p in every}["/aofc_node.gamma_m"]
+            assert gain["type"] == "float64" and gain["value"] == 0.5
+
+            client.send({"op": "subscribeParameterUpdates", "parameterNames": ["/aofc_node.gamma_m"]})
+            assert client.set_parameters({"/aofc_node.gamma_m": 0.75}) == \
+                [{"name": "/aofc_node.gamma_m", "type": "float64", "value": 0.75}]
+            assert ros_side.values()["gamma_m"] == 0.75
+            assert client.set_parameters({"/aofc_node.use_nn": False})[0]["value"] is False
+            assert ros_side.values()["use_nn"] is False
+
+            for refused, reason in (({"/aofc_node.gamma_m": -1.0}, "gamma_m"), ({"/aofc_node.dt": 0.002}, "read-only")):
+                back = client.set_parameters(refused, request_id="refused")
+                name = next(iter(refused))
+                assert back == [{"name": name, "type": "float64", "value": ros_side.values()[name.split(".")[1]]}]
+                status = client.expect("status")
+                assert status["level"] == 1 and name in status["message"] and reason in status["message"]
+            assert ros_side.values()["gamma_m"] == 0.75
+
+            ros_side.set({"gamma_m": "0.6"})  # a change made elsewhere reaches a client that watches it
+            client.expect("parameterValues", id=None,
+                          parameters=[{"name": "/aofc_node.gamma_m", "type": "float64", "value": 0.6}])
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+
+
+def test_bad_clients_get_a_line_each_and_the_others_are_served(ros, bridge):
+    import rclpy
+
+    from rig_common.messages import JointStateWriter
+
+    node = rclpy.create_node("encoders_publisher")
+    encoders = JointStateWriter(node, topics.ENCODERS)
+    stamp = iter(range(1, 10**9))
+
+    def served(client: Client, sid: int) -> None:
+        """The good client still receives what is published now."""
+        before = len(client.received.payloads.get(sid, []))
+        for _ in range(20):
+            encoders.publish(next(stamp) * 1_000_000, (0.0, 0.0, 0.0))
+        wait_for(lambda: len(client.received.payloads.get(sid, [])) >= before + 20, "the good client's samples")
+
+    def logged(text: str) -> list[str]:
+        return wait_for(lambda: [line for line in bridge.lines if text in line], f"a log line with {text!r}")
+
+    try:
+        with Client(bridge.url) as good:
+            sid = good.subscribe("/encoders")["/encoders"]
+            wait_for(lambda: encoders.subscribers() == 1, "the bridge's subscription")
+            good.start_reading()
+            served(good, sid)
+            with Client(bridge.url) as bad:
+                for _ in range(20):
+                    bad.send("{not json")
+                bad.send({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 9999}]})
+                for i in range(500):
+                    bad.subscribe("/reference")
+                    bad.unsubscribe(i + 1)
+                assert len(logged("Invalid message")) == 1
+                assert len(logged("unknown channel")) == 1
+                assert len(logged("subscribe storm")) == 1
+                served(good, sid)
+            leaving = Client(bridge.url)
+            leaving.subscribe("/encoders")
+            for _ in range(200):
+                encoders.publish(next(stamp) * 1_000_000, (0.0, 0.0, 0.0))
+            address = "%s:%d" % leaving.ws.socket.getsockname()
+            leaving.ws.socket.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+            leaving.ws.socket.close()  # mid-stream, without a close frame: a TCP reset
+            logged(f"Unregistered client {address}")
+            assert len([line for line in bridge.lines if address in line and "ERROR" in line]) <= 1
+            served(good, sid)
+        assert bridge.process.poll() is None
+        assert not [line for line in bridge.lines if "Traceback" in line]
+    finally:
+        node.destroy_node()
+
+
+def test_live_on_a_port_in_use_is_one_line_and_exit_2(rig_exe):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        out = run_process([rig_exe, "sim", "--duration", "0.1", "--live", str(port)], 60)
+    assert out.returncode == 2, out.stderr
+    errors = [line for line in out.stderr.splitlines() if "error" in line]
+    assert len(errors) == 1 and f"port {port}" in errors[0] and "in use" in errors[0], out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_max_rate_hz_forwards_that_many_a_second_whatever_the_jitter():
+    from rig_foxglove.channels import Relay, channel
+
+    now = [0]
+    relay = Relay(topics.ENCODERS, channel(topics.ENCODERS, "/rate_test"), 50.0, clock=lambda: now[0])
+    arrivals = [round(1e9 + k * 1e6 + (k % 3) * 2e5) for k in range(10_000)]  # 1 kHz, 0.4 ms of jitter, 10 s
+    for t in arrivals:
+        now[0] = t
+        relay.forward(b"\0" * 8)
+    assert relay.forwarded == 500 and relay.skipped == 9_500
+    now[0] += 5 * 10**9  # after a pause the next message goes at once
+    relay.forward(b"\0" * 8)
+    assert relay.forwarded == 501
+    relay.set_rate(0.0)
+    for _ in range(10):
+        relay.forward(b"\0" * 8)
+    assert relay.forwarded == 511
+
+
+def test_sdk_lines_are_throttled_per_kind():
+    import logging
+
+    from rig_foxglove.sdk_log import ThrottledForward
+
+    class Lines:
+        def __init__(self):
+            self.lines = []
+
+        def info(self, text):
+            self.lines.append(("info", text))
+
+        warning = error = info
+
+    now, out = [0.0], Lines()
+    handler = ThrottledForward(out, clock=lambda: now[0])
+
+    def emit(message, level=logging.ERROR):
+        handler.emit(logging.LogRecord("foxglove.websocket", level, __file__, 1, message, None, None))
+    for port in range(40000, 40020):
+        emit(f"Invalid message from 127.0.0.1:{port}: expected value at line 1 column {port % 7}")
+    emit("Client 127.0.0.1:40001 attempted to subscribe to unknown channel: 99")
+    assert [text for _, text in out.lines] == [
+        "foxglove: Invalid message from 127.0.0.1:40000: expected value at line 1 column 2",
+        "foxglove: Client 127.0.0.1:40001 attempted to subscribe to unknown channel: 99"]
+    now[0] = 1.5
+    emit("Invalid message from 127.0.0.1:40100: expected value at line 1 column 1")
+    assert out.lines[-1][1].endswith("(and 19 more like it)")
+
+
+def test_parameter_names_and_values_as_the_protocol_has_them():
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+
+    from rig_foxglove.parameters import split, to_foxglove
+
+    assert split("/aofc_node.diagnostics.stale_ms") == ("/aofc_node", "diagnostics.stale_ms")
+    assert split("/rig2/aofc_node.use_nn") == ("/rig2/aofc_node", "use_nn")
+    for bad in ("aofc_node.use_nn", "/aofc_node", "/aofc_node."):
+        with pytest.raises(ValueError, match="<node>.<parameter>"):
+            split(bad)
+    one = to_foxglove("/n", "gain", ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=1.0))
+    assert (one.name, one.get_value(), str(one.type)) == ("/n.gain", 1.0, "ParameterType.Float64")
+    flag = to_foxglove("/n", "use_nn", ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True))
+    assert (flag.get_value(), flag.type) == (True, None)
+    assert to_foxglove("/n", "unset", ParameterValue(type=ParameterType.PARAMETER_NOT_SET)) is None
+
+
+def test_the_layout_plots_entries_the_bridge_offers():
+    import json
+
+    from rig_foxglove import layout
+
+    text = layout.LAYOUT_FILE.read_text()
+    assert text == layout.text(), "stale: run `rig config`"
+
+    def panels(item):
+        content = item.get("content", item)
+        if content.get("type") == "split":
+            for child in content["items"]:
+                yield from panels(child)
+        else:
+            yield content
+    found = list(panels(json.loads(text)))
+    assert {p["panelType"] for p in found} == {"Plot", "DiagnosticsSummary", "Parameters"}
+    offered = {"/" + t.name.lstrip("/"): t for t in topics.ALL}
+    plotted = [s["value"] for p in found if p["panelType"] == "Plot" for s in p["config"]["paths"]]
+    assert len(plotted) == 10
+    for value in plotted:
+        name, _, entry = value.partition(".")
+        topic = offered[name]
+        field, index = entry.rstrip("]").split("[")
+        assert field == topic.field and 0 <= int(index) < len(topic.names), value
+
+
+def test_bag_play_live_serves_the_bag_and_ends_with_it(rig_exe, tmp_path):
+    bag = tmp_path / "run"
+    graph.run(scenarios.get("proposed"), "lockstep", 0.5, record=bag)
+    out = run_process([rig_exe, "bag", "play", str(bag), "--rate", "5", "--live", "0"], 120)
+    assert out.returncode == 0, out.stderr
+    assert "live: Foxglove -> Open connection -> Foxglove WebSocket -> ws://127.0.0.1:" in out.stderr
+    assert "rig_live.json" in out.stderr and "published" in out.stdout
