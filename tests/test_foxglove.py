@@ -5,6 +5,7 @@ import socket
 import struct
 import time
 
+import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -192,7 +193,7 @@ def test_bad_clients_get_a_line_each_and_the_others_are_served(ros, bridge):
             leaving.ws.socket.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
             leaving.ws.socket.close()  # mid-stream, without a close frame: a TCP reset
             logged(f"Unregistered client {address}")
-            assert len([line for line in bridge.lines if address in line and "ERROR" in line]) <= 1
+            assert len([line for line in bridge.lines if address in line and "ERROR" in line]) <= 1, bridge.lines
             served(good, sid)
         assert bridge.process.poll() is None
         assert not [line for line in bridge.lines if "Traceback" in line]
@@ -253,9 +254,14 @@ def test_sdk_lines_are_throttled_per_kind():
     for port in range(40000, 40020):
         emit(f"Invalid message from 127.0.0.1:{port}: expected value at line 1 column {port % 7}")
     emit("Client 127.0.0.1:40001 attempted to subscribe to unknown channel: 99")
+    emit("Error sending message to client 127.0.0.1:40002: IO error: Broken pipe (os error 32)")
+    emit("Error receiving from client 127.0.0.1:40002: WebSocket protocol error: Connection reset")
+    emit("Error receiving from client 127.0.0.1:40003: WebSocket protocol error: Connection reset")
     assert [text for _, text in out.lines] == [
         "foxglove: Invalid message from 127.0.0.1:40000: expected value at line 1 column 2",
-        "foxglove: Client 127.0.0.1:40001 attempted to subscribe to unknown channel: 99"]
+        "foxglove: Client 127.0.0.1:40001 attempted to subscribe to unknown channel: 99",
+        "foxglove: Error sending message to client 127.0.0.1:40002: IO error: Broken pipe (os error 32)",
+        "foxglove: Error receiving from client 127.0.0.1:40003: WebSocket protocol error: Connection reset"]
     now[0] = 1.5
     emit("Invalid message from 127.0.0.1:40100: expected value at line 1 column 1")
     assert out.lines[-1][1].endswith("(and 19 more like it)")
@@ -285,24 +291,17 @@ def test_the_layout_plots_entries_the_bridge_offers():
 
     text = layout.LAYOUT_FILE.read_text()
     assert text == layout.text(), "stale: run `rig config`"
-
-    def panels(item):
-        content = item.get("content", item)
-        if content.get("type") == "split":
-            for child in content["items"]:
-                yield from panels(child)
-        else:
-            yield content
-    found = list(panels(json.loads(text)))
-    assert {p["panelType"] for p in found} == {"Plot", "DiagnosticsSummary", "Parameters"}
-    offered = {"/" + t.name.lstrip("/"): t for t in topics.ALL}
-    plotted = [s["value"] for p in found if p["panelType"] == "Plot" for s in p["config"]["paths"]]
-    assert len(plotted) == 10
-    for value in plotted:
-        name, _, entry = value.partition(".")
-        topic = offered[name]
-        field, index = entry.rstrip("]").split("[")
-        assert field == topic.field and 0 <= int(index) < len(topic.names), value
+    panels = [item["content"] for row in json.loads(text)["content"]["items"] for item in row["content"]["items"]]
+    assert [p["panelType"] for p in panels] == ["Plot", "Plot", "Plot", "Plot", "DiagnosticsSummary", "Parameters"]
+    plotted = [s["value"] for p in layout.plots(json.loads(text)) for s in p["config"]["paths"]]
+    named = {(t.name, t.names[i]) for t, i in map(layout.entry, plotted)}
+    assert named == {("reference", "disk3"), ("encoders", "disk3"), ("controller/internals", "y_m"),
+                     ("motor/command", "motor"), ("motor/applied", "motor"), ("controller/internals", "u_lc"),
+                     ("controller/internals", "u_dc"), ("controller/internals", "u_nn"),
+                     ("controller/internals", "e_1"), ("controller/internals", "e_hat1")}
+    for bad in ("/encoders.position[3]", "/encoders.effort[0]", "/odom.position[0]", "/encoders.position[x]"):
+        with pytest.raises(ValueError):
+            layout.entry(bad)
 
 
 def test_bag_play_live_serves_the_bag_and_ends_with_it(rig_exe, tmp_path):
@@ -312,3 +311,18 @@ def test_bag_play_live_serves_the_bag_and_ends_with_it(rig_exe, tmp_path):
     assert out.returncode == 0, out.stderr
     assert "live: Foxglove -> Open connection -> Foxglove WebSocket -> ws://127.0.0.1:" in out.stderr
     assert "rig_live.json" in out.stderr and "published" in out.stdout
+
+
+def test_the_live_figure_draws_every_plot_of_the_layout_from_frames(tmp_path):
+    from aofc_rig import live_figure
+    from rig_common import messages
+    from rig_foxglove.client import Frame, Received
+
+    received, ids = Received(), {}
+    for sid, topic in enumerate(topics.SAMPLES, start=1):
+        ids["/" + topic.name] = sid
+        for k in range(2000):
+            values = [np.sin(k / 100.0 + i) for i in range(len(topic.names))]
+            received.keep(Frame(sid, 10**18 + k * 10**6, messages.layout(topic).encode(k * 10**6, values)))
+    png = live_figure.draw(received, ids, tmp_path / "live.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

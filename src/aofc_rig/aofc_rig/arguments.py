@@ -215,6 +215,9 @@ def parser() -> argparse.ArgumentParser:
     bench.add_argument("--live", action="store_true",
                        help="only the live view's cost: the realtime loop without the Foxglove bridge, with it idle, "
                             "with a client at full rate and at max_rate_hz 50 (--duration each; default 20)")
+    bench.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                       help="with --live: draw the Foxglove layout's plots from the frames the full-rate client "
+                            "received, to this file")
     bench.add_argument("--soak", action="store_true",
                        help="only the soak test: realtime with recording; memory and lateness over time")
     return parser

@@ -9,6 +9,7 @@ against what the probe received.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -25,14 +26,18 @@ DRAIN_S = 2.0
 LOOP_CHANNELS = tuple("/" + t.name for t in topics.SAMPLES)
 
 
-def run(scenario_name: str = "proposed", duration: float = 20.0, scheduling=None) -> dict[str, object]:
-    """Every case's figures, keyed by case name (the keys of `rig bench --live --json`)."""
+def run(scenario_name: str = "proposed", duration: float = 20.0, scheduling=None, plot: Path | None = None
+        ) -> dict[str, object]:
+    """Every case's figures, keyed by case name (the keys of `rig bench --live --json`); ``plot``:
+    also draw the layout's plots from the full-rate client's frames there (aofc_rig.live_figure)."""
     scenario = scenarios.get(scenario_name)
     return {"live_duration_s": duration, "scenario": scenario_name,
-            **{name: _case(scenario, duration, rate, client, scheduling) for name, rate, client in CASES}}
+            **{name: _case(scenario, duration, rate, client, scheduling, plot if client and rate == 0.0 else None)
+               for name, rate, client in CASES}}
 
 
-def _case(scenario, duration: float, rate: float | None, with_client: bool, scheduling) -> dict[str, object]:
+def _case(scenario, duration: float, rate: float | None, with_client: bool, scheduling,
+          plot: Path | None) -> dict[str, object]:
     from rig_foxglove.client import Client
 
     from . import graph, live
@@ -51,6 +56,10 @@ def _case(scenario, duration: float, rate: float | None, with_client: bool, sche
             wall, after = time.monotonic() - start, procstats.usage(bridge.process.pid)
             if client:
                 _drain(client, ids)
+            if plot is not None:
+                from . import live_figure
+
+                live_figure.draw(client.received, ids, plot)
         finally:
             if client:
                 client.close()

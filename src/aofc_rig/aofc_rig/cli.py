@@ -150,11 +150,13 @@ def _bench(args: argparse.Namespace) -> int:
 
     if args.scenario == "nominal":
         raise ValueError("the nominal scenario has no rig to run a graph on; choose another --scenario")
+    if args.plot is not None and not args.live:
+        raise ValueError("--plot draws the live view's plots: it needs --live")
     reach(args)
     if args.live:
         from . import bench_live
 
-        result = bench_live.run(args.scenario, args.duration or 20.0, _scheduling(args))
+        result = bench_live.run(args.scenario, args.duration or 20.0, _scheduling(args), args.plot)
         print(json.dumps(experiment.json_safe(result)) if args.json else bench_live.text(result))
         return 0
     if args.soak:

@@ -39,10 +39,19 @@ def parse_frame(data: bytes) -> Frame:
 
 @dataclass
 class Received:
-    """What a reader thread kept: per subscription id, each frame's payload, and every JSON message."""
+    """What a client kept: per subscription id, each frame's payload and log time [ns], and every
+    JSON message not asked for yet."""
 
     payloads: dict[int, list[bytes]] = field(default_factory=dict)
+    log_times: dict[int, list[int]] = field(default_factory=dict)
     texts: list[dict] = field(default_factory=list)
+
+    def keep(self, message: dict | Frame) -> None:
+        if isinstance(message, Frame):
+            self.payloads.setdefault(message.subscription, []).append(message.payload)
+            self.log_times.setdefault(message.subscription, []).append(message.log_time_ns)
+        else:
+            self.texts.append(message)
 
 
 class Client:
@@ -82,12 +91,9 @@ class Client:
         deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
         while True:
             message = self.read(max(0.0, deadline - time.monotonic()))
-            if isinstance(message, Frame):
-                self.received.payloads.setdefault(message.subscription, []).append(message.payload)
-            elif wanted(message):
+            if not isinstance(message, Frame) and wanted(message):
                 return message
-            else:
-                self.received.texts.append(message)
+            self.received.keep(message)
 
     def subscribe(self, *topics: str) -> dict[str, int]:
         """Subscribe to the channels of ``topics``; their subscription ids by topic."""
@@ -122,10 +128,7 @@ class Client:
                     continue
                 except ConnectionClosed:
                     return
-                if isinstance(message, Frame):
-                    self.received.payloads.setdefault(message.subscription, []).append(message.payload)
-                else:
-                    self.received.texts.append(message)
+                self.received.keep(message)
         self._reader = threading.Thread(target=run, name="foxglove-client", daemon=True)
         self._reader.start()
 

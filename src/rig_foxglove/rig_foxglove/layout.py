@@ -24,6 +24,24 @@ def path(topic: topics.Topic, entry: str) -> str:
     return f"/{topic.name.lstrip('/')}.{topic.field}[{topic.names.index(entry)}]"
 
 
+def entry(message_path: str) -> tuple[topics.Topic, int]:
+    """The topic and entry index a message path of :func:`path` names; ValueError otherwise."""
+    name, _, rest = message_path.partition(".")
+    found = [t for t in topics.SAMPLES if "/" + t.name == name and rest.startswith(t.field + "[")]
+    index = rest.removeprefix(found[0].field + "[").removesuffix("]") if found else ""
+    if not index.isdigit() or int(index) >= len(found[0].names):
+        raise ValueError(f"{message_path!r} names no entry of a loop topic")
+    return found[0], int(index)
+
+
+def plots(layout_json: dict) -> list[dict]:
+    """The Plot panels of a layout, in order (depth first through its split containers)."""
+    content = layout_json.get("content", layout_json)
+    if content.get("type") == "split":
+        return [panel for item in content["items"] for panel in plots(item)]
+    return [content] if content.get("panelType") == "Plot" else []
+
+
 def _plot(title: str, unit: str, series: list[tuple[topics.Topic, str, str]]) -> fl.PlotPanel:
     return fl.PlotPanel(title=title, config=fl.PlotConfig(
         paths=[fl.PlotSeries(value=path(topic, entry), label=label) for topic, entry, label in series],

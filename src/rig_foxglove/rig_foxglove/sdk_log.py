@@ -14,11 +14,15 @@ SDK_LOGGER = "foxglove"
 THROTTLE_S = 1.0
 _VARIABLE = re.compile(r"\d+(?:[.:]\d+)*")
 """Addresses, ports, ids and positions: what differs between two lines of one kind."""
+_BROKEN = re.compile(r"Error (?:sending message to|receiving from) client (\S+:\d+):")
+"""The SDK's lines when a client's connection breaks (one for the read side, one per write that
+fails): one event, the connection lost, of that client."""
 
 
 def kind(message: str) -> str:
     """What two log lines of one kind of event have in common."""
-    return _VARIABLE.sub("#", message)
+    broken = _BROKEN.search(message)
+    return f"connection lost: {broken.group(1)}" if broken else _VARIABLE.sub("#", message)
 
 
 class ThrottledForward(logging.Handler):
