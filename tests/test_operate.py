@@ -161,7 +161,10 @@ def test_a_parameter_set_is_logged_recorded_and_replayed(tmp_path):
         done = rig("param", "set", "aofc_node", "gamma_m", "1", "--timeout", "20", env=env)
         assert (done.returncode, done.stdout.strip()) == (0, "Set parameter successful"), done.stderr
         assert rig("param", "get", "aofc_node", "gamma_m", env=env).stdout.strip() == "Double value is: 1.0"
-        plant = procs.start([str(BIN / "pendulum_node"), *lockstep, "-p", f"max_steps:={steps}"],
+        # the first sample waits for both its readers, the controller and the recorder: a recorder still
+        # discovering the plant would miss the first samples (seen: 1887 of 2000 in the bag)
+        plant = procs.start([str(BIN / "pendulum_node"), *lockstep, "-p", f"max_steps:={steps}",
+                             "-p", "start_subscribers:=2"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         assert plant.wait(timeout=120) == 0
     finally:
