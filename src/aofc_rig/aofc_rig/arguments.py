@@ -166,7 +166,11 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION, metavar="S",
                        help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
     sweep.add_argument("--workers", type=_positive_int, default=None, metavar="N",
-                       help="processes to use (default: one per core)")
+                       help="batches to split the runs into, one per worker (default: one per core, or per thread "
+                            "of the cluster with --scheduler)")
+    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run the batches on the Dask cluster of this scheduler (tcp://HOST:8786) instead of "
+                            "local processes")
 
     bag = sub.add_parser("bag", help="inspect, recover and replay recorded bags")
     bag_sub = bag.add_subparsers(dest="bag_command", required=True, parser_class=_OneLineErrors)

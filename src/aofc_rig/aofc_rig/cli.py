@@ -101,7 +101,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from . import sweep
 
     start = time.perf_counter()
-    rows = sweep.run(args.runs, args.seed, args.duration, args.workers)
+    rows = sweep.run(args.runs, args.seed, args.duration, args.workers, args.scheduler)
     wall = time.perf_counter() - start
     text, png = sweep.write(rows, args.out, args.seed)
     print(text)

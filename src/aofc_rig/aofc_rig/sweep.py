@@ -8,15 +8,12 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
-import os
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
-from . import closed_loop, experiment, metrics, scenarios
+from . import closed_loop, experiment, metrics, scenarios, tasks
 
 SCHEMES = ("baseline", "proposed")
 BOUND = 10.0
@@ -91,18 +88,16 @@ def _run_batch(job: tuple[str, list[Variation], float]) -> list[dict[str, object
 
 
 def run(runs: int, seed: int = 0, duration: float = scenarios.DEFAULT_DURATION,
-        workers: int | None = None) -> list[dict[str, object]]:
-    """Both schemes on ``runs`` drawn rigs, as batches on arrays (closed_loop.run_batch) spread
-    over ``workers`` processes (default: every core); one row per (rig, scheme), sorted by rig
-    then scheme."""
-    workers = workers or os.cpu_count() or 1
+        workers: int | None = None, scheduler: str | None = None) -> list[dict[str, object]]:
+    """Both schemes on ``runs`` drawn rigs, as batches on arrays (closed_loop.run_batch), one
+    batch per slot: ``workers`` (default: the local cores, or the threads of the Dask cluster at
+    ``scheduler``, where the batches then run; aofc_rig.tasks). One row per (rig, scheme), sorted
+    by rig then scheme."""
     drawn = variations(runs, seed)
-    size = math.ceil(runs * len(SCHEMES) / workers)  # one batch per worker
-    jobs = [(scheme, drawn[i:i + size], duration) for scheme in reversed(SCHEMES) for i in range(0, runs, size)]
-    # fork: the workers inherit the imported modules (no ROS here) and start in milliseconds
-    with multiprocessing.get_context("fork").Pool(min(workers, len(jobs))) as pool:
-        batches = list(tqdm(pool.imap_unordered(_run_batch, jobs), total=len(jobs), desc="sweep",
-                            unit="batch", disable=None))
+    with tasks.runner(scheduler, workers) as where:
+        size = math.ceil(runs * len(SCHEMES) / (workers or where.slots))
+        jobs = [(scheme, drawn[i:i + size], duration) for scheme in reversed(SCHEMES) for i in range(0, runs, size)]
+        batches = where.map(_run_batch, jobs, f"sweep on {where.description}")
     results = [row for batch in batches for row in batch]
     return sorted(results, key=lambda r: (r["index"], SCHEMES.index(r["scheme"])))
 
