@@ -117,12 +117,16 @@ def test_parameters_through_the_protocol(ros, bridge, controller):
     try:
         ros_side.wait()
         with Client(bridge.url, timeout_s=WAIT_S) as client:
-            # the bridge's discovery of a node started just now can take up to Fast DDS's 3-s re-announcement
-            wait_for(lambda: client.get_parameters(["/aofc_node.gamma_m"]), "the bridge to find aofc_node")
-            client.received.texts.clear()  # the statuses of the tries before
-            every = client.get_parameters([])
+            # the bridge's discovery of a node started just now can take up to Fast DDS's 3-s re-announcement,
+            # and a node's name can come later than its services (each listing also waits 2 s for this test's
+            # reader, whose executor does not spin meanwhile)
             wanted = {"/aofc_node.gamma_m", "/aofc_node.use_nn", "/foxglove_node.max_rate_hz"}
-            assert wanted <= {p["name"] for p in every}
+
+            def listing():
+                found = client.get_parameters([])
+                return found if wanted <= {p["name"] for p in found} else None
+            every = wait_for(listing, "every node's parameters listed")
+            client.received.texts.clear()  # the statuses of the tries before
             gain = {p["name"]: p for p in every}["/aofc_node.gamma_m"]
             assert gain["type"] == "float64" and gain["value"] == 0.5
 

@@ -21,10 +21,17 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
-def _priority(text: str) -> int:
-    if not text.isdigit() or int(text) > 99:
-        raise argparse.ArgumentTypeError(f"must be an integer from 0 to 99, got {text!r}")
-    return int(text)
+def _from_zero(high: int, what: str):
+    """An argument type: an integer from 0 to ``high``."""
+    def parse(text: str) -> int:
+        if not text.isdigit() or int(text) > high:
+            raise argparse.ArgumentTypeError(f"must be {what} from 0 to {high}, got {text!r}")
+        return int(text)
+    return parse
+
+
+_priority = _from_zero(99, "an integer")
+_port = _from_zero(65535, "a TCP port")
 
 
 def _positive_int(text: str) -> int:
@@ -35,12 +42,6 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
     return value
-
-
-def _port(text: str) -> int:
-    if not text.isdigit() or int(text) > 65535:
-        raise argparse.ArgumentTypeError(f"must be a TCP port from 0 to 65535, got {text!r}")
-    return int(text)
 
 
 def _live(parser: argparse.ArgumentParser) -> None:

@@ -106,9 +106,9 @@ def text(result: dict[str, object]) -> str:
             line += f"  bridge cpu {case['bridge_cpu_pct']:5.1f}%"
         if "channels" in case:
             channels = case["channels"].values()
+            lost = [c["lost"] for c in channels if "lost" in c]
             line += (f"  client: {sum(c['received'] for c in channels)} messages, "
                      f"{min(c['rate_hz'] for c in channels):.0f}-{max(c['rate_hz'] for c in channels):.0f} Hz "
-                     f"per channel" + (f", lost {sum(c['lost'] for c in channels)}" if "lost" in case["channels"][
-                         LOOP_CHANNELS[0]] else ""))
+                     "per channel" + (f", lost {sum(lost)}" if lost else ""))
         lines.append(line)
     return "\n".join(lines)

@@ -6,7 +6,7 @@ import json
 import os
 import signal
 import sys
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 
 from . import scenarios
 from .arguments import EXIT_USAGE, parser
@@ -46,11 +46,12 @@ def _live(args: argparse.Namespace):
 def _sim(args: argparse.Namespace) -> int:
     from . import experiment
 
-    if args.headless and (args.processes or args.record is not None):
-        print("rig sim: error: --processes and --record need the graph; drop --headless", file=sys.stderr)
-        return EXIT_USAGE
-    if args.headless and (args.fault_topic is not None or args.live is not None):
-        print("rig sim: error: --fault-topic and --live need the graph; drop --headless", file=sys.stderr)
+    graph_only = [flag for flag, given in (("--processes", args.processes), ("--record", args.record is not None),
+                                           ("--fault-topic", args.fault_topic is not None),
+                                           ("--live", args.live is not None)) if given]
+    if args.headless and graph_only:
+        print(f"rig sim: error: {' and '.join(graph_only)} need{'s' if len(graph_only) == 1 else ''} the graph; "
+              "drop --headless", file=sys.stderr)
         return EXIT_USAGE
     mode = "headless" if args.headless else args.mode
     fault = None
@@ -126,11 +127,11 @@ def _bag(args: argparse.Namespace) -> int:
 
         options = player.PlayOptions(args.rate, tuple(args.topics), args.clock, args.loop, tuple(args.remap),
                                      args.wait_subscribers)
-        live = args.live is not None
-        if live:
-            reach(args)  # before the bridge starts: it inherits the discovery range
-        with _live(args):
-            count = player.play(args.bag, options, on_start=(lambda: None) if live else (lambda: reach(args)))
+        with ExitStack() as stack:
+            def start() -> None:  # once the bag is found good: the graph's reach, then any bridge, which inherits it
+                reach(args)
+                stack.enter_context(_live(args))
+            count = player.play(args.bag, options, on_start=start)
         print(f"published {count} messages")
     elif args.bag_command == "replay-controller":
         from . import replay

@@ -20,16 +20,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rig_common import messages, topics
-from rig_common.params_file import RIG_NODES
+from rig_common.params_file import PARAMETERS_KEY, RIG_NODES
 from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until
 
 from . import procstats
 from .plan import GraphError, GraphPlan
 from .probe import OBSERVED, ProbeNode
 
-NODES = RIG_NODES
-"""The executables, in start order (rig_common.params_file.RIG_NODES); fault_node and
-recorder_node only run when the plan has them."""
 DOWNSTREAM = tuple(t.name for t in OBSERVED if t.publisher != "pendulum_node")
 """The observed topics published by the nodes other than the plant."""
 STARTUP_TIMEOUT_S = 30.0
@@ -134,7 +131,7 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
     with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
         timing = _ask_timing(plan, Path(tmp))
         try:
-            for name in NODES:
+            for name in RIG_NODES:
                 if name in plan.parameters:
                     overrides = [Parameter(k, value=v) for k, v in plan.parameters[name].items()]
                     nodes.append(classes[name](parameter_overrides=overrides,
@@ -170,7 +167,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
     bindir = Path(sys.executable).parent
     procs: dict[str, subprocess.Popen] = {}
     with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
-        logs = {name: Path(tmp) / f"{name}.log" for name in NODES}
+        logs = {name: Path(tmp) / f"{name}.log" for name in RIG_NODES}
 
         def failure() -> str | None:
             """The first node that stopped when it should not have, with its last log line."""
@@ -183,7 +180,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
 
         def launch(name: str) -> subprocess.Popen:
             path = Path(tmp) / f"{name}.yaml"
-            path.write_text(yaml.safe_dump({name: {"ros__parameters": plan.parameters[name]}}))
+            path.write_text(yaml.safe_dump({name: {PARAMETERS_KEY: plan.parameters[name]}}))
             with open(logs[name], "w") as log:
                 return subprocess.Popen([str(bindir / name), "--ros-args", "--params-file", str(path),
                                          *plan.remap_args(name)],
@@ -191,7 +188,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
 
         timing = _ask_timing(plan, Path(tmp))
         try:
-            for name in NODES[:-1]:
+            for name in RIG_NODES[:-1]:
                 if name in plan.parameters:
                     procs[name] = launch(name)
             downstream = [t for t in DOWNSTREAM if t != topics.REFERENCE.name or "reference_node" in plan.parameters]

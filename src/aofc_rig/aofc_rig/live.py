@@ -3,7 +3,6 @@ foxglove_node) in a process of its own, never in a loop process, for as long as 
 from __future__ import annotations
 
 import re
-import socket
 import subprocess
 import sys
 import threading
@@ -66,7 +65,6 @@ def bridge(port: int = LIVE_PORT, parameters: dict[str, object] | None = None,
            echo=sys.stderr) -> Iterator[Bridge]:
     """A bridge listening on ``port`` (0: any free port) with these further ROS parameters; its
     output goes to ``echo`` (None: kept in Bridge.lines only). Stopped on the way out."""
-    _check_free(port)
     arguments = {"port": port, **(parameters or {})}
     args = [str(Path(sys.executable).parent / "foxglove_node"), "--ros-args",
             *[a for k, v in arguments.items() for a in ("-p", f"{k}:={v}")]]
@@ -76,20 +74,6 @@ def bridge(port: int = LIVE_PORT, parameters: dict[str, object] | None = None,
         yield running
     finally:
         composition.stop([running.process])
-
-
-def _check_free(port: int, host: str = "127.0.0.1") -> None:
-    """ValueError naming the port when something listens on it already (the bridge would fail on
-    it after starting up; this says so at once)."""
-    if port == 0:
-        return
-    with socket.socket() as probe:
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            probe.bind((host, port))
-        except OSError as error:
-            raise ValueError(f"--live {port}: port {port} on {host} is in use ({error.strerror}); "
-                             "stop what listens there or choose another PORT") from None
 
 
 def connect_text(url: str) -> str:

@@ -27,9 +27,6 @@ class Undefined(float):
         value.reason = reason
         return value
 
-    def __reduce__(self):  # through a process pool (rig sweep) with its reason
-        return Undefined, (self.reason,)
-
 
 def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else Undefined("no samples")

@@ -42,7 +42,6 @@ class Session:
     def __init__(self, node: Node, executor, spin_time_s: float, timeout_s: float) -> None:
         self.node, self.executor = node, executor
         self.spin_time_s, self.timeout_s = spin_time_s, timeout_s
-        self._discovered = False
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -52,10 +51,8 @@ class Session:
         return spin_until(self.executor, condition, timeout_s)
 
     def discover(self) -> None:
-        """Spin ``spin_time_s`` once, so that a listing sees the whole graph."""
-        if not self._discovered:
-            self.spin_for(self.spin_time_s)
-            self._discovered = True
+        """Spin ``spin_time_s``, so that a listing sees the whole graph."""
+        self.spin_for(self.spin_time_s)
 
     def nodes(self) -> list[str]:
         """The graph's nodes by full name, without hidden ones (a leading underscore)."""
@@ -99,10 +96,6 @@ def session(spin_time_s: float, timeout_s: float) -> Iterator[Session]:
         rclpy.try_shutdown()
 
 
-def _full(topic: str) -> str:
-    return topic if topic.startswith("/") else "/" + topic
-
-
 # -- rig topic
 def topic_list(terminal: Session, show_types: bool) -> list[str]:
     terminal.discover()
@@ -122,7 +115,7 @@ def hz_lines(arrivals: np.ndarray) -> list[str]:
 def topic_hz(terminal: Session, topic: str, window: int, duration_s: float | None, out: Print) -> int:
     """Print the topic's rate every second over the last ``window`` messages, until Ctrl-C or for
     ``duration_s``; 0 if messages came, 1 if none did."""
-    topic = _full(topic)
+    topic = full_name(topic)
     arrivals: deque[float] = deque(maxlen=window)
     terminal.node.create_subscription(message_class(terminal.topic_type(topic)), topic,
                                       lambda data: arrivals.append(time.monotonic()), OBSERVER_QOS, raw=True)
@@ -167,7 +160,7 @@ def field_of(message: Any, path: str) -> Any:
 
 def topic_echo(terminal: Session, topic: str, once: bool, field: str | None, out: Print) -> int:
     """Print each message as YAML followed by `---`, until Ctrl-C (or after one with ``once``)."""
-    topic = _full(topic)
+    topic = full_name(topic)
     cls = message_class(terminal.topic_type(topic))
     if field is not None:
         field_of(cls(), field)

@@ -12,6 +12,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rig_common import topics
 from rig_common.health import LEVEL_NAMES
 from rig_common.param_client import TYPE_NAMES, ParameterClient, python_value
+from rig_common.params_file import PARAMETERS_KEY
 
 from .operate import OBSERVER_QOS, OperateError, Print, Session
 
@@ -55,7 +56,7 @@ def param_set(terminal: Session, node: str, name: str, text: str) -> tuple[bool,
 def param_dump(terminal: Session, node: str) -> str:
     """The node's parameters as a params file our nodes (and any rclpy/rclcpp node) load."""
     client = _client(terminal, node)
-    return yaml.safe_dump({client.target: {"ros__parameters": client.values()}}, sort_keys=False)
+    return yaml.safe_dump({client.target: {PARAMETERS_KEY: client.values()}}, sort_keys=False)
 
 
 # -- rig diag
@@ -69,20 +70,24 @@ def diag_row(seen: Seen, now: float) -> dict[str, str]:
     """One node's line of the table from its latest status (NaN figures shown as -)."""
     values = {kv.key: kv.value for kv in seen.status.values}
 
-    def number(key: str, scale: float = 1.0, fmt: str = "{:.0f}") -> str:
+    def figure(key: str) -> float | None:
         try:
-            value = float(values[key]) * scale
+            value = float(values[key])
         except (KeyError, ValueError):
-            return "-"
-        return "-" if not math.isfinite(value) else fmt.format(value)
+            return None
+        return value if math.isfinite(value) else None
 
-    period = number("period_p50_us", fmt="{:.6g}")
+    def number(key: str, scale: float = 1.0, fmt: str = "{:.0f}") -> str:
+        value = figure(key)
+        return "-" if value is None else fmt.format(value * scale)
+
+    period_us = figure("period_p50_us")
     level = "STALE" if now - seen.at > STALE_S else LEVEL_NAMES.get(seen.status.level[0], "?")
     misses = values.get("deadline_misses", "-")
     if "deadline_miss_fraction" in values and misses != "-":
         misses += f" ({number('deadline_miss_fraction', 100.0, '{:.2f}')}%)"
     return {"node": seen.status.name, "level": level,
-            "rate_hz": "-" if period == "-" else f"{1e6 / float(period):.0f}",
+            "rate_hz": "-" if not period_us else f"{1e6 / period_us:.0f}",
             "latency_p99_ms": number("latency_p99_us", 1e-3, "{:.2f}"), "misses": misses,
             "message": seen.status.message}
 

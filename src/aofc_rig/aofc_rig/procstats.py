@@ -20,7 +20,7 @@ class Usage:
 
 
 def usage(pid: int) -> Usage | None:
-    """The process's usage now; None if it is gone."""
+    """The process's usage now; None if it is gone (or exited and not yet reaped)."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
         status = Path(f"/proc/{pid}/status").read_text()
@@ -30,7 +30,9 @@ def usage(pid: int) -> Usage | None:
     cpu = (int(fields[11]) + int(fields[12])) / TICKS  # utime, stime (fields 14 and 15 of proc(5))
     kb = {line.split(":")[0]: int(line.split()[1]) for line in status.splitlines()
           if line.startswith(("VmHWM:", "VmRSS:"))}
-    return Usage(cpu, kb.get("VmHWM", 0) / 1024.0, kb.get("VmRSS", 0) / 1024.0)
+    if "VmHWM" not in kb:  # a zombie (exited, not yet reaped) has no memory left to report: gone
+        return None
+    return Usage(cpu, kb["VmHWM"] / 1024.0, kb["VmRSS"] / 1024.0)
 
 
 @dataclass

@@ -23,14 +23,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from aofc_controller import controller as ctl
 from aofc_controller.params import ControllerParams
 from rig_bag.bag import BagError
 from rig_bag.parameter_log import parameters_in
 from rig_bag.reader import BagInfo, iter_messages
-from rig_common import messages, topics
+from rig_common import messages, params_file, topics
 
 from .arguments import EXIT_USAGE
 
@@ -48,15 +46,17 @@ def _params(values: dict, source: str) -> ControllerParams:
 
 
 def params_from_file(path: Path) -> ControllerParams:
-    """The controller parameters of an aofc_node parameter file (defaults for what it omits)."""
+    """The controller parameters an aofc_node would take from this params file (its sections that
+    match /aofc_node as rcl matches them; defaults for what they omit)."""
     try:
-        document = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as error:
-        raise BagError(f"--params {path}: cannot read it ({type(error).__name__})") from None
+        document = params_file.load(str(path))
+    except params_file.ParamsFileError as error:
+        raise BagError(f"--params: {error}") from None
     values = {}
-    for node in (document or {}).values():
-        if isinstance(node, dict) and isinstance(node.get("ros__parameters"), dict):
-            values.update(node["ros__parameters"])
+    for key, section in document.items():
+        if params_file.node_pattern(str(key)).fullmatch("/" + CONTROLLER_NODE) and isinstance(section, dict) \
+                and isinstance(section.get(params_file.PARAMETERS_KEY), dict):
+            values.update(section[params_file.PARAMETERS_KEY])
     return _params(values, f"--params {path}")
 
 

@@ -91,11 +91,12 @@ class RigNode(Node):
         accept_integers_for_doubles(self)
         self._groups = {g.cls: DataclassParameters(self, g.cls(), g.prefix, check=self.check_parameters,
                                                    on_change=self._changed) for g in self.parameter_groups()}
+        self.lockstep: bool = ModeOptions in self._groups and self.params(ModeOptions).lockstep
+        """The loop's nodes in lockstep (their mode is read-only: decided once)."""
         self.health = Health(round(self.sample_period_s() * 1e9), self.params(HealthThresholds),
                              realtime=ModeOptions in self._groups and not self.lockstep)
         """Deadlines are judged for the loop's nodes in realtime only."""
-        self.peers = (PeerWatch(self, self.lockstep, self.params(StartupOptions).startup_timeout_s, self.finish)
-                      if StartupOptions in self._groups else None)
+        self.peers = PeerWatch(self, self.finish) if StartupOptions in self._groups else None
         """The loop's nodes: what they need to close their loop, and mixed modes (rig_common.peers)."""
         role, hardware_id = self.DIAGNOSTIC
         self.diagnostics = Diagnostics(self, f"{name}: {role}", hardware_id, self.health, self._status)
@@ -104,10 +105,6 @@ class RigNode(Node):
     def params(self, cls: type[T]) -> T:
         """The current value of one of the node's parameter dataclasses."""
         return self._groups[cls].value
-
-    @property
-    def lockstep(self) -> bool:
-        return ModeOptions in self._groups and self.params(ModeOptions).lockstep
 
     def sample_period_s(self) -> float:
         """The nominal interval between the node's samples [s] (the loop's 1 kHz)."""
@@ -122,8 +119,6 @@ class RigNode(Node):
     def _changed(self, value: Any) -> None:
         if isinstance(value, HealthThresholds):
             self.health.thresholds = value
-        elif isinstance(value, StartupOptions):
-            self.peers.timeout_s = value.startup_timeout_s
         self.parameters_changed(value)
 
     def announce_start(self) -> None:

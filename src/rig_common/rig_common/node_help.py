@@ -2,9 +2,10 @@
 printed without starting ROS."""
 from __future__ import annotations
 
-import json
 import sys
 from typing import Any
+
+import yaml
 
 from . import schema
 
@@ -17,11 +18,9 @@ def wants_help(user_arguments: list[str]) -> bool:
     return any(a in HELP_FLAGS for a in user_arguments)
 
 
-def _shown(value: Any) -> str:
-    """A value as it is written after ``-p NAME:=``."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return json.dumps(value) if isinstance(value, str) else repr(value)
+def yaml_scalar(value: Any) -> str:
+    """A value as YAML writes it: after ``-p NAME:=``, and in a params file."""
+    return yaml.safe_dump(value, default_flow_style=True).removesuffix("\n...\n").strip()
 
 
 def parameter_lines(cls: type, prefix: str = "") -> list[str]:
@@ -33,7 +32,7 @@ def parameter_lines(cls: type, prefix: str = "") -> list[str]:
         unit = f" [{spec.unit}]" if spec.unit else ""
         rules = ", ".join(r for r in (" | ".join(spec.choices), spec.rules_text()) if r)
         rules = f"; {rules}" if rules else ""
-        lines.append(f"  {prefix}{name} ({ROS_TYPE[type(value)]}) = {_shown(value)}{unit}{rules}")
+        lines.append(f"  {prefix}{name} ({ROS_TYPE[type(value)]}) = {yaml_scalar(value)}{unit}{rules}")
         lines.append(f"      {spec.description}")
     return lines
 

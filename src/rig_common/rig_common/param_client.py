@@ -13,6 +13,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter, get_parameter_value, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
+from .params_file import full_name
 from .runtime import spin_until
 
 TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "Boolean", ParameterType.PARAMETER_INTEGER: "Integer",
@@ -22,12 +23,6 @@ TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "Boolean", ParameterType.PARAMETER_I
               ParameterType.PARAMETER_DOUBLE_ARRAY: "Double array",
               ParameterType.PARAMETER_STRING_ARRAY: "String array", ParameterType.PARAMETER_NOT_SET: "Not set"}
 """How `ros2 param get` names a value's type ("Double value is: 0.5")."""
-
-
-def full_name(name: str, namespace: str = "/") -> str:
-    """A node's fully qualified name: ``aofc_node`` in ``/`` is ``/aofc_node``; a name that is
-    already absolute is kept."""
-    return name if name.startswith("/") else namespace.rstrip("/") + "/" + name
 
 
 def visible_nodes(node: Node) -> list[str]:
@@ -86,7 +81,7 @@ class ParameterClient:
 
     def __init__(self, node: Node, executor, target: str, timeout_s: float = 5.0) -> None:
         self.target = full_name(target)
-        self._node, self._executor, self._timeout_s = node, executor, timeout_s
+        self._executor, self._timeout_s = executor, timeout_s
         self._client = AsyncParameterClient(node, self.target)
 
     def _call(self, future, what: str):

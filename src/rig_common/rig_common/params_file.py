@@ -35,6 +35,12 @@ class ParamsFileOptions:
                          "rig node, is an error (exit 2) instead of a warning", read_only=True)
 
 
+def full_name(name: str, namespace: str = "/") -> str:
+    """A node's fully qualified name: ``aofc_node`` in ``/`` is ``/aofc_node``; a name that is
+    already absolute is kept."""
+    return name if name.startswith("/") else namespace.rstrip("/") + "/" + name
+
+
 class ParamsFileError(ValueError):
     """A params file that cannot be read."""
 
@@ -101,7 +107,7 @@ def problems(path: str, data: dict[str, Any], node_name: str, namespace: str,
     """What rcl ignores in one params file for the node ``node_name`` in ``namespace``: the keys of
     its sections that the node does not declare (``declares(name)`` False), and node keys that
     match no rig node (in any namespace) and are no wildcard for every node."""
-    fqn = namespace.rstrip("/") + "/" + node_name
+    fqn = full_name(node_name, namespace)
     found = []
     for key, section in data.items():
         pattern = node_pattern(str(key))

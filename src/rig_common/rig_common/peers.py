@@ -16,7 +16,7 @@ from typing import Callable
 from .health import ERROR, OK, WARN
 from .runtime import steady_clock
 from .schema import param, parameter_set
-from .topics import Topic
+from .topics import SAMPLES, Topic
 
 PUBLISHER, SUBSCRIBER = "publisher", "subscriber"
 WATCH_PERIOD_S = 0.5
@@ -25,7 +25,8 @@ QUIET_S = 2.0
 """A loop open this long is worth a log line: discovery alone takes up to a second here."""
 LOG_PERIOD_S = 5.0
 """Wall time between two "waiting for peers" lines."""
-JOINT_STATE = "sensor_msgs/msg/JointState"
+SAMPLE_TYPES = {t.type_name for t in SAMPLES}
+"""The loop's message types: what a node upstream reads its samples as."""
 
 
 @dataclass(frozen=True)
@@ -41,11 +42,11 @@ class StartupOptions:
 
 class PeerWatch:
     """The start-up of one loop node: what it needs, whether its loop closed, mixed modes seen.
+    ``node`` is a rig_common.node.RigNode (its mode and its StartupOptions, read as they are now);
     ``fail(line)`` ends the node's run when the start-up timed out."""
 
-    def __init__(self, node, lockstep: bool, timeout_s: float, fail: Callable[[str], None]) -> None:
-        self._node, self._lockstep, self._fail = node, lockstep, fail
-        self.timeout_s = timeout_s
+    def __init__(self, node, fail: Callable[[str], None]) -> None:
+        self._node, self._fail = node, fail
         self.closed = False
         self.mixed: dict[str, str] = {}
         """Topic → why its stamps are of the other mode."""
@@ -95,9 +96,10 @@ class PeerWatch:
             self._timer.cancel()
             return self.flush()
         waited = time.monotonic() - self._since
-        if 0 < self.timeout_s < waited:
+        timeout_s = self._node.params(StartupOptions).startup_timeout_s
+        if 0 < timeout_s < waited:
             self._timer.cancel()
-            self._fail(f"start-up did not complete within {self.timeout_s:g} s: {self.waiting()}")
+            self._fail(f"start-up did not complete within {timeout_s:g} s: {self.waiting()}")
         elif waited > QUIET_S:
             self._node.get_logger().warning(f"waiting for peers: {self.waiting()}", throttle_duration_sec=LOG_PERIOD_S)
 
@@ -106,8 +108,9 @@ class PeerWatch:
         topic and dropped, since it can never pair with this node's."""
         if name in self.mixed:
             return
-        mine, theirs = ("lockstep", "realtime") if self._lockstep else ("realtime", "lockstep")
-        kind = "wall-clock" if self._lockstep else "simulated"
+        lockstep = self._node.lockstep
+        mine, theirs = ("lockstep", "realtime") if lockstep else ("realtime", "lockstep")
+        kind = "wall-clock" if lockstep else "simulated"
         self.mixed[name] = (f"mixed modes: {self._node.resolve_topic_name(name)} carries {kind} stamps "
                             f"({ns / 1e9:.3f} s), so its publisher runs in {theirs}, this node in {mine}: "
                             f"start every node with mode:={mine}")
@@ -149,6 +152,6 @@ def ended_upstream(node, topic: str, depth: int = 4) -> str | None:
                     inputs = node.get_subscriber_names_and_types_by_node(*peer)
                 except Exception:  # left the graph just now: judged on the next look
                     continue
-                upstream += [t for t, types in inputs if JOINT_STATE in types]
+                upstream += [t for t, types in inputs if SAMPLE_TYPES.intersection(types)]
         frontier = upstream
     return None

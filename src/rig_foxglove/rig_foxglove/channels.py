@@ -33,6 +33,8 @@ class Relay:
     def __init__(self, topic: Topic, channel: foxglove.Channel, max_rate_hz: float = 0.0,
                  clock: Callable[[], int] = time.time_ns) -> None:
         self.topic, self.channel, self._clock = topic, channel, clock
+        self.clients = 0
+        """Client subscriptions to the channel (the SDK's subscribes less its unsubscribes)."""
         self.subscription = None
         self.forwarded = 0
         """Messages logged to the channel."""

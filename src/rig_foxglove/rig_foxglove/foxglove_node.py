@@ -72,7 +72,6 @@ class FoxgloveNode(RigNode):
                                    options.max_rate_hz)
             self._relays[relay.channel.id()] = relay
         self._changes: queue.SimpleQueue[tuple[int, int, int]] = queue.SimpleQueue()
-        self._subscribers = dict.fromkeys(self._relays, 0)
         self._watched: set[str] = set()
         self._parameter_bridge = ParameterBridge(self.context, self._refused, self.get_logger())
         sdk_log.forward_to(self.get_logger())
@@ -132,16 +131,16 @@ class FoxgloveNode(RigNode):
                 channel_id, change, client_id = self._changes.get_nowait()
             except queue.Empty:
                 break
-            if channel_id in self._subscribers:
-                self._subscribers[channel_id] += change
+            if channel_id in self._relays:
+                self._relays[channel_id].clients += change
             by_client[client_id] = by_client.get(client_id, 0) + 1
         for client_id, count in by_client.items():
             if count >= STORM_CHANGES:
                 self.get_logger().warning(f"client {client_id}: {count} subscription changes within "
                                           f"{1000 * FOLLOW_PERIOD_S:.0f} ms (a subscribe storm); the bridge "
                                           "follows their net change", throttle_duration_sec=1.0)
-        for channel_id, relay in self._relays.items():
-            wanted = self._subscribers[channel_id] > 0
+        for relay in self._relays.values():
+            wanted = relay.clients > 0
             if wanted and relay.subscription is None:
                 relay.subscription = self.create_subscription(relay.topic.msg_type, relay.topic.name, relay.forward,
                                                               relay.topic.qos, raw=True)
@@ -151,11 +150,9 @@ class FoxgloveNode(RigNode):
 
     def _parameter_event(self, event: ParameterEvent) -> None:
         """Tell the clients that watch a parameter of its new value (changed by anyone)."""
-        if not self._watched:
-            return
-        changed = [p for p in (to_foxglove(event.node, q.name, q.value)
-                               for q in [*event.new_parameters, *event.changed_parameters]
-                               if event.node + SEPARATOR + q.name in self._watched) if p is not None]
+        watched = [q for q in [*event.new_parameters, *event.changed_parameters]
+                   if event.node + SEPARATOR + q.name in self._watched]
+        changed = [p for q in watched if (p := to_foxglove(event.node, q.name, q.value)) is not None]
         if changed:
             self._server.publish_parameter_values(changed)
 

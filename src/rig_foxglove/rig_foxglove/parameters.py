@@ -74,17 +74,17 @@ class ParameterBridge:
         with self._lock:
             if not names:
                 return [p for node in visible_nodes(self._node) for p in self._values(node, [], self._passed_over)]
-            return [p for node, wanted in self._by_node(names).items() for p in self._values(node, wanted)]
+            return [p for node, wanted in self._by_node(dict.fromkeys(names)).items()
+                    for p in self._values(node, list(wanted))]
 
     def set(self, parameters: list[foxglove.Parameter]) -> list[foxglove.Parameter]:
         """Ask each node to take its new values; returns the values the nodes hold afterwards (a
         refused change keeps the node's old value, and is reported through ``refused``)."""
         with self._lock:
-            values = {p.name: p.get_value() for p in parameters}
             after = []
-            for node, names in self._by_node(list(values)).items():
+            for node, values in self._by_node({p.name: p.get_value() for p in parameters}).items():
                 try:
-                    results = self._client(node).set_values({n: values[node + SEPARATOR + n] for n in names})
+                    results = self._client(node).set_values(values)
                 except TypeError as error:  # a value that is no ROS parameter value
                     self._refused(f"{node}: {error}")
                     results = []
@@ -94,18 +94,19 @@ class ParameterBridge:
                 for result in results:
                     if not result.successful:
                         self._refused(f"{node}{SEPARATOR}{result.name}: refused: {result.reason or 'no reason given'}")
-                after += self._values(node, names)
+                after += self._values(node, list(values))
             return after
 
-    def _by_node(self, names: list[str]) -> dict[str, list[str]]:
-        grouped: dict[str, list[str]] = {}
-        for name in names:
+    def _by_node(self, named: dict[str, Any]) -> dict[str, dict[str, Any]]:
+        """``{"/node.param": value}`` as ``{"/node": {"param": value}}``; a name that is not one is refused."""
+        grouped: dict[str, dict[str, Any]] = {}
+        for name, value in named.items():
             try:
                 node, parameter = split(name)
             except ValueError as error:
                 self._refused(str(error))
                 continue
-            grouped.setdefault(node, []).append(parameter)
+            grouped.setdefault(node, {})[parameter] = value
         return grouped
 
     def _passed_over(self, text: str) -> None:
