@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/rig_foxglove src/aofc_rig
 
-.PHONY: demo test lint bench sweep clean
+.PHONY: demo test lint bench sweep study clean
 
 $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,12 +15,14 @@ $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	touch $(STAMP)
 
 # The demo reproduces Section V through the node graph (every scenario in lockstep, each
-# recorded to a bag) into a fresh folder. The graph is reachable from this host only
+# recorded to a bag) into a fresh folder, then studies 95 readings of the paper's open choices
+# (two tasks of 48, one per core). The graph is reachable from this host only
 # (rig sets LOCALHOST discovery unless --network), so that it neither sees nor disturbs other ROS 2 graphs.
 demo: $(STAMP)
 	$(eval OUT := out/paper-$(shell date +%Y%m%d-%H%M%S))
 	$(BIN)/rig paper --out $(OUT)
 	$(BIN)/rig bag info $(OUT)/bags/proposed
+	$(BIN)/rig study --budget 95 --out $(OUT)/study
 	@echo "figures and metrics: $(OUT)"
 	@echo "watch the rig live in Foxglove: $(BIN)/rig sim --mode realtime --duration 120 --live (README, Live view)"
 
@@ -35,6 +37,9 @@ bench: $(STAMP)
 
 sweep: $(STAMP)
 	$(BIN)/rig sweep --runs 100
+
+study: $(STAMP)
+	$(BIN)/rig study --out out/study
 
 clean:
 	rm -rf $(VENV) out ros_ws/build ros_ws/install ros_ws/log

@@ -69,6 +69,10 @@ def _start_time(pid: int) -> str | None:
         return None
 
 
+def _interruptible() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class Processes:
     """The OS processes one test starts, each leading a process group of its own. The fixture
     ``processes`` ends every one still running, with what it started, after the test, pass or fail."""
@@ -79,7 +83,9 @@ class Processes:
         self.adopted: list[tuple[int, str]] = []
 
     def start(self, args: list[str], **popen_kwargs) -> subprocess.Popen:
-        proc = subprocess.Popen(args, start_new_session=True, **popen_kwargs)
+        """``args`` in a new session, with SIGINT at its default even where pytest runs with it
+        ignored (a background job of a script: then a Ctrl-C the test sends would be lost)."""
+        proc = subprocess.Popen(args, start_new_session=True, preexec_fn=_interruptible, **popen_kwargs)
         self.started.append(proc)
         self.running.append(proc)
         return proc

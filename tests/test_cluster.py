@@ -1,7 +1,7 @@
-"""`rig sweep --scheduler`: the sweep's batches as tasks of a real Dask cluster (a scheduler and
-two single-thread workers, processes started here on 127.0.0.1): the same rows as local
-processes, also when a worker is killed in the middle, and one line for a scheduler that is
-not there."""
+"""`rig sweep --scheduler` and `rig study --scheduler`: their batches as tasks of a real Dask
+cluster (a scheduler and two single-thread workers, processes started here on 127.0.0.1): the
+same rows as local processes, also when a worker is killed in the middle, and one line for a
+scheduler that is not there."""
 import os
 import signal
 import socket
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from aofc_rig import experiment, sweep, tasks
+from aofc_rig import experiment, study, sweep, tasks
 from conftest import Processes, run_process
 
 DASK = str(Path(sys.executable).with_name("dask"))
@@ -54,6 +54,14 @@ def local_rows():
 @pytest.mark.process
 def test_the_cluster_gives_the_rows_of_local_processes(cluster, local_rows):
     assert experiment.json_safe(sweep.run(RUNS, SEED, DURATION, scheduler=cluster)) == local_rows
+
+
+@pytest.mark.process
+def test_a_study_on_the_cluster_gives_what_local_processes_give(cluster):
+    """Two tasks of two readings (the default and three drawn), 9-s runs."""
+    def run(**where):
+        return experiment.json_safe(study.run(3, seed=4, durations=(9.0, 9.0), per_task=2, **where))
+    assert run(scheduler=cluster) == run(workers=2)
 
 
 @pytest.mark.process

@@ -97,7 +97,7 @@ def test_initial_state_is_reproducible_and_starts_the_nn_at_zero():
     (dict(observer_pole_re=0.0), "observer_pole_re"), (dict(observer_pole_re=5.0), "observer_pole_re"),
     (dict(observer_pole_im=math.nan), "observer_pole_im"), (dict(dt=0.0), "dt"),
     (dict(u_lim_hat=-1.0), "u_lim_hat"), (dict(n_hidden=0), "n_hidden"), (dict(delay_samples=0), "delay_samples"),
-    (dict(discretization="foh"), "discretization"), (dict(lyapunov_q=0.0), "lyapunov_q"),
+    (dict(discretization="foh"), "discretization"), (dict(lyapunov_q2=0.0), "lyapunov_q2"),
     (dict(c_gain=math.inf), "c_gain")])
 def test_invalid_parameters_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
@@ -136,7 +136,7 @@ def test_the_batch_controller_equals_the_scalar_one(switches):
     ctrl = ctl.Controller(ControllerParams(**switches))
     rng = np.random.default_rng(5)
     y, y_d = rng.normal(0.0, 1.0, (300, 3)), np.repeat(rng.choice([-3.0, 3.0], 300)[:, None], 3, axis=1)
-    batch = BatchController(ctrl, 3)
+    batch = BatchController([ctrl] * 3)
     states = [ctrl.initial_state()] * 3
     worst = 0.0
     for k in range(300):

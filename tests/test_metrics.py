@@ -117,3 +117,19 @@ def test_an_undefined_metric_keeps_its_reason_through_a_process_pool_and_is_null
     value = pickle.loads(pickle.dumps(metrics.Undefined("no nominal run")))
     assert math.isnan(value) and value.reason == "no nominal run"
     assert json.dumps(experiment.json_safe({"ss_error": value})) == '{"ss_error": null}'
+
+
+def test_extrema_per_half_period_tell_settling_from_oscillating():
+    """A response that settles on each level turns once per half-period (at the next edge). On
+    the square wave itself a 2-Hz ripple of 0.05 rad gives 5 periods, 10 extrema, per
+    half-period, plus at most a turn at each edge (where the window cuts a ripple period, one
+    more or less); a ripple below EXTREMUM_SWING on the settling response adds none."""
+    def settle(t, yd):
+        return yd * (1.0 - np.exp(-((t % 2.5) / 0.2)))
+    assert metrics.extrema_per_half_period(synthetic(settle)) == pytest.approx(1.0)
+    ripple = metrics.extrema_per_half_period(synthetic(lambda t, yd: yd + 0.05 * np.sin(4 * np.pi * t)))
+    assert 10.0 <= ripple <= 12.0
+    small = 0.4 * metrics.EXTREMUM_SWING
+    assert metrics.extrema_per_half_period(
+        synthetic(lambda t, yd: settle(t, yd) + small * np.sin(4 * np.pi * t))) == pytest.approx(1.0)
+    assert math.isnan(metrics.extrema_per_half_period(synthetic(settle, duration=8.7)))  # shorter than 8.75 s

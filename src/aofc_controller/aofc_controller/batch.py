@@ -1,18 +1,26 @@
-"""Many copies of one controller stepped together on arrays, for sweeps over plant variations.
+"""Many controllers stepped together on arrays, for sweeps over plants and over open choices.
 
 The arithmetic of :func:`aofc_controller.controller.step`, written for arrays with one entry
-per copy (tests/test_controller.py holds the two equal). One difference: nothing is
-rejected. A copy whose inputs turn non-finite keeps computing and its outputs turn
-non-finite too, so a diverged run shows as such instead of holding its last command.
+per copy (tests/test_controller.py holds the two equal). Each copy has its own parameters
+(coefficients, delay d, slope, switches, N̂(0)); only the NN's shape and the period are
+shared. One difference: nothing is rejected. A copy whose inputs turn non-finite keeps
+computing and its outputs turn non-finite too, so a diverged run shows as such instead of
+holding its last command.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from dataclasses import fields
+from types import SimpleNamespace
+from typing import NamedTuple, Sequence
 
 import numpy as np
 from scipy.special import expit
 
 from .controller import Controller
+from .params import ControllerParams
+
+SHARED = ("dt", "n_hidden", "n_u_delays", "n_y_delays")
+"""What the copies of one batch must have in common: the period and the arrays' shapes."""
 
 
 class BatchOutput(NamedTuple):
@@ -27,52 +35,71 @@ class BatchOutput(NamedTuple):
     e_hat2: np.ndarray
 
 
-class BatchController:
-    """``copies`` controllers with the same parameters, each starting from the same
-    ``Controller.initial_state()``."""
+def _stacked(buffers: list[tuple[float, ...]]) -> np.ndarray:
+    """The copies' past values, most recent first, zero-padded to the longest."""
+    out = np.zeros((len(buffers), max(map(len, buffers))))
+    for row, values in zip(out, buffers, strict=True):
+        row[:len(values)] = values
+    return out
 
-    def __init__(self, ctrl: Controller, copies: int) -> None:
-        self.ctrl = ctrl
-        start = ctrl.initial_state()
+
+class BatchController:
+    """One copy per controller, each starting from its ``Controller.initial_state()``;
+    ``params``: every ControllerParams field as an array over the copies."""
+
+    def __init__(self, controllers: Sequence[Controller]) -> None:
+        first = controllers[0].params
+        if any(getattr(c.params, name) != getattr(first, name) for c in controllers for name in SHARED):
+            raise ValueError(f"BatchController: the controllers must share {', '.join(SHARED)}")
+        self.params = SimpleNamespace(**{f.name: np.array([getattr(c.params, f.name) for c in controllers])
+                                         for f in fields(ControllerParams)})
+        self.coefficients = [np.array([c.coefficients[g] for c in controllers]).T for g in range(5)]
+        starts = [c.initial_state() for c in controllers]
+        copies = len(controllers)
         zeros = np.zeros(copies)
         self.x_c, self.x_dc = zeros.copy(), zeros.copy()
         self.x_m = (zeros.copy(), zeros.copy())
         self.e_hat = (zeros.copy(), zeros.copy())
-        self.u_past = np.zeros((copies, len(start.u_past)))
-        self.y_past = np.zeros((copies, len(start.y_past)))
-        self.M = np.tile(start.M, (copies, 1))
-        self.N = np.tile(start.N, (copies, 1, 1))
+        self.u_past = _stacked([s.u_past for s in starts])
+        self.y_past = _stacked([s.y_past for s in starts])
+        self.M = np.array([s.M for s in starts])
+        self.N = np.array([s.N for s in starts])
+        # η of (22) per copy, gathered from the flattened buffers: u[k−1−j·d], y[k−j·d]
+        d = self.params.delay_samples[:, None]
+        rows = np.arange(copies)[:, None]
+        self._u_at = (rows * self.u_past.shape[1] + d * np.arange(first.n_u_delays)).ravel()
+        self._y_at = (rows * self.y_past.shape[1] + d * np.arange(1, first.n_y_delays) - 1).ravel()
 
     def step(self, y: np.ndarray, y_d: np.ndarray) -> BatchOutput:
         """Advance every copy by one sample."""
-        p = self.ctrl.params
+        p = self.params
         (ca, cb, cc, cd), (ka, kb, kc, kd), (ma11, ma12, ma21, ma22, mb1, mb2), \
-            (oa11, oa12, oa21, oa22, ob1, ob2), (pb1, pb2, pb3) = self.ctrl.coefficients
+            (oa11, oa12, oa21, oa22, ob1, ob2), (pb1, pb2, pb3) = self.coefficients
+        copies = len(y)
         e_d = y_d - y
         u_lc = cc * self.x_c + cd * e_d
         xm1, xm2 = self.x_m
         y_m = xm1
         e_1 = y_m - y
-        u_dc = kc * self.x_dc + kd * e_1 if p.use_dc else np.zeros_like(y)
+        u_dc = np.where(p.use_dc, kc * self.x_dc + kd * e_1, 0.0)
 
         eh1, eh2 = self.e_hat
-        if p.use_nn:
-            d = p.delay_samples
-            eta = np.column_stack([np.ones_like(y), self.u_past[:, ::d], y, self.y_past[:, d - 1::d]])
-            s = np.einsum("ci,cih->ch", eta, self.N)
-            sig = expit(p.sigmoid_slope * s)
-            u_nn = np.einsum("ch,ch->c", self.M, sig)
-            r = (pb1 * eh1 + pb2 * eh2 + pb3 * self.x_dc)[:, None]
-            dsig = p.sigmoid_slope * sig * (1.0 - sig)
-            M_old = self.M
-            self.M = M_old - (p.dt * p.gamma_m) * ((sig - dsig * s) * r + p.sigma_mod * M_old)
-            self.N = self.N - (p.dt * p.gamma_n) * (eta[:, :, None] * ((r * M_old) * dsig)[:, None, :]
-                                                    + p.sigma_mod * self.N)
-        else:
-            u_nn = np.zeros_like(y)
+        eta = np.column_stack([np.ones_like(y), self.u_past.ravel()[self._u_at].reshape(copies, -1), y,
+                               self.y_past.ravel()[self._y_at].reshape(copies, -1)])
+        s = np.einsum("ci,cih->ch", eta, self.N)
+        a = p.sigmoid_slope[:, None]
+        sig = expit(a * s)
+        u_nn = np.where(p.use_nn, np.einsum("ch,ch->c", self.M, sig), 0.0)
+        r = (pb1 * eh1 + pb2 * eh2 + pb3 * self.x_dc)[:, None]
+        dsig = a * sig * (1.0 - sig)
+        M_old, k = self.M, p.sigma_mod[:, None]
+        adapt = p.use_nn[:, None]
+        self.M = np.where(adapt, M_old - (p.dt * p.gamma_m)[:, None] * ((sig - dsig * s) * r + k * M_old), M_old)
+        self.N = np.where(adapt[:, :, None], self.N - (p.dt * p.gamma_n)[:, None, None] * (
+            eta[:, :, None] * ((r * M_old) * dsig)[:, None, :] + k[:, :, None] * self.N), self.N)
 
         u = u_lc + u_dc - u_nn
-        u_h = u - np.clip(u, -p.u_lim_hat, p.u_lim_hat) if p.use_hedge else 0.0
+        u_h = np.where(p.use_hedge, u - np.clip(u, -p.u_lim_hat, p.u_lim_hat), 0.0)
         v = u_lc - u_h
         out = BatchOutput(u, u_lc, u_dc, u_nn, y_m, eh1, eh2)
         self.x_c = ca * self.x_c + cb * e_d

@@ -97,9 +97,10 @@ def check(p: ControllerParams) -> None:
 
 
 def lyapunov_p(p: ControllerParams) -> np.ndarray:
-    """P > 0 solving Āᵀ P + P Ā + Q = 0, eq. (28), with Q = q·I (for ``p`` that passes :func:`check`)."""
+    """P > 0 solving Āᵀ P + P Ā + Q = 0, eq. (28), with Q = diag(q1, q2, q3) (for ``p`` that
+    passes :func:`check`)."""
     a_bar, _ = error_dynamics(p)
-    return solve_continuous_lyapunov(a_bar.T, -p.lyapunov_q * np.eye(a_bar.shape[0]))
+    return solve_continuous_lyapunov(a_bar.T, -np.diag(p.lyapunov_q))
 
 
 def q_filter(p: ControllerParams) -> tuple[np.ndarray, np.ndarray]:

@@ -30,7 +30,9 @@ class ControllerParams:
           the loop starts as the RIC-augmented baseline: large enough to break the neurons'
           symmetry, small enough that no neuron starts saturated.
       seed = 0: N̂(0) is reproducible.
-      lyapunov_q = 1, Q = q·I in (28): the textbook choice; P then scales the teaching signal.
+      lyapunov_q1 = lyapunov_q2 = lyapunov_q3 = 1, Q = diag(q1, q2, q3) = I in (28): the
+          textbook choice; P, hence the teaching signal Êᵀ P b̄ of (32), scales with Q and its
+          direction in (e_1, e_2, x_dc) follows Q's ratios (`rig study` measures what other Q do).
       discretization = "zoh" for C(s) and K(s): their step responses are then exact at the
           sample times ("tustin" is the alternative). The plant model (13) and the observer
           (31) are always discretized by ZOH: their inputs are held over the period, so ZOH is
@@ -78,7 +80,10 @@ class ControllerParams:
     init_weight_scale: float = param(0.5, f"N_hat(0) uniform in +-scale (open in the paper); {STRUCTURE}",
                                      ge=0.0, read_only=True)
     seed: int = param(0, f"seed of N_hat(0); {STRUCTURE}", ge=0, read_only=True)
-    lyapunov_q: float = param(1.0, "Q = q I in the Lyapunov equation (28) (open in the paper)", gt=0.0)
+    lyapunov_q1: float = param(1.0, "q1 of Q = diag(q1, q2, q3) in the Lyapunov equation (28), the weight of e_1 "
+                               "(open in the paper)", gt=0.0)
+    lyapunov_q2: float = param(1.0, "q2 of Q in (28), the weight of e_2 = d e_1/dt (open in the paper)", gt=0.0)
+    lyapunov_q3: float = param(1.0, "q3 of Q in (28), the weight of the K(s) state x_dc (open in the paper)", gt=0.0)
     discretization: str = param("zoh", "discretization of C(s) and K(s) (open in the paper)",
                                 choices=DISCRETIZATIONS, read_only=True)
     use_dc: bool = param(True, "add u_dc, the RIC output (off: Fig. 13b)")
@@ -89,6 +94,11 @@ class ControllerParams:
     def observer_poles(self) -> tuple[complex, complex]:
         return (complex(self.observer_pole_re, self.observer_pole_im),
                 complex(self.observer_pole_re, -self.observer_pole_im))
+
+    @property
+    def lyapunov_q(self) -> tuple[float, float, float]:
+        """The diagonal of Q in (28), for E = [e_1, e_2, x_dc]."""
+        return (self.lyapunov_q1, self.lyapunov_q2, self.lyapunov_q3)
 
     @property
     def n_inputs(self) -> int:

@@ -28,7 +28,9 @@ aofc_node:
     sigmoid_slope: 1.0  # slope a of the sigmoid 1/(1 + exp(-a x)) (open in the paper); > 0
     init_weight_scale: 0.5  # N_hat(0) uniform in +-scale (open in the paper); sets the controller's structure or initial state: fixed once running; >= 0, read-only
     seed: 0  # seed of N_hat(0); sets the controller's structure or initial state: fixed once running; >= 0, read-only
-    lyapunov_q: 1.0  # Q = q I in the Lyapunov equation (28) (open in the paper); > 0
+    lyapunov_q1: 1.0  # q1 of Q = diag(q1, q2, q3) in the Lyapunov equation (28), the weight of e_1 (open in the paper); > 0
+    lyapunov_q2: 1.0  # q2 of Q in (28), the weight of e_2 = d e_1/dt (open in the paper); > 0
+    lyapunov_q3: 1.0  # q3 of Q in (28), the weight of the K(s) state x_dc (open in the paper); > 0
     discretization: zoh  # discretization of C(s) and K(s) (open in the paper) (zoh | tustin); read-only
     use_dc: true  # add u_dc, the RIC output (off: Fig. 13b)
     use_nn: true  # add u_nn and adapt the NN (off: Fig. 13a)

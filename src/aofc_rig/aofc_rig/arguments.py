@@ -5,6 +5,8 @@ import argparse
 from pathlib import Path
 
 from . import scenarios
+from .readings import PRESETS
+from .study import DEFAULT_BUDGET as STUDY_BUDGET
 
 EXIT_USAGE = 2
 LIVE_PORT = 8765
@@ -109,6 +111,19 @@ def _operator_commands(sub, reach: argparse.ArgumentParser) -> None:
                       help="print the table once and exit: 0 if every node is OK, 1 otherwise")
 
 
+def _scheduler(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run the batches on the Dask cluster of this scheduler (tcp://HOST:8786) instead of "
+                             "local processes")
+
+
+def _reading(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--reading", default="default", choices=list(PRESETS), metavar="NAME",
+                        help=f"the paper's open choices (Q, d, sigmoid slope, N_hat(0), discretization) as one of: "
+                             f"{', '.join(PRESETS)} (default: default; README, \"Which readings of the open "
+                             "choices reproduce Section V\")")
+
+
 def parser() -> argparse.ArgumentParser:
     parser = _OneLineErrors(prog="rig", description=(
         "Emulated ECP 205 torsional pendulum running the augmented adaptive output-feedback "
@@ -133,6 +148,7 @@ def parser() -> argparse.ArgumentParser:
                      metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
     sim.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
                      help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
+    _reading(sim)
     sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     sim.add_argument("--record", type=Path, default=None, metavar="DIR",
                      help="record every topic of the graph run into this new bag directory (MCAP)")
@@ -158,6 +174,7 @@ def parser() -> argparse.ArgumentParser:
                        metavar="NAME", help="run only these (default: all of them)")
     paper.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
                        help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
+    _reading(paper)
 
     sweep = sub.add_parser("sweep", help="baseline and proposed scheme over random plant variations (headless)")
     sweep.add_argument("--runs", type=_positive_int, default=100, metavar="N", help="rigs to draw (default 100)")
@@ -169,9 +186,19 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                        help="batches to split the runs into, one per worker (default: one per core, or per thread "
                             "of the cluster with --scheduler)")
-    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="run the batches on the Dask cluster of this scheduler (tcp://HOST:8786) instead of "
-                            "local processes")
+    _scheduler(sweep)
+
+    study = sub.add_parser("study", help="which readings of the paper's open choices reproduce which claims of "
+                                         "Section V (headless)")
+    study.add_argument("--out", type=Path, required=True, metavar="DIR",
+                       help="folder for study.json, study.md, study.png, findings.json and findings.png")
+    study.add_argument("--budget", type=_positive_int, default=STUDY_BUDGET, metavar="N",
+                       help=f"readings to draw, besides the default one (default {STUDY_BUDGET}: "
+                            "about 10 minutes on 2 cores)")
+    study.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
+    study.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                       help="local processes (default: one per core; ignored with --scheduler)")
+    _scheduler(study)
 
     bag = sub.add_parser("bag", help="inspect, recover and replay recorded bags")
     bag_sub = bag.add_subparsers(dest="bag_command", required=True, parser_class=_OneLineErrors)

@@ -8,7 +8,6 @@ import signal
 import sys
 from contextlib import ExitStack, contextmanager
 
-from . import scenarios
 from .arguments import EXIT_USAGE, parser
 
 
@@ -53,7 +52,10 @@ def _sim(args: argparse.Namespace) -> int:
         print(f"rig sim: error: {' and '.join(graph_only)} need{'s' if len(graph_only) == 1 else ''} the graph; "
               "drop --headless", file=sys.stderr)
         return EXIT_USAGE
+    from .readings import preset
+
     mode = "headless" if args.headless else args.mode
+    scenario = preset(args.reading).scenario(args.scenario)
     fault = None
     if args.fault_topic is not None:
         from pendulum_sim.link import LinkParams
@@ -63,11 +65,11 @@ def _sim(args: argparse.Namespace) -> int:
         fault = Fault(args.fault_topic, LinkParams(args.drop, args.delay_ms, args.jitter_ms, args.fault_after,
                                                    args.fault_seed))
     if mode != "headless":
-        if scenarios.get(args.scenario).nominal:
+        if scenario.nominal:
             raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
         reach(args)
     with _live(args):
-        traj, report = experiment.evaluate(scenarios.get(args.scenario), args.duration, mode, args.processes,
+        traj, report = experiment.evaluate(scenario, args.duration, mode, args.processes,
                                            args.record, fault=fault, scheduling=_scheduling(args))
     if args.json:
         print(json.dumps(experiment.json_safe(report)))
@@ -82,9 +84,11 @@ def _sim(args: argparse.Namespace) -> int:
 
 def _paper(args: argparse.Namespace) -> int:
     from . import paper
+    from .readings import preset
 
     result = paper.run(args.out, args.scenario, args.headless, args.duration,
-                       on_start=(lambda: None) if args.headless else (lambda: reach(args)))
+                       on_start=(lambda: None) if args.headless else (lambda: reach(args)),
+                       reading=preset(args.reading))
     print(paper.table(result.reports))
     print(f"metrics: {(result.out / 'metrics.json').resolve()}")
     print(f"figures: {result.out.resolve()} ({len(result.figures)} PNG files)")
@@ -108,6 +112,23 @@ def _sweep(args: argparse.Namespace) -> int:
     print(text)
     print(f"{len(rows)} runs of {args.duration:g} s in {wall:.1f} s; table: {(args.out / 'sweep.md').resolve()}, "
           f"plot: {png.resolve()}")
+    return 0
+
+
+def _study(args: argparse.Namespace) -> int:
+    import time
+
+    from . import study
+
+    start = time.perf_counter()
+    document = study.run(args.budget, args.seed, args.workers, args.scheduler)
+    wall = time.perf_counter() - start
+    text, figures = study.write(document, args.out)
+    print(text)
+    readings = len(document["readings"]) + 1
+    print(f"{readings} readings (the default and {args.budget} drawn) in {wall:.1f} s, "
+          f"{60 * readings / wall:.0f} per minute; table: {(args.out / 'study.md').resolve()}, "
+          f"figures: {', '.join(str(f.resolve()) for f in figures)}")
     return 0
 
 
@@ -189,7 +210,7 @@ def _command(argv: list[str] | None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)  # clean up nodes and processes as on Ctrl-C
     args = parser().parse_args(argv)
     try:
-        return {"sim": _sim, "paper": _paper, "sweep": _sweep, "bench": _bench, "bag": _bag,
+        return {"sim": _sim, "paper": _paper, "sweep": _sweep, "study": _study, "bench": _bench, "bag": _bag,
                 "config": _config, "topic": _operate, "node": _operate, "param": _operate,
                 "diag": _operate}[args.command](args)
     except ValueError as error:

@@ -11,6 +11,8 @@ The true modelling error Φ[k] of (37) is computed from x[k], u[k] and g(u[k])
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from aofc_controller import controller as ctl
@@ -23,17 +25,22 @@ from .analysis import modelling_error
 from .scenarios import Scenario
 from .trajectory import COLUMNS, Row, Trajectory, sample_time, steps_for
 
+Observer = Callable[[ctl.ControllerState, ctl.ControllerOutput], None]
+"""Called after each sample of a rig run with the controller's new state and its output: what
+the trajectory does not keep (the NN weights, the teaching signal)."""
 
-def run(scenario: Scenario, duration: float | None = None) -> Trajectory:
+
+def run(scenario: Scenario, duration: float | None = None, observe: Observer | None = None) -> Trajectory:
     """Simulate the scenario headless for ``duration`` [s] (default: the scenario's)."""
     controller = ctl.Controller(scenario.controller)
     dt = scenario.controller.dt
     n = steps_for(scenario.duration if duration is None else duration, dt)
-    rows = _run_nominal(scenario, controller, n) if scenario.nominal else _run_rig(scenario, controller, n)
+    rows = (_run_nominal(scenario, controller, n) if scenario.nominal
+            else _run_rig(scenario, controller, n, observe))
     return Trajectory.from_rows(scenario, rows)
 
 
-def _run_rig(s: Scenario, controller: ctl.Controller, n: int) -> list[Row]:
+def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer | None) -> list[Row]:
     pp, ap, ep, rp, cp = s.plant, s.actuator, s.encoder, s.reference, s.controller
     if abs(pp.dt - cp.dt) > 1e-15 or abs(ap.dt - cp.dt) > 1e-15:
         raise ValueError(f"plant, actuator and controller periods differ: {pp.dt}, {ap.dt}, {cp.dt}")
@@ -50,6 +57,8 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int) -> list[Row]:
         y = x.th3 if ideal else measure(ep, x.th3, noise[k, 2])
         y_d = reference(rp, t)
         c_state, out = step_ctl(controller, c_state, y, y_d)
+        if observe is not None:
+            observe(c_state, out)
         a_state, applied = apply(ap, a_state, out.u)
         g = applied.applied
         append(Row(t, y_d, y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, *out.e_hat,
@@ -59,40 +68,36 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int) -> list[Row]:
 
 
 def run_batch(batch: list[Scenario], duration: float | None = None) -> list[Trajectory]:
-    """Simulate scenarios that differ only in their plant and in the dead zone and limit of
+    """Simulate scenarios that may differ in their plant, their controller's parameters (all
+    but the shapes of BatchController's SHARED), their reference and the dead zone and limit of
     their memoryless amplifier, all at once on arrays (BatchPlant, BatchController): the same
-    step order and equations as :func:`run`, many times faster per run for a sweep."""
-    first = batch[0]
-    if first.nominal or not first.encoder.ideal or any(
-            (s.controller, s.reference, s.encoder, s.nominal) != (first.controller, first.reference, first.encoder,
-                                                                  False) or s.actuator.has_memory for s in batch):
-        raise ValueError("run_batch: the scenarios must share controller, reference and an ideal encoder, "
-                         "and have amplifiers without memory")
-    cp, rp = first.controller, first.reference
-    n = steps_for(first.duration if duration is None else duration, cp.dt)
+    step order and equations as :func:`run`, many times faster per run for a sweep or a study."""
+    if any(s.nominal or not s.encoder.ideal or s.actuator.has_memory for s in batch):
+        raise ValueError("run_batch: the scenarios must be rigs with an ideal encoder and amplifiers without memory")
+    dt = batch[0].controller.dt
+    n = steps_for(batch[0].duration if duration is None else duration, dt)
     rig = plant.BatchPlant([s.plant for s in batch])
-    controller = BatchController(ctl.Controller(cp), len(batch))
+    designs = {p: ctl.Controller(p) for p in dict.fromkeys(s.controller for s in batch)}
+    controller = BatchController([designs[s.controller] for s in batch])
+    references = list(dict.fromkeys(s.reference for s in batch))
+    which = np.array([references.index(s.reference) for s in batch])
     dead_zone = np.array([s.actuator.dead_zone for s in batch])
     u_lim = np.array([s.actuator.u_lim for s in batch])
     x = rig.initial_state()
     rows = np.empty((n, len(COLUMNS), len(batch)))
     with np.errstate(over="ignore", invalid="ignore"):  # a diverging copy is expected, and reported
-        _batch_loop(n, cp, rp, rig, controller, dead_zone, u_lim, x, rows)
+        for k in range(n):
+            t = sample_time(k, dt)
+            y = x.th3
+            y_d = np.array([reference(r, t) for r in references])[which]
+            out = controller.step(y, y_d)
+            g = act.dead_zone_saturation_array(out.u, dead_zone, u_lim)
+            row = Row(t, y_d, y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, out.e_hat1, out.e_hat2,
+                      modelling_error(rig.params, controller.params, x, g, out.u), x.th1, x.th2, x.th3)
+            for column, value in enumerate(row):
+                rows[k, column] = value
+            x = rig.step(x, g)
     return [Trajectory(s, dict(zip(COLUMNS, rows[:, :, i].T.copy(), strict=True))) for i, s in enumerate(batch)]
-
-
-def _batch_loop(n, cp, rp, rig, controller, dead_zone, u_lim, x, rows) -> None:
-    for k in range(n):
-        t = sample_time(k, cp.dt)
-        y = x.th3
-        y_d = reference(rp, t)
-        out = controller.step(y, np.full_like(y, y_d))
-        g = act.dead_zone_saturation_array(out.u, dead_zone, u_lim)
-        row = Row(t, y_d, y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, out.e_hat1, out.e_hat2,
-                  modelling_error(rig.params, cp, x, g, out.u), x.th1, x.th2, x.th3)
-        for column, value in enumerate(row):
-            rows[k, column] = value
-        x = rig.step(x, g)
 
 
 def _run_nominal(s: Scenario, controller: ctl.Controller, n: int) -> list[Row]:

@@ -11,10 +11,13 @@ import numpy as np
 
 from .trajectory import COLUMNS, Trajectory
 
-KEYS = ("rms_track", "rms_vs_nominal", "rms_model", "ss_error", "overshoot_pct", "rms_phi",
-        "rms_phi_err", "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")
+KEYS = ("rms_track", "rms_vs_nominal", "rms_model", "ss_error", "overshoot_pct", "extrema_per_half_period",
+        "rms_phi", "rms_phi_err", "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")
 STEADY_FRACTION = 0.1
 """The last 10% of each half-period counts as steady state."""
+EXTREMUM_SWING = 0.01
+"""[rad], how far y must fall back from a peak (or rise from a trough) for it to count as a
+turn: 1% of the 1-rad command, 25 counts of the 16000-count encoder."""
 
 
 class Undefined(float):
@@ -88,6 +91,48 @@ def overshoot_pct(traj: Trajectory) -> float:
     return float(np.mean(values)) if values else Undefined("no jump of the reference within the run")
 
 
+def turns(y: np.ndarray, swing: float) -> list[int]:
+    """Indices of the extremes of y from which it then moves back by at least ``swing`` (a
+    zig-zag filter: smaller wiggles are not turns); the start of y is not a turn."""
+    values = y.tolist()
+    found: list[int] = []
+    direction, hi, lo = 0, 0, 0
+    for i, v in enumerate(values):
+        if v > values[hi]:
+            hi = i
+        if v < values[lo]:
+            lo = i
+        if direction >= 0 and values[hi] - v >= swing:
+            if direction > 0:
+                found.append(hi)
+            direction, lo = -1, i
+        elif direction <= 0 and v - values[lo] >= swing:
+            if direction < 0:
+                found.append(lo)
+            direction, hi = 1, i
+    return found
+
+
+def extrema_per_half_period(traj: Trajectory) -> float:
+    """Turns of y (:func:`turns` with EXTREMUM_SWING) per half-period of a square wave, counted
+    over whole half-periods from the middle of the one after the first period, so that each
+    holds one edge of y_d: 1 for a loop that settles on each level (its turn at the next
+    edge), more for one that oscillates (Fig. 13b)."""
+    t, y = traj["t"], traj["y"]
+    ref = traj.scenario.reference
+    if ref.shape != "square":
+        return Undefined(f"a {ref.shape} reference has no half-periods")
+    h = ref.half_period
+    start = ref.start + 2.5 * h
+    count = math.floor((t[-1] + traj.scenario.controller.dt - start) / h + 1e-9)
+    if count < 1:
+        return Undefined("run shorter than one reference period plus two half-periods")
+    if not np.all(np.isfinite(y)):
+        return math.nan
+    at = t[turns(y, EXTREMUM_SWING)]
+    return int(np.count_nonzero((at >= start - 1e-9) & (at < start + count * h - 1e-9))) / count
+
+
 def _at(t: np.ndarray, nominal: Trajectory) -> np.ndarray:
     """The nominal output at the run's sample times: the same samples on the same grid, and
     interpolated where a realtime run has lost some (its times are the wall clock's)."""
@@ -105,6 +150,7 @@ def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | b
         "rms_model": rms(traj["y_m"] - y),
         "ss_error": ss_error(traj),
         "overshoot_pct": overshoot_pct(traj),
+        "extrema_per_half_period": extrema_per_half_period(traj),
         "rms_phi": rms(traj["phi"]),
         "rms_phi_err": rms(traj["phi"] - traj["u_nn"]),
         "sat_fraction": float(np.mean(np.abs(u) - act.dead_zone > act.u_lim)),

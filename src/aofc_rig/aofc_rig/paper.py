@@ -11,11 +11,13 @@ from typing import Callable, Sequence
 from tqdm import tqdm
 
 from . import experiment, plots, scenarios
+from .readings import Reading
 from .trajectory import steps_for
 
 COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("rms_vs_nominal", "rms_vs_nominal [rad]"), ("rms_model", "rms_model [rad]"),
-           ("overshoot_pct", "overshoot [%]"), ("rms_phi", "rms_phi [V]"), ("rms_phi_err", "rms_phi_err [V]"),
+           ("overshoot_pct", "overshoot [%]"), ("extrema_per_half_period", "extrema/half-period"),
+           ("rms_phi", "rms_phi [V]"), ("rms_phi_err", "rms_phi_err [V]"),
            ("sat_fraction", "sat_fraction"), ("deadzone_fraction", "deadzone_fraction"),
            ("max_abs_u", "max_abs_u [V]"), ("finite", "finite"))
 """The table's columns: every metric key, with its unit (tests/test_paper.py keeps them complete)."""
@@ -62,11 +64,13 @@ def _evaluate(scenario: scenarios.Scenario, duration: float | None, graph: bool,
 
 
 def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: bool = False,
-        duration: float | None = None, on_start: Callable[[], None] = lambda: None) -> PaperRun:
-    """Run ``names`` (graph runs record to ``out/bags/<name>/``; the nominal loop has no rig and
-    always runs headless) and write ``metrics.json``, ``metrics.md`` and the figures into ``out``.
-    ``on_start`` runs once the arguments are found good, before the first run."""
-    chosen = [scenarios.get(name) for name in dict.fromkeys(names)]
+        duration: float | None = None, on_start: Callable[[], None] = lambda: None,
+        reading: Reading = Reading()) -> PaperRun:
+    """Run ``names`` under ``reading`` of the open choices (graph runs record to
+    ``out/bags/<name>/``; the nominal loop has no rig and always runs headless) and write
+    ``metrics.json``, ``metrics.md`` and the figures into ``out``. ``on_start`` runs once the
+    arguments are found good, before the first run."""
+    chosen = [reading.scenario(name) for name in dict.fromkeys(names)]
     bags = out / "bags"
     for s in chosen:  # refuse before running anything, not half-way through
         if not (headless or s.nominal) and (bags / s.name).exists():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from contextlib import contextmanager
 from typing import Callable, Iterator, Sequence, TypeVar
 
@@ -24,6 +25,13 @@ class SchedulerUnreachable(ValueError):
     """No Dask scheduler answered at the address given."""
 
 
+def _default_signals() -> None:
+    """In a pool's process: SIGTERM ends it (the pool's end sends it; `rig` turns it into
+    KeyboardInterrupt, which would print a traceback per process), and Ctrl-C is the parent's."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class Local:
     """``slots`` local processes (fork: they inherit the imported modules, no ROS here, and start
     in milliseconds)."""
@@ -32,7 +40,7 @@ class Local:
         self.slots, self.description = slots, f"{slots} local processes"
 
     def map(self, fn: Callable[[J], R], jobs: Sequence[J], desc: str) -> list[R]:
-        with multiprocessing.get_context("fork").Pool(min(self.slots, len(jobs))) as pool:
+        with multiprocessing.get_context("fork").Pool(min(self.slots, len(jobs)), _default_signals) as pool:
             return list(tqdm(pool.imap(fn, jobs), total=len(jobs), desc=desc, unit="batch", disable=None))
 
 

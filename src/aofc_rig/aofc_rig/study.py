@@ -1,0 +1,206 @@
+"""`rig study`: which readings of the paper's open choices reproduce which claims of Section V.
+
+Each reading (aofc_rig.readings) runs the six scenarios of the claims headless, batched on
+arrays as the sweep is: baseline, proposed, no_nn and no_dc for LONG seconds, large_ch and
+large_no_ch for SHORT seconds. The baseline (C(s) alone) depends on a reading only through
+the discretization of C(s), so each task runs it once per discretization. Seven claims are
+then judged, each a named boolean with its threshold a named constant here.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, replace
+from functools import lru_cache
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from reference_gen.reference import ReferenceParams
+
+from . import closed_loop, experiment, metrics, tasks
+from .readings import Reading, draw
+from .trajectory import Trajectory
+
+LONG, SHORT = 40.0, 20.0
+"""[s] of the 1-rad runs (Figs. 11-13: long enough for no_dc to diverge or settle into its
+oscillation) and of the 3-rad runs (Fig. 14)."""
+LONG_RUNS, SHORT_RUNS = ("proposed", "no_nn", "no_dc"), ("large_ch", "large_no_ch")
+RUNS = ("baseline",) + LONG_RUNS + SHORT_RUNS
+READINGS_PER_TASK = 48
+"""Readings per task: 144 copies of 40 s on arrays (about 0.7 GB of samples), large enough
+that the per-step cost of Python is shared, small enough for a progress bar and for a
+rerun on a dead worker to cost little. Tasks do not depend on the number of workers, so a
+study gives the same numbers wherever it runs."""
+DEFAULT_BUDGET = 800
+"""Readings drawn by default: about 10 minutes on this 2-core machine (README, "Measured")."""
+
+SS_IMPROVEMENT = 3.0
+"""ss_improvement: baseline ss_error ≥ this × proposed ss_error (Fig. 11)."""
+NEAR_NOMINAL_RAD = 0.1
+"""near_nominal: proposed rms_vs_nominal ≤ this [rad] (Fig. 11b)."""
+NN_TRACKS_PHI = 0.7
+"""nn_tracks_phi: proposed rms_phi_err ≤ this × rms_phi (Fig. 12b)."""
+NO_NN_MODEL_GAP = 2.0
+"""no_nn_model_gap: no_nn rms_model ≥ this × proposed rms_model (Fig. 13a)."""
+BOUND_Y_RAD, BOUND_U_V = 10.0, 10.0
+"""no_dc_bounded_oscillatory: max |y| ≤ BOUND_Y_RAD and max |u| ≤ BOUND_U_V over LONG (Fig. 13b)."""
+OSCILLATION_RATIO = 2.0
+"""no_dc_bounded_oscillatory: no_dc has at least this × proposed's extrema_per_half_period."""
+HEDGE_NEEDED = 5.0
+"""hedge_needed: large_no_ch rms_model ≥ this × large_ch rms_model (Fig. 14)."""
+CH_TRACKS_MODEL_RAD = 0.15
+"""ch_tracks_model: large_ch rms_model ≤ this [rad] (Fig. 14b)."""
+
+Reports = dict[str, dict[str, object]]
+
+
+def _bounded(r: dict[str, object]) -> bool:
+    return bool(r["finite"]) and r["max_abs_y"] <= BOUND_Y_RAD and r["max_abs_u"] <= BOUND_U_V
+
+
+@dataclass(frozen=True)
+class Claim:
+    name: str
+    figure: str
+    rule: str
+    holds: Callable[[Reports], bool]
+
+
+CLAIMS = (
+    Claim("ss_improvement", "Fig. 11", f"baseline ss_error ≥ {SS_IMPROVEMENT:g} × proposed",
+          lambda m: m["baseline"]["ss_error"] >= SS_IMPROVEMENT * m["proposed"]["ss_error"]),
+    Claim("near_nominal", "Fig. 11b", f"proposed rms_vs_nominal ≤ {NEAR_NOMINAL_RAD:g} rad",
+          lambda m: m["proposed"]["rms_vs_nominal"] <= NEAR_NOMINAL_RAD),
+    Claim("nn_tracks_phi", "Fig. 12b", f"proposed rms_phi_err ≤ {NN_TRACKS_PHI:g} × rms_phi",
+          lambda m: m["proposed"]["rms_phi_err"] <= NN_TRACKS_PHI * m["proposed"]["rms_phi"]),
+    Claim("no_nn_model_gap", "Fig. 13a", f"no_nn rms_model ≥ {NO_NN_MODEL_GAP:g} × proposed",
+          lambda m: m["no_nn"]["rms_model"] >= NO_NN_MODEL_GAP * m["proposed"]["rms_model"]),
+    Claim("no_dc_bounded_oscillatory", "Fig. 13b",
+          f"no_dc max |y| ≤ {BOUND_Y_RAD:g} rad and max |u| ≤ {BOUND_U_V:g} V over {LONG:g} s, and "
+          f"extrema_per_half_period ≥ {OSCILLATION_RATIO:g} × proposed",
+          lambda m: _bounded(m["no_dc"]) and m["no_dc"]["extrema_per_half_period"]
+          >= OSCILLATION_RATIO * m["proposed"]["extrema_per_half_period"]),
+    Claim("hedge_needed", "Fig. 14", f"large_no_ch rms_model ≥ {HEDGE_NEEDED:g} × large_ch",
+          lambda m: m["large_no_ch"]["rms_model"] >= HEDGE_NEEDED * m["large_ch"]["rms_model"]),
+    Claim("ch_tracks_model", "Fig. 14b", f"large_ch rms_model ≤ {CH_TRACKS_MODEL_RAD:g} rad",
+          lambda m: m["large_ch"]["rms_model"] <= CH_TRACKS_MODEL_RAD),
+)
+NAMES = tuple(c.name for c in CLAIMS)
+
+
+def judge(reports: Reports) -> dict[str, bool]:
+    """Each claim of CLAIMS on one reading's metrics (per scenario of RUNS); a claim on an
+    undefined (NaN) metric does not hold."""
+    return {c.name: bool(c.holds(reports)) for c in CLAIMS}
+
+
+@lru_cache(maxsize=None)
+def _nominal(reference: ReferenceParams, duration: float, discretization: str) -> Trajectory:
+    """The nominal loop under ``reference``: it depends on a reading only through C(s)'s
+    discretization (once per process)."""
+    base = Reading(discretization=discretization).scenario("proposed", duration)
+    return closed_loop.run(replace(base, reference=reference).nominal_counterpart())
+
+
+def _report(traj: Trajectory) -> dict[str, object]:
+    s = traj.scenario
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverged run's metrics are inf or NaN, and judged so
+        report = metrics.compute(traj, _nominal(s.reference, s.duration, s.controller.discretization))
+    return {**report, "max_abs_y": float(np.max(np.abs(traj["y"])))}
+
+
+def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]:
+    """One task: per reading, its params, its metrics per scenario of RUNS and its claims;
+    ``job`` is (readings, long, short), the durations [s] of LONG_RUNS and SHORT_RUNS."""
+    readings, long, short = job
+    baseline = {d: Reading(discretization=d).scenario("baseline", long)
+                for d in dict.fromkeys(r.discretization for r in readings)}
+    reports: list[Reports] = [{} for _ in readings]
+    for names, duration in ((LONG_RUNS, long), (SHORT_RUNS, short)):
+        keys = [(i, name) for i in range(len(readings)) for name in names]
+        trajs = closed_loop.run_batch([readings[i].scenario(name, duration) for i, name in keys])
+        for (i, name), traj in zip(keys, trajs, strict=True):
+            reports[i][name] = _report(traj)
+    shared = {d: _report(traj) for d, traj in zip(baseline, closed_loop.run_batch(list(baseline.values())),
+                                                  strict=True)}
+    for reading, report in zip(readings, reports, strict=True):
+        report["baseline"] = shared[reading.discretization]
+    return [{"params": asdict(r), "claims": judge(m), "metrics": {name: m[name] for name in RUNS}}
+            for r, m in zip(readings, reports, strict=True)]
+
+
+def run(budget: int = DEFAULT_BUDGET, seed: int = 0, workers: int | None = None, scheduler: str | None = None,
+        durations: tuple[float, float] = (LONG, SHORT), per_task: int = READINGS_PER_TASK) -> dict[str, object]:
+    """The default reading and ``budget`` drawn ones, as tasks of ``per_task`` readings on local
+    processes or the Dask cluster at ``scheduler`` (aofc_rig.tasks): study.json's document.
+    ``durations`` of LONG_RUNS and SHORT_RUNS [s] and ``per_task`` other than the defaults are
+    for tests (the claims' thresholds are the paper's at LONG and SHORT)."""
+    readings = [Reading()] + draw(budget, seed)
+    jobs = [(readings[i:i + per_task], *durations) for i in range(0, len(readings), per_task)]
+    with tasks.runner(scheduler, workers) as where:
+        results = [row for chunk in where.map(evaluate, jobs, f"study on {where.description}") for row in chunk]
+    return {"seed": seed, "budget": budget, "durations_s": list(durations), "claims": list(NAMES),
+            "default": results[0], "readings": results[1:]}
+
+
+def ranked(document: dict[str, object]) -> list[tuple[int, dict[str, object]]]:
+    """(index in ``readings``, reading) by claims reproduced, then by proposed ss_error."""
+    def key(item: tuple[int, dict]) -> tuple[int, float]:
+        ss = item[1]["metrics"]["proposed"]["ss_error"]
+        return -sum(item[1]["claims"].values()), ss if ss is not None and math.isfinite(ss) else math.inf
+    return sorted(enumerate(document["readings"]), key=key)
+
+
+def _row(label: str, r: dict[str, object]) -> str:
+    p, m = r["params"], r["metrics"]
+    params = " | ".join(f"{p[k]:.3g}" if isinstance(p[k], float) else str(p[k]) for k in p)
+    held = " | ".join("✓" if r["claims"][n] else "✗" for n in NAMES)
+    cells = [m["proposed"]["ss_error"], m["proposed"]["rms_vs_nominal"], m["no_dc"]["extrema_per_half_period"]]
+    return (f"| {label} | {sum(r['claims'].values())} | {params} | {held} | "
+            + " | ".join("n/a" if v is None or not math.isfinite(v) else f"{v:.3g}" for v in cells) + " |")
+
+
+def cell(text: str) -> str:
+    """``text`` inside a markdown table's cell (its ``|`` escaped)."""
+    return text.replace("|", "\\|")
+
+
+def markdown(document: dict[str, object], top: int = 25) -> str:
+    """study.md: how often each claim holds, then the readings ranked (the default among them)."""
+    readings = document["readings"]
+    lines = [f"# Study of the open choices: {len(readings)} readings, seed {document['seed']}", "",
+             "| claim | figure | rule | holds in | default |", "|---|---|---|---:|:---:|"]
+    for c in CLAIMS:
+        share = sum(r["claims"][c.name] for r in readings) / len(readings)
+        lines.append(f"| `{c.name}` | {c.figure} | {cell(c.rule)} | {100 * share:.0f}% | "
+                     f"{'✓' if document['default']['claims'][c.name] else '✗'} |")
+    counts = [sum(r["claims"].values()) for r in readings]
+    lines += ["", "Readings by claims reproduced: " + ", ".join(
+        f"{n}: {counts.count(n)}" for n in range(len(NAMES), -1, -1) if counts.count(n)), "",
+        f"## The {top} best readings, and the default", "",
+        "| rank | claims | " + " | ".join(document["default"]["params"]) + " | " + " | ".join(NAMES)
+        + " | proposed ss_error | proposed rms_vs_nominal | no_dc extrema/half-period |",
+        "|---" * (2 + len(document["default"]["params"]) + len(NAMES) + 3) + "|",
+        _row("default", document["default"])]
+    lines += [_row(str(rank + 1), r) for rank, (_, r) in enumerate(ranked(document)[:top])]
+    return "\n".join(lines) + "\n"
+
+
+def write(document: dict[str, object], out: Path) -> tuple[str, list[Path]]:
+    """study.json, study.md and study.png into ``out``, and the findings behind them
+    (aofc_rig.findings: findings.json, findings.png); returns study.md's text and the figures."""
+    from . import findings, study_figure
+    from .readings import PRESETS
+
+    out.mkdir(parents=True, exist_ok=True)
+    safe = experiment.json_safe(document)
+    (out / "study.json").write_text(json.dumps(safe, indent=1) + "\n")
+    decay = findings.nn_decay()
+    numbers = findings.summary(decay, PRESETS)
+    (out / "findings.json").write_text(json.dumps(numbers, indent=1) + "\n")
+    text = markdown(safe) + findings.markdown(numbers)
+    (out / "study.md").write_text(text)
+    return text, [study_figure.draw(safe, out / "study.png"), study_figure.findings(decay, numbers, safe,
+                                                                                     out / "findings.png")]
