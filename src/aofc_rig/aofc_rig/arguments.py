@@ -5,8 +5,7 @@ import argparse
 from pathlib import Path
 
 from . import scenarios
-from .readings import PRESETS
-from .study import DEFAULT_BUDGET as STUDY_BUDGET
+from .readings import DEFAULT_BUDGET as STUDY_BUDGET, PRESETS
 
 EXIT_USAGE = 2
 LIVE_PORT = 8765

@@ -64,6 +64,11 @@ class Space:
     discretizations: tuple[str, ...] = DISCRETIZATIONS
 
 
+DEFAULT_BUDGET = 800
+"""Readings `rig study` draws by default: about 10 minutes on this 2-core machine (README, "On a
+Dask cluster", measured)."""
+
+
 def draw(count: int, seed: int, space: Space = Space()) -> list[Reading]:
     """``count`` readings from ``space``: a pure function of the seed."""
     rng = np.random.default_rng(seed)

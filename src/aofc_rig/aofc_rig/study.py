@@ -20,7 +20,7 @@ import numpy as np
 from reference_gen.reference import ReferenceParams
 
 from . import closed_loop, experiment, metrics, tasks
-from .readings import Reading, draw
+from .readings import DEFAULT_BUDGET, Reading, draw
 from .trajectory import Trajectory
 
 LONG, SHORT = 40.0, 20.0
@@ -33,8 +33,6 @@ READINGS_PER_TASK = 48
 that the per-step cost of Python is shared, small enough for a progress bar and for a
 rerun on a dead worker to cost little. Tasks do not depend on the number of workers, so a
 study gives the same numbers wherever it runs."""
-DEFAULT_BUDGET = 800
-"""Readings drawn by default: about 10 minutes on this 2-core machine (README, "Measured")."""
 
 SS_IMPROVEMENT = 3.0
 """ss_improvement: baseline ss_error ≥ this × proposed ss_error (Fig. 11)."""
