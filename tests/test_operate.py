@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -26,6 +27,39 @@ def start_graph(procs: Processes, logs: Path, env: dict | None = None, extra: di
     for name in only or LOOP:
         args = [str(BIN / name), *(extra or {}).get(name, [])]
         procs.start(args, stdout=subprocess.DEVNULL, stderr=(logs / f"{name}.log").open("w"), env=env)
+
+
+def wait_recorded(env: dict, wanted: dict[str, int], timeout_s: float = 30.0) -> dict[str, int]:
+    """The recorder's counts ("recorded <topic>" of its 1-Hz /diagnostics, in ``env``'s domain)
+    once they reach ``wanted``, or the last ones seen after ``timeout_s``: a recorder drains its
+    queue after the loop has ended, and stopping it before would cut the bag short."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+
+    counts: dict[str, int] = {}
+
+    def take(array: DiagnosticArray) -> None:
+        for status in array.status:
+            if "recorder" in status.name:
+                counts.update({kv.key.removeprefix("recorded "): int(kv.value) for kv in status.values
+                               if kv.key.startswith("recorded ")})
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        node = rclpy.create_node("test_wait_recorded", context=context)
+        node.create_subscription(DiagnosticArray, "/diagnostics", take, 10)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + timeout_s
+        while any(counts.get(t, 0) < n for t, n in wanted.items()) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    return {t: counts.get(t, 0) for t in wanted}
 
 
 @pytest.fixture(scope="module")
@@ -167,6 +201,8 @@ def test_a_parameter_set_is_logged_recorded_and_replayed(tmp_path):
                              "-p", "start_subscribers:=2"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         assert plant.wait(timeout=120) == 0
+        wanted = {"/encoders": steps, "/motor/command": steps}
+        assert wait_recorded(env, wanted) == wanted  # seen in CI: stopped 235 commands short
     finally:
         procs.end_all()
     assert "parameter gamma_m: 0.5 -> 1.0" in controller_log.read_text()
