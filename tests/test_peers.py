@@ -146,6 +146,8 @@ def test_a_clean_stop_upstream_is_no_watchdog_error(harness, capfd):
     h = harness(*nodes)
     assert h.until(lambda: actuator.counts["commands"] > 100, 15.0)
     h.executor.remove_node(plant)
+    for _ in range(100):  # run the plant's timer events queued before the removal while it still exists
+        h.executor.spin_once(timeout_sec=0)  # (destroyed first, one raised InvalidHandle in CI: rclpy#1147)
     plant.destroy_node()  # the plant stops: the controller's input and then the commands end
     h.nodes.remove(plant)
     assert h.until(lambda: actuator.tripped, 10.0)
