@@ -8,7 +8,7 @@ from aofc_controller.design import error_dynamics, plant_model
 from aofc_controller.params import ControllerParams
 from aofc_rig import findings
 from aofc_rig.readings import Reading
-from pendulum_sim.plant import J_IMPLIED, PendulumParams
+from pendulum_sim.plant import J_IMPLIED, J_PRINTED, PendulumParams
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +19,8 @@ def decay():
 def test_the_nn_input_weights_decay_at_the_sigma_modification_rate(decay):
     """(32) without the teaching term: Ṅ = −Γ_N k N̂; the teaching term is small while M̂ is."""
     p = ControllerParams()
-    assert decay.pole == pytest.approx(p.gamma_m * p.sigma_mod) and decay.gain == pytest.approx(p.gamma_m * 20 / 4)
+    assert decay.pole == pytest.approx(p.gamma_m * p.sigma_mod)
+    assert decay.gain == pytest.approx(p.gamma_m * p.n_hidden / 4)
     at_5s = int(np.searchsorted(decay.t, 5.0))
     assert decay.n_ratio[at_5s] == pytest.approx(math.exp(-p.gamma_n * p.sigma_mod * 5.0), rel=0.05)
     assert decay.n_ratio[-1] < 1e-3  # what is left is the teaching term's forcing
@@ -36,7 +37,7 @@ def test_the_linear_sketch_falls_apart_into_its_blocks_without_the_nn():
     K(s)'s (without), the observer's, and 0 (without u_dc a double 0 with A_m's, which the
     residual coupling splits by about its square root, 3e-5)."""
     p = ControllerParams(gamma_m=1e-12)
-    observer = [complex(p.observer_pole_re, p.observer_pole_im), complex(p.observer_pole_re, -p.observer_pole_im)]
+    observer = list(p.observer_poles)
     for use_dc, error in ((True, list(np.linalg.eigvals(error_dynamics(p)[0]))),
                           (False, [*np.linalg.eigvals(plant_model(p).A), -p.k_pole])):
         got = np.sort_complex(np.linalg.eigvals(findings.linear_loop(ControllerParams(gamma_m=1e-12, use_dc=use_dc))))
@@ -49,7 +50,7 @@ def test_without_u_dc_the_default_loop_is_linearly_unstable_and_with_it_stable()
     assert max(findings.sketch_poles(Reading(), use_dc=True).real) < -0.5
 
 
-@pytest.mark.parametrize("J, holds", [(J_IMPLIED, False), (0.103, True)])
+@pytest.mark.parametrize("J, holds", [(J_IMPLIED, False), (J_PRINTED, True)])
 def test_condition_18_20_against_the_closed_form(J, holds):
     """Outside dead zone and saturation, (37) gives ∂φ/∂u = K_vt/(J K_n) − 1 and (33) ∂θ̈3/∂u = K_vt/J."""
     c, p = findings.condition(J), PendulumParams()

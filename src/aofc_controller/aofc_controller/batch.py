@@ -62,11 +62,17 @@ class BatchController:
         self.e_hat = (zeros.copy(), zeros.copy())
         self.u_past = _stacked([s.u_past for s in starts])
         self.y_past = _stacked([s.y_past for s in starts])
-        self.M = np.array([s.M for s in starts])
-        self.N = np.array([s.N for s in starts])
-        # η of (22) per copy, gathered from the flattened buffers: u[k−1−j·d], y[k−j·d]
-        d = self.params.delay_samples[:, None]
-        rows = np.arange(copies)[:, None]
+        # only the copies with use_nn keep and compute an NN: their indices, weights and constants
+        self._nn = np.flatnonzero(self.params.use_nn)
+        nn = self._nn
+        self.M = np.array([starts[i].M for i in nn]).reshape(len(nn), first.n_hidden)
+        self.N = np.array([starts[i].N for i in nn]).reshape(len(nn), first.n_inputs, first.n_hidden)
+        p = self.params
+        self._slope, self._k = p.sigmoid_slope[nn, None], p.sigma_mod[nn, None]
+        self._rate_m, self._rate_n = (first.dt * p.gamma_m[nn])[:, None], (first.dt * p.gamma_n[nn])[:, None, None]
+        self._pb = [c[nn] for c in self.coefficients[4]]
+        # η of (22) per NN copy, gathered from the flattened buffers: u[k−1−j·d], y[k−j·d]
+        d, rows = p.delay_samples[nn, None], nn[:, None]
         self._u_at = (rows * self.u_past.shape[1] + d * np.arange(first.n_u_delays)).ravel()
         self._y_at = (rows * self.y_past.shape[1] + d * np.arange(1, first.n_y_delays) - 1).ravel()
 
@@ -74,8 +80,7 @@ class BatchController:
         """Advance every copy by one sample."""
         p = self.params
         (ca, cb, cc, cd), (ka, kb, kc, kd), (ma11, ma12, ma21, ma22, mb1, mb2), \
-            (oa11, oa12, oa21, oa22, ob1, ob2), (pb1, pb2, pb3) = self.coefficients
-        copies = len(y)
+            (oa11, oa12, oa21, oa22, ob1, ob2), _ = self.coefficients
         e_d = y_d - y
         u_lc = cc * self.x_c + cd * e_d
         xm1, xm2 = self.x_m
@@ -84,19 +89,10 @@ class BatchController:
         u_dc = np.where(p.use_dc, kc * self.x_dc + kd * e_1, 0.0)
 
         eh1, eh2 = self.e_hat
-        eta = np.column_stack([np.ones_like(y), self.u_past.ravel()[self._u_at].reshape(copies, -1), y,
-                               self.y_past.ravel()[self._y_at].reshape(copies, -1)])
-        s = np.einsum("ci,cih->ch", eta, self.N)
-        a = p.sigmoid_slope[:, None]
-        sig = expit(a * s)
-        u_nn = np.where(p.use_nn, np.einsum("ch,ch->c", self.M, sig), 0.0)
-        r = (pb1 * eh1 + pb2 * eh2 + pb3 * self.x_dc)[:, None]
-        dsig = a * sig * (1.0 - sig)
-        M_old, k = self.M, p.sigma_mod[:, None]
-        adapt = p.use_nn[:, None]
-        self.M = np.where(adapt, M_old - (p.dt * p.gamma_m)[:, None] * ((sig - dsig * s) * r + k * M_old), M_old)
-        self.N = np.where(adapt[:, :, None], self.N - (p.dt * p.gamma_n)[:, None, None] * (
-            eta[:, :, None] * ((r * M_old) * dsig)[:, None, :] + k[:, :, None] * self.N), self.N)
+        u_nn = np.zeros_like(y)
+        if len(self._nn):
+            nn = self._nn
+            u_nn[nn] = self._nn_step(y[nn], self.x_dc[nn], eh1[nn], eh2[nn])
 
         u = u_lc + u_dc - u_nn
         u_h = np.where(p.use_hedge, u - np.clip(u, -p.u_lim_hat, p.u_lim_hat), 0.0)
@@ -110,3 +106,19 @@ class BatchController:
         if self.y_past.shape[1]:
             self.y_past = np.column_stack([y, self.y_past[:, :-1]])
         return out
+
+    def _nn_step(self, y: np.ndarray, x_dc: np.ndarray, eh1: np.ndarray, eh2: np.ndarray) -> np.ndarray:
+        """u_nn of (23) and the Euler step of (32), for the NN copies (inputs: theirs only)."""
+        count = len(y)
+        eta = np.column_stack([np.ones_like(y), self.u_past.ravel()[self._u_at].reshape(count, -1), y,
+                               self.y_past.ravel()[self._y_at].reshape(count, -1)])
+        M_old, N_old, a, k = self.M, self.N, self._slope, self._k
+        s = np.einsum("ci,cih->ch", eta, N_old)
+        sig = expit(a * s)
+        u_nn = np.einsum("ch,ch->c", M_old, sig)
+        pb1, pb2, pb3 = self._pb
+        r = (pb1 * eh1 + pb2 * eh2 + pb3 * x_dc)[:, None]
+        dsig = a * sig * (1.0 - sig)
+        self.M = M_old - self._rate_m * ((sig - dsig * s) * r + k * M_old)
+        self.N = N_old - self._rate_n * (eta[:, :, None] * ((r * M_old) * dsig)[:, None, :] + k[:, :, None] * N_old)
+        return u_nn

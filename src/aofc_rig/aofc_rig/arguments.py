@@ -193,7 +193,7 @@ def parser() -> argparse.ArgumentParser:
                        help="folder for study.json, study.md, study.png, findings.json and findings.png")
     study.add_argument("--budget", type=_positive_int, default=STUDY_BUDGET, metavar="N",
                        help=f"readings to draw, besides the default one (default {STUDY_BUDGET}: "
-                            "about 10 minutes on 2 cores)")
+                            "about 8 minutes on 2 cores)")
     study.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
     study.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                        help="local processes (default: one per core; ignored with --scheduler)")

@@ -63,7 +63,8 @@ def _case(scenario, duration: float, rate: float | None, with_client: bool, sche
         finally:
             if client:
                 client.close()
-    result = {**timing("plant", run.answer_latency_us), "bridge_cpu_pct": 100.0 * (after.cpu_s - before.cpu_s) / wall}
+    cpu = 100.0 * (after.cpu_s - before.cpu_s) / wall if before and after else float("nan")  # None: bridge gone
+    result = {**timing("plant", run.answer_latency_us), "bridge_cpu_pct": cpu}
     if client:
         result["channels"] = {name: _reached(client.received.payloads.get(sid, []), run.received[name.lstrip("/")],
                                              every=rate == 0.0)

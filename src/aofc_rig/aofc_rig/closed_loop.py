@@ -74,6 +74,8 @@ def run_batch(batch: list[Scenario], duration: float | None = None) -> list[Traj
     step order and equations as :func:`run`, many times faster per run for a sweep or a study."""
     if any(s.nominal or not s.encoder.ideal or s.actuator.has_memory for s in batch):
         raise ValueError("run_batch: the scenarios must be rigs with an ideal encoder and amplifiers without memory")
+    if duration is None and len({s.duration for s in batch}) > 1:
+        raise ValueError("run_batch: scenarios of different durations need a duration for all of them")
     dt = batch[0].controller.dt
     n = steps_for(batch[0].duration if duration is None else duration, dt)
     rig = plant.BatchPlant([s.plant for s in batch])

@@ -17,14 +17,17 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from aofc_controller.design import error_dynamics, error_observer, lead, lyapunov_p, plant_model
+from aofc_controller.controller import Controller
+from aofc_controller.design import Design, error_observer, lead, plant_model
 from aofc_controller.params import ControllerParams
 from pendulum_sim import actuator as act
-from pendulum_sim.plant import PendulumParams, PendulumState
+from pendulum_sim.plant import J_IMPLIED, J_PRINTED, PendulumParams, PendulumState
 
 from . import closed_loop
 from .analysis import modelling_error
+from .metrics import rms
 from .readings import Reading
+from .study import LONG
 
 SETTLED_S = 20.0
 """[s] from which N̂ has decayed (exp(−0.65 · 20) ≈ 2e-6 of N̂(0)) and u_nn is compared with the integrator."""
@@ -52,7 +55,12 @@ class NnDecay:
     rms_u_nn: float
 
 
-def nn_decay(reading: Reading = Reading(), duration: float = 40.0) -> NnDecay:
+def settled_nn(p: ControllerParams) -> tuple[float, float]:
+    """(gain, pole) of u_nn = −gain/(s + pole) r once N̂ ≈ 0 (finding 1): Γ_M n/4 and Γ_M k."""
+    return p.gamma_m * p.n_hidden / 4.0, p.gamma_m * p.sigma_mod
+
+
+def nn_decay(reading: Reading = Reading(), duration: float = LONG) -> NnDecay:
     scenario = reading.scenario("proposed", duration)
     p = scenario.controller
     norms, teaching = [], []
@@ -63,8 +71,8 @@ def nn_decay(reading: Reading = Reading(), duration: float = 40.0) -> NnDecay:
 
     traj = closed_loop.run(scenario, observe=observe)
     t, u_nn = traj["t"], traj["u_nn"]
-    n0 = float(np.linalg.norm(closed_loop.ctl.Controller(p).initial_state().N))
-    gain, pole = p.gamma_m * p.n_hidden / 4.0, p.gamma_m * p.sigma_mod
+    n0 = float(np.linalg.norm(Controller(p).initial_state().N))
+    gain, pole = settled_nn(p)
     first = int(np.searchsorted(t, SETTLED_S))
     predicted = np.full_like(u_nn, np.nan)
     predicted[first] = u_nn[first]
@@ -72,8 +80,7 @@ def nn_decay(reading: Reading = Reading(), duration: float = 40.0) -> NnDecay:
         predicted[k + 1] = (1.0 - p.dt * pole) * predicted[k] - p.dt * gain * teaching[k]
     late = slice(first, None)
     return NnDecay(t, np.array(norms) / n0, np.exp(-p.gamma_n * p.sigma_mod * (t + p.dt)), u_nn, predicted, gain,
-                   pole, float(np.sqrt(np.mean((u_nn[late] - predicted[late]) ** 2))),
-                   float(np.sqrt(np.mean(u_nn[late] ** 2))))
+                   pole, rms(u_nn[late] - predicted[late]), rms(u_nn[late]))
 
 
 def linear_loop(p: ControllerParams) -> np.ndarray:
@@ -81,8 +88,7 @@ def linear_loop(p: ControllerParams) -> np.ndarray:
     with Φ = 0 and u_dc = K(e_1) only if p.use_dc, the observer (31), K(s)'s state (which runs
     either way, as in the controller), and u̇_nn = −Γ_M k u_nn − (Γ_M n/4) Êᵀ P b̄."""
     m, obs, k = plant_model(p), error_observer(p), lead(p.k_gain, p.k_zero, p.k_pole)
-    _, b_bar = error_dynamics(p)
-    pb = (lyapunov_p(p) @ b_bar).ravel()
+    pb = Design.from_params(p).p_b
     a = np.zeros((6, 6))
     b = m.B.ravel()
     a[0:2, 0:2] = m.A
@@ -93,7 +99,7 @@ def linear_loop(p: ControllerParams) -> np.ndarray:
     a[2:4, 2:4] = obs.A
     a[2:4, 0] = obs.B.ravel()                    # ê driven by e_1
     a[4, 4], a[4, 0] = k.A[0, 0], k.B[0, 0]      # x_dc driven by e_1
-    gain, pole = p.gamma_m * p.n_hidden / 4.0, p.gamma_m * p.sigma_mod
+    gain, pole = settled_nn(p)
     a[5, 5] = -pole
     a[5, 2:5] = -gain * pb
     return a
@@ -153,8 +159,6 @@ def _poles(values: np.ndarray) -> list[list[float]]:
 
 def summary(decay: NnDecay, readings: dict[str, Reading]) -> dict[str, object]:
     """The three findings' numbers (findings.json), the sketch's poles for each named reading."""
-    from pendulum_sim.plant import J_IMPLIED
-
     at = [min(int(np.searchsorted(decay.t + (decay.t[1] - decay.t[0]), s - 1e-9)), len(decay.t) - 1)
           for s in MOMENTS]
     return {
@@ -165,7 +169,7 @@ def summary(decay: NnDecay, readings: dict[str, Reading]) -> dict[str, object]:
         "sketch": {name: {"params": asdict(r), "no_dc": _poles(sketch_poles(r)),
                           "proposed": _poles(sketch_poles(r, True))} for name, r in readings.items()},
         "condition": [{**asdict(c), "holds_18": c.holds_18, "holds_20": c.holds_20}
-                      for c in (condition(J_IMPLIED), condition(0.103))],
+                      for c in (condition(J_IMPLIED), condition(J_PRINTED))],
     }
 
 

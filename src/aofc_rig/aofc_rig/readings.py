@@ -65,8 +65,8 @@ class Space:
 
 
 DEFAULT_BUDGET = 800
-"""Readings `rig study` draws by default: about 10 minutes on this 2-core machine (README, "On a
-Dask cluster", measured)."""
+"""Readings `rig study` draws by default: about 8.5 minutes on this 2-core machine (README, "On
+a Dask cluster", measured), within the 10 minutes asked for."""
 
 
 def draw(count: int, seed: int, space: Space = Space()) -> list[Reading]:

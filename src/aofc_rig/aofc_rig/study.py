@@ -20,7 +20,7 @@ import numpy as np
 from reference_gen.reference import ReferenceParams
 
 from . import closed_loop, experiment, metrics, tasks
-from .readings import DEFAULT_BUDGET, Reading, draw
+from .readings import DEFAULT_BUDGET, PRESETS, Reading, draw
 from .trajectory import Trajectory
 
 LONG, SHORT = 40.0, 20.0
@@ -98,8 +98,8 @@ def judge(reports: Reports) -> dict[str, bool]:
 def _nominal(reference: ReferenceParams, duration: float, discretization: str) -> Trajectory:
     """The nominal loop under ``reference``: it depends on a reading only through C(s)'s
     discretization (once per process)."""
-    base = Reading(discretization=discretization).scenario("proposed", duration)
-    return closed_loop.run(replace(base, reference=reference).nominal_counterpart())
+    return closed_loop.run(replace(Reading(discretization=discretization).scenario("nominal", duration),
+                                   reference=reference))
 
 
 def _report(traj: Trajectory) -> dict[str, object]:
@@ -113,16 +113,16 @@ def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]
     """One task: per reading, its params, its metrics per scenario of RUNS and its claims;
     ``job`` is (readings, long, short), the durations [s] of LONG_RUNS and SHORT_RUNS."""
     readings, long, short = job
-    baseline = {d: Reading(discretization=d).scenario("baseline", long)
-                for d in dict.fromkeys(r.discretization for r in readings)}
+    baselines = list(dict.fromkeys(r.discretization for r in readings))
     reports: list[Reports] = [{} for _ in readings]
-    for names, duration in ((LONG_RUNS, long), (SHORT_RUNS, short)):
+    shared: dict[str, dict[str, object]] = {}
+    for names, duration, extra in ((LONG_RUNS, long, baselines), (SHORT_RUNS, short, [])):
         keys = [(i, name) for i in range(len(readings)) for name in names]
-        trajs = closed_loop.run_batch([readings[i].scenario(name, duration) for i, name in keys])
-        for (i, name), traj in zip(keys, trajs, strict=True):
+        batch = [readings[i].scenario(name, duration) for i, name in keys]
+        trajs = closed_loop.run_batch(batch + [Reading(discretization=d).scenario("baseline", duration) for d in extra])
+        for (i, name), traj in zip(keys, trajs[:len(keys)], strict=True):
             reports[i][name] = _report(traj)
-    shared = {d: _report(traj) for d, traj in zip(baseline, closed_loop.run_batch(list(baseline.values())),
-                                                  strict=True)}
+        shared.update({d: _report(traj) for d, traj in zip(extra, trajs[len(keys):], strict=True)})
     for reading, report in zip(readings, reports, strict=True):
         report["baseline"] = shared[reading.discretization]
     return [{"params": asdict(r), "claims": judge(m), "metrics": {name: m[name] for name in RUNS}}
@@ -190,7 +190,6 @@ def write(document: dict[str, object], out: Path) -> tuple[str, list[Path]]:
     """study.json, study.md and study.png into ``out``, and the findings behind them
     (aofc_rig.findings: findings.json, findings.png); returns study.md's text and the figures."""
     from . import findings, study_figure
-    from .readings import PRESETS
 
     out.mkdir(parents=True, exist_ok=True)
     safe = experiment.json_safe(document)

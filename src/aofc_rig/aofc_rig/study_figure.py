@@ -43,10 +43,7 @@ def _held(readings: list[dict], choice: str, space: Space) -> tuple[np.ndarray, 
 
 
 def draw(document: dict, path: Path, space: Space = Space()) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import _save, plt
 
     readings = document["readings"]
     fig, axes = plt.subplots(2, 4, figsize=(17, 8.5), constrained_layout=True)
@@ -69,21 +66,20 @@ def draw(document: dict, path: Path, space: Space = Space()) -> Path:
     fig.colorbar(image, ax=list(axes.flat[:len(OPEN)]), shrink=0.6,
                  label="fraction of readings in the bin where the claim holds")
     fig.suptitle(f"Which open choices reproduce Section V: {len(readings)} readings, seed {document['seed']}")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
     """The three findings (aofc_rig.findings): N̂'s decay, u_nn as an integrator of r, the
     linear sketch's poles without u_dc, what they say across the study, condition (18) over J."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from aofc_controller.params import ControllerParams
 
     from .findings import condition, sketch_poles
+    from .plots import _save, plt
     from .readings import Reading
+    from .study import LONG
+
+    observer = ControllerParams().observer_poles[0]
 
     fig, axes = plt.subplots(2, 3, figsize=(17, 9), constrained_layout=True)
     (a, b, c), (d, e, f) = axes
@@ -99,12 +95,12 @@ def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
                                                f"{decay.rms_difference:.2g} V of {decay.rms_u_nn:.2g} V")
     b.legend(fontsize=8)
     for name, sketch in numbers["sketch"].items():
-        for use_dc, marker in ((False, "x"), (True, "o")):
-            poles = sketch_poles(Reading(**sketch["params"]), use_dc)
-            c.scatter(poles.real, poles.imag, marker=marker, label=f"{name}, {'with' if use_dc else 'without'} u_dc")
+        for key, marker, what in (("no_dc", "x", "without"), ("proposed", "o", "with")):
+            re, im = np.array(sketch[key]).T
+            c.scatter(re, im, marker=marker, label=f"{name}, {what} u_dc")
     c.axvline(0.0, color="k", linewidth=0.8)
     c.set(xlim=(-40, 5), xlabel="Re [1/s]", ylabel="Im [rad/s]",
-          title="2. poles of the linearised loop (observer: −82 ± 82j)")
+          title=f"2. poles of the linearised loop (observer: {observer.real:g} ± {abs(observer.imag):g}j)")
     c.legend(fontsize=8)
     rows = [document["default"], *document["readings"]]
     growth = [max(sketch_poles(Reading(**r["params"])).real) for r in rows]
@@ -115,7 +111,8 @@ def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
                                (~held, "not (diverged, or too calm)", "tab:red")):
         d.scatter(np.array(growth)[mask], peak[mask], s=8, color=color, label=label)
     d.set(yscale="log", xlabel="largest Re of the sketch's poles without u_dc [1/s]",
-          ylabel="no_dc max |u| over 40 s [V] (diverged or above 1e3: 1e3)", title="2. across the study's readings")
+          ylabel=f"no_dc max |u| over {LONG:g} s [V] (diverged or above 1e3: 1e3)",
+          title="2. across the study's readings")
     d.axvline(0.0, color="k", linewidth=0.8)
     d.axhline(BOUND_U_V, color="k", linestyle=":", linewidth=0.8)
     d.legend(fontsize=8)
@@ -130,6 +127,4 @@ def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
     e.set(xlabel="J = J1 = J2 = J3 [kg m²]", ylim=(0, 4), title="3. condition (18)/(20) holds below the line")
     e.legend(fontsize=8)
     f.axis("off")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

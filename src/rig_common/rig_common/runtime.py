@@ -162,12 +162,13 @@ def main(name: str, factory: type["RigNode"], args: list[str] | None = None) -> 
                 executor.spin_until_future_complete(node.done, timeout_sec=SPIN_PERIOD_S)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except Exception:
+        except Exception as error:
             if rclpy.ok():
                 raise
             # Ctrl-C or SIGTERM shut the context down while a callback was calling into rcl (a
             # recorder creating a parameter client failed on the invalid context): that is the
             # shutdown itself, not an error of the node
+            node.get_logger().debug(f"stopped during a callback: {error}")
         node.stopped()  # its summary, when Ctrl-C or SIGTERM ended it (finish() gave it otherwise)
         code = node.exit_code()
         if rclpy.ok():  # finished on its own: let reliable readers take the last messages first

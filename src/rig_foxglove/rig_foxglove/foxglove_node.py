@@ -134,6 +134,8 @@ class FoxgloveNode(RigNode):
             if channel_id in self._relays:
                 self._relays[channel_id].clients += change
             by_client[client_id] = by_client.get(client_id, 0) + 1
+        if not by_client:
+            return
         for client_id, count in by_client.items():
             if count >= STORM_CHANGES:
                 self.get_logger().warning(f"client {client_id}: {count} subscription changes within "
