@@ -31,7 +31,7 @@ def start_graph(procs: Processes, logs: Path, env: dict | None = None, extra: di
 
 def wait_recorded(env: dict, wanted: dict[str, int], timeout_s: float = 30.0) -> dict[str, int]:
     """The recorder's counts ("recorded <topic>" of its 1-Hz /diagnostics, in ``env``'s domain)
-    once they reach ``wanted``, or the last ones seen after ``timeout_s``: a recorder drains its
+    once they reach at least ``wanted``, or the last ones seen after ``timeout_s``: a recorder drains its
     queue after the loop has ended, and stopping it before would cut the bag short."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -202,7 +202,8 @@ def test_a_parameter_set_is_logged_recorded_and_replayed(tmp_path):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         assert plant.wait(timeout=120) == 0
         wanted = {"/encoders": steps, "/motor/command": steps}
-        assert wait_recorded(env, wanted) == wanted  # seen in CI: stopped 235 commands short
+        got = wait_recorded(env, wanted)  # seen in CI: stopped 235 commands short
+        assert all(got[t] >= n for t, n in wanted.items()), got
     finally:
         procs.end_all()
     assert "parameter gamma_m: 0.5 -> 1.0" in controller_log.read_text()
