@@ -37,6 +37,40 @@ def test_a_loop_on_time_is_ok_and_reports_its_figures():
     assert values["latency_p99_us"] == "200.0" and values["input_age_ms"] == "0.0"
 
 
+def test_the_rate_is_samples_per_second_over_the_window_not_one_over_the_median_period():
+    """A loop at 1 kHz that skips every seventh tick: its median period is 1 ms, its rate 857 Hz."""
+    health = Health(MS, HealthThresholds(window_s=2.0))
+    t = 0
+    for k in range(7000):
+        t += 2 * MS if k % 6 == 5 else MS
+        health.note_sample(t)
+    values = health.report(t)[2]
+    assert values["period_p50_us"] == "1000.0"
+    assert float(values["rate_hz"]) == pytest.approx(6000 / 7, abs=1.0) and values["window_s"] == "2.0"
+    assert float(health.report(t + 1000 * MS)[2]["rate_hz"]) == pytest.approx(6000 / 7 / 2, abs=1.0)  # a stop
+
+
+def test_a_young_node_is_judged_over_the_time_it_has_run():
+    health = Health(MS)
+    now = run(health, 3000, MS, 100_000, miss_every=4)
+    level, reasons, values = health.report(now)
+    assert values["window_s"] == "3.0" and float(values["rate_hz"]) == pytest.approx(1000.0, abs=1.0)
+    assert level == ERROR and "25.00% deadline misses in the last 3 s" in reasons
+
+
+def test_a_ring_holds_the_latest_values_oldest_first():
+    from rig_common.health import Ring
+
+    ring = Ring("d", 5)
+    assert list(ring.values()) == []
+    for value in range(3):
+        ring.append(value)
+    assert list(ring.values()) == [0, 1, 2]
+    for value in range(3, 7):
+        ring.append(value)
+    assert list(ring.values()) == [2, 3, 4, 5, 6] and ring.count == 7
+
+
 @pytest.mark.parametrize("period_ms, latency_us, level", [(1, 999, OK), (1, 1001, WARN), (1, 5001, ERROR),
                                                            (2, 100, WARN), (6, 100, ERROR)])
 def test_period_and_latency_levels_follow_the_thresholds(period_ms, latency_us, level):
@@ -125,3 +159,13 @@ def test_without_keep_the_record_holds_only_the_recent_samples():
     assert len(record.latency_us) == 0 and record.samples == 3 * AnswerTimes.RECENT
     assert record.answer(0, 0) is None  # long gone: not matched
     assert record.answer(3 * AnswerTimes.RECENT - 1, (3 * AnswerTimes.RECENT - 1) * MS + 500) == 500
+
+
+def test_a_throttled_line_counts_the_events_it_stands_for():
+    from rig_common.health import Throttle
+
+    lines = Throttle(period_ns=5000 * MS)
+    assert lines.due(0) == 1  # the first event is said at once
+    assert [lines.due(t * 1000 * MS) for t in (1, 2, 3, 4)] == [0, 0, 0, 0]  # one trip a second, held back
+    assert lines.due(5000 * MS) == 5  # the next line stands for the four held back and itself
+    assert lines.due(20_000 * MS) == 1

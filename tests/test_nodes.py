@@ -91,7 +91,10 @@ def test_watchdog_drops_to_zero_volts_and_recovers(harness):
     command.publish(stamp, [0.5])
     assert h.until(lambda: applied[-1] == (stamp, (0.4,))), "control did not resume"
     assert not node.tripped
-    assert h.until(lambda: statuses[-1].level == DiagnosticStatus.OK)
+    # published at once as it clears (its level also carries the timing of two commands 0.1 s apart,
+    # and the first one's latency, which a loaded host takes past the 1-ms WARN threshold)
+    assert h.until(lambda: {v.key: v.value for v in statuses[-1].values}["watchdog"] == "ok")
+    assert "watchdog" not in statuses[-1].message
 
 
 def test_non_finite_commands_give_zero_volts_and_are_counted(harness):
@@ -266,9 +269,9 @@ def values(status) -> dict[str, str]:
     return {v.key: v.value for v in status.values}
 
 
-TIMING_KEYS = {"samples", "deadline_misses", "rejected", "period_p50_us", "period_p99_us", "period_max_us",
-               "latency_p50_us", "latency_p99_us", "latency_max_us", "deadline_miss_fraction", "input_age_ms",
-               "level"}
+TIMING_KEYS = {"samples", "deadline_misses", "rejected", "rate_hz", "window_s", "period_p50_us", "period_p99_us",
+               "period_max_us", "latency_p50_us", "latency_p99_us", "latency_max_us", "deadline_miss_fraction",
+               "input_age_ms", "level"}
 
 
 @pytest.mark.realtime

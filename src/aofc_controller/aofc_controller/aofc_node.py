@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 
 import numpy as np
 
 from rig_common import messages, topics
-from rig_common.health import ERROR, OK
+from rig_common.health import ERROR, OK, Ring
 from rig_common.lockstep import Ready, Receiver, Repeat
 from rig_common.node import Group, ModeOptions, RigNode, Status
 from rig_common.runtime import main as node_main
@@ -38,8 +37,8 @@ class AofcNode(RigNode):
         self._y_d: float | None = None
         self.counts.update(steps=0, rejected=0)
         window = max(1, round(self.health.thresholds.window_s / self.sample_period_s()))
-        self._errors: deque[tuple[float, float]] = deque(maxlen=window)
-        """(e_1, teaching signal) of the latest steps."""
+        self._e_1, self._teaching = Ring("d", window), Ring("d", window)
+        """e_1 and the teaching signal of the latest steps."""
 
         self._command = messages.JointStateWriter(self, topics.COMMAND)
         self._internals = messages.JointStateWriter(self, topics.INTERNALS_TOPIC)
@@ -96,7 +95,8 @@ class AofcNode(RigNode):
         self._publish(ns, out)
         if self.counts["steps"] == 1:  # said once the answer is out
             self.loop_closed(f"first sample on {self._samples.topic_name} answered")
-        self._errors.append((out.e_1, out.teaching))
+        self._e_1.append(out.e_1)
+        self._teaching.append(out.teaching)
         self.note_handled()  # a sample and its reference: the controller's input is stale when steps stop
         return out
 
@@ -107,14 +107,17 @@ class AofcNode(RigNode):
     def status(self, now: int) -> Status:
         state = self._state
         m_norm, n_norm = float(np.linalg.norm(state.M)), float(np.linalg.norm(state.N))
-        errors = np.array(self._errors).reshape(-1, 2)
-        e_rms, r_rms = (np.sqrt(np.mean(np.square(errors), axis=0)) if len(errors) else (math.nan, math.nan))
+        e_rms, r_rms = (_rms(ring.values()) for ring in (self._e_1, self._teaching))
         values = {"nn_weight_norm_M": f"{m_norm:.6g}", "nn_weight_norm_N": f"{n_norm:.6g}",
                   "model_error_rms_rad": f"{e_rms:.6g}", "phi_tracking_error_rms": f"{r_rms:.6g}",
                   "rejected_inputs": str(self.counts["rejected"])}
         if not (math.isfinite(m_norm) and math.isfinite(n_norm)):
             return ERROR, ["NN weights are not finite"], values
         return OK, [], values
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(values)))) if len(values) else math.nan
 
 
 def main(args: list[str] | None = None) -> int:

@@ -81,13 +81,12 @@ def diag_row(seen: Seen, now: float) -> dict[str, str]:
         value = figure(key)
         return "-" if value is None else fmt.format(value * scale)
 
-    period_us = figure("period_p50_us")
     level = "STALE" if now - seen.at > STALE_S else LEVEL_NAMES.get(seen.status.level[0], "?")
     misses = values.get("deadline_misses", "-")
     if "deadline_miss_fraction" in values and misses != "-":
         misses += f" ({number('deadline_miss_fraction', 100.0, '{:.2f}')}%)"
     return {"node": seen.status.name, "level": level,
-            "rate_hz": "-" if not period_us else f"{1e6 / period_us:.0f}",
+            "rate_hz": number("rate_hz"),
             "latency_p99_ms": number("latency_p99_us", 1e-3, "{:.2f}"), "misses": misses,
             "message": seen.status.message}
 

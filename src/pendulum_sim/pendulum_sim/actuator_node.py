@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 
 from rig_common import messages, topics
-from rig_common.health import ERROR, OK, WARN, Watchdog
+from rig_common.health import ERROR, OK, WARN, Throttle, Watchdog
 from rig_common.lockstep import Ready, Receiver, Repeat
 from rig_common.node import Group, ModeOptions, RigNode, Status
 from rig_common.peers import ended_upstream
@@ -29,6 +29,9 @@ TRIP_JUDGED_AFTER_NS = round((ACK_TIMEOUT_S + 0.5) * 1e9)
 readers before it leaves the graph, so a stream that has ended upstream by then was a clean stop
 (INFO), and one still there, or commands that came back, a fault (ERROR). The output drops to
 0 V, and /diagnostics says so, at the trip itself."""
+LOG_PERIOD_NS = 5 * 10**9
+"""At most one trip line and one "commands resumed" line per 5 s, each with the count of trips it
+stands for: a loop that stalls again and again is one line every few seconds, not two a stall."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,7 @@ class ActuatorNode(RigNode):
         self._watchdog = Watchdog(round(self.params(WatchdogOptions).timeout_ms * 1e6))
         self._trip: tuple[int, str] | None = None
         """(when, how long it had been silent) of a trip not logged yet."""
+        self._trip_lines, self._resume_lines = Throttle(LOG_PERIOD_NS), Throttle(LOG_PERIOD_NS)
         self.counts.update(commands=0, non_finite=0)
 
         self._applied = messages.JointStateWriter(self, topics.APPLIED)
@@ -104,7 +108,9 @@ class ActuatorNode(RigNode):
         if self._watchdog.feed(now):  # reported at once, as the trip is, with the input fresh
             self._log_trip()
             self.health.note_input(now)
-            self.get_logger().info("commands resumed: watchdog cleared")
+            resumed = self._resume_lines.due(now)
+            if resumed:
+                self.get_logger().info("commands resumed: watchdog cleared" + _times(resumed))
             self.diagnostics.publish()
         self._apply(ns, u[0])
         self.health.note_answer(time.time_ns() - ns)  # stamps are wall time: the sample's age now
@@ -125,14 +131,19 @@ class ActuatorNode(RigNode):
         """The trip not logged yet, if any: INFO when the loop ended upstream, ERROR otherwise."""
         if self._trip is None:
             return
-        silent, self._trip = self._trip[1], None
+        (when, silent), self._trip = self._trip, None
         ended = ended_upstream(self, self._commands.topic_name) if self._watchdog.tripped else None
         if ended is not None:
             self.get_logger().info(f"watchdog: {silent}, output 0 V: the loop ended upstream ({ended} has "
                                    "no publisher left)")
-        else:
+            return
+        trips = self._trip_lines.due(when)
+        if trips:
             self.get_logger().error(f"watchdog: {silent} (timeout {self.params(WatchdogOptions).timeout_ms:g} "
-                                    "ms): output 0 V")
+                                    "ms): output 0 V" + _times(trips))
+
+    def summary(self) -> str:
+        return f"{super().summary()}, watchdog trips {self._watchdog.trips}"
 
     def status(self, now: int) -> Status:
         values = {"watchdog": "tripped" if self.tripped else "ok", "watchdog_trips": str(self._watchdog.trips),
@@ -142,6 +153,11 @@ class ActuatorNode(RigNode):
         if self.counts["non_finite"]:
             return WARN, ["non-finite commands were applied as 0 V"], values
         return OK, [], values
+
+
+def _times(events: int) -> str:
+    """What a throttled line adds when it stands for more than its own event."""
+    return "" if events == 1 else f" ({events} times since the last such line)"
 
 
 def main(args: list[str] | None = None) -> int:

@@ -66,11 +66,37 @@ def _grade(value: float, warn: float, error: float) -> int:
 
 def percentiles(values) -> dict[str, float]:
     """p50, p99 and max of the values (NaN when there are none)."""
-    if not len(values):
+    a = np.asarray(values, dtype=float)
+    if not len(a):
         return {"p50": math.nan, "p99": math.nan, "max": math.nan}
-    a = np.fromiter(values, float, len(values))
     p50, p99 = np.percentile(a, (50.0, 99.0))
     return {"p50": float(p50), "p99": float(p99), "max": float(a.max())}
+
+
+class Ring:
+    """The latest ``size`` numbers of one kind, in a preallocated array: appending is a store, with
+    no object per sample for the cyclic GC to scan, and :meth:`values` hands numpy the buffer
+    without converting a Python object per number (a deque of 10,000 floats cost a node's 1-Hz
+    status 2-4 ms of its loop thread, 20 ms the first time)."""
+
+    def __init__(self, typecode: str, size: int) -> None:
+        self._buffer = array(typecode, bytes(array(typecode).itemsize * size))
+        self._size = size
+        self._next = 0
+        self.count = 0
+        """Numbers appended so far (also those pushed out)."""
+
+    def append(self, value) -> None:
+        self._buffer[self._next] = value
+        self._next = (self._next + 1) % self._size
+        self.count += 1
+
+    def values(self) -> np.ndarray:
+        """The numbers held, oldest first (a copy)."""
+        held = np.frombuffer(self._buffer, dtype=self._buffer.typecode)
+        if self.count < self._size:
+            return held[:self.count].copy()
+        return np.concatenate((held[self._next:], held[:self._next]))
 
 
 @dataclass
@@ -81,27 +107,34 @@ class Health:
     note_latency(ns): the time from a sample's stamp to this node's answer;
     note_answer(ns): the same, and a deadline miss when it is longer than a period;
     note_miss(): a sample not answered within its period (the node decides what that means);
-    note_input(now): an input arrived (for the stale-input check)."""
+    note_input(now): an input arrived (for the stale-input check).
+
+    Rate, periods and misses are figures over the samples of the last ``window_s`` (or since the
+    first sample, if that is shorter), latencies over as many of the latest answers."""
 
     period_ns: int
     thresholds: HealthThresholds = field(default_factory=HealthThresholds)
     realtime: bool = True
     counts: dict[str, int] = field(default_factory=lambda: {"samples": 0, "deadline_misses": 0, "rejected": 0})
 
+    HEADROOM = 2
+    """The rings hold twice a window's samples at the nominal rate, so that a loop running faster
+    (lockstep) is still judged over most of its window."""
+
     def __post_init__(self) -> None:
-        n = max(1, int(round(self.thresholds.window_s * 1e9 / self.period_ns)))
-        self._periods: deque[float] = deque(maxlen=n)
-        self._latencies: deque[float] = deque(maxlen=n)
-        self._misses: deque[int] = deque(maxlen=n)
-        self._last_sample: int | None = None
+        n = self.HEADROOM * max(1, int(round(self.thresholds.window_s * 1e9 / self.period_ns)))
+        self._times = Ring("q", n)
+        self._misses = Ring("b", n)
+        self._latencies = Ring("d", n // self.HEADROOM)
+        self._first_sample: int | None = None
         self._last_input: int | None = None
         self._miss_now = 0
 
     def note_sample(self, now: int) -> None:
         self.counts["samples"] += 1
-        if self._last_sample is not None:
-            self._periods.append((now - self._last_sample) / 1e3)
-        self._last_sample = now
+        if self._first_sample is None:
+            self._first_sample = now
+        self._times.append(now)
         self._misses.append(self._miss_now)
         self._miss_now = 0
 
@@ -128,11 +161,25 @@ class Health:
         """Time since the last input [ms]; NaN before the first."""
         return math.nan if self._last_input is None else (now - self._last_input) / 1e6
 
+    def window(self, now: int) -> tuple[float, np.ndarray, np.ndarray]:
+        """(the span [s] the figures cover, the sample times and their misses within it): the last
+        window_s, or less when the node has sampled for less, or when the rings hold less."""
+        times, misses = self._times.values(), self._misses.values()
+        start = now - round(self.thresholds.window_s * 1e9)
+        if self._first_sample is None:
+            return 0.0, times, misses
+        held_from = times[0] if self._times.count > len(times) else self._first_sample
+        start = max(start, int(held_from))
+        inside = times >= start
+        return (now - start) / 1e9, times[inside], misses[inside]
+
     def report(self, now: int) -> tuple[int, list[str], dict[str, str]]:
         """(level, the reasons for it, the key/value pairs of the status) at ``now``."""
         t = self.thresholds
-        period, latency = percentiles(self._periods), percentiles(self._latencies)
-        misses = float(np.mean(self._misses)) if self._misses else math.nan
+        span_s, times, misses_in = self.window(now)
+        period, latency = percentiles(np.diff(times) / 1e3), percentiles(self._latencies.values())
+        misses = float(np.mean(misses_in)) if len(misses_in) else math.nan
+        rate = len(times) / span_s if span_s > 0 else math.nan
         age = self.input_age_ms(now)
         level, reasons = OK, []
 
@@ -145,10 +192,12 @@ class Health:
             judge(_grade(period["p99"], t.period_warn_us, t.period_error_us), f"period p99 {period['p99']:.0f} us")
             judge(_grade(latency["p99"], t.latency_warn_us, t.latency_error_us),
                   f"latency p99 {latency['p99']:.0f} us")
-            judge(_grade(misses, t.miss_warn, t.miss_error), f"{100 * misses:.2f}% deadline misses")
+            judge(_grade(misses, t.miss_warn, t.miss_error),
+                  f"{100 * misses:.2f}% deadline misses in the last {span_s:.0f} s")
         if age > t.stale_ms:
             judge(ERROR, f"stale input: none for {age:.0f} ms")
         values = {**{k: str(v) for k, v in self.counts.items()},
+                  "rate_hz": f"{rate:.1f}", "window_s": f"{span_s:.1f}",
                   **{f"period_{k}_us": f"{v:.1f}" for k, v in period.items()},
                   **{f"latency_{k}_us": f"{v:.1f}" for k, v in latency.items()},
                   "deadline_miss_fraction": f"{misses:.5f}", "input_age_ms": f"{age:.1f}"}
@@ -178,6 +227,24 @@ class Watchdog:
         self.tripped = True
         self.trips += 1
         return True
+
+
+@dataclass
+class Throttle:
+    """At most one log line per ``period_ns`` for a recurring event; the line that is let through
+    says how many events it stands for: itself and those held back since the previous line."""
+
+    period_ns: int
+    _last: int | None = None
+    _held: int = 0
+
+    def due(self, now: int) -> int:
+        """An event at ``now``: how many events to report with it, or 0 to hold it back."""
+        self._held += 1
+        if self._last is not None and now - self._last < self.period_ns:
+            return 0
+        self._last, count, self._held = now, self._held, 0
+        return count
 
 
 class AnswerTimes:

@@ -124,7 +124,9 @@ class RigNode(Node):
     def announce_start(self) -> None:
         """One INFO line once the node is set up. It also pays, before the loop, what a process's
         first log line costs (~10 ms here), which a first "loop closed" line would otherwise take
-        out of the loop (in one process, enough for the amplifier's watchdog to trip)."""
+        out of the loop (in one process, enough for the amplifier's watchdog to trip), and what
+        its first /diagnostics status costs (numpy's first percentile, ~25 ms here)."""
+        self.diagnostics.status()
         self.get_logger().info("started" + (f" in {self.params(ModeOptions).mode}" if ModeOptions in self._groups
                                             else ""))
 
