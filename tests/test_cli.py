@@ -60,26 +60,35 @@ def test_bad_input_gets_one_clear_line_and_a_non_zero_exit(rig_exe, args, words)
 
 @pytest.mark.realtime
 def test_bench_reports_its_figures(rig_exe):
-    out = rig(rig_exe, "bench", "--duration", "2", "--lockstep-duration", "0.5", "--json")
+    out = rig(rig_exe, "bench", "--duration", "2", "--lockstep-duration", "0.5", "--repeat", "2", "--json", timeout=300)
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert result["controller_step"]["p99_us"] > 0 and result["headless_wall_s"]["median"] > 0
-    keys = {"headless_rtf", "lockstep_rtf", "lockstep_processes_rtf", "realtime_on_time_fraction",
-            "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_period_p99_us", "bag_messages_lost",
-            "realtime_ss_error", "realtime_rms_vs_nominal", "probe_on_time_fraction", "probe_latency_p99_us", "nodes",
-            "floor_realtime_on_time_fraction", "floor_realtime_latency_p99_us", "floor_ring_steps_per_s"}
+    keys = {"headless_rtf", "headless_ss_error", "lockstep_rtf", "lockstep_processes_rtf", "lockstep_processes_vs_ring",
+            "realtime_on_time_fraction", "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_period_p99_us",
+            "realtime_deadline_misses", "bag_messages_lost", "realtime_ss_error", "realtime_rms_vs_nominal", "nodes",
+            "floor_realtime_on_time_fraction", "floor_realtime_latency_p99_us", "floor_ring_steps_per_s",
+            "on_time_vs_floor_points", "p99_vs_floor", "worst", "runs", "layouts"}
     assert keys <= set(result)
-    # at the plant: every one of its samples is in its record, answered or not
-    assert 0 < result["realtime_answered"] <= result["realtime_samples"]
+    # two runs, each beside its floor: the median, and the worst run of each figure
+    assert len(result["runs"]) == 2 and result["realtime_repeat"] == 2 and result["load"] == 0
+    on_time = [run["realtime_on_time_fraction"] for run in result["runs"]]
+    assert result["worst"]["realtime_on_time_fraction"] == min(on_time)
+    assert result["worst"]["realtime_latency_p99_us"] == max(run["realtime_latency_p99_us"] for run in result["runs"])
+    for run in result["runs"]:
+        # at the plant: every one of its samples from the loop's closing is in its record, answered or not
+        assert 0 < run["realtime_answered"] <= run["realtime_samples"] == 2000
+        assert run["on_time_vs_floor_points"] == pytest.approx(
+            100 * (run["realtime_on_time_fraction"] - run["floor_realtime_on_time_fraction"]))
     # the recorder runs as a process of its own, as `ros2 bag record` does
     assert set(result["nodes"]) == {"rig", "pendulum_node", "actuator_node", "aofc_node", "reference_node",
                                     "recorder_node"}
     for usage in result["nodes"].values():
         assert set(usage) == {"cpu_pct", "rss_mb"} and usage["rss_mb"] > 10  # every node measured while it ran
-    assert 0.0 <= result["realtime_on_time_fraction"] <= 1.0 and result["realtime_samples"] == 2000
+    assert 0.0 <= result["realtime_on_time_fraction"] <= 1.0
     # the floor ran beside the loop: its bare chain answered samples, its ring went round
     assert 0.0 < result["floor_realtime_on_time_fraction"] <= 1.0 and result["floor_realtime_latency_p99_us"] > 0
-    assert result["floor_ring_steps_per_s"] > 0
+    assert result["floor_ring_steps_per_s"] > 0 and result["lockstep_processes_vs_ring"] > 0
 
 
 def test_sim_through_the_graph_reports_the_headless_metrics(rig_exe):

@@ -1,7 +1,6 @@
 """rig_common.health: the figures and levels of /diagnostics and the watchdog, in simulated time."""
 import math
 
-import numpy as np
 import pytest
 
 from rig_common.health import ERROR, OK, WARN, Health, HealthThresholds, Watchdog, percentiles
@@ -132,7 +131,7 @@ def test_bad_thresholds_name_the_field(kwargs, words):
 
 
 def test_the_plant_s_record_of_its_loop_has_every_sample_and_its_first_answer(tmp_path):
-    from rig_common.health import AnswerTimes
+    from rig_common.health import AnswerTimes, LoopRecord
 
     record = AnswerTimes(keep=True)
     assert record.last_answered()  # nothing sampled yet: nothing missed
@@ -146,8 +145,12 @@ def test_the_plant_s_record_of_its_loop_has_every_sample_and_its_first_answer(tm
     assert record.answer(1003, 5 * MS) == 2 * MS  # late, past the next sample: recorded, and late
     assert record.answer(999, 6 * MS) is None and record.answer(2000, 6 * MS) is None  # not sampled here
     assert list(record.latency_us) == [-1, 300, -1, 2000, -1]  # -1: no voltage came back
-    record.save(str(tmp_path / "t.npy"))
-    assert list(np.load(tmp_path / "t.npy")) == list(record.latency_us)
+    record.save(str(tmp_path / "t.npz"))
+    saved = LoopRecord.load(tmp_path / "t.npz")
+    assert list(saved.latency_us) == list(record.latency_us) and list(saved.stamp_ns) == [1000, 1001, 1002, 1003, 1004]
+    assert list(saved.answered) == [1001, 1003]
+    closed = saved.closed  # from the first answered sample on: 1000 went out before the loop was up
+    assert list(closed.stamp_ns) == [1001, 1002, 1003, 1004] and len(closed) == 4
 
 
 def test_without_keep_the_record_holds_only_the_recent_samples():

@@ -21,7 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'rig = aofc_rig.cli:main'
+            'rig = aofc_rig.cli:main',
+            'rig_container = aofc_rig.container:main',
         ],
     },
 )

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from rig_common import messages, topics
+from rig_common import topics
 from rig_common.health import ERROR, OK, Ring
 from rig_common.lockstep import Ready, Receiver, Repeat
 from rig_common.node import Group, ModeOptions, RigNode, Status
@@ -40,9 +40,8 @@ class AofcNode(RigNode):
         self._e_1, self._teaching = Ring("d", window), Ring("d", window)
         """e_1 and the teaching signal of the latest steps."""
 
-        self._command = messages.JointStateWriter(self, topics.COMMAND)
-        self._internals = messages.JointStateWriter(self, topics.INTERNALS_TOPIC)
-        self.expect_readers(topics.COMMAND)
+        self._command = self.writer(topics.COMMAND)
+        self._internals = self.writer(topics.INTERNALS_TOPIC, observed_only=True)
         if self.lockstep:
             on_sample, on_reference = self._on_sample_lockstep, self._on_reference_lockstep
         else:
@@ -64,7 +63,8 @@ class AofcNode(RigNode):
 
     # -- lockstep
     def _on_sample_lockstep(self, ns: int, angles: tuple[float, ...]) -> None:
-        self._handle(ns, self._lockstep.receive(ns, angles[2], "sample"))
+        if self.outputs_ready():  # else the plant resends it
+            self._handle(ns, self._lockstep.receive(ns, angles[2], "sample"))
 
     def _on_reference_lockstep(self, ns: int, y_d: tuple[float]) -> None:
         self._handle(ns, self._lockstep.receive(ns, y_d[0], "reference"))
@@ -77,7 +77,7 @@ class AofcNode(RigNode):
 
     # -- realtime
     def _on_sample_realtime(self, ns: int, angles: tuple[float, ...]) -> None:
-        if self._y_d is not None:
+        if self._y_d is not None and self.outputs_ready():
             self._step(ns, angles[2], self._y_d)
             self.health.note_answer(time.time_ns() - ns)  # stamps are wall time: the sample's age now
 

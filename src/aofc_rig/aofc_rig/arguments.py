@@ -5,11 +5,15 @@ import argparse
 from pathlib import Path
 
 from . import scenarios
+from .layouts import DEFAULT_LAYOUT, LAYOUTS, OBSERVER_PRIORITY
 from .readings import DEFAULT_BUDGET as STUDY_BUDGET, PRESETS
 
 EXIT_USAGE = 2
 LIVE_PORT = 8765
 """Foxglove's default port for a WebSocket connection."""
+BENCH_REALTIME_S = 30.0
+BENCH_REPEAT = 3
+"""`rig bench`'s realtime part: three 30-s runs, each beside its floor, a median and a worst run."""
 
 
 def _positive_seconds(text: str) -> float:
@@ -43,6 +47,16 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
     return value
+
+
+def _setting(text: str) -> tuple[str, object]:
+    """KEY=VALUE, the value as YAML reads it (true, 1, 0-1)."""
+    import yaml
+
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    return key, yaml.safe_load(value) if value else ""
 
 
 def _live(parser: argparse.ArgumentParser) -> None:
@@ -136,13 +150,26 @@ def parser() -> argparse.ArgumentParser:
     sched.add_argument("--rt-priority", type=_priority, default=None, metavar="P",
                        help="SCHED_FIFO priority of the rig's node processes in realtime process runs (0: normal "
                             "scheduling; default 50)")
+    sched.add_argument("--observer-priority", type=_priority, default=OBSERVER_PRIORITY, metavar="P",
+                       help="SCHED_FIFO priority of the recorder's process in realtime process runs, below the "
+                            f"loop's (0: normal scheduling; default {OBSERVER_PRIORITY})")
+    sched.add_argument("--keep-awake", action="store_true",
+                       help="realtime: keep every CPU awake with an idle spinner (SCHED_IDLE) for the run, so "
+                            "that none halts while the loop waits on it (aofc_rig.machine)")
+    sched.add_argument("--scheduling", nargs="+", default=[], metavar="KEY=VALUE", type=_setting,
+                       help="more of the node processes' scheduling options (rig_common.node.SchedulingOptions: "
+                            "gc_freeze, lock_memory, cpus, writer_priority), e.g. lock_memory=true cpus=1")
 
     sim = sub.add_parser("sim", parents=[reach, sched], help="run one scenario and print its metrics")
     sim.add_argument("--headless", action="store_true", help="run the ROS-free closed loop instead of the graph")
     sim.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
                      help="graph timing: simulated time in lockstep (default) or the wall clock")
     sim.add_argument("--processes", action="store_true",
-                     help="run the four nodes as four processes (default: one process, one executor)")
+                     help="run the nodes as processes (default: one process, one executor)")
+    sim.add_argument("--layout", type=int, choices=list(LAYOUTS), default=None, metavar="N",
+                     help=f"with --processes: the four nodes in N processes, one of {', '.join(map(str, LAYOUTS))} "
+                          f"(default {DEFAULT_LAYOUT}: one each; 2: plant and amplifier, controller and reference; "
+                          "1: all four)")
     sim.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS),
                      metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
     sim.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
@@ -236,8 +263,16 @@ def parser() -> argparse.ArgumentParser:
                            help="measure this machine: headless, lockstep and realtime graph (wall clock)")
     bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
     bench.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
-                       help="seconds of the realtime run (four processes and the recorder; default 60, "
-                            "with --soak 600)")
+                       help="seconds of each realtime run (the node processes and the recorder's; default "
+                            f"{BENCH_REALTIME_S:g}, with --soak 600)")
+    bench.add_argument("--repeat", type=_positive_int, default=BENCH_REPEAT, metavar="N",
+                       help=f"runs of the realtime part, each beside its floor: the median and the worst "
+                            f"(default {BENCH_REPEAT})")
+    bench.add_argument("--load", type=_from_zero(64, "a number of processes"), default=0, metavar="K",
+                       help="run the realtime part beside K CPU-bound processes at normal priority (default 0)")
+    bench.add_argument("--layout", type=int, choices=list(LAYOUTS), nargs="+", default=[DEFAULT_LAYOUT], metavar="N",
+                       help=f"the realtime part's layouts, each beside a floor of its shape (default {DEFAULT_LAYOUT}; "
+                            "e.g. --layout 4 2 1)")
     bench.add_argument("--lockstep-duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION,
                        metavar="S", help=f"simulated seconds of the headless and lockstep runs "
                                          f"(default {scenarios.DEFAULT_DURATION:g})")

@@ -1,10 +1,10 @@
 """`rig bench --live`: what the Foxglove bridge costs the real-time loop (README, "Live view").
 
-The realtime graph as four processes (no recorder), four times: without a bridge, with a bridge
-that no client uses, with a client subscribed to every loop topic at full rate, and with the
-same client at ``max_rate_hz`` 50. Per case: the plant's on-time fraction and answer latency
+The realtime graph as four processes and the recorder's, four times: without a bridge, with a
+bridge that no client uses, with a client subscribed to every loop topic at full rate, and with
+the same client at ``max_rate_hz`` 50. Per case: the plant's on-time fraction and answer latency
 (its own record, as `rig bench`), the bridge's CPU, and per loop topic what reached the client
-against what the probe received.
+against what the run's record holds.
 """
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from rig_bag.recorder_node import source_time_ns
 from rig_common import topics
 
 from . import procstats, scenarios
+from .bench_realtime import PERIOD_US
 
 CASES = (("no_bridge", None, False), ("bridge_no_client", 0.0, False), ("client_full_rate", 0.0, True),
          ("client_50_hz", 50.0, True))
@@ -41,10 +42,9 @@ def _case(scenario, duration: float, rate: float | None, with_client: bool, sche
     from rig_foxglove.client import Client
 
     from . import graph, live
-    from .bench import timing
 
     if rate is None:
-        return timing("plant", graph.run(scenario, "realtime", duration, True, scheduling=scheduling).answer_latency_us)
+        return _plant(graph.run(scenario, "realtime", duration, True, scheduling=scheduling))
     with live.bridge(0, {"max_rate_hz": rate}, echo=None) as bridge:
         client = Client(bridge.url) if with_client else None
         try:
@@ -64,12 +64,17 @@ def _case(scenario, duration: float, rate: float | None, with_client: bool, sche
             if client:
                 client.close()
     cpu = 100.0 * (after.cpu_s - before.cpu_s) / wall if before and after else float("nan")  # None: bridge gone
-    result = {**timing("plant", run.answer_latency_us), "bridge_cpu_pct": cpu}
+    result = {**_plant(run), "bridge_cpu_pct": cpu}
     if client:
         result["channels"] = {name: _reached(client.received.payloads.get(sid, []), run.received[name.lstrip("/")],
                                              every=rate == 0.0)
                               for name, sid in ids.items()}
     return result
+
+
+def _plant(run) -> dict[str, float]:
+    """The run's timing at the plant, under plant_* names."""
+    return {f"plant_{key}": value for key, value in run.loop.figures(PERIOD_US).items()}
 
 
 def _drain(client, ids: dict[str, int]) -> None:

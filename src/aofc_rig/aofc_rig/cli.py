@@ -9,13 +9,25 @@ import sys
 from contextlib import ExitStack, contextmanager
 
 from .arguments import EXIT_USAGE, parser
+from .layouts import DEFAULT_LAYOUT
 
 
-def _scheduling(args: argparse.Namespace):
-    """The loop's node processes' scheduling asked for, or None for the default."""
+def _scheduling(args: argparse.Namespace, realtime: bool = True):
+    """The loop's node processes' scheduling asked for (--rt-priority, --scheduling), or None for
+    the default; ValueError naming a key or value SchedulingOptions does not take."""
+    if args.rt_priority is None and not args.scheduling:
+        return None
     from rig_common.node import SchedulingOptions
 
-    return None if args.rt_priority is None else SchedulingOptions(rt_priority=args.rt_priority)
+    from .layouts import LOOP_PRIORITY
+
+    fields = dict(args.scheduling)
+    fields["rt_priority"] = args.rt_priority if args.rt_priority is not None else (LOOP_PRIORITY if realtime else 0)
+    try:
+        return SchedulingOptions(**fields)
+    except TypeError:
+        known = ", ".join(f for f in SchedulingOptions.__dataclass_fields__ if f != "rt_priority")
+        raise ValueError(f"--scheduling: unknown key among {sorted(fields)}; the keys are {known}") from None
 
 
 def reach(args: argparse.Namespace) -> None:
@@ -52,6 +64,9 @@ def _sim(args: argparse.Namespace) -> int:
         print(f"rig sim: error: {' and '.join(graph_only)} need{'s' if len(graph_only) == 1 else ''} the graph; "
               "drop --headless", file=sys.stderr)
         return EXIT_USAGE
+    if args.layout is not None and not args.processes:
+        print("rig sim: error: --layout arranges the node processes: it needs --processes", file=sys.stderr)
+        return EXIT_USAGE
     from .readings import preset
 
     mode = "headless" if args.headless else args.mode
@@ -68,9 +83,13 @@ def _sim(args: argparse.Namespace) -> int:
         if scenario.nominal:
             raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
         reach(args)
-    with _live(args):
-        traj, report = experiment.evaluate(scenario, args.duration, mode, args.processes,
-                                           args.record, fault=fault, scheduling=_scheduling(args))
+    from .machine import keep_awake
+
+    with _live(args), keep_awake(args.keep_awake and mode == "realtime"):
+        traj, report = experiment.evaluate(scenario, args.duration, mode, args.processes, args.record, fault=fault,
+                                           scheduling=_scheduling(args, mode == "realtime"),
+                                           layout=args.layout or DEFAULT_LAYOUT,
+                                           observer_priority=args.observer_priority)
     if args.json:
         print(json.dumps(experiment.json_safe(report)))
     else:
@@ -182,10 +201,16 @@ def _bench(args: argparse.Namespace) -> int:
         print(json.dumps(experiment.json_safe(result)) if args.json else bench_live.text(result))
         return 0
     if args.soak:
-        result = bench.soak(args.scenario, args.duration or 600.0, _scheduling(args))
-        print(json.dumps(experiment.json_safe(result)) if args.json else bench.soak_text(result))
+        from . import bench_realtime
+
+        result = bench_realtime.soak(args.scenario, args.duration or 600.0, _scheduling(args), args.layout[0])
+        print(json.dumps(experiment.json_safe(result)) if args.json else bench_realtime.soak_text(result))
         return 0 if result["passed"] else 1
-    result = bench.run(args.scenario, args.duration or 60.0, args.lockstep_duration, args.graph, _scheduling(args))
+    from .arguments import BENCH_REALTIME_S
+
+    result = bench.run(args.scenario, args.duration or BENCH_REALTIME_S, args.lockstep_duration, args.graph,
+                       _scheduling(args), tuple(args.layout), args.repeat, args.load, args.observer_priority,
+                       args.keep_awake)
     print(json.dumps(experiment.json_safe(result)) if args.json else bench.text(result))
     return 0
 

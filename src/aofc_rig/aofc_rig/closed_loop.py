@@ -30,17 +30,19 @@ Observer = Callable[[ctl.ControllerState, ctl.ControllerOutput], None]
 the trajectory does not keep (the NN weights, the teaching signal)."""
 
 
-def run(scenario: Scenario, duration: float | None = None, observe: Observer | None = None) -> Trajectory:
-    """Simulate the scenario headless for ``duration`` [s] (default: the scenario's)."""
+def run(scenario: Scenario, duration: float | None = None, observe: Observer | None = None,
+        start_s: float = 0.0) -> Trajectory:
+    """Simulate the scenario headless for ``duration`` [s] (default: the scenario's), from rest at
+    the reference's time ``start_s`` [s] (a realtime run's nominal loop starts where its plant did)."""
     controller = ctl.Controller(scenario.controller)
     dt = scenario.controller.dt
     n = steps_for(scenario.duration if duration is None else duration, dt)
-    rows = (_run_nominal(scenario, controller, n) if scenario.nominal
-            else _run_rig(scenario, controller, n, observe))
+    rows = (_run_nominal(scenario, controller, n, start_s) if scenario.nominal
+            else _run_rig(scenario, controller, n, observe, start_s))
     return Trajectory.from_rows(scenario, rows)
 
 
-def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer | None) -> list[Row]:
+def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer | None, start_s: float) -> list[Row]:
     pp, ap, ep, rp, cp = s.plant, s.actuator, s.encoder, s.reference, s.controller
     if abs(pp.dt - cp.dt) > 1e-15 or abs(ap.dt - cp.dt) > 1e-15:
         raise ValueError(f"plant, actuator and controller periods differ: {pp.dt}, {ap.dt}, {cp.dt}")
@@ -53,7 +55,7 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer 
     rows = []
     append = rows.append
     for k in range(n):
-        t = sample_time(k, cp.dt)
+        t = start_s + sample_time(k, cp.dt)
         y = x.th3 if ideal else measure(ep, x.th3, noise[k, 2])
         y_d = reference(rp, t)
         c_state, out = step_ctl(controller, c_state, y, y_d)
@@ -102,7 +104,7 @@ def run_batch(batch: list[Scenario], duration: float | None = None) -> list[Traj
     return [Trajectory(s, dict(zip(COLUMNS, rows[:, :, i].T.copy(), strict=True))) for i, s in enumerate(batch)]
 
 
-def _run_nominal(s: Scenario, controller: ctl.Controller, n: int) -> list[Row]:
+def _run_nominal(s: Scenario, controller: ctl.Controller, n: int, start_s: float) -> list[Row]:
     cp, rp = s.controller, s.reference
     model = plant_model(cp).discretize(cp.dt, "zoh")
     a11, a12, a21, a22 = (float(v) for v in model.A.ravel())
@@ -112,7 +114,7 @@ def _run_nominal(s: Scenario, controller: ctl.Controller, n: int) -> list[Row]:
     c_state = controller.initial_state()
     rows = []
     for k in range(n):
-        t = sample_time(k, cp.dt)
+        t = start_s + sample_time(k, cp.dt)
         y_d = reference(rp, t)
         c_state, out = ctl.step(controller, c_state, x1, y_d)
         u = out.u

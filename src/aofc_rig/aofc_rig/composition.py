@@ -1,5 +1,7 @@
-"""Composing the node graph without launch: the nodes in this process and executor, or each node
-executable as a process of its own; the observers (probe, recorder) always run here."""
+"""Composing the node graph without launch: the nodes in this process and executor, or as
+processes by the plan's layout (a node executable each, or rig_container for several). The
+observers run here (probe, recorder), but for a realtime process run, which a recorder process
+of its own observes."""
 from __future__ import annotations
 
 import os
@@ -13,22 +15,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-import numpy as np
 import rclpy
 import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rig_common import messages, topics
+from rig_common.health import LoopRecord
 from rig_common.params_file import PARAMETERS_KEY, RIG_NODES
 from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until
 
-from . import procstats
+from . import procstats, record
+from .container import NAME as CONTAINER, node_class
 from .plan import GraphError, GraphPlan
-from .probe import OBSERVED, ProbeNode
+from .probe import OBSERVED, Probe, ProbeNode
+from .record import RecorderWatch
 
-DOWNSTREAM = tuple(t.name for t in OBSERVED if t.publisher != "pendulum_node")
-"""The observed topics published by the nodes other than the plant."""
 STARTUP_TIMEOUT_S = 30.0
 """Wall time for the graph to answer its first sample (processes starting, discovery)."""
 DRAIN_TIMEOUT_S = 5.0
@@ -45,10 +47,12 @@ STOP_TIMEOUT_S = 5.0
 
 @dataclass
 class Observers:
-    """The executor of this process, with the probe and, when recording, the recorder in it."""
+    """The executor of this process, with the probe and, when recording, the recorder in it; or,
+    for a run a recorder process observes, the watch on that recorder."""
 
     executor: object
-    probe: ProbeNode
+    probe: ProbeNode | None = None
+    watch: RecorderWatch | None = None
     recorders: list[Node] = field(default_factory=list)
 
     def complete(self, steps: int) -> bool:
@@ -60,28 +64,33 @@ class Observers:
 
 @dataclass
 class Finished:
-    """How a run ended: the sampling's wall time (ProbeNode.sampling_wall_s), the samples the
-    plant published (None: count them at the probe), per-topic publisher counts (one-process
-    runs), the process monitor (process runs), and the plant's record of its loop (realtime)."""
+    """How a run ended: the sampling's wall time, the samples the plant published (None: count
+    them in the record), per-topic publisher counts (one-process runs), the process monitor
+    (process runs), the plant's record of its loop (realtime), and the run's record when a
+    recorder process made it (None: the probe's)."""
 
     wall_s: float
     samples: int | None = None
     published: dict[str, int] = field(default_factory=dict)
     monitor: procstats.Monitor | None = None
-    answer_latency_us: np.ndarray | None = None
-    """Realtime: the plant's record, each sample's answer latency [µs] (-1: unanswered)."""
+    loop: LoopRecord | None = None
+    data: Probe | None = None
 
 
 @contextmanager
 def observers(plan: GraphPlan) -> Iterator[Observers]:
     """The observers of a run; the bag is finished and every observer destroyed on the way out."""
-    observed = Observers(make_executor(), ProbeNode())
-    if plan.record is not None and "recorder_node" not in plan.parameters:
+    observed = Observers(make_executor())
+    if plan.recorded_apart:
+        observed.watch = RecorderWatch()
+    else:
+        observed.probe = ProbeNode()
+    if plan.record is not None and not plan.recorded_apart:
         from rig_bag.recorder_node import RecorderNode
 
         observed.recorders.append(RecorderNode(parameter_overrides=[
             Parameter("bag", value=str(plan.record)), Parameter("use_sim_time", value=plan.lockstep)]))
-    nodes = [observed.probe, *observed.recorders]
+    nodes = [node for node in (observed.probe, observed.watch, *observed.recorders) if node is not None]
     for node in nodes:
         observed.executor.add_node(node)
     try:
@@ -98,10 +107,9 @@ def _budget(plan: GraphPlan) -> float:
 
 
 def _wait(plan: GraphPlan, observed: Observers, plant_done: Callable[[], bool],
-          plant_error: Callable[[], str | None], progress: Callable[[], None] = lambda: None) -> float:
-    """Spin until the plant has published its samples and the observers have the answers;
-    returns the wall time of the sampling (ProbeNode.sampling_wall_s). ``progress`` is called on
-    every turn."""
+          plant_error: Callable[[], str | None], progress: Callable[[], None] = lambda: None) -> None:
+    """Spin until the plant has published its samples and, in lockstep, the observers have the
+    answers. ``progress`` is called on every turn."""
     budget = _budget(plan)
     executor = observed.executor
     if not spin_until(executor, lambda: progress() or plant_done() or plant_error() is not None, budget):
@@ -111,21 +119,12 @@ def _wait(plan: GraphPlan, observed: Observers, plant_done: Callable[[], bool],
     if plan.lockstep and not spin_until(executor, lambda: observed.complete(plan.steps), DRAIN_TIMEOUT_S):
         raise GraphError(f"the run's last messages did not all arrive within {DRAIN_TIMEOUT_S:.0f} s "
                          f"(of {plan.steps} per topic)")
-    if not plan.lockstep:
+    if not plan.lockstep and observed.probe is not None:
         spin_until(executor, lambda: False, 0.2)  # let the answers to the last samples arrive
-    return observed.probe.sampling_wall_s()
 
 
 def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
     """The nodes in this process, in the observers' executor."""
-    from aofc_controller.aofc_node import AofcNode
-    from pendulum_sim.actuator_node import ActuatorNode
-    from pendulum_sim.fault_node import FaultNode
-    from pendulum_sim.pendulum_node import PendulumNode
-    from reference_gen.reference_node import ReferenceNode
-
-    classes = {"reference_node": ReferenceNode, "fault_node": FaultNode, "aofc_node": AofcNode,
-               "actuator_node": ActuatorNode, "pendulum_node": PendulumNode}
     executor = observed.executor
     nodes: list[Node] = []
     with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
@@ -134,8 +133,8 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
             for name in RIG_NODES:
                 if name in plan.parameters:
                     overrides = [Parameter(k, value=v) for k, v in plan.parameters[name].items()]
-                    nodes.append(classes[name](parameter_overrides=overrides,
-                                               cli_args=["--ros-args", *plan.remap_args(name)]))
+                    nodes.append(node_class(name)(parameter_overrides=overrides,
+                                                  cli_args=["--ros-args", *plan.remap_args(name)]))
             for node in nodes:
                 node.announce_start()
                 executor.add_node(node)
@@ -150,81 +149,110 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
                     plan.progress(plant.counts["samples"])
             for node in nodes[:-1]:  # the run is over for every node: summaries, no watchdog trip
                 node.finish()
-            wall = _wait(plan, observed, plant.finished, lambda: plant.error)
+            _wait(plan, observed, plant.finished, lambda: plant.error)
             published = {w.topic: w.count for node in nodes for w in vars(node).values()
                          if isinstance(w, messages.JointStateWriter)}
-            finished = Finished(wall, plant.counts["samples"], published)
+            finished = Finished(observed.probe.sampling_wall_s(), plant.counts["samples"], published)
         finally:
             for node in nodes:
                 executor.remove_node(node)
                 node.destroy_node()  # the plant's writes its timing record
-        finished.answer_latency_us = _load(timing)
+        finished.loop = _load(timing)
         return finished
 
 
 def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
-    """Each node executable as a process, from parameter files of the plan."""
+    """The nodes as processes, grouped by the plan's layout: a node executable for a node alone,
+    rig_container for several (rig_aofc.container), from parameter files of the plan."""
     bindir = Path(sys.executable).parent
-    procs: dict[str, subprocess.Popen] = {}
+    procs: dict[tuple[str, ...], subprocess.Popen] = {}
+    groups = plan.process_groups()
     with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
-        logs = {name: Path(tmp) / f"{name}.log" for name in RIG_NODES}
+        folder = Path(tmp)
+        logs = {group: folder / f"{'+'.join(group)}.log" for group in groups}
 
         def failure() -> str | None:
-            """The first node that stopped when it should not have, with its last log line."""
-            for name, p in procs.items():
+            """The first process that stopped when it should not have, with its last log line."""
+            for group, p in procs.items():
                 code = p.poll()
-                if code not in (None, 0) or (code == 0 and name != "pendulum_node"):
-                    lines = logs[name].read_text().strip().splitlines()
-                    return f"{name} exited with status {code}: {lines[-1] if lines else 'no message'}"
+                if code not in (None, 0) or (code == 0 and "pendulum_node" not in group):
+                    lines = logs[group].read_text().strip().splitlines()
+                    return f"{' and '.join(group)} exited with status {code}: {lines[-1] if lines else 'no message'}"
             return None
 
-        def launch(name: str) -> subprocess.Popen:
-            path = Path(tmp) / f"{name}.yaml"
-            path.write_text(yaml.safe_dump({name: {PARAMETERS_KEY: plan.parameters[name]}}))
-            with open(logs[name], "w") as log:
-                return subprocess.Popen([str(bindir / name), "--ros-args", "--params-file", str(path),
-                                         *plan.remap_args(name)],
+        def launch(group: tuple[str, ...]) -> subprocess.Popen:
+            path = folder / f"{'+'.join(group)}.yaml"
+            path.write_text(yaml.safe_dump({name: {PARAMETERS_KEY: plan.parameters[name]} for name in group}))
+            command = [str(bindir / group[0])] if len(group) == 1 else [str(bindir / CONTAINER), *group]
+            remaps = [arg for name in group for arg in plan.remap_args(name, scoped=len(group) > 1)]
+            with open(logs[group], "w") as log:
+                return subprocess.Popen([*command, "--ros-args", "--params-file", str(path), *remaps],
                                         stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
 
-        timing = _ask_timing(plan, Path(tmp))
+        timing = _ask_timing(plan, folder)
+        bag = _ask_bag(plan, folder)
         try:
-            for name in RIG_NODES[:-1]:
-                if name in plan.parameters:
-                    procs[name] = launch(name)
-            downstream = [t for t in DOWNSTREAM if t != topics.REFERENCE.name or "reference_node" in plan.parameters]
-            if not spin_until(observed.executor, lambda: observed.probe.connected(downstream) or failure() is not None,
-                              STARTUP_TIMEOUT_S) or failure() is not None:
-                raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
+            for group in groups[:-1]:
+                procs[group] = launch(group)
+            if observed.probe is not None:  # it hears the others before the plant's first sample
+                launched = {name for group in procs for name in group}
+                downstream = [t.name for t in OBSERVED if t.publisher in launched]
+                if not spin_until(observed.executor, lambda: observed.probe.connected(downstream)
+                                  or failure() is not None, STARTUP_TIMEOUT_S) or failure() is not None:
+                    raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
             freeze_start_up_objects()
-            plant = procs["pendulum_node"] = launch("pendulum_node")  # the plant last, once the probe hears the others
-            monitor = procstats.Monitor({"rig": os.getpid(), **{name: p.pid for name, p in procs.items()}})
-            samples = observed.probe.counter(topics.ENCODERS.name)
+            plant = procs[groups[-1]] = launch(groups[-1])  # the plant's process last
+            monitor = procstats.Monitor({"rig": os.getpid(), **{"+".join(g): p.pid for g, p in procs.items()}})
+            samples = observed.probe.counter(topics.ENCODERS.name) if observed.probe is not None else \
+                (lambda: observed.watch.recorded(topics.ENCODERS.name))
 
             def report() -> None:
                 monitor.sample()
                 if plan.progress is not None:
                     plan.progress(samples())
-            wall = _wait(plan, observed, lambda: plant.poll() == 0, failure, report)
+            _wait(plan, observed, lambda: plant.poll() == 0, failure, report)
             monitor.sample(force=True)
-            return Finished(wall, monitor=monitor, answer_latency_us=_load(timing))
+            loop = _load(timing)
+            if bag is not None:  # until the bag holds the run's last messages, or what it can
+                last = record.last_stamps(loop)
+                spin_until(observed.executor, lambda: observed.watch.holds(last), DRAIN_TIMEOUT_S)
+            stop(procs.values())
+            wall = observed.probe.sampling_wall_s() if observed.probe is not None else _sampling_wall_s(loop)
+            return Finished(wall, monitor=monitor, loop=loop, data=None if bag is None else record.from_bag(bag))
         finally:
             stop(procs.values())
+
+
+def _sampling_wall_s(loop: LoopRecord) -> float:
+    """The wall time of the plant's samples from the loop's closing on, scaled by n/(n − 1)."""
+    stamps = loop.closed.stamp_ns
+    n = len(stamps)
+    return (int(stamps[-1]) - int(stamps[0])) / 1e9 * n / (n - 1) if n > 1 else 0.0
 
 
 def _ask_timing(plan: GraphPlan, folder: Path) -> Path | None:
     """Realtime: have the plant keep its record of the loop and write it into ``folder``."""
     if plan.lockstep:
         return None
-    timing = folder / "plant_timing.npy"
+    timing = folder / "plant_timing.npz"
     plan.parameters["pendulum_node"]["timing_file"] = str(timing)
     return timing
 
 
-def _load(timing: Path | None) -> np.ndarray | None:
+def _ask_bag(plan: GraphPlan, folder: Path) -> Path | None:
+    """A recorder process's bag: the one asked for, or one in ``folder`` for the run's record."""
+    if not plan.recorded_apart:
+        return None
+    bag = plan.record if plan.record is not None else folder / "record"
+    plan.parameters["recorder_node"]["bag"] = str(bag)
+    return bag
+
+
+def _load(timing: Path | None) -> LoopRecord | None:
     """The plant's record of its loop, written as it ended."""
     try:
-        return None if timing is None else np.load(timing)
-    except (OSError, ValueError) as error:
+        return None if timing is None else LoopRecord.load(timing)
+    except (OSError, ValueError, KeyError) as error:
         raise GraphError(f"the plant's timing record {timing.name} could not be read: {error}") from None
 
 

@@ -6,38 +6,65 @@ import time
 from pathlib import Path
 
 from . import closed_loop, metrics
+from .layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY
 from .scenarios import Scenario
 from .trajectory import Trajectory
 
+REALTIME_PREFIX = "realtime_"
+"""The keys of a realtime run's timing, as `rig sim --json` and `rig bench` give them."""
+
+
+def loop_figures(run) -> dict[str, float]:
+    """A realtime graph run's timing at the plant (its own record: rig_common.health.LoopRecord),
+    under `rig bench`'s names: realtime_on_time_fraction, realtime_latency_p50/p99/max_us,
+    realtime_deadline_misses, realtime_samples, realtime_answered."""
+    period_us = run.trajectory.scenario.controller.dt * 1e6
+    return {REALTIME_PREFIX + key: value for key, value in run.loop.figures(period_us).items()}
+
+
+def nominal_for(traj: Trajectory, duration: float | None) -> Trajectory:
+    """The nominal loop under the run's reference, started where the run's first sample is (a
+    realtime plant starts after the reference has run for a while)."""
+    start = float(traj["t"][0]) if len(traj) else 0.0
+    return closed_loop.run(traj.scenario.nominal_counterpart(), duration, start_s=start)
+
 
 def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "headless",
-             processes: bool = False, record=None, progress=None, fault=None, scheduling=None
+             processes: bool = False, record=None, progress=None, fault=None, scheduling=None,
+             layout: int = DEFAULT_LAYOUT, observer_priority: int = OBSERVER_PRIORITY
              ) -> tuple[Trajectory, dict[str, object]]:
     """The run, and its metrics with ``scenario``, ``mode``, ``duration_s`` and ``wall_s``
-    (graph runs add ``messages``, the count received per topic, and ``bag`` when ``record``
-    names a bag directory to record into).
+    (graph runs add ``messages``, the count in the run's record per topic, realtime runs how the
+    loop kept time (:func:`loop_figures`), and ``bag`` when ``record`` names a bag directory to
+    record into).
 
     mode: "headless" (no ROS), "lockstep" or "realtime" (the node graph; ``processes`` runs
-    the four nodes as four processes; ``progress(samples)`` is called now and then; ``fault``, a
-    graph.Fault, puts a faulty link on one topic; ``scheduling``, of the loop's node processes).
-    wall_s is the time of the scenario's own run; the nominal reference run for
-    ``rms_vs_nominal`` (always headless) is not counted."""
+    the nodes as processes, ``layout`` of them; ``progress(samples)`` is called now and then;
+    ``fault``, a graph.Fault, puts a faulty link on one topic; ``scheduling``, of the loop's node
+    processes, ``observer_priority`` the recorder's). duration_s is the simulated time of the
+    run, realtime from the loop's closing; wall_s the time of the scenario's own run; the nominal
+    reference run for ``rms_vs_nominal`` (always headless) is not counted. A realtime run whose
+    record lacks a sample is a GraphError."""
     extra: dict[str, object] = {}
+    dt = scenario.controller.dt
     if mode == "headless":
         start = time.perf_counter()
         traj = closed_loop.run(scenario, duration)
         wall = time.perf_counter() - start
+        duration_s = len(traj) * dt
     else:
         from . import graph
 
         result = graph.run(scenario, mode, duration, processes, record, progress=progress, fault=fault,
-                           scheduling=scheduling)
+                           scheduling=scheduling, layout=layout, observer_priority=observer_priority)
         traj, wall, extra = result.trajectory, result.wall_s, {"messages": result.counts}
+        duration_s = result.samples * dt
+        if result.loop is not None:
+            extra.update(loop_figures(result))
         if record is not None:
             extra["bag"] = str(Path(record).resolve())
-    nominal = traj if scenario.nominal else closed_loop.run(scenario.nominal_counterpart(), duration)
-    report: dict[str, object] = {"scenario": scenario.name, "mode": mode,
-                                 "duration_s": len(traj) * scenario.controller.dt, "wall_s": wall}
+    nominal = traj if scenario.nominal else nominal_for(traj, duration)
+    report: dict[str, object] = {"scenario": scenario.name, "mode": mode, "duration_s": duration_s, "wall_s": wall}
     report.update(metrics.compute(traj, nominal))
     report.update(extra)
     return traj, report

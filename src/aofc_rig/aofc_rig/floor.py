@@ -1,15 +1,18 @@
 """The platform's floor, measured by `rig bench` beside the loop (README, "Speed"): the loop's
-transport and scheduling with no computation. Three processes pass one sample around,
-plant → controller → amplifier → plant, each publishing what it received on the next hop
-with the loop's message layouts, QoS, executor and scheduling:
+transport and scheduling with no computation. Bare nodes pass one sample around,
+plant → controller → amplifier → plant, each publishing what it received on the next hop with
+the loop's message layouts, QoS, executor and scheduling:
 
 - chain: the source samples on a 1-kHz timer and records when each answer comes back, as the
-  realtime plant does (rig_common.health.AnswerTimes); readers keep the newest sample only;
+  realtime plant does (rig_common.health.AnswerTimes); readers keep the newest sample only; a
+  reference node publishes at 1 kHz to the controller, as the loop's does. The nodes are grouped
+  into processes as the loop's layout groups the rig's nodes (aofc_rig.plan.LAYOUTS), so that a
+  layout is read against a floor of its own shape;
 - ring: the source sends the next sample as soon as the answer to the last arrives, as the
-  lockstep plant does; readers keep every sample. Its figure is steps per second.
+  lockstep plant does; readers keep every sample; three processes. Its figure is steps per second.
 
-Each process is ``python -m aofc_rig.floor ROLE MODE ...``; :func:`measure` starts the three and
-ends them.
+Each process is ``python -m aofc_rig.floor ROLE[,ROLE...] MODE ...``; :func:`measure` starts them
+and ends them.
 """
 from __future__ import annotations
 
@@ -27,14 +30,20 @@ import rclpy
 from rclpy.node import Node
 from rclpy.task import Future
 
-from rig_common import messages, topics
+from rig_common import messages, runtime, topics
 from rig_common.health import AnswerTimes
-from rig_common.runtime import freeze_start_up_objects, make_executor, publish_synchronously, use_realtime_priority
+from rig_common.node import SchedulingOptions
 
-HOPS = (topics.ENCODERS, topics.COMMAND, topics.APPLIED)
-"""The loop's hops in order; the floor's topics carry their layouts, under ``floor/``."""
-ROLES = {"source": (2, 0), "controller": (0, 1), "amplifier": (1, 2)}
-"""Each process's (input hop, output hop)."""
+from .layouts import DEFAULT_LAYOUT, LAYOUTS
+
+HOPS = (topics.ENCODERS, topics.COMMAND, topics.APPLIED, topics.REFERENCE)
+"""The loop's hops in order, and the reference; the floor's topics carry their layouts, under
+``floor/``."""
+ROLES = {"source": (2, 0), "controller": (0, 1), "amplifier": (1, 2), "reference": (None, 3)}
+"""Each node's (input hop, output hop)."""
+OF_NODE = {"pendulum_node": "source", "aofc_node": "controller", "actuator_node": "amplifier",
+           "reference_node": "reference"}
+"""Which of the rig's nodes each role stands for."""
 MODES = ("chain", "ring")
 PING = 0
 """The stamp the source sends until an answer shows the ring is up (sample stamps: wall time,
@@ -42,8 +51,9 @@ or the ring's 1, 2, ...)."""
 PING_PERIOD_S = 0.1
 SETTLE_S = 0.2
 """Chain: wall time after the last sample for the last answers to come back."""
-TIMEOUT_S = 120.0
-"""Wall time for one floor measurement, start-up included."""
+START_TIMEOUT_S = 60.0
+"""Wall time for a floor measurement's processes to start and find each other, besides the
+2 ms a step it may take (the chain takes 1)."""
 
 
 def _hop(index: int) -> topics.Topic:
@@ -52,9 +62,10 @@ def _hop(index: int) -> topics.Topic:
 
 
 class FloorNode(Node):
-    """One process of the floor. A relay publishes each sample it receives on its next hop; the
-    source sends ``steps`` samples (chain: one per 1-kHz tick; ring: one per answer) and
-    completes ``done`` when it has their answers."""
+    """One node of the floor. A relay publishes each sample it receives on its next hop (the
+    controller also reads the reference, as the loop's does); the reference publishes on a 1-kHz
+    timer (chain only); the source sends ``steps`` samples (chain: one per 1-kHz tick; ring: one
+    per answer) and completes ``done`` when it has their answers."""
 
     def __init__(self, role: str, mode: str, steps: int = 0) -> None:
         super().__init__(f"floor_{role}")
@@ -69,6 +80,15 @@ class FloorNode(Node):
         self._out = messages.JointStateWriter(self, _hop(second))
         values = (0.0,) * len(HOPS[second].names)
         self._values = values
+        qos = topics.NEWEST_QOS if self.chain else topics.SAMPLE_QOS
+        self._started = 0
+        """Monotonic time [ns] the ping's answer came back (0: not yet)."""
+        self._last = 0
+        """Monotonic time [ns] the latest ping or chain sample went out."""
+        if role == "reference":
+            if self.chain:
+                self.create_timer(0.001, lambda: self._out.publish(self.get_clock().now().nanoseconds, values))
+            return
         if role == "source":
             callback = self._on_answer
             self.create_timer(0.001, self._on_tick)
@@ -77,12 +97,9 @@ class FloorNode(Node):
 
             def callback(ns: int, _: tuple) -> None:
                 publish(ns, values)
-        self._in = messages.subscribe(self, _hop(first), callback, self._malformed,
-                                      topics.NEWEST_QOS if self.chain else topics.SAMPLE_QOS)
-        self._started = 0
-        """Monotonic time [ns] the ping's answer came back (0: not yet)."""
-        self._last = 0
-        """Monotonic time [ns] the latest ping or chain sample went out."""
+        if role == "controller" and self.chain:
+            messages.subscribe(self, _hop(3), lambda ns, y_d: None, self._malformed, qos)
+        self._in = messages.subscribe(self, _hop(first), callback, self._malformed, qos)
 
     def _malformed(self, reason: str) -> None:
         if not self.done.done():
@@ -127,64 +144,94 @@ class FloorNode(Node):
 
     def result(self) -> dict[str, object]:
         if self.chain:
-            return {"latency_us": np.asarray(self.answer_times.latency_us).tolist()}
+            return {"stamp_ns": np.asarray(self.answer_times.stamps).tolist(),
+                    "latency_us": np.asarray(self.answer_times.latency_us).tolist()}
         return {"steps": self.answers, "wall_s": self.wall_s}
+
+
+def _roles(text: str) -> list[str]:
+    roles = text.split(",")
+    unknown = [r for r in roles if r not in ROLES]
+    if unknown or len(set(roles)) != len(roles):
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (roles: {', '.join(ROLES)}, comma-separated)")
+    return roles
 
 
 def main(args: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m aofc_rig.floor", description=__doc__.split("\n\n")[0])
-    parser.add_argument("role", choices=tuple(ROLES))
+    parser.add_argument("roles", type=_roles, help=f"one or more of {', '.join(ROLES)}, comma-separated")
     parser.add_argument("mode", choices=MODES)
     parser.add_argument("--steps", type=int, default=1000, help="source: samples to send")
-    parser.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority (0: normal scheduling)")
+    parser.add_argument("--scheduling", type=json.loads, default={},
+                        help="the process's scheduling, rig_common.node.SchedulingOptions as JSON")
     parser.add_argument("--out", type=Path, help="source: write the figures here (JSON)")
     options = parser.parse_args(args)
-    publish_synchronously()
+    scheduling = SchedulingOptions(**options.scheduling)
+    runtime.publish_synchronously()
     rclpy.init(args=[])
+    nodes = []
     try:
-        node = FloorNode(options.role, options.mode, options.steps)
-        executor = make_executor()
-        executor.add_node(node)
-        if options.rt_priority:
-            use_realtime_priority(options.rt_priority, node.get_name())
-        freeze_start_up_objects()
-        while rclpy.ok() and not node.done.done():
-            executor.spin_until_future_complete(node.done, timeout_sec=0.1)
-        error = node.done.result() if node.done.done() else None
-        if options.out is not None and node.done.done() and error is None:
-            options.out.write_text(json.dumps(node.result()))
-        executor.remove_node(node)
-        node.destroy_node()
+        nodes = [FloorNode(role, options.mode, options.steps) for role in options.roles]
+        executor = runtime.make_executor()
+        for node in nodes:
+            executor.add_node(node)
+        runtime.schedule_process(nodes[0].get_name(), scheduling.rt_priority, scheduling.writer_priority,
+                                 runtime.cpu_set(scheduling.cpus), scheduling.lock_memory)
+        if scheduling.gc_freeze:
+            runtime.freeze_start_up_objects()
+        source = next((node for node in nodes if node.get_name() == "floor_source"), None)
+        done = source.done if source is not None else Future()  # a relay runs until stopped
+        while rclpy.ok() and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=0.1)
+        error = done.result() if done.done() else None
+        if options.out is not None and source is not None and done.done() and error is None:
+            options.out.write_text(json.dumps(source.result()))
+        for node in nodes:
+            executor.remove_node(node)
         if error:
-            print(f"{node.get_name()}: error: {error}", file=sys.stderr)
+            print(f"{source.get_name()}: error: {error}", file=sys.stderr)
             return 1
         return 0
     except KeyboardInterrupt:
         return 0
     finally:
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
 
 
-def measure(mode: str, steps: int, rt_priority: int = 0) -> dict[str, object]:
-    """One floor measurement: the three processes, ``steps`` samples; the source's figures."""
+def shape(mode: str, layout: int) -> list[list[str]]:
+    """The floor's processes, each a list of roles, the source's last: in a chain, the rig's
+    nodes' as ``layout`` groups them; in a ring, three processes."""
+    if mode == "ring":
+        return [["amplifier"], ["controller"], ["source"]]
+    groups = [[OF_NODE[name] for name in group] for group in LAYOUTS[layout]]
+    return sorted(groups, key=lambda roles: "source" in roles)
+
+
+def measure(mode: str, steps: int, scheduling: SchedulingOptions | None = None,
+            layout: int = DEFAULT_LAYOUT) -> dict[str, object]:
+    """One floor measurement: its processes (:func:`shape`), ``steps`` samples; the source's figures."""
     from .composition import stop
 
+    options = json.dumps(dataclasses.asdict(scheduling or SchedulingOptions()))
     with tempfile.TemporaryDirectory(prefix="rig_floor_") as tmp:
         out = Path(tmp) / "floor.json"
 
-        def launch(role: str) -> subprocess.Popen:
-            return subprocess.Popen([sys.executable, "-m", "aofc_rig.floor", role, mode, "--steps", str(steps),
-                                     "--rt-priority", str(rt_priority), "--out", str(out)],
+        def launch(roles: list[str]) -> subprocess.Popen:
+            return subprocess.Popen([sys.executable, "-m", "aofc_rig.floor", ",".join(roles), mode, "--steps",
+                                     str(steps), "--scheduling", options, "--out", str(out)],
                                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        procs = [launch(role) for role in ("amplifier", "controller", "source")]
+        procs = [launch(roles) for roles in shape(mode, layout)]
+        timeout = START_TIMEOUT_S + 0.002 * steps
         try:
-            code = procs[-1].wait(timeout=TIMEOUT_S)
+            code = procs[-1].wait(timeout=timeout)
             if code != 0 or not out.exists():
                 raise RuntimeError(f"the floor's source exited with status {code}: "
                                    f"{procs[-1].stderr.read().decode().strip()[-300:]}")
             return json.loads(out.read_text())
         except subprocess.TimeoutExpired:
-            raise RuntimeError(f"the floor ({mode}) did not finish {steps} samples within {TIMEOUT_S:.0f} s") from None
+            raise RuntimeError(f"the floor ({mode}) did not finish {steps} samples within {timeout:.0f} s") from None
         finally:
             stop(procs)
             for p in procs:

@@ -13,11 +13,13 @@ from rclpy.signals import SignalHandlerOptions
 
 from pendulum_sim.plant import PendulumState
 from rig_common import cdr, topics
+from rig_common.health import LoopRecord
 from rig_common.node import SchedulingOptions
 from rig_common.runtime import publish_synchronously
 
-from . import composition
+from . import composition, record as record_check
 from .analysis import modelling_error
+from .layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY
 from .plan import Fault, GraphError, GraphPlan
 from .probe import Probe
 from .scenarios import Scenario
@@ -30,46 +32,49 @@ __all__ = ["Fault", "GraphError", "GraphRun", "run", "trajectory"]
 class GraphRun:
     trajectory: Trajectory
     counts: dict[str, int]
-    """Messages received by the probe, per topic (a resent lockstep sample counts twice)."""
+    """Messages in the run's record, per topic (a resent lockstep sample counts twice)."""
     repeated: dict[str, list[int]]
-    """Per topic, the stamps the probe received more than once."""
+    """Per topic, the stamps the record holds more than once."""
     wall_s: float
     samples: int
-    """Samples the plant published (lockstep: exactly the requested steps)."""
+    """Samples the plant published (lockstep: exactly the requested steps; realtime: from the
+    loop's closing on)."""
     received: dict[str, np.ndarray]
-    """Per topic, the sorted distinct stamps the probe received [ns]."""
-    answer_latency_us: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.float32))
-    """Realtime: the plant's own record of its loop, for every sample in order, when the voltage
-    answering it arrived after the sample was taken [µs] (-1: none did). Empty in lockstep."""
-    probe_latency_ns: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """Realtime: the observer's view: arrival at the probe of each applied voltage minus the stamp
-    of the sample it answers (sample → controller → amplifier → probe) [ns], in stamp order."""
-    probe_latency_stamps_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    """The stamps of the samples ``probe_latency_ns`` is for."""
+    """Per topic, the sorted distinct stamps the record holds [ns]."""
+    loop: LoopRecord | None = None
+    """Realtime: the plant's own record of its loop from its closing on: for every sample in
+    order, its stamp and when the voltage answering it arrived after it was taken (-1: none did)."""
+    lost: dict[str, int] = field(default_factory=dict)
+    """Realtime: per loop topic, the messages the plant's record says the run published that its
+    record lacks (empty: complete; aofc_rig.record)."""
     published: dict[str, int] = field(default_factory=dict)
     """Messages each loop topic's publisher sent (one-process runs only)."""
     usage: dict[str, dict[str, float]] = field(default_factory=dict)
-    """Four-process runs: per node process, and for this process (probe and any recorder) as
-    "rig", ``cpu_pct`` of one core and peak ``rss_mb`` (procstats.Monitor)."""
+    """Process runs: per process (its nodes joined by "+"), and for this process as "rig",
+    ``cpu_pct`` of one core and peak ``rss_mb`` (procstats.Monitor)."""
     rss_mb: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
-    """Four-process runs: per process, (monotonic time [s], resident set size [MB]) every 0.5 s."""
+    """Process runs: per process, (monotonic time [s], resident set size [MB]) every 0.5 s."""
 
     @property
     def stamps(self) -> dict[str, int]:
-        """Distinct stamps received by the probe, per topic."""
+        """Distinct stamps in the record, per topic."""
         return {name: len(received) for name, received in self.received.items()}
 
 
 def run(scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
         record: Path | None = None, with_reference: bool = True,
         progress: Callable[[int], None] | None = None, fault: Fault | None = None,
-        scheduling: SchedulingOptions | None = None) -> GraphRun:
+        scheduling: SchedulingOptions | None = None, layout: int = DEFAULT_LAYOUT,
+        observer_priority: int = OBSERVER_PRIORITY, complete: bool = True) -> GraphRun:
     """Run the scenario through the node graph, recording every topic into the bag directory
     ``record`` if given. ``with_reference=False`` leaves the reference to someone else (a bag
     being played, say). ``progress`` is called now and then with the samples done so far.
-    ``fault`` puts a faulty link on one of the loop's topics; ``scheduling``, of the loop's node
-    processes (GraphPlan.make). Raises GraphError if the run cannot complete."""
-    plan = GraphPlan.make(scenario, mode, duration, processes, record, with_reference, progress, fault, scheduling)
+    ``fault`` puts a faulty link on one of the loop's topics; ``scheduling``, ``layout`` and
+    ``observer_priority``: the loop's node processes and the recorder's (GraphPlan.make). Raises
+    GraphError if the run cannot complete, and, with ``complete``, if its record lacks a message
+    the plant's record says it published (realtime; without, GraphRun.lost says what)."""
+    plan = GraphPlan.make(scenario, mode, duration, processes, record, with_reference, progress, fault, scheduling,
+                          layout, observer_priority)
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
         publish_synchronously()
@@ -77,7 +82,8 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     try:
         with composition.observers(plan) as observed:
             finished = (composition.run_processes if processes else composition.run_in_process)(plan, observed)
-            return _result(plan, observed.probe.decode(), finished)
+            data = finished.data if finished.data is not None else observed.probe.decode()
+        result = _result(plan, data, finished)
     except (GraphError, ValueError):  # ValueError: a parameter a node refused, already one line
         raise
     except Exception as error:  # anything else a node or the composition raised
@@ -85,19 +91,22 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     finally:
         if owns_context:
             rclpy.try_shutdown()
+    if result.lost and complete:
+        raise GraphError(record_check.describe(result.lost, finished.loop, "the recorder's bag" if plan.recorded_apart
+                                               else "the probe's"))
+    return result
 
 
 def _result(plan: GraphPlan, data: Probe, finished: composition.Finished) -> GraphRun:
-    samples = finished.samples
-    if samples is None:  # process runs: the plant's record, or what the probe heard
-        samples = len(data.rows[topics.ENCODERS.name]) if finished.answer_latency_us is None \
-            else len(finished.answer_latency_us)
+    loop = None if finished.loop is None else finished.loop.closed
+    samples = finished.samples if loop is None else len(loop)
+    if samples is None:  # lockstep process runs: what the probe heard
+        samples = len(data.rows[topics.ENCODERS.name])
     run = GraphRun(trajectory(plan.scenario, data, plan.lockstep), data.counts, data.repeated, finished.wall_s, samples,
-                   {name: np.array(sorted(rows)) for name, rows in data.rows.items()},
+                   {name: np.array(sorted(rows)) for name, rows in data.rows.items()}, loop,
                    published=finished.published)
-    if not plan.lockstep:
-        run.probe_latency_stamps_ns, run.probe_latency_ns = data.latencies()
-        run.answer_latency_us = finished.answer_latency_us
+    if finished.loop is not None:
+        run.lost = record_check.missing(data, finished.loop)
     if finished.monitor is not None:
         run.usage = finished.monitor.report()
         run.rss_mb = {name: [(t, u.rss_mb) for t, u in series] for name, series in finished.monitor.history.items()}

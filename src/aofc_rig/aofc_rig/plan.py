@@ -11,17 +11,10 @@ from pendulum_sim.link import LinkParams
 from rig_common import topics
 from rig_common.node import SchedulingOptions
 
+from .layouts import DEFAULT_LAYOUT, LAYOUTS, LOOP_NODES, LOOP_PRIORITY, OBSERVER_PRIORITY
 from .scenarios import Scenario
 from .trajectory import steps_for
 
-LOOP_NODES = ("pendulum_node", "actuator_node", "aofc_node", "reference_node")
-"""The rig's nodes, which a realtime run schedules at a real-time priority (the reference too: a
-starved reference leaves the controller with a stale y_d); the recorder and the probe stay at
-normal priority."""
-LOOP_PRIORITY = 50
-"""SCHED_FIFO priority of the loop's node processes in realtime runs: ros2_control's controller
-manager default (its thread_priority). Scheduling was measured the largest single lever here
-(README, "Real time")."""
 FAULT_READERS = {topics.ENCODERS.name: "aofc_node", topics.REFERENCE.name: "aofc_node",
                  topics.COMMAND.name: "actuator_node", topics.APPLIED.name: "pendulum_node"}
 """The loop's links a Fault can be put on, and the node reading each (the probe and the
@@ -72,9 +65,10 @@ def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict
 
 @dataclass
 class GraphPlan:
-    """One graph run. ``parameters`` and ``remaps`` are per node executable; a node without
-    parameters is not started (the reference, when a bag being played provides it). A realtime
-    process run records with a recorder_node process of its own; any other run records in the
+    """One graph run. ``parameters`` and ``remaps`` are per node; a node without parameters is not
+    started (the reference, when a bag being played provides it). A realtime process run is
+    observed by a recorder_node process of its own, as `ros2 bag record` runs, whose bag (``record``,
+    or a temporary one) is the run's record; any other run by the probe, and records in the
     observers' executor (lockstep waits for the recorder's counts)."""
 
     scenario: Scenario
@@ -86,14 +80,20 @@ class GraphPlan:
     record: Path | None = None
     progress: Callable[[int], None] | None = None
     """Called now and then with the samples done so far."""
+    layout: int = DEFAULT_LAYOUT
+    """Process runs: the loop's nodes in this many processes (LAYOUTS)."""
 
     @classmethod
     def make(cls, scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
              record: Path | None = None, with_reference: bool = True,
              progress: Callable[[int], None] | None = None, fault: Fault | None = None,
-             scheduling: SchedulingOptions | None = None) -> "GraphPlan":
-        """``scheduling``: of the loop's node processes (process runs only). The default:
-        LOOP_PRIORITY in realtime, normal scheduling in lockstep."""
+             scheduling: SchedulingOptions | None = None, layout: int = DEFAULT_LAYOUT,
+             observer_priority: int = OBSERVER_PRIORITY) -> "GraphPlan":
+        """``scheduling``: of the loop's node processes, ``layout`` their number and
+        ``observer_priority`` the recorder's SCHED_FIFO priority in realtime (process runs only).
+        The default: LOOP_PRIORITY in realtime, normal scheduling in lockstep."""
+        if layout not in LAYOUTS:
+            raise ValueError(f"layout must be one of {', '.join(map(str, LAYOUTS))} (processes), got {layout}")
         steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
         parameters = node_parameters(scenario, mode, steps)
         if processes:
@@ -101,26 +101,47 @@ class GraphPlan:
                 scheduling = SchedulingOptions(rt_priority=LOOP_PRIORITY if mode == "realtime" else 0)
             for name in LOOP_NODES:
                 parameters[name].update(_fields(scheduling))
-        readers = 2 + (record is not None)  # the controller, the probe and the recorder hear the first sample
-        parameters["pendulum_node"]["start_subscribers"] = parameters["reference_node"]["start_subscribers"] = readers
+        recorded_apart = processes and mode == "realtime"
+        # who hears the first sample: the controller, and the probe or the recorder of its own (and a
+        # recorder beside the probe)
+        readers = 2 + (record is not None and not recorded_apart)
+        for name in LOOP_NODES:
+            parameters[name]["start_subscribers"] = readers
         if not with_reference:
             del parameters["reference_node"]
-        if record is not None and processes and mode == "realtime":  # as `ros2 bag record` runs
-            parameters["recorder_node"] = {"bag": str(record)}
+        if recorded_apart:  # its bag: composition.run_processes
+            parameters["recorder_node"] = _fields(SchedulingOptions(rt_priority=observer_priority))
         remaps: dict[str, list[str]] = {}
         if fault is not None:
             parameters["fault_node"] = _fields(fault.link)
             remaps = fault.remaps()
-        return cls(scenario, mode, steps, parameters, remaps, processes, record, progress)
+        return cls(scenario, mode, steps, parameters, remaps, processes, record, progress, layout)
 
     @property
     def lockstep(self) -> bool:
         return self.mode == "lockstep"
 
     @property
+    def recorded_apart(self) -> bool:
+        """A recorder_node process observes the run (realtime process runs)."""
+        return "recorder_node" in self.parameters
+
+    @property
     def dt(self) -> float:
         return self.scenario.controller.dt
 
-    def remap_args(self, name: str) -> list[str]:
-        """The ``-r`` arguments of one node."""
-        return [arg for remap in self.remaps.get(name, []) for arg in ("-r", remap)]
+    def process_groups(self) -> list[tuple[str, ...]]:
+        """The nodes of each process of a process run, in start order: the recorder and a faulty
+        link first, each alone; the loop's nodes by the layout, the plant's process last (its first
+        sample starts the run)."""
+        alone = [(name,) for name in ("recorder_node", "fault_node") if name in self.parameters]
+        loop = [group for group in (tuple(n for n in g if n in self.parameters) for g in LAYOUTS[self.layout])
+                if group]
+        loop.sort(key=lambda group: "pendulum_node" in group)
+        return alone + loop
+
+    def remap_args(self, name: str, scoped: bool = False) -> list[str]:
+        """The ``-r`` arguments of one node (``scoped``: prefixed with its name, as in a process
+        holding other nodes too)."""
+        prefix = f"{name}:" if scoped else ""
+        return [arg for remap in self.remaps.get(name, []) for arg in ("-r", prefix + remap)]

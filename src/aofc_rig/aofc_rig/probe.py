@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from array import array
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 from rclpy.node import Node
@@ -82,16 +82,24 @@ class ProbeNode(Node):
 
     def decode(self) -> Probe:
         """The records, decoded."""
-        data = Probe(counts=self.counts())
-        for topic in OBSERVED:
-            rows = data.rows[topic.name] = {}
-            arrivals = data.arrivals[topic.name] = {}
-            read = messages.layout(topic).read
-            for raw, arrival in zip(self._raw[topic.name], self._arrivals[topic.name], strict=True):
-                message = read(raw)
-                if message is not None:
-                    if message[0] in rows:
-                        data.repeated.setdefault(topic.name, []).append(message[0])
-                    rows[message[0]] = message[1]
-                    arrivals.setdefault(message[0], arrival)
-        return data
+        return decode({name: zip(self._raw[name], self._arrivals[name], strict=True) for name in self._raw})
+
+
+def decode(received: dict[str, Iterable[tuple[bytes, int]]]) -> Probe:
+    """Per observed topic, its (raw message, arrival [ns]) in the order they arrived, decoded."""
+    data = Probe()
+    for topic in OBSERVED:
+        rows = data.rows[topic.name] = {}
+        arrivals = data.arrivals[topic.name] = {}
+        read = messages.layout(topic).read
+        count = 0
+        for raw, arrival in received.get(topic.name, ()):
+            count += 1
+            message = read(raw)
+            if message is not None:
+                if message[0] in rows:
+                    data.repeated.setdefault(topic.name, []).append(message[0])
+                rows[message[0]] = message[1]
+                arrivals.setdefault(message[0], arrival)
+        data.counts[topic.name] = count
+    return data

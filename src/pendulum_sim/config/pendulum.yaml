@@ -26,17 +26,20 @@ pendulum_node:
     encoder.noise_std: 0.0  # standard deviation of additive Gaussian sensor noise (w of Fig. 2); 0: none [rad]; >= 0 and <= 1
     encoder.seed: 0  # seed of the noise sequence, so that a run is reproducible; >= 0, read-only
     # pendulum_sim.pendulum_node.RunOptions
-    max_steps: 0  # samples to publish before stopping (0: until stopped); >= 0, read-only
+    max_steps: 0  # samples to publish before stopping (0: until stopped); realtime: counted from the loop's closing (the first applied voltage); >= 0, read-only
     lockstep_timeout_s: 5.0  # lockstep: wall time to wait for an answer before failing [s]; > 0
     resend_period_s: 0.2  # lockstep: wall time after which an unanswered sample is resent [s]; > 0
-    start_subscribers: 1  # subscribers of encoders to wait for before the first sample; >= 0 and <= 1000, read-only
     input_timeout_ms: 20.0  # realtime: hold the applied voltage at most this long, then take 0 V [ms]; > 0
-    timing_file: ''  # realtime: keep every sample's answer latency and write them here (.npy, us, -1: unanswered) when the node ends (empty: neither); read-only
+    timing_file: ''  # realtime: keep every sample's stamp and answer latency and write them here (.npz: stamp_ns, latency_us, -1: unanswered) when the node ends (empty: neither); read-only
     # rig_common.peers.StartupOptions
     startup_timeout_s: 60.0  # wall time for the loop to close (the first sample handled) before the node fails naming the missing peer (0: wait for ever) [s]; >= 0
+    start_subscribers: 1  # readers each of the node's loop topics must have before it publishes on them (one fewer for ground truth and internals); >= 0 and <= 1000, read-only
     # rig_common.node.SchedulingOptions
     rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only
     gc_freeze: true  # freeze the start-up objects out of the cyclic GC; read-only
+    lock_memory: false  # lock the process's memory in RAM (mlockall: no page fault in the loop); read-only
+    cpus: ''  # CPUs the process may run on, e.g. 1 or 0-1 (empty: any); read-only
+    writer_priority: 0  # SCHED_FIFO priority of Fast DDS's asynchronous writer thread, below rt_priority (0: normal scheduling); >= 0 and <= 99, read-only
     # rig_common.params_file.ParamsFileOptions
     strict: false  # a params-file key that this node does not declare, or a node key that names no rig node, is an error (exit 2) instead of a warning; read-only
     # rig_common.health.HealthThresholds

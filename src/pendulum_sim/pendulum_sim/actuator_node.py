@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from rig_common import messages, topics
+from rig_common import topics
 from rig_common.health import ERROR, OK, WARN, Throttle, Watchdog
 from rig_common.lockstep import Ready, Receiver, Repeat
 from rig_common.node import Group, ModeOptions, RigNode, Status
@@ -57,8 +57,7 @@ class ActuatorNode(RigNode):
         self._trip_lines, self._resume_lines = Throttle(LOG_PERIOD_NS), Throttle(LOG_PERIOD_NS)
         self.counts.update(commands=0, non_finite=0)
 
-        self._applied = messages.JointStateWriter(self, topics.APPLIED)
-        self.expect_readers(topics.APPLIED)
+        self._applied = self.writer(topics.APPLIED)
         on_command = self._on_command_lockstep if self.lockstep else self._on_command_realtime
         self._commands = self.subscribe(topics.COMMAND, on_command)
         if not self.lockstep:
@@ -97,6 +96,8 @@ class ActuatorNode(RigNode):
         return out.applied
 
     def _on_command_lockstep(self, ns: int, u: tuple[float]) -> None:
+        if not self.outputs_ready():
+            return  # the plant resends its sample
         action = self._lockstep.receive(ns, u[0])
         if isinstance(action, Repeat):
             self._applied.publish(ns, [action.answer])  # a resent sample: memory not stepped twice
@@ -104,6 +105,8 @@ class ActuatorNode(RigNode):
             self._lockstep.answered(ns, self._apply(ns, u[0]))
 
     def _on_command_realtime(self, ns: int, u: tuple[float]) -> None:
+        if not self.outputs_ready():
+            return  # before the loop closes
         now = time.monotonic_ns()
         if self._watchdog.feed(now):  # reported at once, as the trip is, with the input fresh
             self._log_trip()

@@ -18,10 +18,11 @@ from dataclasses import dataclass
 
 from rosgraph_msgs.msg import Clock
 
-from rig_common import cdr, messages, topics
+from rig_common import cdr, topics
 from rig_common.health import ERROR, OK, AnswerTimes
 from rig_common.lockstep import Due, Sender
 from rig_common.node import Group, ModeOptions, RigNode, Status
+from rig_common.peers import SUBSCRIBER
 from rig_common.runtime import main as node_main, steady_clock
 from rig_common.schema import param, parameter_set
 
@@ -33,24 +34,24 @@ from .rig import Rig
 @dataclass(frozen=True)
 @parameter_set
 class RunOptions:
-    """How long the plant runs and how it waits. start_subscribers: `encoders` (and the ground
-    truth, one fewer) must have this many readers and `motor/applied` a publisher before the
-    first sample, so that no node misses it (/clock is not waited for: its reader, the reference
-    node, may be a bag being played instead; a tick it missed comes again with the resent sample).
-    input_timeout_ms = 20: the amplifier watchdog's default timeout, so that plant and
-    amplifier agree."""
+    """How long the plant runs and how it waits. Before the first sample, `encoders` (and the
+    ground truth, one fewer) must have start_subscribers readers (rig_common.peers.StartupOptions)
+    and `motor/applied` a publisher, so that no node misses it (/clock is not waited for: its
+    reader, the reference node, may be a bag being played instead; a tick it missed comes again
+    with the resent sample). input_timeout_ms = 20: the amplifier watchdog's default timeout, so
+    that plant and amplifier agree."""
 
-    max_steps: int = param(0, "samples to publish before stopping (0: until stopped)", ge=0, read_only=True)
+    max_steps: int = param(0, "samples to publish before stopping (0: until stopped); realtime: counted from the "
+                           "loop's closing (the first applied voltage)", ge=0, read_only=True)
     lockstep_timeout_s: float = param(5.0, "lockstep: wall time to wait for an answer before failing", "s",
                                       gt=0.0)
     resend_period_s: float = param(0.2, "lockstep: wall time after which an unanswered sample is resent", "s",
                                    gt=0.0)
-    start_subscribers: int = param(1, "subscribers of encoders to wait for before the first sample", ge=0,
-                                   le=1000, read_only=True)
     input_timeout_ms: float = param(20.0, "realtime: hold the applied voltage at most this long, then take 0 V",
                                     "ms", gt=0.0)
-    timing_file: str = param("", "realtime: keep every sample's answer latency and write them here (.npy, us, "
-                             "-1: unanswered) when the node ends (empty: neither)", read_only=True)
+    timing_file: str = param("", "realtime: keep every sample's stamp and answer latency and write them here "
+                             "(.npz: stamp_ns, latency_us, -1: unanswered) when the node ends (empty: neither)",
+                             read_only=True)
 
 
 class PendulumNode(RigNode):
@@ -75,14 +76,13 @@ class PendulumNode(RigNode):
         """Realtime: monotonic time [ns] of the first sample, the plant's time 0."""
         self.counts.update(samples=0, applied=0)  # samples published, applied voltages taken
 
-        self._encoders = messages.JointStateWriter(self, topics.ENCODERS)
-        self._truth = messages.JointStateWriter(self, topics.GROUND_TRUTH_TOPIC)
-        self.expect_readers(topics.ENCODERS)
+        self._encoders = self.writer(topics.ENCODERS)
+        self._truth = self.writer(topics.GROUND_TRUTH_TOPIC, observed_only=True)
         on_applied = self._on_applied_lockstep if self.lockstep else self._on_applied_realtime
         self._applied_sub = self.subscribe(topics.APPLIED, on_applied)
         if self.lockstep:
             self._clock_pub = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.qos)
-            self.expect_readers(topics.CLOCK)
+            self.peers.expect(topics.CLOCK, SUBSCRIBER)
             self.create_timer(min(0.01, run.resend_period_s / 2), self._lockstep_tick, clock=steady_clock())
         else:
             self.create_timer(plant.dt, self._realtime_tick)
@@ -105,13 +105,15 @@ class PendulumNode(RigNode):
     def finished(self) -> bool:
         """The run is over: failed, or max_steps periods integrated (lockstep) or sampled (realtime)."""
         limit = self.params(RunOptions).max_steps
-        done = self.rig.k if self.lockstep else self.counts["samples"]
+        if self.lockstep:
+            done = self.rig.k
+        else:  # from the loop's closing: the samples sent before were not the loop's
+            closed_at = self.answer_times.first_answered
+            done = 0 if closed_at is None else self.counts["samples"] - closed_at
         return self.error is not None or (limit > 0 and done >= limit)
 
     def _graph_is_up(self) -> bool:
-        wanted = self.params(RunOptions).start_subscribers
-        return (self._encoders.subscribers() >= wanted and self._truth.subscribers() >= wanted - 1
-                and self._applied_sub.get_publisher_count() >= 1)
+        return self.outputs_ready() and self._applied_sub.get_publisher_count() >= 1
 
     def _publish_sample(self, ns: int, again: bool = False) -> None:
         """Sample the encoders and publish the reading and the state it was taken from

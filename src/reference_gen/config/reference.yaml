@@ -12,13 +12,15 @@ reference_node:
     chirp_duration: 20.0  # chirp sweep duration [s]; > 0
     offset: 0.0  # offset added to every shape [rad]; >= -100 and <= 100
     start: 0.0  # time before which y_d = offset [s]; >= 0
-    # reference_gen.reference_node.StartOptions
-    start_subscribers: 1  # realtime: readers of reference to wait for before the first message; >= 0 and <= 1000, read-only
     # rig_common.peers.StartupOptions
     startup_timeout_s: 60.0  # wall time for the loop to close (the first sample handled) before the node fails naming the missing peer (0: wait for ever) [s]; >= 0
+    start_subscribers: 1  # readers each of the node's loop topics must have before it publishes on them (one fewer for ground truth and internals); >= 0 and <= 1000, read-only
     # rig_common.node.SchedulingOptions
     rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only
     gc_freeze: true  # freeze the start-up objects out of the cyclic GC; read-only
+    lock_memory: false  # lock the process's memory in RAM (mlockall: no page fault in the loop); read-only
+    cpus: ''  # CPUs the process may run on, e.g. 1 or 0-1 (empty: any); read-only
+    writer_priority: 0  # SCHED_FIFO priority of Fast DDS's asynchronous writer thread, below rt_priority (0: normal scheduling); >= 0 and <= 99, read-only
     # rig_common.params_file.ParamsFileOptions
     strict: false  # a params-file key that this node does not declare, or a node key that names no rig node, is an error (exit 2) instead of a warning; read-only
     # rig_common.health.HealthThresholds

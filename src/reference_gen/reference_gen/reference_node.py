@@ -5,44 +5,32 @@ answered with the reference of tick k+1 (the interval learnt from the ticks), an
 has it when sample k+1 arrives, off the loop's serial path. A tick whose reference was not sent
 ahead (the first, or a resent one) is answered with its own as well.
 realtime: a timer at the loop's 1 kHz, t measured from the first tick, which comes once
-`reference` has ``start_subscribers`` readers (so that none misses the start).
+`reference` has ``start_subscribers`` readers (so that none misses the start; in lockstep the
+same wait drops the ticks before, which the plant sends again).
 Its /diagnostics status (1 Hz) has the rig_common.health timing figures: a deadline miss is
 a realtime tick more than two periods after the previous one (a sample skipped).
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 from rosgraph_msgs.msg import Clock
 
-from rig_common import cdr, messages, topics
+from rig_common import cdr, topics
 from rig_common.node import Group, ModeOptions, RigNode
 from rig_common.peers import PUBLISHER
 from rig_common.runtime import main as node_main
-from rig_common.schema import param, parameter_set
 
 from .reference import ReferenceParams, reference
 
 
-@dataclass(frozen=True)
-@parameter_set
-class StartOptions:
-    """When realtime publishing starts: once `reference` has this many readers, so that none
-    misses the start."""
-
-    start_subscribers: int = param(1, "realtime: readers of reference to wait for before the first message",
-                                   ge=0, le=1000, read_only=True)
-
-
 class ReferenceNode(RigNode):
-    PARAMETERS = (Group(ModeOptions), Group(ReferenceParams), Group(StartOptions))
+    PARAMETERS = (Group(ModeOptions), Group(ReferenceParams))
     DIAGNOSTIC = ("reference", "reference_gen")
 
     def __init__(self, **kwargs) -> None:
         super().__init__("reference_node", **kwargs)
-        self._pub = messages.JointStateWriter(self, topics.REFERENCE)
-        self.expect_readers(topics.REFERENCE)
+        self._pub = self.writer(topics.REFERENCE)
         self._t0_ns: int | None = None
         self._published_at: int | None = None
         """Realtime: monotonic time [ns] of the latest message, for the skipped-sample check."""
@@ -72,6 +60,8 @@ class ReferenceNode(RigNode):
         ns = cdr.read_clock(raw)
         if ns is None:
             return self.reject(f"{topics.CLOCK.name}: not a rosgraph_msgs/Clock")
+        if not self.outputs_ready():
+            return  # the plant sends the tick again with its resent sample
         self.health.note_input(time.monotonic_ns())
         if ns != self._ahead:
             self._publish(ns, ns)
@@ -83,7 +73,7 @@ class ReferenceNode(RigNode):
     def _on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds
         if self._t0_ns is None:
-            if self._pub.subscribers() < self.params(StartOptions).start_subscribers:
+            if not self.outputs_ready():
                 return
             self._t0_ns = now
         self._publish(now, now - self._t0_ns)

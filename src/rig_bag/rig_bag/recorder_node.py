@@ -25,6 +25,10 @@ from .parameter_log import ParameterSnapshots
 SNAPSHOT_PERIOD_S = 1.0
 """Wall time between two looks for nodes whose parameters the bag does not hold yet."""
 _STAMP = struct.Struct("<iI")
+LAST_STAMP = "last stamp "
+"""The key prefix of the recorder's /diagnostics values that give, per topic, the stamp of the
+latest message it wrote [ns]: a reader waits on them until the bag holds a run's last messages
+(each writer's messages arrive in order)."""
 
 
 def source_time_ns(data: bytes) -> int:
@@ -63,6 +67,8 @@ class RecorderNode(RigNode):
         except (BagError, OSError) as error:
             raise ParameterError(f"bag: {error}") from None
         self._closed = False
+        self.last_stamps: dict[str, int] = {}
+        """Per topic, the stamp of the latest message written (its publish time) [ns]."""
         for topic, info in zip(chosen, infos, strict=True):
             record = self._writer(info.name)
             if topic is topics.PARAMETER_EVENTS:
@@ -72,15 +78,17 @@ class RecorderNode(RigNode):
 
     def status(self, now: int) -> Status:
         recorded = {f"recorded {k}": str(v) for k, v in self.recorded().items()}
-        return OK, [], {"bag": str(self._bag.directory), **recorded}
+        last = {f"{LAST_STAMP}{k}": str(v) for k, v in self.last_stamps.items()}
+        return OK, [], {"bag": str(self._bag.directory), **recorded, **last}
 
     def _writer(self, name: str):
-        write, clock = self._bag.write, self.get_clock()
+        write, clock, last = self._bag.write, self.get_clock(), self.last_stamps
         # without simulated time the ROS clock is the system clock: read it directly (~3 us less a message)
         now = (lambda: clock.now().nanoseconds) if self.get_parameter("use_sim_time").value else time.time_ns
 
         def record(data: bytes) -> None:
-            write(name, data, now(), source_time_ns(data))
+            stamp = last[name] = source_time_ns(data)
+            write(name, data, now(), stamp)
         return record
 
     def _parameter_recorder(self, record):

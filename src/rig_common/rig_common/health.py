@@ -251,7 +251,9 @@ class AnswerTimes:
     """The plant's record of its loop (realtime): for every sample, how long after it was taken
     the voltage answering it arrived. Times are integers in nanoseconds from the caller's clock.
     Only the latest RECENT samples are held to match answers against; with ``keep`` the whole
-    run's latencies are kept too, as 4-byte floats [µs] (-1: none arrived), 14 MB an hour."""
+    run's stamps and latencies are kept too, as 8-byte integers [ns] and 4-byte floats [µs] (-1:
+    none arrived), 43 MB an hour: the record every realtime figure, and the check that a
+    recording of the run is complete, are taken from."""
 
     RECENT = 1000
     """How many of the latest samples an answer is looked for among (a second at 1 kHz)."""
@@ -259,16 +261,21 @@ class AnswerTimes:
     def __init__(self, keep: bool = False) -> None:
         self._recent: deque[list[int]] = deque(maxlen=self.RECENT)
         """[stamp, time taken, latency (-1: not yet), index] of the latest samples."""
+        self.stamps = array("q")
+        """With ``keep``: every sample's stamp [ns]."""
         self.latency_us = array("f")
         """With ``keep``: every sample's answer latency [µs], -1 where none arrived."""
         self._keep = keep
         self.samples = 0
+        self.first_answered: int | None = None
+        """The index of the first sample whose voltage came back: where the loop closed."""
 
     def sample(self, stamp: int, now: int) -> None:
         """Sample ``stamp`` was taken at ``now``."""
         self._recent.append([stamp, now, -1, self.samples])
         self.samples += 1
         if self._keep:
+            self.stamps.append(stamp)
             self.latency_us.append(-1.0)
 
     def answer(self, stamp: int, now: int) -> int | None:
@@ -279,6 +286,8 @@ class AnswerTimes:
                 if entry[2] >= 0:
                     return None
                 entry[2] = now - entry[1]
+                if self.first_answered is None:
+                    self.first_answered = entry[3]
                 if self._keep:
                     self.latency_us[entry[3]] = entry[2] / 1e3
                 return entry[2]
@@ -291,5 +300,50 @@ class AnswerTimes:
         return not self._recent or self._recent[-1][2] >= 0
 
     def save(self, path: str) -> None:
-        """Write the kept latencies [µs] as one .npy array."""
-        np.save(path, np.array(self.latency_us, dtype=np.float32))
+        """Write the kept record as one .npz file (:func:`load_record` reads it)."""
+        with open(path, "wb") as out:
+            np.savez(out, stamp_ns=np.array(self.stamps, dtype=np.int64),
+                     latency_us=np.array(self.latency_us, dtype=np.float32))
+
+
+@dataclass(frozen=True)
+class LoopRecord:
+    """A realtime plant's record of its loop, sample by sample, from its first sample on."""
+
+    stamp_ns: np.ndarray
+    """Each sample's stamp [ns] (wall clock)."""
+    latency_us: np.ndarray
+    """When its voltage came back after it was taken [µs]; -1: none did."""
+
+    @classmethod
+    def load(cls, path) -> "LoopRecord":
+        with np.load(path) as data:
+            return cls(data["stamp_ns"], data["latency_us"])
+
+    @property
+    def closed(self) -> "LoopRecord":
+        """The record from the loop's closing on: its first answered sample (the samples sent
+        before every node was up are not the loop's)."""
+        answered = np.flatnonzero(self.latency_us >= 0)
+        start = int(answered[0]) if len(answered) else len(self.latency_us)
+        return LoopRecord(self.stamp_ns[start:], self.latency_us[start:])
+
+    @property
+    def answered(self) -> np.ndarray:
+        """The stamps of the samples whose voltage came back [ns]."""
+        return self.stamp_ns[self.latency_us >= 0]
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+    def figures(self, period_us: float) -> dict[str, float]:
+        """How the loop kept time, from its closing on: ``samples``, ``answered``,
+        ``deadline_misses`` (samples whose voltage was not back within ``period_us`` of being
+        taken, or never came), ``on_time_fraction``, and ``latency_p50/p99/max_us`` of the answered."""
+        closed = self.closed
+        latency = closed.latency_us
+        on_time = int(np.count_nonzero((latency >= 0) & (latency <= period_us)))
+        answered = latency[latency >= 0]
+        return {"samples": len(latency), "answered": len(answered), "deadline_misses": len(latency) - on_time,
+                "on_time_fraction": on_time / len(latency) if len(latency) else math.nan,
+                **{f"latency_{key}_us": value for key, value in percentiles(answered).items()}}

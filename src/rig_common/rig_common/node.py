@@ -10,19 +10,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, ClassVar, TypeVar
+from typing import Any, Callable, ClassVar, Sequence, TypeVar
 
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.task import Future
 
-from . import messages, topics
+from . import messages, runtime, topics
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
-from .parameters import DataclassParameters, accept_integers_for_doubles
+from .parameters import DataclassParameters, ParameterError, accept_integers_for_doubles
 from .params_file import ParamsFileOptions
 from .peers import PUBLISHER, SUBSCRIBER, PeerWatch, StartupOptions
-from .runtime import freeze_start_up_objects, use_realtime_priority
 from .schema import param, parameter_set
 
 T = TypeVar("T")
@@ -45,17 +44,51 @@ class ModeOptions:
 @dataclass(frozen=True)
 @parameter_set
 class SchedulingOptions:
-    """How a node executable's process is scheduled (rig_common.runtime.main; nodes composed into
-    another process leave that process as it is). rt_priority 0 keeps normal scheduling: a
-    real-time priority is for the loop's nodes (plant, amplifier, controller), as ros2_control's
-    controller manager runs its loop at SCHED_FIFO 50; the recorder and anything else outside
-    the loop stay at normal priority. gc_freeze: after start-up, collect once and freeze the
-    objects made so far out of the cyclic GC (a full collection costs ~12 ms in a node process
-    here); off only to measure what it is worth."""
+    """How a node process is scheduled (rig_common.runtime.run_nodes: a node executable, or a
+    container of several nodes, which must agree; nodes composed into another process, such as
+    `rig`'s, leave that process as it is). rt_priority 0 keeps normal scheduling: a real-time
+    priority is for the loop's nodes, as ros2_control's controller manager runs its loop at
+    SCHED_FIFO 50, and, below theirs, for the observers of a realtime run (the recorder), so that
+    normal work cannot starve them while they hold reliable subscriptions on the loop. gc_freeze:
+    after start-up, collect once and freeze the objects made so far out of the cyclic GC (a full
+    collection costs ~12 ms in a node process here). The other levers default to off, each
+    measured (README, "Real time"): lock_memory (mlockall), cpus (affinity), writer_priority
+    (Fast DDS's asynchronous writer thread, which sends the repairs a reliable reader asks for)."""
 
     rt_priority: int = param(0, "SCHED_FIFO priority of the process (0: normal scheduling)", ge=0, le=99,
                              read_only=True)
     gc_freeze: bool = param(True, "freeze the start-up objects out of the cyclic GC", read_only=True)
+    lock_memory: bool = param(False, "lock the process's memory in RAM (mlockall: no page fault in the loop)",
+                              read_only=True)
+    cpus: str = param("", "CPUs the process may run on, e.g. 1 or 0-1 (empty: any)", read_only=True)
+    writer_priority: int = param(0, "SCHED_FIFO priority of Fast DDS's asynchronous writer thread, below "
+                                 "rt_priority (0: normal scheduling)", ge=0, le=99, read_only=True)
+
+    def __post_init__(self) -> None:
+        runtime.cpu_set(self.cpus)  # refuses what is not a CPU list
+        if self.writer_priority and self.writer_priority >= self.rt_priority:
+            raise ValueError(f"writer_priority must be below rt_priority (its send loop spins on a lock at "
+                             f"that priority: README, \"Real time\"), got {self.writer_priority} and "
+                             f"{self.rt_priority}")
+
+
+def settle_process(nodes: Sequence["RigNode"]) -> Callable[[], None]:
+    """These nodes run as a process of their own: what gives the process their scheduling options,
+    to call once every thread of it is up (the executor's too). ParameterError naming the two
+    nodes when they do not agree: one process has one scheduling."""
+    options = [node.params(SchedulingOptions) for node in nodes]
+    for node, other in zip(nodes[1:], options[1:], strict=True):
+        if other != options[0]:
+            raise ParameterError(f"the nodes of one process share its scheduling: {nodes[0].get_name()} has "
+                                 f"{options[0]}, {node.get_name()} {other}")
+    scheduling, name = options[0], nodes[0].get_name()
+
+    def settle() -> None:
+        runtime.schedule_process(name, scheduling.rt_priority, scheduling.writer_priority,
+                                 runtime.cpu_set(scheduling.cpus), scheduling.lock_memory)
+        if scheduling.gc_freeze:
+            runtime.freeze_start_up_objects()
+    return settle
 
 
 @dataclass(frozen=True)
@@ -98,6 +131,9 @@ class RigNode(Node):
         """Deadlines are judged for the loop's nodes in realtime only."""
         self.peers = PeerWatch(self, self.finish) if StartupOptions in self._groups else None
         """The loop's nodes: what they need to close their loop, and mixed modes (rig_common.peers)."""
+        self._outputs: list[tuple[messages.JointStateWriter, int]] = []
+        """The loop topics the node writes, each with the readers it waits for (:meth:`outputs_ready`)."""
+        self._outputs_ready = False
         role, hardware_id = self.DIAGNOSTIC
         self.diagnostics = Diagnostics(self, f"{name}: {role}", hardware_id, self.health, self._status)
 
@@ -130,14 +166,6 @@ class RigNode(Node):
         self.get_logger().info("started" + (f" in {self.params(ModeOptions).mode}" if ModeOptions in self._groups
                                             else ""))
 
-    def settle_process(self) -> None:
-        """This node runs as its own executable: give the process its scheduling options."""
-        scheduling = self.params(SchedulingOptions)
-        if scheduling.rt_priority:
-            use_realtime_priority(scheduling.rt_priority, self.get_name())
-        if scheduling.gc_freeze:
-            freeze_start_up_objects()
-
     # -- input and output
     def reject(self, reason: str) -> None:
         """A message that cannot be read: counted, reported, logged (throttled), and dropped."""
@@ -161,9 +189,24 @@ class RigNode(Node):
         self.health.note_input(now)
         self.health.note_sample(now)
 
-    def expect_readers(self, topic: topics.Topic) -> None:
-        """The loop needs a subscriber of ``topic``, which this node writes."""
-        self.peers.expect(topic, SUBSCRIBER)
+    def writer(self, topic: topics.Topic, observed_only: bool = False) -> messages.JointStateWriter:
+        """A writer of one of the loop's topics, which waits for its readers (:meth:`outputs_ready`);
+        ``observed_only``: a topic no loop node reads (one reader fewer), else the loop needs one."""
+        writer = messages.JointStateWriter(self, topic)
+        wanted = self.params(StartupOptions).start_subscribers - observed_only
+        self._outputs.append((writer, max(wanted, 0)))
+        if not observed_only:
+            self.peers.expect(topic, SUBSCRIBER)
+        return writer
+
+    def outputs_ready(self) -> bool:
+        """Every loop topic the node writes has its start_subscribers readers (once they have, for
+        the rest of the run: a reader leaving later does not stop the loop). Until then the node
+        publishes nothing there, and answers nothing: a sample it drops the plant resends in
+        lockstep, and in realtime it comes before the loop has closed."""
+        if not self._outputs_ready:
+            self._outputs_ready = all(writer.subscribers() >= wanted for writer, wanted in self._outputs)
+        return self._outputs_ready
 
     def loop_closed(self, what: str) -> None:
         """The node's loop closed: ``what`` happened first (one INFO line)."""

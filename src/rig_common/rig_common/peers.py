@@ -32,12 +32,18 @@ SAMPLE_TYPES = {t.type_name for t in SAMPLES}
 @dataclass(frozen=True)
 @parameter_set
 class StartupOptions:
-    """How long a loop node waits for its loop to close. 60 s: time to start the four nodes by
-    hand, in four terminals, and short enough that a mistake (a topic remapped on one node only,
-    a node left out) ends in a line naming the missing topic within a minute instead of never."""
+    """How a loop node starts. startup_timeout_s: how long it waits for its loop to close; 60 s:
+    time to start the four nodes by hand, in four terminals, and short enough that a mistake (a
+    topic remapped on one node only, a node left out) ends in a line naming the missing topic
+    within a minute instead of never. start_subscribers: the node publishes nothing on its loop
+    topics until each has this many readers (one fewer on what only observers read: the ground
+    truth, the controller's internals), so that no reader misses its first message: 1, the loop's
+    own reader; 2 with a recorder (`ros2 bag record`) that must hold the run from its start."""
 
     startup_timeout_s: float = param(60.0, "wall time for the loop to close (the first sample handled) before "
                                      "the node fails naming the missing peer (0: wait for ever)", "s", ge=0.0)
+    start_subscribers: int = param(1, "readers each of the node's loop topics must have before it publishes on "
+                                   "them (one fewer for ground truth and internals)", ge=0, le=1000, read_only=True)
 
 
 class PeerWatch:

@@ -7,7 +7,7 @@ import re
 import signal
 import sys
 import time
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -15,6 +15,7 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
+from rclpy.task import Future
 
 from . import node_help, params_file
 from .parameters import ParameterError
@@ -60,25 +61,72 @@ def publish_synchronously() -> None:
     os.environ.setdefault(PUBLICATION_MODE_ENV, "SYNCHRONOUS")
 
 
-def use_realtime_priority(priority: int, name: str) -> bool:
+def use_realtime_priority(priority: int, name: str, writer_priority: int = 0) -> bool:
     """SCHED_FIFO at ``priority`` for every thread of this process (the executor's and the DDS
-    middleware's receive and event threads) except Fast DDS's asynchronous writer thread; when
-    the OS refuses, one line on stderr and normal scheduling.
+    middleware's receive and event threads) except Fast DDS's asynchronous writer thread, which
+    gets ``writer_priority`` (0: normal scheduling); when the OS refuses, one line on stderr and
+    normal scheduling.
 
-    The writer thread stays at normal scheduling because its send loop retries a writer's lock
-    without blocking (ros2/rmw_fastrtps#666): at SCHED_FIFO it can spin on a CPU that the lock's
-    holder, at the same priority, then never gets. Seen here as two such threads taking both cores
-    for good beside a loaded machine, the loop's threads starved."""
+    The writer thread never runs at the loop's priority because its send loop retries a writer's
+    lock without blocking (ros2/rmw_fastrtps#666): at the priority of the lock's holder it can
+    spin on a CPU that the holder then never gets. Seen here as two such threads taking both
+    cores for good beside a loaded machine, the loop's threads starved. Below the holders' priority
+    they preempt it."""
     try:
         for tid in os.listdir("/proc/self/task"):
             if not _thread_name(tid).startswith(ASYNC_WRITER_THREAD):
                 os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+            elif writer_priority:
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(writer_priority))
     except (OSError, AttributeError) as error:
-        reason = getattr(error, "strerror", None) or error
-        print(f"{name}: warning: real-time priority {priority} refused ({reason}); running with normal "
-              "scheduling", file=sys.stderr)
+        _refused(name, f"real-time priority {priority}", error, "running with normal scheduling")
         return False
     return True
+
+
+def _refused(name: str, lever: str, error: BaseException, instead: str) -> None:
+    reason = getattr(error, "strerror", None) or error
+    print(f"{name}: warning: {lever} refused ({reason}); {instead}", file=sys.stderr)
+
+
+def cpu_set(text: str) -> set[int] | None:
+    """The CPUs of a list such as ``1``, ``0,1`` or ``0-1`` (empty: None, any CPU); ValueError
+    for anything else."""
+    if not text.strip():
+        return None
+    cpus: set[int] = set()
+    for part in text.split(","):
+        low, _, high = part.strip().partition("-")
+        if not (low.isdigit() and (not high or high.isdigit())):
+            raise ValueError(f"cpus must list CPUs such as 1, 0,1 or 0-1, got {text!r}")
+        cpus.update(range(int(low), int(high or low) + 1))
+    return cpus
+
+
+MCL_CURRENT, MCL_FUTURE = 1, 2
+"""mlockall(2) flags (Linux)."""
+
+
+def schedule_process(name: str, priority: int, writer_priority: int = 0, cpus: set[int] | None = None,
+                     lock_memory: bool = False) -> None:
+    """This process's scheduling: its CPUs (every thread's affinity), its memory locked in RAM,
+    then its real-time priority (:func:`use_realtime_priority`). A lever the OS refuses is one
+    line on stderr, and the process runs on without it."""
+    if cpus is not None:
+        try:
+            for tid in os.listdir("/proc/self/task"):
+                os.sched_setaffinity(int(tid), cpus)
+        except OSError as error:
+            _refused(name, f"CPUs {sorted(cpus)}", error, "running on any CPU")
+    if lock_memory:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+            _refused(name, "mlockall", OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno())),
+                     "memory not locked")
+    if priority:
+        use_realtime_priority(priority, name, writer_priority)
 
 
 def _thread_name(tid: str) -> str:
@@ -115,23 +163,33 @@ def _refuse(name: str, error: object) -> int:
 
 
 def main(name: str, factory: type["RigNode"], args: list[str] | None = None) -> int:
-    """Entry point of one node executable (``factory``: its node class): start, spin until finished
-    or Ctrl-C/SIGTERM, clean up. ``-h``/``--help`` prints the node's parameters and exits 0
-    without starting ROS.
+    """Entry point of one node executable (``factory``: its node class): :func:`run_nodes` with
+    that one node."""
+    return run_nodes(name, (factory,), args)
 
-    A parameter the node cannot start with, a params file that cannot be read, ROS arguments rcl
-    refuses, and with ``strict`` what a params file gives that the node does not take
-    (params_file.report; a warning each without it) print one line and exit with status 2; a node
-    that finishes with an error (node.exit_code() != 0) exits with that status; a node whose
-    run has no end (its ``done`` never completes) runs until Ctrl-C or SIGTERM.
+
+def run_nodes(name: str, factories: Sequence[type["RigNode"]], args: list[str] | None = None) -> int:
+    """Run the nodes of ``factories`` as one process (``name``: its executable), each node with its
+    own parameters and topics, all in one executor: start, spin until finished or Ctrl-C/SIGTERM,
+    clean up. The run ends with the first node's run to end (the plant's, after max_steps; one
+    that failed), as it does in one process: the others then finish too. ``-h``/``--help`` prints
+    the nodes' parameters and exits 0 without starting ROS.
+
+    A parameter a node cannot start with, a params file that cannot be read, ROS arguments rcl
+    refuses, nodes of one process asking for different scheduling (node.settle_process), and with
+    ``strict`` what a params file gives that a node does not take (params_file.report; a warning
+    each without it) print one line and exit with status 2; a node that finishes with an error
+    (node.exit_code() != 0) makes the process exit with that status.
 
     Ctrl-C and SIGTERM stop it through rclpy's signal handler (context shutdown), never as a
     KeyboardInterrupt: that could fire in the middle of a callback (a recorder between writing a
     message and counting it) and leave the node's state half-updated."""
+    from .node import settle_process
+
     argv = sys.argv if args is None else args
     user_arguments, paths = params_file.split_arguments(argv[1:])
     if node_help.wants_help(user_arguments):
-        print(node_help.help_text(name, factory), end="")
+        print("\n".join(node_help.help_text(name, factory) for factory in factories), end="")
         return 0
     try:
         files = {path: params_file.load(path) for path in paths}
@@ -143,39 +201,55 @@ def main(name: str, factory: type["RigNode"], args: list[str] | None = None) -> 
         rclpy.init(args=argv)
     except rclpy_implementation.RCLError as error:  # rcl has logged its own line before
         return _refuse(name, re.sub(r", at [^,]+:[0-9]+", "", str(error)))
+    nodes: list[RigNode] = []
     try:
         try:
-            node = factory()
-        except ParameterError as error:
+            for factory in factories:
+                nodes.append(factory())
+            for node in nodes:
+                params_file.report(node, files)
+            settle = settle_process(nodes)
+        except (ParameterError, params_file.ParamsFileError) as error:
             return _refuse(name, error)
-        try:
-            params_file.report(node, files)
-        except params_file.ParamsFileError as error:
-            node.destroy_node()
-            return _refuse(name, error)
-        node.announce_start()
+        for node in nodes:
+            node.announce_start()
         executor = make_executor()
-        executor.add_node(node)
-        node.settle_process()
-        try:
-            while rclpy.ok() and not node.done.done():
-                executor.spin_until_future_complete(node.done, timeout_sec=SPIN_PERIOD_S)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        except Exception as error:
-            if rclpy.ok():
-                raise
-            # Ctrl-C or SIGTERM shut the context down while a callback was calling into rcl (a
-            # recorder creating a parameter client failed on the invalid context): that is the
-            # shutdown itself, not an error of the node
-            node.get_logger().debug(f"stopped during a callback: {error}")
-        node.stopped()  # its summary, when Ctrl-C or SIGTERM ended it (finish() gave it otherwise)
-        code = node.exit_code()
+        for node in nodes:
+            executor.add_node(node)
+        settle()
+        _spin(executor, nodes)
+        for node in nodes:
+            node.stopped()  # its summary, when Ctrl-C or SIGTERM ended it (finish() gave it otherwise)
+        code = max(node.exit_code() for node in nodes)
         if rclpy.ok():  # finished on its own: let reliable readers take the last messages first
-            for publisher in node.publishers:
+            for publisher in (p for node in nodes for p in node.publishers):
                 publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
-        executor.remove_node(node)
-        node.destroy_node()
+        for node in nodes:
+            executor.remove_node(node)
         return code
     finally:
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _spin(executor, nodes: Sequence["RigNode"]) -> None:
+    """Spin until one node's run is over (then every node's is), rclpy shuts down, or Ctrl-C."""
+    first_done = Future()
+    for node in nodes:
+        node.done.add_done_callback(lambda _: first_done.done() or first_done.set_result(True))
+    try:
+        while rclpy.ok() and not first_done.done():
+            executor.spin_until_future_complete(first_done, timeout_sec=SPIN_PERIOD_S)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return
+    except Exception as error:
+        if rclpy.ok():
+            raise
+        # Ctrl-C or SIGTERM shut the context down while a callback was calling into rcl (a
+        # recorder creating a parameter client failed on the invalid context): that is the
+        # shutdown itself, not an error of the node
+        nodes[0].get_logger().debug(f"stopped during a callback: {error}")
+        return
+    for node in nodes:
+        node.finish()

@@ -1,0 +1,23 @@
+"""How a realtime graph run's processes are arranged and scheduled: which of the rig's nodes share
+a process (``--layout``), and the SCHED_FIFO priorities of the loop and of its observers. No
+imports: `rig --help` reads them."""
+
+LOOP_NODES = ("pendulum_node", "actuator_node", "aofc_node", "reference_node")
+"""The rig's nodes, which a realtime run schedules at a real-time priority (the reference too: a
+starved reference leaves the controller with a stale y_d)."""
+LAYOUTS = {4: tuple((name,) for name in LOOP_NODES),
+           2: (("pendulum_node", "actuator_node"), ("aofc_node", "reference_node")),
+           1: (LOOP_NODES,)}
+"""The loop's nodes by process (``--layout N``): one process each, as a user starts them by hand;
+the rig's side (plant and amplifier) and the controller's side; all four in one process."""
+DEFAULT_LAYOUT = 4
+LOOP_PRIORITY = 50
+"""SCHED_FIFO priority of the loop's node processes in realtime runs: ros2_control's controller
+manager default (its thread_priority). Scheduling was measured the largest single lever here
+(README, "Real time")."""
+OBSERVER_PRIORITY = 40
+"""SCHED_FIFO priority of the recorder of a realtime process run: below the loop, which preempts
+it, above normal work, which then cannot starve it. At normal priority beside two CPU hogs it fell
+behind, its reliable subscriptions asked the loop's writers for repairs, which Fast DDS sends from
+a normal-priority thread holding the writer's lock, and the loop waited for it: 14-15% on time
+instead of 74-86% (README, "Real time")."""
