@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from aofc_rig import closed_loop, experiment, graph, scenarios
+from aofc_rig import closed_loop, composition, experiment, graph, scenarios
+from aofc_rig.layouts import LAYOUTS
 from conftest import assert_no_child_processes
 from rig_common import runtime, topics
 
@@ -138,3 +139,75 @@ def test_a_lockstep_record_missing_a_stamp_is_a_graph_error_not_a_key_error():
         with pytest.raises(graph.GraphError, match="lockstep"):
             graph.trajectory(scenario, short, lockstep=True)
         assert len(graph.trajectory(scenario, short, lockstep=False)) == 1 + (name == topics.REFERENCE.name)
+
+
+def test_a_layout_puts_the_loop_s_nodes_into_that_many_processes_the_plant_s_last():
+    from aofc_rig.plan import GraphPlan
+    from pendulum_sim.link import LinkParams
+
+    proposed = scenarios.get("proposed")
+    groups = {n: GraphPlan.make(proposed, "realtime", 1.0, processes=True, layout=n).process_groups()
+              for n in (4, 2, 1)}
+    assert groups[4] == [("recorder_node",), ("actuator_node",), ("aofc_node",), ("reference_node",),
+                         ("pendulum_node",)]
+    assert groups[2] == [("recorder_node",), ("aofc_node", "reference_node"), ("pendulum_node", "actuator_node")]
+    assert groups[1] == [("recorder_node",), ("pendulum_node", "actuator_node", "aofc_node", "reference_node")]
+    lockstep = GraphPlan.make(proposed, "lockstep", 1.0, processes=True, layout=2, with_reference=False,
+                              fault=graph.Fault(topics.ENCODERS.name, LinkParams()))
+    assert lockstep.process_groups() == [("fault_node",), ("aofc_node",), ("pendulum_node", "actuator_node")]
+    # the recorder's process observes realtime process runs, at a real-time priority below the loop's
+    realtime = GraphPlan.make(proposed, "realtime", 1.0, processes=True)
+    assert realtime.parameters["recorder_node"]["rt_priority"] == 40 < realtime.parameters["aofc_node"]["rt_priority"]
+    assert all(realtime.parameters[n]["start_subscribers"] == 2 for n in ("pendulum_node", "aofc_node"))
+    with pytest.raises(ValueError, match="layout"):
+        GraphPlan.make(proposed, "realtime", 1.0, processes=True, layout=3)
+
+
+@pytest.mark.process
+@pytest.mark.parametrize("layout", [2, 1])
+def test_lockstep_in_fewer_processes_equals_the_headless_loop(layout):
+    run = graph.run(scenarios.get("proposed"), "lockstep", 2.0, processes=True, layout=layout)
+    assert_same_as_headless(run, 2.0)
+    assert {composition.label(g) for g in LAYOUTS[layout]} <= set(run.usage)
+    assert_no_child_processes()
+
+
+@pytest.mark.realtime
+@pytest.mark.parametrize("layout", [4, 2])
+def test_a_realtime_process_run_comes_from_the_recorder_s_complete_bag(layout):
+    run = graph.run(scenarios.get("proposed"), "realtime", 2.0, processes=True, layout=layout)
+    assert run.samples == 2000 and len(run.loop) == 2000  # counted from the loop's closing
+    assert run.lost == {}  # graph.run raises otherwise
+    assert len(run.trajectory) == int(np.sum(run.loop.latency_us >= 0))  # a row for every answered sample
+    assert set(run.loop.answered) <= set(run.received[topics.COMMAND.name])
+    assert "recorder_node" in run.usage and run.usage["rig"]["cpu_pct"] < 20  # no probe in this process
+    assert_no_child_processes()
+
+
+def test_a_record_is_checked_against_the_plant_s_record_of_its_loop():
+    from aofc_rig import record
+    from aofc_rig.probe import Probe
+    from rig_common.health import LoopRecord
+
+    loop = LoopRecord(np.array([10, 11, 12, 13]), np.array([-1.0, 400.0, -1.0, 700.0], dtype=np.float32))
+    rows = {name: {ns: () for ns in (11, 12, 13)} for name in record.SAMPLED}
+    rows.update({name: {ns: () for ns in (11, 13)} for name in record.ANSWERED})
+    assert record.missing(Probe(rows=rows), loop) == {}  # sample 10 went out before the loop closed
+    del rows[topics.COMMAND.name][13]
+    del rows[topics.ENCODERS.name][12]
+    lost = record.missing(Probe(rows=rows), loop)
+    assert lost == {topics.ENCODERS.name: 1, topics.COMMAND.name: 1}
+    assert record.describe(lost, loop, "the bag") == ("the run's record (the bag) is incomplete: it lacks 1 of 3 on "
+                                                      "/encoders, 1 of 2 on /motor/command")
+    assert record.last_stamps(loop)[topics.APPLIED.name] == 13
+
+
+def test_a_nominal_loop_starts_where_the_run_s_first_sample_is():
+    """A realtime plant starts after the reference has run a while: the nominal loop it is compared
+    with starts from rest there, under the same reference."""
+    nominal = scenarios.get("nominal")
+    late = closed_loop.run(nominal, 2.0, start_s=3.5)
+    assert late["t"][0] == 3.5 and late["y"][0] == 0.0
+    assert np.array_equal(late["y_d"], closed_loop.run(nominal, 5.5)["y_d"][3500:])
+    traj = closed_loop.run(scenarios.get("proposed"), 1.0)
+    assert np.array_equal(experiment.nominal_for(traj, 1.0)["y"], closed_loop.run(nominal, 1.0)["y"])

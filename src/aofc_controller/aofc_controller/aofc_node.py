@@ -85,14 +85,15 @@ class AofcNode(RigNode):
         self._y_d = y_d[0]
 
     def _step(self, ns: int, y: float, y_d: float) -> ctl.ControllerOutput:
-        self._state, out = ctl.step(self.controller, self._state, y, y_d)
+        out, update = ctl.output(self.controller, self._state, y, y_d)
+        self._publish(ns, out)  # the answer first: the NN's update is off the loop's serial path
+        self._state = ctl.advance(self.controller, self._state, out, update)
         self.counts["steps"] += 1
         if out.rejected:
             self.counts["rejected"] += 1
             self.health.note_rejected()
             self.get_logger().warning("non-finite sample or reference: holding the last command",
                                       throttle_duration_sec=1.0)
-        self._publish(ns, out)
         if self.counts["steps"] == 1:  # said once the answer is out
             self.loop_closed(f"first sample on {self._samples.topic_name} answered")
         self._e_1.append(out.e_1)

@@ -9,6 +9,7 @@ Order within a sample k (inputs y[k], y_d[k]):
   u_h  = u − ĝ(u)                         control hedge (13)
 then every state advances to k + 1: the filters by their discretization, the NN weights by
 an Euler step of (32) with teaching signal Ê = [ê; x_dc] from the observer (31).
+:func:`output` computes the first part, :func:`advance` the second, :func:`step` both.
 
 Scalar arithmetic for the 1- and 2-state filters; numpy only for the NN.
 """
@@ -111,29 +112,46 @@ def nn_input(p: ControllerParams, state: ControllerState, y: float) -> np.ndarra
     return np.array([1.0, *u_past[::d], y, *y_past[d - 1::d]])
 
 
-def step(ctrl: Controller, state: ControllerState, y: float, y_d: float
-         ) -> tuple[ControllerState, ControllerOutput]:
-    """Advance the controller by one sample; returns the new state and this sample's outputs."""
+class Update(NamedTuple):
+    """What :func:`advance` needs of the sample :func:`output` computed, besides the state."""
+
+    y: float
+    e_d: float
+    e_1: float
+    v: float
+    """The hedged model's input u_lc − u_h (13)."""
+    u: float
+    r: float
+    """The teaching signal Êᵀ P b̄."""
+    eta: np.ndarray | None
+    """η of (22) and the hidden layer's input and output (None when use_nn is off)."""
+    s: np.ndarray | None
+    sig: np.ndarray | None
+
+
+def output(ctrl: Controller, state: ControllerState, y: float, y_d: float
+           ) -> tuple[ControllerOutput, Update | None]:
+    """This sample's outputs, and what advancing the state needs (None: the inputs or the result
+    were not finite, the previous command is held and the state stays as it is). A node publishes
+    u before it calls :func:`advance`, so that the NN's update is off the loop's serial path."""
     if not (math.isfinite(y) and math.isfinite(y_d)):
-        return state, state.last._replace(rejected=True)
+        return state.last._replace(rejected=True), None
     p = ctrl.params
-    (ca, cb, cc, cd), (ka, kb, kc, kd), (ma11, ma12, ma21, ma22, mb1, mb2), \
-        (oa11, oa12, oa21, oa22, ob1, ob2), (pb1, pb2, pb3) = ctrl.coefficients
+    (_, _, cc, cd), (_, _, kc, kd), _, _, (pb1, pb2, pb3) = ctrl.coefficients
 
     e_d = y_d - y
     u_lc = cc * state.x_c + cd * e_d
-    xm1, xm2 = state.x_m
-    y_m = xm1  # c_mᵀ ξ_m with c_m = [1, 0] (2); the ZOH model has no feedthrough
+    y_m = state.x_m[0]  # c_mᵀ ξ_m with c_m = [1, 0] (2); the ZOH model has no feedthrough
     e_1 = y_m - y
     u_dc = kc * state.x_dc + kd * e_1 if p.use_dc else 0.0
 
-    M, N = state.M, state.N
     if p.use_nn:
         eta = nn_input(p, state, y)
-        s = eta @ N
+        s = eta @ state.N
         sig = expit(p.sigmoid_slope * s)
-        u_nn = float(M @ sig)
+        u_nn = float(state.M @ sig)
     else:
+        eta = s = sig = None
         u_nn = 0.0
 
     u = u_lc + u_dc - u_nn
@@ -142,17 +160,32 @@ def step(ctrl: Controller, state: ControllerState, y: float, y_d: float
     v = u_lc - u_h
 
     eh1, eh2 = state.e_hat
-    r = 0.0
+    r = pb1 * eh1 + pb2 * eh2 + pb3 * state.x_dc if p.use_nn else 0.0
+    if not math.isfinite(u):
+        return state.last._replace(rejected=True), None
+    out = ControllerOutput(u, u_lc, u_dc, u_nn, y_m, e_1, (eh1, eh2), False, r)
+    return out, Update(y, e_d, e_1, v, u, r, eta, s, sig)
+
+
+def advance(ctrl: Controller, state: ControllerState, out: ControllerOutput, update: Update | None
+            ) -> ControllerState:
+    """The state at k + 1 after the sample whose :func:`output` was ``out`` and ``update``: the
+    filters by their discretization, the NN weights by an Euler step of (32)."""
+    if update is None:
+        return state
+    p = ctrl.params
+    (ca, cb, _, _), (ka, kb, _, _), (ma11, ma12, ma21, ma22, mb1, mb2), \
+        (oa11, oa12, oa21, oa22, ob1, ob2), _ = ctrl.coefficients
+    y, e_d, e_1, v, u, r, eta, s, sig = update
+    M, N = state.M, state.N
     if p.use_nn:
-        r = pb1 * eh1 + pb2 * eh2 + pb3 * state.x_dc
         dsig = p.sigmoid_slope * sig * (1.0 - sig)
         dt = p.dt
         M = M - (dt * p.gamma_m) * ((sig - dsig * s) * r + p.sigma_mod * M)
         N = N - (dt * p.gamma_n) * (eta[:, None] * ((r * state.M) * dsig) + p.sigma_mod * N)
-    out = ControllerOutput(u, u_lc, u_dc, u_nn, y_m, e_1, (eh1, eh2), False, r)
-    if not math.isfinite(u):
-        return state, state.last._replace(rejected=True)
-    new_state = ControllerState(
+    xm1, xm2 = state.x_m
+    eh1, eh2 = state.e_hat
+    return ControllerState(
         x_c=ca * state.x_c + cb * e_d,
         x_m=(ma11 * xm1 + ma12 * xm2 + mb1 * v, ma21 * xm1 + ma22 * xm2 + mb2 * v),
         x_dc=ka * state.x_dc + kb * e_1,
@@ -160,4 +193,10 @@ def step(ctrl: Controller, state: ControllerState, y: float, y_d: float
         u_past=(u,) + state.u_past[:-1],
         y_past=((y,) + state.y_past[:-1]) if state.y_past else (),
         M=M, N=N, last=out)
-    return new_state, out
+
+
+def step(ctrl: Controller, state: ControllerState, y: float, y_d: float
+         ) -> tuple[ControllerState, ControllerOutput]:
+    """Advance the controller by one sample; returns the new state and this sample's outputs."""
+    out, update = output(ctrl, state, y, y_d)
+    return advance(ctrl, state, out, update), out

@@ -163,13 +163,13 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
 
 def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
     """The nodes as processes, grouped by the plan's layout: a node executable for a node alone,
-    rig_container for several (rig_aofc.container), from parameter files of the plan."""
+    rig_container for several (aofc_rig.container), from parameter files of the plan."""
     bindir = Path(sys.executable).parent
     procs: dict[tuple[str, ...], subprocess.Popen] = {}
     groups = plan.process_groups()
     with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
         folder = Path(tmp)
-        logs = {group: folder / f"{'+'.join(group)}.log" for group in groups}
+        logs = {group: folder / f"{label(group)}.log" for group in groups}
 
         def failure() -> str | None:
             """The first process that stopped when it should not have, with its last log line."""
@@ -181,7 +181,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             return None
 
         def launch(group: tuple[str, ...]) -> subprocess.Popen:
-            path = folder / f"{'+'.join(group)}.yaml"
+            path = folder / f"{label(group)}.yaml"
             path.write_text(yaml.safe_dump({name: {PARAMETERS_KEY: plan.parameters[name]} for name in group}))
             command = [str(bindir / group[0])] if len(group) == 1 else [str(bindir / CONTAINER), *group]
             remaps = [arg for name in group for arg in plan.remap_args(name, scoped=len(group) > 1)]
@@ -202,7 +202,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                     raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
             freeze_start_up_objects()
             plant = procs[groups[-1]] = launch(groups[-1])  # the plant's process last
-            monitor = procstats.Monitor({"rig": os.getpid(), **{"+".join(g): p.pid for g, p in procs.items()}})
+            monitor = procstats.Monitor({"rig": os.getpid(), **{label(g): p.pid for g, p in procs.items()}})
             samples = observed.probe.counter(topics.ENCODERS.name) if observed.probe is not None else \
                 (lambda: observed.watch.recorded(topics.ENCODERS.name))
 
@@ -221,6 +221,11 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             return Finished(wall, monitor=monitor, loop=loop, data=None if bag is None else record.from_bag(bag))
         finally:
             stop(procs.values())
+
+
+def label(group: tuple[str, ...]) -> str:
+    """A process's name in the figures and its files: its nodes', joined by "+"."""
+    return "+".join(group)
 
 
 def _sampling_wall_s(loop: LoopRecord) -> float:

@@ -12,6 +12,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
 from rig_common import topics
 from rig_common.health import OK
 from rig_common.node import Group, RigNode, Status
@@ -40,12 +42,18 @@ def source_time_ns(data: bytes) -> int:
 @dataclass(frozen=True)
 @parameter_set
 class RecorderOptions:
-    """What to record, and how often to flush (the most a SIGKILL can lose)."""
+    """What to record, how often to flush (the most a SIGKILL can lose), and how to subscribe:
+    reliably by default, as `ros2 bag record` does to reliable publishers, so that a sample it
+    missed for a moment is repaired; in a realtime run it is scheduled so that it keeps up
+    (aofc_rig.layouts.OBSERVER_PRIORITY), and best_effort was measured (README, "Real time")."""
 
     bag: str = param("", "bag directory to create (must not exist or be empty); required", read_only=True)
     topics: str = param("", "comma-separated rig topics to record (empty: all)", read_only=True)
     flush_period_s: float = param(0.5, "wall time between chunk flushes: the most a SIGKILL can lose", "s",
                                   gt=0.0, le=1.0, read_only=True)
+    reliability: str = param("reliable", "how it subscribes: reliable (the loop's writers repair what it missed) "
+                             "or best_effort (they never do: what it misses is lost)",
+                             choices=("reliable", "best_effort"), read_only=True)
 
     def __post_init__(self) -> None:
         topics.chosen(self.topics)  # refuses a name that is not a rig topic
@@ -67,13 +75,17 @@ class RecorderNode(RigNode):
         except (BagError, OSError) as error:
             raise ParameterError(f"bag: {error}") from None
         self._closed = False
+        qos = topics.RECORDER_QOS
+        if self._options.reliability == "best_effort":
+            qos = QoSProfile(history=qos.history, depth=qos.depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=qos.durability)
         self.last_stamps: dict[str, int] = {}
         """Per topic, the stamp of the latest message written (its publish time) [ns]."""
         for topic, info in zip(chosen, infos, strict=True):
             record = self._writer(info.name)
             if topic is topics.PARAMETER_EVENTS:
                 record = self._parameter_recorder(record)
-            self.create_subscription(topic.msg_type, topic.name, record, topics.RECORDER_QOS, raw=True)
+            self.create_subscription(topic.msg_type, topic.name, record, qos, raw=True)
         self.create_timer(self._options.flush_period_s, self._bag.flush, clock=steady_clock())
 
     def status(self, now: int) -> Status:

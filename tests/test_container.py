@@ -1,0 +1,65 @@
+"""rig_container: several of the rig's nodes in one process, each its own node, one executor."""
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from aofc_rig import container
+from conftest import run_process
+from rig_common import params_file
+
+pytestmark = pytest.mark.process
+CONTAINER = str(Path(sys.executable).with_name(container.NAME))
+LOOP = ["reference_node", "aofc_node", "actuator_node", "pendulum_node"]
+
+
+def test_the_container_knows_every_rig_node_executable():
+    from rig_common.node import RigNode
+
+    assert tuple(container.NODE_CLASSES) == params_file.RIG_NODES
+    assert all(issubclass(container.node_class(name), RigNode) for name in container.NODE_CLASSES)
+
+
+def test_the_loop_in_one_container_runs_to_its_end_and_every_node_finishes():
+    """The four nodes by hand in one process, lockstep: the run ends with the plant's, and each
+    node says so, with its own name."""
+    done = run_process([CONTAINER, *LOOP, "--ros-args", "-p", "mode:=lockstep", "-p", "max_steps:=300"], timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    for name in LOOP:
+        assert f"[{name}]: finished: samples" in done.stderr, name
+    assert "[pendulum_node]: finished: samples 300," in done.stderr
+
+
+def test_a_remap_prefixed_with_a_node_s_name_reaches_that_node_only(tmp_path):
+    done = run_process([CONTAINER, "aofc_node", "actuator_node", "--ros-args", "-p", "startup_timeout_s:=1.0",
+                        "-r", "aofc_node:encoders:=/lab/enc"], timeout=60)
+    assert done.returncode == 1
+    assert "no publisher on /lab/enc (encoders)" in done.stderr  # the controller's input, remapped
+    assert "no publisher on /motor/command" in done.stderr  # the amplifier's, not remapped
+
+
+@pytest.mark.parametrize("args, words", [
+    (["plant"], "not rig nodes: ['plant']"),
+    ([], "no node named"),
+    (["aofc_node", "aofc_node"], "a node named twice"),
+])
+def test_a_bad_list_of_nodes_is_one_line_and_status_2(args, words):
+    done = run_process([CONTAINER, *args], timeout=30)
+    assert done.returncode == 2 and words in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_nodes_of_one_process_must_agree_on_its_scheduling(tmp_path):
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump({"pendulum_node": {params_file.PARAMETERS_KEY: {"lock_memory": True}}}))
+    done = run_process([CONTAINER, "pendulum_node", "actuator_node", "--ros-args", "--params-file", str(path)],
+                       timeout=30)
+    assert done.returncode == 2 and "share its scheduling" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_help_lists_the_nodes_or_a_node_s_parameters():
+    listing = run_process([CONTAINER, "--help"], timeout=30)
+    assert listing.returncode == 0 and "pendulum_node" in listing.stdout and "NODE" in listing.stdout
+    one = run_process([CONTAINER, "actuator_node", "--help"], timeout=30)
+    assert one.returncode == 0 and "timeout_ms" in one.stdout and "start_subscribers" in one.stdout
