@@ -12,8 +12,9 @@ from rig_common.health import LoopRecord, percentiles
 from rig_common.node import SchedulingOptions
 
 from . import scenarios
-from .layouts import DEFAULT_LAYOUT, LOOP_PRIORITY, OBSERVER_PRIORITY
+from .layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY
 from .machine import cpu_load, keep_awake
+from .plan import loop_scheduling
 
 PERIOD_US = 1000.0
 """A sample is on time when its applied voltage is back within its own 1-ms period."""
@@ -28,10 +29,6 @@ def floor_chain(duration: float, scheduling: SchedulingOptions, layout: int) -> 
     return {f"floor_realtime_{key}": value for key, value in record.figures(PERIOD_US).items()}
 
 
-def _loop_scheduling(scheduling: SchedulingOptions | None) -> SchedulingOptions:
-    return scheduling or SchedulingOptions(rt_priority=LOOP_PRIORITY)
-
-
 def realtime(scenario_name: str, duration: float, scheduling: SchedulingOptions | None = None,
              layout: int = DEFAULT_LAYOUT, observer_priority: int = OBSERVER_PRIORITY, load: int = 0,
              awake: bool = False) -> dict[str, object]:
@@ -42,7 +39,7 @@ def realtime(scenario_name: str, duration: float, scheduling: SchedulingOptions 
     published."""
     from . import experiment, graph, metrics
 
-    scheduling = _loop_scheduling(scheduling)
+    scheduling = loop_scheduling("realtime", layout, scheduling)
     with cpu_load(load), keep_awake(awake):
         run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True, scheduling=scheduling,
                         layout=layout, observer_priority=observer_priority, complete=False)
@@ -101,8 +98,8 @@ def soak(scenario_name: str = "proposed", duration: float = 600.0, scheduling: S
     memory growth per process, late samples (at the plant) over time, and the bag's completeness."""
     from . import graph
 
-    run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True,
-                    scheduling=_loop_scheduling(scheduling), layout=layout, complete=False)
+    run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True, scheduling=scheduling,
+                    layout=layout, complete=False)
     growth = {}
     for name, series in run.rss_mb.items():
         t0 = series[0][0]

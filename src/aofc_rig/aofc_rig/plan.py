@@ -3,6 +3,7 @@ the remappings of a faulty link, how many samples, and how it is observed."""
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -63,6 +64,19 @@ def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict
     }
 
 
+def loop_scheduling(mode: str, layout: int, scheduling: SchedulingOptions | None = None) -> SchedulingOptions:
+    """The scheduling of the loop's node processes: ``scheduling``, by default LOOP_PRIORITY in
+    realtime and normal scheduling in lockstep; a realtime loop in one process (layout 1) runs on
+    the last CPU unless ``scheduling.cpus`` names others (measured: 99.5-99.9% on time pinned,
+    91.7-99.2% free; README, "Real time"), the observers and everything else on the rest."""
+    realtime = mode == "realtime"
+    if scheduling is None:
+        scheduling = SchedulingOptions(rt_priority=LOOP_PRIORITY if realtime else 0)
+    if realtime and layout == 1 and not scheduling.cpus:
+        scheduling = dataclasses.replace(scheduling, cpus=str(max(os.sched_getaffinity(0))))
+    return scheduling
+
+
 @dataclass
 class GraphPlan:
     """One graph run. ``parameters`` and ``remaps`` are per node; a node without parameters is not
@@ -89,16 +103,15 @@ class GraphPlan:
              progress: Callable[[int], None] | None = None, fault: Fault | None = None,
              scheduling: SchedulingOptions | None = None, layout: int = DEFAULT_LAYOUT,
              observer_priority: int = OBSERVER_PRIORITY) -> "GraphPlan":
-        """``scheduling``: of the loop's node processes, ``layout`` their number and
-        ``observer_priority`` the recorder's SCHED_FIFO priority in realtime (process runs only).
-        The default: LOOP_PRIORITY in realtime, normal scheduling in lockstep."""
+        """``scheduling``: of the loop's node processes (:func:`loop_scheduling`), ``layout`` their
+        number and ``observer_priority`` the recorder's SCHED_FIFO priority in realtime (process
+        runs only)."""
         if layout not in LAYOUTS:
             raise ValueError(f"layout must be one of {', '.join(map(str, LAYOUTS))} (processes), got {layout}")
         steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
         parameters = node_parameters(scenario, mode, steps)
         if processes:
-            if scheduling is None:
-                scheduling = SchedulingOptions(rt_priority=LOOP_PRIORITY if mode == "realtime" else 0)
+            scheduling = loop_scheduling(mode, layout, scheduling)
             for name in LOOP_NODES:
                 parameters[name].update(_fields(scheduling))
         recorded_apart = processes and mode == "realtime"

@@ -62,11 +62,12 @@ def _double_given_integer(node: Node, p: Parameter) -> bool:
 
 def _declare(node: Node, name: str, default: Any, d: ParameterDescriptor) -> Any:
     """Declare one parameter with its override (params file, ``-p``, ``parameter_overrides``), an
-    integer override of a float parameter as that float. rclpy reads the overrides from
+    integer override of a float parameter as that float, and of a string parameter as its digits
+    (``-p cpus:=1``, which YAML reads as an integer). rclpy reads the overrides from
     Node._parameter_overrides in declare_parameter and offers no public accessor of them."""
     override = node._parameter_overrides.get(name)
-    if isinstance(default, float) and override is not None and override.type_ == Parameter.Type.INTEGER:
-        return node.declare_parameter(name, float(override.value), d, ignore_override=True).value
+    if isinstance(default, (float, str)) and override is not None and override.type_ == Parameter.Type.INTEGER:
+        return node.declare_parameter(name, type(default)(override.value), d, ignore_override=True).value
     return node.declare_parameter(name, default, d).value
 
 
