@@ -48,6 +48,11 @@ def test_metrics_that_a_short_run_cannot_define_are_null(rig_exe):
     (["sim", "--headless", "--processes"], "--processes"),
     (["sim", "--mode", "slow"], "invalid choice"),
     (["sim", "--scenario", "nominal"], "use --headless"),
+    (["sim", "--layout", "2"], "needs --processes"),
+    (["sim", "--processes", "--layout", "3"], "invalid choice"),
+    (["sim", "--mode", "realtime", "--processes", "--scheduling", "bogus=1"], "unknown key"),
+    (["sim", "--mode", "realtime", "--processes", "--scheduling", "cpus=x"], "cpus must list CPUs"),
+    (["bench", "--load", "-1"], "--load"),
     (["fly"], "invalid choice"),
 ])
 def test_bad_input_gets_one_clear_line_and_a_non_zero_exit(rig_exe, args, words):
@@ -80,15 +85,28 @@ def test_bench_reports_its_figures(rig_exe):
         assert 0 < run["realtime_answered"] <= run["realtime_samples"] == 2000
         assert run["on_time_vs_floor_points"] == pytest.approx(
             100 * (run["realtime_on_time_fraction"] - run["floor_realtime_on_time_fraction"]))
-    # the recorder runs as a process of its own, as `ros2 bag record` does
-    assert set(result["nodes"]) == {"rig", "pendulum_node", "actuator_node", "aofc_node", "reference_node",
-                                    "recorder_node"}
+    # the loop in one process of its own by default, the recorder in another, as `ros2 bag record` runs
+    assert set(result["nodes"]) == {"rig", "pendulum_node+actuator_node+aofc_node+reference_node", "recorder_node"}
     for usage in result["nodes"].values():
         assert set(usage) == {"cpu_pct", "rss_mb"} and usage["rss_mb"] > 10  # every node measured while it ran
     assert 0.0 <= result["realtime_on_time_fraction"] <= 1.0
     # the floor ran beside the loop: its bare chain answered samples, its ring went round
     assert 0.0 < result["floor_realtime_on_time_fraction"] <= 1.0 and result["floor_realtime_latency_p99_us"] > 0
     assert result["floor_ring_steps_per_s"] > 0 and result["lockstep_processes_vs_ring"] > 0
+
+
+@pytest.mark.realtime
+def test_a_realtime_process_run_says_how_its_loop_kept_time(rig_exe):
+    """Its figures are the plant's own record, its metrics from the recorder's complete bag, its
+    duration counted from the loop's closing: what was asked, however long the processes took."""
+    out = rig(rig_exe, "sim", "--mode", "realtime", "--processes", "--duration", "2", "--json", timeout=180)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    assert report["duration_s"] == 2.0 and report["realtime_samples"] == 2000
+    assert 0 < report["realtime_answered"] <= 2000 and 0.0 <= report["realtime_on_time_fraction"] <= 1.0
+    assert report["realtime_deadline_misses"] == round(2000 * (1 - report["realtime_on_time_fraction"]))
+    assert report["realtime_latency_p50_us"] <= report["realtime_latency_p99_us"] <= report["realtime_latency_max_us"]
+    assert report["messages"]["encoders"] >= 2000 and report["rms_vs_nominal"] < 0.5  # from its first sample on
 
 
 def test_sim_through_the_graph_reports_the_headless_metrics(rig_exe):

@@ -1,4 +1,5 @@
 """The node graph in lockstep and real time, composed without launch (as `rig sim` does)."""
+import os
 import time
 
 import numpy as np
@@ -50,7 +51,7 @@ def test_lockstep_tracking_as_claimed(lockstep_in_process):
 
 @pytest.mark.process
 def test_lockstep_processes_equal_the_headless_loop():
-    run = graph.run(scenarios.get("proposed"), "lockstep", 5.0, processes=True)
+    run = graph.run(scenarios.get("proposed"), "lockstep", 5.0, processes=True, layout=4)
     print(f"\nlockstep, four processes: 5 s in {run.wall_s:.2f} s; counts {run.counts}")
     assert_same_as_headless(run, 5.0)
     for name in LOOP_TOPICS:
@@ -144,6 +145,7 @@ def test_a_lockstep_record_missing_a_stamp_is_a_graph_error_not_a_key_error():
 def test_a_layout_puts_the_loop_s_nodes_into_that_many_processes_the_plant_s_last():
     from aofc_rig.plan import GraphPlan
     from pendulum_sim.link import LinkParams
+    from rig_common.node import SchedulingOptions
 
     proposed = scenarios.get("proposed")
     groups = {n: GraphPlan.make(proposed, "realtime", 1.0, processes=True, layout=n).process_groups()
@@ -156,9 +158,16 @@ def test_a_layout_puts_the_loop_s_nodes_into_that_many_processes_the_plant_s_las
                               fault=graph.Fault(topics.ENCODERS.name, LinkParams()))
     assert lockstep.process_groups() == [("fault_node",), ("aofc_node",), ("pendulum_node", "actuator_node")]
     # the recorder's process observes realtime process runs, at a real-time priority below the loop's
-    realtime = GraphPlan.make(proposed, "realtime", 1.0, processes=True)
+    realtime = GraphPlan.make(proposed, "realtime", 1.0, processes=True, layout=4)
     assert realtime.parameters["recorder_node"]["rt_priority"] == 40 < realtime.parameters["aofc_node"]["rt_priority"]
     assert all(realtime.parameters[n]["start_subscribers"] == 2 for n in ("pendulum_node", "aofc_node"))
+    # a loop in one process runs on the last CPU unless told otherwise; in several, anywhere
+    one = GraphPlan.make(proposed, "realtime", 1.0, processes=True)
+    assert one.layout == 1 and one.parameters["pendulum_node"]["cpus"] == str(max(os.sched_getaffinity(0)))
+    assert realtime.parameters["pendulum_node"]["cpus"] == ""
+    told = SchedulingOptions(rt_priority=50, cpus="0-1")
+    assert GraphPlan.make(proposed, "realtime", 1.0, processes=True, scheduling=told).parameters["aofc_node"]["cpus"] \
+        == "0-1"
     with pytest.raises(ValueError, match="layout"):
         GraphPlan.make(proposed, "realtime", 1.0, processes=True, layout=3)
 
@@ -166,6 +175,7 @@ def test_a_layout_puts_the_loop_s_nodes_into_that_many_processes_the_plant_s_las
 @pytest.mark.process
 @pytest.mark.parametrize("layout", [2, 1])
 def test_lockstep_in_fewer_processes_equals_the_headless_loop(layout):
+    """rig_container composes them: each node its own, one executor a process."""
     run = graph.run(scenarios.get("proposed"), "lockstep", 2.0, processes=True, layout=layout)
     assert_same_as_headless(run, 2.0)
     assert {composition.label(g) for g in LAYOUTS[layout]} <= set(run.usage)
@@ -173,7 +183,7 @@ def test_lockstep_in_fewer_processes_equals_the_headless_loop(layout):
 
 
 @pytest.mark.realtime
-@pytest.mark.parametrize("layout", [4, 2])
+@pytest.mark.parametrize("layout", [1, 2])
 def test_a_realtime_process_run_comes_from_the_recorder_s_complete_bag(layout):
     run = graph.run(scenarios.get("proposed"), "realtime", 2.0, processes=True, layout=layout)
     assert run.samples == 2000 and len(run.loop) == 2000  # counted from the loop's closing

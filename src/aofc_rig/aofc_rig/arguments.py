@@ -168,8 +168,8 @@ def parser() -> argparse.ArgumentParser:
                      help="run the nodes as processes (default: one process, one executor)")
     sim.add_argument("--layout", type=int, choices=list(LAYOUTS), default=None, metavar="N",
                      help=f"with --processes: the four nodes in N processes, one of {', '.join(map(str, LAYOUTS))} "
-                          f"(default {DEFAULT_LAYOUT}: one each; 2: plant and amplifier, controller and reference; "
-                          "1: all four)")
+                          f"(default {DEFAULT_LAYOUT}; 1: all four; 2: plant and amplifier, controller and reference; "
+                          "4: one each, as by hand)")
     sim.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS),
                      metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
     sim.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",

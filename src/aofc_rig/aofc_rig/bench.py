@@ -74,7 +74,7 @@ def lockstep(scenario_name: str, duration: float) -> dict[str, float]:
     scenario = scenarios.get(scenario_name)
     graph.run(scenario, "lockstep", WARM_UP_S)
     one = graph.run(scenario, "lockstep", duration)
-    four = graph.run(scenario, "lockstep", duration, processes=True)
+    four = graph.run(scenario, "lockstep", duration, processes=True, layout=4)
     ring = floor.measure("ring", round(duration / scenario.controller.dt))
     ring_steps_per_s = ring["steps"] / ring["wall_s"]
     four_steps_per_s = duration / scenario.controller.dt / four.wall_s
@@ -98,7 +98,7 @@ def executors(duration: float = 2.0) -> dict[str, float]:
         for choice in runtime.EXECUTORS:
             os.environ[runtime.EXECUTOR_ENV] = choice
             for label, processes in (("one_process", False), ("four_processes", True)):
-                run = graph.run(scenario, "lockstep", duration, processes)
+                run = graph.run(scenario, "lockstep", duration, processes, layout=4)
                 figures[f"executor_{choice}_{label}_steps_per_s"] = duration * 1000 / run.wall_s
     finally:
         if previous is None:

@@ -1,8 +1,8 @@
 """`rig bench --live`: what the Foxglove bridge costs the real-time loop (README, "Live view").
 
-The realtime graph as four processes and the recorder's, four times: without a bridge, with a
-bridge that no client uses, with a client subscribed to every loop topic at full rate, and with
-the same client at ``max_rate_hz`` 50. Per case: the plant's on-time fraction and answer latency
+The realtime graph as processes (the default layout) and the recorder's, four times: without a
+bridge, with a bridge that no client uses, with a client subscribed to every loop topic at full
+rate, and with the same client at ``max_rate_hz`` 50. Per case: the plant's on-time fraction and answer latency
 (its own record, as `rig bench`), the bridge's CPU, and per loop topic what reached the client
 against what the run's record holds.
 """
@@ -103,7 +103,7 @@ def _reached(payloads: list[bytes], probed: np.ndarray, every: bool) -> dict[str
 
 def text(result: dict[str, object]) -> str:
     """The figures as lines of text."""
-    lines = [f"live view, realtime four processes, {result['live_duration_s']:g} s each:"]
+    lines = [f"live view, realtime process run, {result['live_duration_s']:g} s each:"]
     for name, _, _ in CASES:
         case = result[name]
         line = (f"  {name:17s} plant on time {100 * case['plant_on_time_fraction']:6.2f}%  "

@@ -10,7 +10,13 @@ LAYOUTS = {4: tuple((name,) for name in LOOP_NODES),
            1: (LOOP_NODES,)}
 """The loop's nodes by process (``--layout N``): one process each, as a user starts them by hand;
 the rig's side (plant and amplifier) and the controller's side; all four in one process."""
-DEFAULT_LAYOUT = 4
+DEFAULT_LAYOUT = 1
+"""Process runs put the loop in one process of its own by default: measured with the recorder's
+process beside it (three 30-s realtime runs each, quiet / beside two CPU hogs, 2-core VM), it
+answered 95.1-99.6% / 99.55-99.65% of its samples on time with every bag complete, against
+94.1-98.5% / 94.0-97.7% in two processes and 79.5-94.5% / 82.5-94.4% in four, whose recorder
+lost up to 14,120 messages; four processes and the recorder need more than this machine's two
+cores (README, "Real time")."""
 LOOP_PRIORITY = 50
 """SCHED_FIFO priority of the loop's node processes in realtime runs: ros2_control's controller
 manager default (its thread_priority). Scheduling was measured the largest single lever here
