@@ -36,7 +36,8 @@ def test_a_remap_prefixed_with_a_node_s_name_reaches_that_node_only(tmp_path):
                         "-r", "aofc_node:encoders:=/lab/enc"], timeout=60)
     assert done.returncode == 1
     assert "no publisher on /lab/enc (encoders)" in done.stderr  # the controller's input, remapped
-    assert "no publisher on /motor/command" in done.stderr  # the amplifier's, not remapped
+    assert "no publisher on /encoders" not in done.stderr  # no other node's input was
+    assert "no subscriber on /motor/applied" in done.stderr  # the amplifier's output, not remapped
 
 
 @pytest.mark.parametrize("args, words", [

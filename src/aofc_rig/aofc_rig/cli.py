@@ -22,12 +22,12 @@ def _scheduling(args: argparse.Namespace, realtime: bool = True):
     from .layouts import LOOP_PRIORITY
 
     fields = dict(args.scheduling)
+    known = [f for f in SchedulingOptions.__dataclass_fields__ if f != "rt_priority"]
+    unknown = sorted(set(fields) - set(known))
+    if unknown:
+        raise ValueError(f"--scheduling: unknown keys {unknown}; the keys are {', '.join(known)}")
     fields["rt_priority"] = args.rt_priority if args.rt_priority is not None else (LOOP_PRIORITY if realtime else 0)
-    try:
-        return SchedulingOptions(**fields)
-    except TypeError:
-        known = ", ".join(f for f in SchedulingOptions.__dataclass_fields__ if f != "rt_priority")
-        raise ValueError(f"--scheduling: unknown key among {sorted(fields)}; the keys are {known}") from None
+    return SchedulingOptions(**fields)
 
 
 def reach(args: argparse.Namespace) -> None:
@@ -79,6 +79,7 @@ def _sim(args: argparse.Namespace) -> int:
 
         fault = Fault(args.fault_topic, LinkParams(args.drop, args.delay_ms, args.jitter_ms, args.fault_after,
                                                    args.fault_seed))
+    scheduling = _scheduling(args, mode == "realtime")
     if mode != "headless":
         if scenario.nominal:
             raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
@@ -87,7 +88,7 @@ def _sim(args: argparse.Namespace) -> int:
 
     with _live(args), keep_awake(args.keep_awake and mode == "realtime"):
         traj, report = experiment.evaluate(scenario, args.duration, mode, args.processes, args.record, fault=fault,
-                                           scheduling=_scheduling(args, mode == "realtime"),
+                                           scheduling=scheduling,
                                            layout=args.layout or DEFAULT_LAYOUT,
                                            observer_priority=args.observer_priority)
     if args.json:
@@ -193,23 +194,24 @@ def _bench(args: argparse.Namespace) -> int:
         raise ValueError("the nominal scenario has no rig to run a graph on; choose another --scenario")
     if args.plot is not None and not args.live:
         raise ValueError("--plot draws the live view's plots: it needs --live")
+    scheduling = _scheduling(args)
     reach(args)
     if args.live:
         from . import bench_live
 
-        result = bench_live.run(args.scenario, args.duration or 20.0, _scheduling(args), args.plot)
+        result = bench_live.run(args.scenario, args.duration or 20.0, scheduling, args.plot)
         print(json.dumps(experiment.json_safe(result)) if args.json else bench_live.text(result))
         return 0
     if args.soak:
         from . import bench_realtime
 
-        result = bench_realtime.soak(args.scenario, args.duration or 600.0, _scheduling(args), args.layout[0])
+        result = bench_realtime.soak(args.scenario, args.duration or 600.0, scheduling, args.layout[0])
         print(json.dumps(experiment.json_safe(result)) if args.json else bench_realtime.soak_text(result))
         return 0 if result["passed"] else 1
     from .arguments import BENCH_REALTIME_S
 
     result = bench.run(args.scenario, args.duration or BENCH_REALTIME_S, args.lockstep_duration, args.graph,
-                       _scheduling(args), tuple(args.layout), args.repeat, args.load, args.observer_priority,
+                       scheduling, tuple(args.layout), args.repeat, args.load, args.observer_priority,
                        args.keep_awake)
     print(json.dumps(experiment.json_safe(result)) if args.json else bench.text(result))
     return 0

@@ -62,9 +62,6 @@ class ProbeNode(Node):
         """Every listed subscription has met its publisher."""
         return all(self._subs[name].get_publisher_count() >= 1 for name in topic_names)
 
-    def counts(self) -> dict[str, int]:
-        return {name: len(raw) for name, raw in self._raw.items()}
-
     def counter(self, topic_name: str) -> Callable[[], int]:
         """A cheap function giving the messages received so far on that topic."""
         return self._raw[topic_name].__len__
