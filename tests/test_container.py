@@ -32,12 +32,17 @@ def test_the_loop_in_one_container_runs_to_its_end_and_every_node_finishes():
 
 
 def test_a_remap_prefixed_with_a_node_s_name_reaches_that_node_only(tmp_path):
-    done = run_process([CONTAINER, "aofc_node", "actuator_node", "--ros-args", "-p", "startup_timeout_s:=1.0",
-                        "-r", "aofc_node:encoders:=/lab/enc"], timeout=60)
+    """The amplifier's input moved away: the controller, in the same process, keeps its own name
+    for the command and finds no reader of it (its start-up times out first, a params-file section
+    per node; the first node's run to end ends the process's)."""
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump({"aofc_node": {params_file.PARAMETERS_KEY: {"startup_timeout_s": 1.0}},
+                                    "actuator_node": {params_file.PARAMETERS_KEY: {"startup_timeout_s": 30.0}}}))
+    done = run_process([CONTAINER, "aofc_node", "actuator_node", "--ros-args", "--params-file", str(path),
+                        "-r", "actuator_node:motor/command:=/lab/cmd"], timeout=60)
     assert done.returncode == 1
-    assert "no publisher on /lab/enc (encoders)" in done.stderr  # the controller's input, remapped
-    assert "no publisher on /encoders" not in done.stderr  # no other node's input was
-    assert "no subscriber on /motor/applied" in done.stderr  # the amplifier's output, not remapped
+    failed = next(line for line in done.stderr.splitlines() if "start-up did not complete" in line)
+    assert "[aofc_node]" in failed and "no subscriber on /motor/command" in failed, failed
 
 
 @pytest.mark.parametrize("args, words", [

@@ -188,7 +188,8 @@ def test_a_realtime_process_run_comes_from_the_recorder_s_complete_bag(layout):
     run = graph.run(scenarios.get("proposed"), "realtime", 2.0, processes=True, layout=layout)
     assert run.samples == 2000 and len(run.loop) == 2000  # counted from the loop's closing
     assert run.lost == {}  # graph.run raises otherwise
-    assert len(run.trajectory) == int(np.sum(run.loop.latency_us >= 0))  # a row for every answered sample
+    # a row for every answered sample (and for one whose answer the plant had stopped for, the last)
+    assert int(np.sum(run.loop.latency_us >= 0)) <= len(run.trajectory) <= 2000
     assert set(run.loop.answered) <= set(run.received[topics.COMMAND.name])
     assert "recorder_node" in run.usage and run.usage["rig"]["cpu_pct"] < 20  # no probe in this process
     assert_no_child_processes()
@@ -220,4 +221,8 @@ def test_a_nominal_loop_starts_where_the_run_s_first_sample_is():
     assert late["t"][0] == 3.5 and late["y"][0] == 0.0
     assert np.array_equal(late["y_d"], closed_loop.run(nominal, 5.5)["y_d"][3500:])
     traj = closed_loop.run(scenarios.get("proposed"), 1.0)
-    assert np.array_equal(experiment.nominal_for(traj, 1.0)["y"], closed_loop.run(nominal, 1.0)["y"])
+    assert np.array_equal(experiment.nominal_for(traj)["y"], closed_loop.run(nominal, 1.0)["y"])
+    # a realtime run's samples span more than their count when the plant missed ticks
+    slipped = experiment.Trajectory(traj.scenario, {**traj.data, "t": traj["t"] * 1.1 + 3.5})
+    spanned = experiment.nominal_for(slipped)
+    assert spanned["t"][0] == 3.5 and spanned["t"][-1] == pytest.approx(slipped["t"][-1], abs=1e-3)

@@ -1,6 +1,7 @@
 """rig_common.health: the figures and levels of /diagnostics and the watchdog, in simulated time."""
 import math
 
+import numpy as np
 import pytest
 
 from rig_common.health import ERROR, OK, WARN, Health, HealthThresholds, Watchdog, percentiles
@@ -151,6 +152,18 @@ def test_the_plant_s_record_of_its_loop_has_every_sample_and_its_first_answer(tm
     assert list(saved.answered) == [1001, 1003]
     closed = saved.closed  # from the first answered sample on: 1000 went out before the loop was up
     assert list(closed.stamp_ns) == [1001, 1002, 1003, 1004] and len(closed) == 4
+
+
+def test_the_loop_s_figures_count_late_answers_and_skipped_ticks():
+    from rig_common.health import LoopRecord
+
+    stamps = np.array([0, 1, 2, 3, 5, 6], dtype=np.int64) * MS  # the tick at 4 ms was skipped
+    latency = np.array([-1, 300, 1200, -1, 999, 1000], dtype=np.float32)  # -1: no voltage came back
+    figures = LoopRecord(stamps, latency).figures(period_us=1000.0)
+    assert figures["samples"] == 5 and figures["answered"] == 4  # from the loop's closing, at 1 ms
+    assert figures["span_s"] == pytest.approx(0.006) and figures["missed_ticks"] == 1
+    assert figures["deadline_misses"] == 2 and figures["on_time_fraction"] == pytest.approx(0.6)
+    assert figures["latency_max_us"] == 1200.0
 
 
 def test_without_keep_the_record_holds_only_the_recent_samples():

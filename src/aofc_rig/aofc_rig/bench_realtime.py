@@ -44,7 +44,7 @@ def realtime(scenario_name: str, duration: float, scheduling: SchedulingOptions 
         run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True, scheduling=scheduling,
                         layout=layout, observer_priority=observer_priority, complete=False)
         floor = floor_chain(duration, scheduling, layout)
-    quality = metrics.compute(run.trajectory, experiment.nominal_for(run.trajectory, duration))
+    quality = metrics.compute(run.trajectory, experiment.nominal_for(run.trajectory))
     period = percentiles(np.diff(run.loop.stamp_ns) / 1e3)
     result = {**experiment.loop_figures(run), "realtime_period_p99_us": period["p99"],
               "realtime_ss_error": quality["ss_error"], "realtime_rms_vs_nominal": quality["rms_vs_nominal"],
@@ -136,7 +136,8 @@ def text(result: dict[str, object]) -> list[str]:
         for label, key, scale, unit in (("on time", "realtime_on_time_fraction", 100, "%"),
                                         ("latency p50", "realtime_latency_p50_us", 1, " us"),
                                         ("latency p99", "realtime_latency_p99_us", 1, " us"),
-                                        ("latency max", "realtime_latency_max_us", 1, " us")):
+                                        ("latency max", "realtime_latency_max_us", 1, " us"),
+                                        ("missed ticks", "realtime_missed_ticks", 1, "")):
             floor = key.replace("realtime_", "floor_realtime_")
             lines.append(f"  {label:12s} {scale * summary[key]:8.2f}{unit} ({scale * worst[key]:.2f}{unit})   "
                          f"floor {scale * summary[floor]:8.2f}{unit} ({scale * worst[floor]:.2f}{unit})")

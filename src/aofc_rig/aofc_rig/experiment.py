@@ -22,11 +22,14 @@ def loop_figures(run) -> dict[str, float]:
     return {REALTIME_PREFIX + key: value for key, value in run.loop.figures(period_us).items()}
 
 
-def nominal_for(traj: Trajectory, duration: float | None) -> Trajectory:
-    """The nominal loop under the run's reference, started where the run's first sample is (a
-    realtime plant starts after the reference has run for a while)."""
+def nominal_for(traj: Trajectory) -> Trajectory:
+    """The nominal loop under the run's reference, over the run's span: started from rest at the
+    run's first sample (a realtime plant starts after the reference has run for a while) and as
+    long as its samples took (a realtime plant that missed ticks took longer than their count)."""
+    dt = traj.scenario.controller.dt
     start = float(traj["t"][0]) if len(traj) else 0.0
-    return closed_loop.run(traj.scenario.nominal_counterpart(), duration, start_s=start)
+    span = float(traj["t"][-1]) - start + dt if len(traj) else dt
+    return closed_loop.run(traj.scenario.nominal_counterpart(), span, start_s=start)
 
 
 def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "headless",
@@ -63,7 +66,7 @@ def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "hea
             extra.update(loop_figures(result))
         if record is not None:
             extra["bag"] = str(Path(record).resolve())
-    nominal = traj if scenario.nominal else nominal_for(traj, duration)
+    nominal = traj if scenario.nominal else nominal_for(traj)
     report: dict[str, object] = {"scenario": scenario.name, "mode": mode, "duration_s": duration_s, "wall_s": wall}
     report.update(metrics.compute(traj, nominal))
     report.update(extra)

@@ -337,13 +337,18 @@ class LoopRecord:
         return len(self.stamp_ns)
 
     def figures(self, period_us: float) -> dict[str, float]:
-        """How the loop kept time, from its closing on: ``samples``, ``answered``,
+        """How the loop kept time, from its closing on: ``samples``, ``span_s`` (the wall time they
+        took), ``missed_ticks`` (the periods of that span in which no sample was taken: a sampling
+        timer that fires late skips the ticks it missed), ``answered``,
         ``deadline_misses`` (samples whose voltage was not back within ``period_us`` of being
         taken, or never came), ``on_time_fraction``, and ``latency_p50/p99/max_us`` of the answered."""
         closed = self.closed
         latency = closed.latency_us
         on_time = int(np.count_nonzero((latency >= 0) & (latency <= period_us)))
         answered = latency[latency >= 0]
-        return {"samples": len(latency), "answered": len(answered), "deadline_misses": len(latency) - on_time,
+        span_s = (int(closed.stamp_ns[-1]) - int(closed.stamp_ns[0])) / 1e9 + period_us / 1e6 if len(closed) else 0.0
+        missed = max(0, round(span_s * 1e6 / period_us) - len(latency))
+        return {"samples": len(latency), "span_s": span_s, "missed_ticks": missed, "answered": len(answered),
+                "deadline_misses": len(latency) - on_time,
                 "on_time_fraction": on_time / len(latency) if len(latency) else math.nan,
                 **{f"latency_{key}_us": value for key, value in percentiles(answered).items()}}
