@@ -27,6 +27,16 @@ def test_percentiles():
     assert all(math.isnan(v) for v in percentiles([]).values())
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 101, 10_000, 19_999])
+def test_percentiles_are_numpy_s_linear_interpolation(n):
+    """The one-partition percentiles against np.percentile's default method, on samples of a
+    latency-like spread (to a few ulps: the two interpolate in different operation orders)."""
+    a = np.random.default_rng(n).lognormal(6.0, 0.5, size=n)
+    got = percentiles(a)
+    p50, p99 = np.percentile(a, (50.0, 99.0))
+    assert got == {"p50": pytest.approx(p50, rel=1e-12), "p99": pytest.approx(p99, rel=1e-12), "max": a.max()}
+
+
 def test_a_loop_on_time_is_ok_and_reports_its_figures():
     health = Health(MS)
     now = run(health, 2000, MS, 200_000)

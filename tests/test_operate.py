@@ -184,7 +184,11 @@ def test_a_parameter_set_is_logged_recorded_and_replayed(tmp_path):
     bag records it, and replay-controller uses it (identical commands; the defaults differ)."""
     bag, steps = tmp_path / "bag", 2000
     env = {**os.environ, "ROS_DOMAIN_ID": str((int(os.environ["ROS_DOMAIN_ID"]) + 57) % 232)}
-    lockstep = ["--ros-args", "-p", "mode:=lockstep"]
+    # every loop topic waits for the recorder by name (start_readers), as the README's by-hand recipe
+    # says: a loop node that waited for a reader count alone let the bag miss the first commands
+    # (seen: 1,922 of 2,000) or, a recorder still discovering the plant, the first samples (1,887)
+    lockstep = ["--ros-args", "-p", "mode:=lockstep", "-p", "start_subscribers:=2",
+                "-p", "start_readers:=recorder_node"]
     procs = Processes()
     try:
         procs.start([str(BIN / "recorder_node"), "--ros-args", "-p", f"bag:={bag}", "-p", "use_sim_time:=true"],
@@ -195,10 +199,7 @@ def test_a_parameter_set_is_logged_recorded_and_replayed(tmp_path):
         done = rig("param", "set", "aofc_node", "gamma_m", "1", "--timeout", "20", env=env)
         assert (done.returncode, done.stdout.strip()) == (0, "Set parameter successful"), done.stderr
         assert rig("param", "get", "aofc_node", "gamma_m", env=env).stdout.strip() == "Double value is: 1.0"
-        # the first sample waits for both its readers, the controller and the recorder: a recorder still
-        # discovering the plant would miss the first samples (seen: 1887 of 2000 in the bag)
-        plant = procs.start([str(BIN / "pendulum_node"), *lockstep, "-p", f"max_steps:={steps}",
-                             "-p", "start_subscribers:=2"],
+        plant = procs.start([str(BIN / "pendulum_node"), *lockstep, "-p", f"max_steps:={steps}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         assert plant.wait(timeout=120) == 0
         wanted = {"/encoders": steps, "/motor/command": steps}

@@ -9,6 +9,7 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from test_nodes import (
     BIN,
@@ -17,7 +18,7 @@ from test_nodes import (
 )
 
 from conftest import end_process, run_process
-from rig_common import topics
+from rig_common import messages, topics
 
 
 def loop_nodes(mode: str, reference_mode: str | None = None, plant_args=(), **plant):
@@ -93,6 +94,36 @@ def test_a_topic_remapped_on_the_plant_alone_is_named_and_ends_the_start_up(harn
     assert any(x.startswith("[WARN]") and x.endswith("waiting for peers: no subscriber on /lab/enc (encoders)")
                for x in plant_lines), plant_lines
     assert plant_lines[-1].startswith("[ERROR]") and plant_lines[-1].endswith(plant.error)
+
+
+@pytest.mark.realtime
+def test_a_node_waits_for_its_named_start_reader_whatever_else_reads(harness):
+    """Two bystanders (a live view's bridge, `rig topic echo`) meet start_subscribers before the
+    recorder has subscribed: the reference still sends nothing until recorder_node reads."""
+    from reference_gen.reference_node import ReferenceNode
+
+    reference = ReferenceNode(parameter_overrides=[Parameter("mode", value="realtime"),
+                                                   Parameter("start_subscribers", value=2),
+                                                   Parameter("start_readers", value="recorder_node"),
+                                                   Parameter("startup_timeout_s", value=0.0)])
+    bystander, recorder = Node("bystander"), Node("recorder_node")
+    h = harness(reference, bystander)
+    got = {"bystanders": [], "recorder": []}
+    for node in (h.peer, bystander):
+        messages.subscribe(node, topics.REFERENCE, lambda ns, v: got["bystanders"].append(ns), lambda r: None)
+    writer = reference._pub
+    assert h.until(lambda: writer.subscribers() >= 2)
+    ticks = []
+    bystander.create_timer(0.001, lambda: ticks.append(1))
+    assert h.until(lambda: len(ticks) >= 100)  # a hundred of the reference's periods
+    assert got["bystanders"] == [] and reference.health.counts["samples"] == 0
+    assert reference.start_readers_missing() == ["recorder_node on /reference"]
+
+    messages.subscribe(recorder, topics.REFERENCE, lambda ns, v: got["recorder"].append(ns), lambda r: None)
+    h.executor.add_node(recorder)
+    h.nodes.insert(0, recorder)
+    assert h.until(lambda: len(got["recorder"]) >= 10)
+    assert got["recorder"][0] == min(got["bystanders"])  # none of them missed the first
 
 
 @pytest.mark.process

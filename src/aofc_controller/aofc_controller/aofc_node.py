@@ -79,7 +79,6 @@ class AofcNode(RigNode):
     def _on_sample_realtime(self, ns: int, angles: tuple[float, ...]) -> None:
         if self._y_d is not None and self.outputs_ready():
             self._step(ns, angles[2], self._y_d)
-            self.health.note_answer(time.time_ns() - ns)  # stamps are wall time: the sample's age now
 
     def _on_reference_realtime(self, ns: int, y_d: tuple[float]) -> None:
         self._y_d = y_d[0]
@@ -87,6 +86,8 @@ class AofcNode(RigNode):
     def _step(self, ns: int, y: float, y_d: float) -> ctl.ControllerOutput:
         out, update = ctl.output(self.controller, self._state, y, y_d)
         self._publish(ns, out)  # the answer first: the NN's update is off the loop's serial path
+        if not self.lockstep:  # stamps are wall time: the sample's age as its answer goes out
+            self.health.note_answer(time.time_ns() - ns)
         self._state = ctl.advance(self.controller, self._state, out, update)
         self.counts["steps"] += 1
         if out.rejected:

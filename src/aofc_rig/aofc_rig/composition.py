@@ -27,8 +27,9 @@ from rig_common.runtime import freeze_start_up_objects, make_executor, spin_unti
 
 from . import procstats, record
 from .container import NAME as CONTAINER, node_class
+from .layouts import RECORDER
 from .plan import GraphError, GraphPlan
-from .probe import OBSERVED, Probe, ProbeNode
+from .probe import OBSERVED, Probe, ProbeNode, sampling_wall_s
 from .record import RecorderWatch
 
 STARTUP_TIMEOUT_S = 30.0
@@ -217,7 +218,8 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                 last = record.last_stamps(loop)
                 spin_until(observed.executor, lambda: observed.watch.holds(last), DRAIN_TIMEOUT_S)
             stop(procs.values())
-            wall = observed.probe.sampling_wall_s() if observed.probe is not None else _sampling_wall_s(loop)
+            wall = (observed.probe.sampling_wall_s() if observed.probe is not None
+                    else sampling_wall_s(loop.closed.stamp_ns))
             return Finished(wall, monitor=monitor, loop=loop, data=None if bag is None else record.from_bag(bag))
         finally:
             stop(procs.values())
@@ -226,13 +228,6 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
 def label(group: tuple[str, ...]) -> str:
     """A process's name in the figures and its files: its nodes', joined by "+"."""
     return "+".join(group)
-
-
-def _sampling_wall_s(loop: LoopRecord) -> float:
-    """The wall time of the plant's samples from the loop's closing on, scaled by n/(n − 1)."""
-    stamps = loop.closed.stamp_ns
-    n = len(stamps)
-    return (int(stamps[-1]) - int(stamps[0])) / 1e9 * n / (n - 1) if n > 1 else 0.0
 
 
 def _ask_timing(plan: GraphPlan, folder: Path) -> Path | None:
@@ -249,7 +244,7 @@ def _ask_bag(plan: GraphPlan, folder: Path) -> Path | None:
     if not plan.recorded_apart:
         return None
     bag = plan.record if plan.record is not None else folder / "record"
-    plan.parameters["recorder_node"]["bag"] = str(bag)
+    plan.parameters[RECORDER]["bag"] = str(bag)
     return bag
 
 

@@ -16,8 +16,7 @@ REALTIME_PREFIX = "realtime_"
 
 def loop_figures(run) -> dict[str, float]:
     """A realtime graph run's timing at the plant (its own record: rig_common.health.LoopRecord),
-    under `rig bench`'s names: realtime_on_time_fraction, realtime_latency_p50/p99/max_us,
-    realtime_deadline_misses, realtime_samples, realtime_answered."""
+    under `rig bench`'s names: realtime_ + each key of LoopRecord.figures."""
     period_us = run.trajectory.scenario.controller.dt * 1e6
     return {REALTIME_PREFIX + key: value for key, value in run.loop.figures(period_us).items()}
 

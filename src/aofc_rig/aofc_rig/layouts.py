@@ -27,3 +27,7 @@ it, above normal work, which then cannot starve it. At normal priority beside tw
 behind, its reliable subscriptions asked the loop's writers for repairs, which Fast DDS sends from
 a normal-priority thread holding the writer's lock, and the loop waited for it: 14-15% on time
 instead of 74-86% (README, "Real time")."""
+RECORDER = "recorder_node"
+"""The node name of the recorder (rig_bag.recorder_node), an observer a loop node waits for by name."""
+PROBE_NODE = "rig_probe"
+"""The node name of the probe in the `rig` process (aofc_rig.probe), the other such observer."""

@@ -12,7 +12,7 @@ from pendulum_sim.link import LinkParams
 from rig_common import topics
 from rig_common.node import SchedulingOptions
 
-from .layouts import DEFAULT_LAYOUT, LAYOUTS, LOOP_NODES, LOOP_PRIORITY, OBSERVER_PRIORITY
+from .layouts import DEFAULT_LAYOUT, LAYOUTS, LOOP_NODES, LOOP_PRIORITY, OBSERVER_PRIORITY, PROBE_NODE, RECORDER
 from .scenarios import Scenario
 from .trajectory import steps_for
 
@@ -116,14 +116,15 @@ class GraphPlan:
                 parameters[name].update(_fields(scheduling))
         recorded_apart = processes and mode == "realtime"
         # who hears the first sample: the controller, and the probe or the recorder of its own (and a
-        # recorder beside the probe)
-        readers = 2 + (record is not None and not recorded_apart)
+        # recorder beside the probe), named, so that a bystander (a live view's bridge) does not count
+        observers = [RECORDER] if recorded_apart else [PROBE_NODE] + ([RECORDER] * (record is not None))
         for name in LOOP_NODES:
-            parameters[name]["start_subscribers"] = readers
+            parameters[name]["start_subscribers"] = 1 + len(observers)
+            parameters[name]["start_readers"] = ",".join(observers)
         if not with_reference:
             del parameters["reference_node"]
         if recorded_apart:  # its bag: composition.run_processes
-            parameters["recorder_node"] = _fields(SchedulingOptions(rt_priority=observer_priority))
+            parameters[RECORDER] = _fields(SchedulingOptions(rt_priority=observer_priority))
         remaps: dict[str, list[str]] = {}
         if fault is not None:
             parameters["fault_node"] = _fields(fault.link)
@@ -137,7 +138,7 @@ class GraphPlan:
     @property
     def recorded_apart(self) -> bool:
         """A recorder_node process observes the run (realtime process runs)."""
-        return "recorder_node" in self.parameters
+        return RECORDER in self.parameters
 
     @property
     def dt(self) -> float:
@@ -147,7 +148,7 @@ class GraphPlan:
         """The nodes of each process of a process run, in start order: the recorder and a faulty
         link first, each alone; the loop's nodes by the layout, the plant's process last (its first
         sample starts the run)."""
-        alone = [(name,) for name in ("recorder_node", "fault_node") if name in self.parameters]
+        alone = [(name,) for name in (RECORDER, "fault_node") if name in self.parameters]
         loop = [group for group in (tuple(n for n in g if n in self.parameters) for g in LAYOUTS[self.layout])
                 if group]
         loop.sort(key=lambda group: "pendulum_node" in group)

@@ -7,10 +7,11 @@ from array import array
 from dataclasses import dataclass, field
 from typing import Callable, Iterable
 
-import numpy as np
 from rclpy.node import Node
 
 from rig_common import messages, topics
+
+from .layouts import PROBE_NODE
 
 OBSERVED = topics.SAMPLES
 """The topics the probe records."""
@@ -18,45 +19,38 @@ OBSERVED = topics.SAMPLES
 
 @dataclass
 class Probe:
-    """Per-topic records keyed by stamp [ns], their first arrival (system time [ns]), and
-    message counts."""
+    """Per-topic records keyed by stamp [ns], and message counts."""
 
     rows: dict[str, dict[int, tuple[float, ...]]] = field(default_factory=dict)
-    arrivals: dict[str, dict[int, int]] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
     repeated: dict[str, list[int]] = field(default_factory=dict)
     """Per topic, the stamps that arrived more than once (lockstep: resent samples)."""
 
-    def latencies(self) -> tuple[np.ndarray, np.ndarray]:
-        """(stamps, latencies): for each answered sample in stamp order, the arrival of its applied
-        voltage minus its stamp [ns] (meaningful in realtime, where stamps are wall time)."""
-        applied, samples = self.arrivals[topics.APPLIED.name], self.rows[topics.ENCODERS.name]
-        pairs = sorted((ns, arrival - ns) for ns, arrival in applied.items() if ns in samples)
-        return np.array([ns for ns, _ in pairs], dtype=np.int64), np.array([lat for _, lat in pairs])
-
 
 class ProbeNode(Node):
     def __init__(self) -> None:
-        super().__init__("rig_probe")
+        super().__init__(PROBE_NODE)
         self._raw: dict[str, list[bytes]] = {}
         """Per topic: the messages, as they arrived."""
-        self._arrivals: dict[str, array] = {}
-        """Per topic: the system time [ns] of each arrival. Kept apart from the messages, as
-        integers in an array: no object per message that the cyclic GC has to scan (a (message,
-        time) tuple each made a full collection of a 10-s run take 64 ms)."""
+        self._sampled = array("q")
+        """The system time [ns] of each sample's arrival (the run's wall time). An array of
+        integers: no object per message for the cyclic GC to scan."""
         self._subs = {}
         for topic in OBSERVED:
-            self._raw[topic.name], self._arrivals[topic.name] = [], array("q")
+            self._raw[topic.name] = []
             self._subs[topic.name] = self.create_subscription(topic.msg_type, topic.name, self._arrival(topic.name),
                                                               topics.RECORDER_QOS, raw=True)
 
     def _arrival(self, name: str):
-        store, times, now = self._raw[name].append, self._arrivals[name].append, time.time_ns
+        store = self._raw[name].append
+        if name != topics.ENCODERS.name:
+            return store
+        times, now = self._sampled.append, time.time_ns
 
-        def arrived(raw: bytes) -> None:
+        def sampled(raw: bytes) -> None:
             times(now())
             store(raw)
-        return arrived
+        return sampled
 
     def connected(self, topic_names) -> bool:
         """Every listed subscription has met its publisher."""
@@ -67,11 +61,8 @@ class ProbeNode(Node):
         return self._raw[topic_name].__len__
 
     def sampling_wall_s(self) -> float:
-        """Wall time the plant took per sample times the samples: from the first sample's arrival
-        here to the last's, scaled by n/(n − 1) (the start-up of the processes left out)."""
-        times = self._arrivals[topics.ENCODERS.name]
-        n = len(times)
-        return (times[-1] - times[0]) / 1e9 * n / (n - 1) if n > 1 else 0.0
+        """The wall time of the samples as they arrived here (:func:`sampling_wall_s`)."""
+        return sampling_wall_s(self._sampled)
 
     def complete(self, steps: int) -> bool:
         """Every observed topic has ``steps`` messages (lockstep: the whole run has arrived)."""
@@ -79,24 +70,29 @@ class ProbeNode(Node):
 
     def decode(self) -> Probe:
         """The records, decoded."""
-        return decode({name: zip(self._raw[name], self._arrivals[name], strict=True) for name in self._raw})
+        return decode(self._raw)
 
 
-def decode(received: dict[str, Iterable[tuple[bytes, int]]]) -> Probe:
-    """Per observed topic, its (raw message, arrival [ns]) in the order they arrived, decoded."""
+def sampling_wall_s(times_ns) -> float:
+    """Wall time the plant took per sample times the samples, from system times [ns] of the
+    samples in order: the first to the last, scaled by n/(n − 1) (the start-up left out)."""
+    n = len(times_ns)
+    return (int(times_ns[-1]) - int(times_ns[0])) / 1e9 * n / (n - 1) if n > 1 else 0.0
+
+
+def decode(received: dict[str, Iterable[bytes]]) -> Probe:
+    """Per observed topic, its raw messages in the order they arrived, decoded."""
     data = Probe()
     for topic in OBSERVED:
         rows = data.rows[topic.name] = {}
-        arrivals = data.arrivals[topic.name] = {}
         read = messages.layout(topic).read
         count = 0
-        for raw, arrival in received.get(topic.name, ()):
+        for raw in received.get(topic.name, ()):
             count += 1
             message = read(raw)
             if message is not None:
                 if message[0] in rows:
                     data.repeated.setdefault(topic.name, []).append(message[0])
                 rows[message[0]] = message[1]
-                arrivals.setdefault(message[0], arrival)
         data.counts[topic.name] = count
     return data

@@ -29,11 +29,11 @@ RECORDER_STATUS = "recorder_node: bag"
 
 
 def from_bag(path: Path) -> Probe:
-    """A bag's loop topics as the probe would have received them (arrival: the log time)."""
+    """A bag's loop topics as the probe would have received them."""
     names = {"/" + t.name: t.name for t in OBSERVED}
-    received: dict[str, list[tuple[bytes, int]]] = {name: [] for name in names.values()}
+    received: dict[str, list[bytes]] = {name: [] for name in names.values()}
     for channel, _, message in reader.iter_messages(reader.read_info(path), topics=list(names)):
-        received[names[channel.topic]].append((message.data, message.log_time))
+        received[names[channel.topic]].append(message.data)
     return decode(received)
 
 

@@ -205,8 +205,23 @@ class RigNode(Node):
         publishes nothing there, and answers nothing: a sample it drops the plant resends in
         lockstep, and in realtime it comes before the loop has closed."""
         if not self._outputs_ready:
-            self._outputs_ready = all(writer.subscribers() >= wanted for writer, wanted in self._outputs)
+            self._outputs_ready = all(writer.subscribers() >= wanted for writer, wanted in self._outputs) \
+                and not self.start_readers_missing()
         return self._outputs_ready
+
+    def start_readers_missing(self) -> list[str]:
+        """Each loop topic the node writes that a named start reader (StartupOptions.start_readers)
+        does not read yet, or whose readers in the graph the writer has not all matched yet, e.g.
+        "recorder_node on /encoders"."""
+        names = self.params(StartupOptions).start_reader_names
+        missing = []
+        for writer, _ in self._outputs if names else ():
+            resolved = self.resolve_topic_name(writer.topic)
+            readers = self.get_subscriptions_info_by_topic(resolved)
+            present = {info.node_name for info in readers}
+            missing += [f"{name} on {resolved}" for name in names
+                        if name not in present or writer.subscribers() < len(readers)]
+        return missing
 
     def loop_closed(self, what: str) -> None:
         """The node's loop closed: ``what`` happened first (one INFO line)."""

@@ -38,12 +38,22 @@ class StartupOptions:
     within a minute instead of never. start_subscribers: the node publishes nothing on its loop
     topics until each has this many readers (one fewer on what only observers read: the ground
     truth, the controller's internals), so that no reader misses its first message: 1, the loop's
-    own reader; 2 with a recorder (`ros2 bag record`) that must hold the run from its start."""
+    own reader; 2 with a recorder (`ros2 bag record`) that must hold the run from its start.
+    start_readers: the nodes among those readers that must be there, by name: a count alone is
+    met by any reader (a Foxglove bridge, `rig topic echo`) that subscribed before the recorder
+    did, and the recorder's bag then misses the run's first samples."""
 
     startup_timeout_s: float = param(60.0, "wall time for the loop to close (the first sample handled) before "
                                      "the node fails naming the missing peer (0: wait for ever)", "s", ge=0.0)
     start_subscribers: int = param(1, "readers each of the node's loop topics must have before it publishes on "
                                    "them (one fewer for ground truth and internals)", ge=0, le=1000, read_only=True)
+    start_readers: str = param("", "nodes whose readers each of the node's loop topics must have matched before it "
+                               "publishes on them, comma-separated, e.g. recorder_node (empty: any readers)",
+                               read_only=True)
+
+    @property
+    def start_reader_names(self) -> tuple[str, ...]:
+        return tuple(name.strip() for name in self.start_readers.split(",") if name.strip())
 
 
 class PeerWatch:
@@ -95,6 +105,9 @@ class PeerWatch:
         missing = self.missing()
         if missing:
             return "; ".join(missing)
+        readers = self._node.start_readers_missing()
+        if readers:
+            return "no start reader " + "; ".join(readers) + " (start_readers)"
         return "every topic has its peers, but nothing came to answer yet (is every node in the same mode?)"
 
     def _look(self) -> None:
