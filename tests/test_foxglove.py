@@ -15,6 +15,7 @@ from conftest import run_process
 from rig_bag.definitions import message_definition
 from rig_common import cdr, topics
 from rig_foxglove.client import SUBPROTOCOL, Client
+from rig_foxglove.front import LEGACY
 
 WAIT_S = 20.0
 """Wall time for an event (a subscription matched, a frame, a log line) before the test fails."""
@@ -153,6 +154,59 @@ def test_parameters_through_the_protocol(ros, bridge, controller):
         node.destroy_node()
 
 
+def test_the_front_reads_and_rewrites_the_subprotocol_header_alone():
+    from rig_foxglove.front import SDK, offered, with_subprotocol
+
+    head = (b"GET / HTTP/1.1\r\nHost: x\r\nsec-websocket-protocol: a, foxglove.websocket.v1\r\n"
+            b"Sec-WebSocket-Key: k==\r\nSec-WebSocket-Protocol: b")
+    assert offered(head) == ["a", LEGACY, "b"]
+    rewritten = with_subprotocol(head, SDK)
+    assert offered(rewritten) == [SDK]
+    assert rewritten == (b"GET / HTTP/1.1\r\nHost: x\r\nSec-WebSocket-Protocol: foxglove.sdk.v1\r\n"
+                         b"Sec-WebSocket-Key: k==")
+    assert offered(b"GET / HTTP/1.1\r\nHost: x") == []
+
+
+@pytest.mark.parametrize("offer, chosen", [((LEGACY,), LEGACY), ((SUBPROTOCOL,), SUBPROTOCOL),
+                                           ((LEGACY, SUBPROTOCOL), SUBPROTOCOL)])
+def test_either_subprotocol_name_gets_the_channels_the_samples_and_the_parameters(ros, bridge, offer, chosen):
+    """Lichtblick, Foxglove Studio 1.x and @foxglove/ws-protocol offer only foxglove.websocket.v1;
+    the Foxglove app 2.x and the SDK foxglove.sdk.v1: each gets its own name back and the same
+    protocol (rig_foxglove.front)."""
+    import rclpy
+
+    from rig_common.messages import JointStateWriter
+    from rig_common.runtime import make_executor, spin_until
+
+    node, executor = rclpy.create_node("encoders_at_1khz"), make_executor()
+    executor.add_node(node)
+    encoders = JointStateWriter(node, topics.ENCODERS)
+    try:
+        with Client(bridge.url, subprotocols=offer) as client:
+            assert client.ws.subprotocol == chosen
+            assert set(client.channels) == {"/" + t.name.lstrip("/") for t in topics.ALL}
+            sid = client.subscribe("/encoders")["/encoders"]
+            assert spin_until(executor, lambda: encoders.subscribers() == 1, WAIT_S), "the bridge's subscription"
+            client.start_reading()
+            node.create_timer(0.001, lambda: encoders.count < 1000 and encoders.publish(
+                (encoders.count + 1) * 1_000_000, (0.0, 0.0, 1e-3 * encoders.count)))
+            assert spin_until(executor, lambda: encoders.count == 1000, WAIT_S)
+            frames = client.received.payloads
+            wait_for(lambda: len(frames.get(sid, [])) == 1000, "every sample at the client")
+            messages = [deserialize_message(p, JointState) for p in frames[sid]]
+            assert [stamp_ns(p) for p in frames[sid]] == [(k + 1) * 1_000_000 for k in range(1000)]
+            assert all(tuple(m.name) == topics.DISKS for m in messages) and messages[-1].position[2] == 0.999
+            client.close()  # its reader thread off the connection before the parameter call
+            with Client(bridge.url, subprotocols=offer, timeout_s=WAIT_S) as again:
+                assert again.set_parameters({"/foxglove_node.max_rate_hz": 5000.0}) == \
+                    [{"name": "/foxglove_node.max_rate_hz", "type": "float64", "value": 5000.0}]
+        assert wait_for(lambda: [line for line in bridge.lines if f"({chosen}) as" in line], "the front's line")
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        executor.shutdown()
+
+
 def test_bad_clients_get_a_line_each_and_the_others_are_served(ros, bridge):
     import rclpy
 
@@ -193,10 +247,15 @@ def test_bad_clients_get_a_line_each_and_the_others_are_served(ros, bridge):
             leaving.subscribe("/encoders")
             for _ in range(200):
                 encoders.publish(next(stamp) * 1_000_000, (0.0, 0.0, 0.0))
-            address = "%s:%d" % leaving.ws.socket.getsockname()
+            # the SDK's server sees the front's side of the connection; the front's line says which
+            front = logged("client %s:%d (" % leaving.ws.socket.getsockname())[0]
+            address = front.rsplit(" as ", 1)[1]
             leaving.ws.socket.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
             leaving.ws.socket.close()  # mid-stream, without a close frame: a TCP reset
-            logged(f"Unregistered client {address}")
+            # its lost connection, a line of its own, on a read or a write (the SDK's "Unregistered client"
+            # lines are one kind, held back for a second after the bad client's: rig_foxglove.sdk_log)
+            wait_for(lambda: [line for line in bridge.lines if "Error" in line and f"client {address}:" in line],
+                     "the leaving client's lost connection")
             assert len([line for line in bridge.lines if address in line and "ERROR" in line]) <= 1, bridge.lines
             served(good, sid)
         assert bridge.process.poll() is None

@@ -1,5 +1,5 @@
-"""A headless client of the Foxglove WebSocket protocol (subprotocol ``foxglove.sdk.v1``), on
-websockets' synchronous client: what the tests and `rig bench --live` watch the bridge with.
+"""A headless client of the Foxglove WebSocket protocol (subprotocol ``foxglove.sdk.v1``, or the
+names it is given), on websockets' synchronous client: what the tests and `rig bench --live` watch the bridge with.
 
 Server to client: JSON text messages (``serverInfo``, ``advertise``, ``status``,
 ``parameterValues``, ...) and binary data frames: opcode 0x01, u32 subscription id, u64 log
@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-SUBPROTOCOL = "foxglove.sdk.v1"
+from .front import SDK as SUBPROTOCOL
+
 MESSAGE_DATA = 0x01
 CLOSE_TIMEOUT_S = 1.0
 """How long closing waits for the server to end the TCP connection (websockets' default: 10 s;
@@ -59,8 +60,8 @@ class Client:
     (``advertise``, all of them at once on connecting); then ``subscribe`` and either ``read`` or a
     reader thread (``start_reading``)."""
 
-    def __init__(self, url: str, timeout_s: float = 10.0) -> None:
-        self.ws = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout_s, max_size=None,
+    def __init__(self, url: str, timeout_s: float = 10.0, subprotocols: tuple[str, ...] = (SUBPROTOCOL,)) -> None:
+        self.ws = connect(url, subprotocols=list(subprotocols), open_timeout=timeout_s, max_size=None,
                           compression=None, close_timeout=CLOSE_TIMEOUT_S, legacy=True)
         self.timeout_s = timeout_s
         self.received = Received()

@@ -1,5 +1,6 @@
 """foxglove_node: the graph seen from the Foxglove app, over the Foxglove WebSocket protocol
-(the SDK's subprotocol ``foxglove.sdk.v1``), as foxglove_bridge serves a robot.
+(the SDK's server, under either of its subprotocol names: rig_foxglove.front), as
+foxglove_bridge serves a robot.
 
 Every topic of the graph (rig_common.topics) is a channel (rig_foxglove.channels); the bridge
 subscribes to a topic, raw, only while some client subscribes to its channel, so that an idle
@@ -28,6 +29,7 @@ from rig_common.runtime import main as node_main, steady_clock
 from rig_common.schema import param, parameter_set
 
 from . import channels, sdk_log
+from .front import Front
 from .parameters import SEPARATOR, ParameterBridge, to_foxglove
 
 FOLLOW_PERIOD_S = 0.05
@@ -75,15 +77,17 @@ class FoxgloveNode(RigNode):
         self._watched: set[str] = set()
         self._parameter_bridge = ParameterBridge(self.context, self._refused, self.get_logger())
         sdk_log.forward_to(self.get_logger())
-        try:
-            self._server = foxglove.start_server(
-                name=f"rig {self.get_fully_qualified_name()}", host=options.host, port=options.port,
-                capabilities=[Capability.Parameters], server_listener=self, message_backlog_size=BACKLOG)
-        except RuntimeError as error:
+        try:  # the port's front takes both subprotocol names (rig_foxglove.front)
+            self._front = Front(options.host, options.port, self.get_logger().info)
+        except OSError as error:
             self._parameter_bridge.close()
-            raise ParameterError(f"port {options.port} on {options.host}: "
-                                 f"{str(error).removeprefix('FoxgloveError: ')}") from None
-        self.url = f"ws://{options.host}:{self._server.port}"
+            raise ParameterError(f"port {options.port} on {options.host}: {error.strerror or error}") from None
+        self._server = foxglove.start_server(
+            name=f"rig {self.get_fully_qualified_name()}", host="127.0.0.1", port=0,
+            capabilities=[Capability.Parameters],
+            server_listener=self, message_backlog_size=BACKLOG)
+        self._front.serve(self._server.port)
+        self.url = f"ws://{options.host}:{self._front.port}"
         self.create_timer(FOLLOW_PERIOD_S, self._follow_clients, clock=steady_clock())
         self.create_subscription(ParameterEvent, topics.PARAMETER_EVENTS.name, self._parameter_event,
                                  topics.PARAMETER_EVENTS.qos)
@@ -171,6 +175,7 @@ class FoxgloveNode(RigNode):
         return OK, [], values
 
     def destroy_node(self) -> None:
+        self._front.close()
         self._server.stop()
         for relay in self._relays.values():
             relay.channel.close()
