@@ -73,6 +73,40 @@ def test_a_lockstep_run_reaches_a_client_whole(ros, bridge):
     assert len(got) >= 0.5 * len(published), f"the subscription took effect late: {len(got)} of {len(published)}"
 
 
+def test_in_lockstep_the_viewer_runs_on_simulated_time(ros):
+    """A bridge on use_sim_time (as `rig sim --live` starts it in lockstep) offers the time
+    capability, sends /clock's time up to the run's end, and logs every sample at its stamp: a 3-s
+    run shows as 3 s, however fast it ran. From 0 when the bridge's reader matched the plant's
+    writer in time; that is a race this test does not win every time (seen: from 0.354 s in a full
+    suite), since the bridge learns of the run's writers only as the run starts."""
+    import rclpy
+
+    duration = 3.0
+    watcher = rclpy.create_node("watcher")
+    with live.bridge(0, {"use_sim_time": "true"}, echo=None) as sim_bridge, Client(sim_bridge.url) as client:
+        assert "time" in client.server_info["capabilities"]
+        sid = client.subscribe("/encoders")["/encoders"]
+        # this process's participant knows the bridge's readers before the run's writers exist (the run
+        # waits for its own observers only, not for the bridge)
+        try:
+            wait_for(lambda: watcher.count_subscribers("/encoders") == 1 and watcher.count_subscribers("/clock") >= 1,
+                     "the bridge's subscriptions to /encoders and /clock")
+        finally:
+            watcher.destroy_node()
+        client.start_reading()
+        run = graph.run(scenarios.get("proposed"), "lockstep", duration)
+        last = int(run.received[topics.ENCODERS.name][-1])
+        wait_for(lambda: client.received.times and client.received.times[-1] >= last - 10_000_000,
+                 "the clock at the run's end")
+        wait_for(lambda: client.received.payloads.get(sid) and stamp_ns(client.received.payloads[sid][-1]) == last,
+                 "the run's last sample")
+    times = client.received.times
+    assert times == sorted(times) and 0 <= times[0] < last and times[-1] <= last, times[:3]
+    assert last == round((duration - 0.001) * cdr.NS_PER_S)
+    stamps = [stamp_ns(p) for p in client.received.payloads[sid]]
+    assert client.received.log_times[sid] == stamps  # each sample at its own (simulated) stamp
+
+
 def test_an_idle_bridge_holds_no_subscription_on_the_loop(ros, bridge):
     import rclpy
 

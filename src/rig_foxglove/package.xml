@@ -11,6 +11,7 @@
   <exec_depend>rig_common</exec_depend>
   <exec_depend>rig_bag</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
   <exec_depend>python3-websockets</exec_depend>
 

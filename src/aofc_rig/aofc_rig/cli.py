@@ -42,14 +42,15 @@ def reach(args: argparse.Namespace) -> None:
 
 
 @contextmanager
-def _live(args: argparse.Namespace):
-    """With ``--live``, the Foxglove bridge for the length of the block (aofc_rig.live)."""
+def _live(args: argparse.Namespace, sim_time: bool):
+    """With ``--live``, the Foxglove bridge for the length of the block (aofc_rig.live), on the
+    graph's simulated time when ``sim_time`` (lockstep, a bag played with its clock)."""
     if args.live is None:
         yield
         return
     from . import live
 
-    with live.bridge(args.live) as bridge:
+    with live.bridge(args.live, {"use_sim_time": "true"} if sim_time else None) as bridge:
         print(live.connect_text(bridge.url), file=sys.stderr, flush=True)
         yield
 
@@ -86,7 +87,7 @@ def _sim(args: argparse.Namespace) -> int:
         reach(args)
     from .machine import keep_awake
 
-    with _live(args), keep_awake(args.keep_awake and mode == "realtime"):
+    with _live(args, mode == "lockstep"), keep_awake(args.keep_awake and mode == "realtime"):
         traj, report = experiment.evaluate(scenario, args.duration, mode, args.processes, args.record, fault=fault,
                                            scheduling=scheduling,
                                            layout=args.layout or DEFAULT_LAYOUT,
@@ -171,7 +172,7 @@ def _bag(args: argparse.Namespace) -> int:
         with ExitStack() as stack:
             def start() -> None:  # once the bag is found good: the graph's reach, then any bridge, which inherits it
                 reach(args)
-                stack.enter_context(_live(args))
+                stack.enter_context(_live(args, options.clock))
             count = player.play(args.bag, options, on_start=start)
         print(f"published {count} messages")
     elif args.bag_command == "replay-controller":

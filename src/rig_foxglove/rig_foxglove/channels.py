@@ -26,13 +26,14 @@ def channel(topic: Topic, full_name: str) -> foxglove.Channel:
 
 
 class Relay:
-    """One topic's way to its channel: ``forward(raw)`` logs a message's bytes with its receipt
-    time (wall clock [ns]), at most ``max_rate_hz`` messages a second (0: every one). The ROS
-    subscription feeding it exists only while some client subscribes to the channel."""
+    """One topic's way to its channel: ``forward(raw)`` logs a message's bytes at most
+    ``max_rate_hz`` messages a second of wall time (0: every one), with the log time
+    ``log_time(raw)`` [ns] (None: its receipt, wall clock). The ROS subscription feeding it exists
+    only while some client subscribes to the channel."""
 
     def __init__(self, topic: Topic, channel: foxglove.Channel, max_rate_hz: float = 0.0,
-                 clock: Callable[[], int] = time.time_ns) -> None:
-        self.topic, self.channel, self._clock = topic, channel, clock
+                 clock: Callable[[], int] = time.time_ns, log_time: Callable[[bytes], int] | None = None) -> None:
+        self.topic, self.channel, self._clock, self._log_time = topic, channel, clock, log_time
         self.clients = 0
         """Client subscriptions to the channel (the SDK's subscribes less its unsubscribes)."""
         self.subscription = None
@@ -55,5 +56,5 @@ class Relay:
             # one period after this slot, so that jitter does not lower the rate; after a pause, from now
             late = now - self._next_ns >= self._period_ns
             self._next_ns = (now if late else self._next_ns) + self._period_ns
-        self.channel.log(raw, log_time=now)
+        self.channel.log(raw, log_time=now if self._log_time is None else self._log_time(raw))
         self.forwarded += 1

@@ -2,8 +2,9 @@
 names it is given), on websockets' synchronous client: what the tests and `rig bench --live` watch the bridge with.
 
 Server to client: JSON text messages (``serverInfo``, ``advertise``, ``status``,
-``parameterValues``, ...) and binary data frames: opcode 0x01, u32 subscription id, u64 log
-time [ns], then the message's bytes (the Foxglove WebSocket protocol specification)."""
+``parameterValues``, ...) and binary frames: message data (opcode 0x01, u32 subscription id, u64
+log time [ns], then the message's bytes) and time (opcode 0x02, u64 time [ns]) (the Foxglove
+WebSocket protocol specification)."""
 from __future__ import annotations
 
 import json
@@ -17,11 +18,12 @@ from websockets.sync.client import connect
 
 from .front import SDK as SUBPROTOCOL
 
-MESSAGE_DATA = 0x01
+MESSAGE_DATA, TIME = 0x01, 0x02
 CLOSE_TIMEOUT_S = 1.0
 """How long closing waits for the server to end the TCP connection (websockets' default: 10 s;
 the SDK's server leaves that to the client)."""
 _FRAME = struct.Struct("<BIQ")
+_TIME = struct.Struct("<BQ")
 
 
 @dataclass(frozen=True)
@@ -31,10 +33,19 @@ class Frame:
     payload: bytes
 
 
-def parse_frame(data: bytes) -> Frame:
+@dataclass(frozen=True)
+class Time:
+    """The server's clock (the ``time`` capability) [ns]."""
+
+    ns: int
+
+
+def parse_frame(data: bytes) -> Frame | Time:
+    if data[:1] == bytes([TIME]):
+        return Time(_TIME.unpack_from(data)[1])
     opcode, subscription, log_time = _FRAME.unpack_from(data)
     if opcode != MESSAGE_DATA:
-        raise ValueError(f"binary opcode {opcode:#x} is not message data")
+        raise ValueError(f"binary opcode {opcode:#x} is neither message data nor time")
     return Frame(subscription, log_time, data[_FRAME.size:])
 
 
@@ -46,9 +57,13 @@ class Received:
     payloads: dict[int, list[bytes]] = field(default_factory=dict)
     log_times: dict[int, list[int]] = field(default_factory=dict)
     texts: list[dict] = field(default_factory=list)
+    times: list[int] = field(default_factory=list)
+    """The server's time messages [ns], in order."""
 
-    def keep(self, message: dict | Frame) -> None:
-        if isinstance(message, Frame):
+    def keep(self, message: dict | Frame | Time) -> None:
+        if isinstance(message, Time):
+            self.times.append(message.ns)
+        elif isinstance(message, Frame):
             self.payloads.setdefault(message.subscription, []).append(message.payload)
             self.log_times.setdefault(message.subscription, []).append(message.log_time_ns)
         else:
@@ -75,7 +90,7 @@ class Client:
     def send(self, message: dict | str) -> None:
         self.ws.send(message if isinstance(message, str) else json.dumps(message))
 
-    def read(self, timeout_s: float | None = None) -> dict | Frame:
+    def read(self, timeout_s: float | None = None) -> dict | Frame | Time:
         data = self.ws.recv(timeout=self.timeout_s if timeout_s is None else timeout_s)
         return parse_frame(data) if isinstance(data, bytes) else json.loads(data)
 
@@ -92,7 +107,7 @@ class Client:
         deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
         while True:
             message = self.read(max(0.0, deadline - time.monotonic()))
-            if not isinstance(message, Frame) and wanted(message):
+            if isinstance(message, dict) and wanted(message):
                 return message
             self.received.keep(message)
 

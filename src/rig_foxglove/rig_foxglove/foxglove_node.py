@@ -16,12 +16,15 @@ from __future__ import annotations
 
 import queue
 from dataclasses import dataclass
+from typing import Callable
 
 import foxglove
 from foxglove.websocket import Capability, StatusLevel
 from rcl_interfaces.msg import ParameterEvent
+from rosgraph_msgs.msg import Clock
 
-from rig_common import topics
+from rig_bag.recorder_node import source_time_ns
+from rig_common import cdr, topics
 from rig_common.health import OK
 from rig_common.node import Group, RigNode, Status
 from rig_common.parameters import ParameterError
@@ -37,6 +40,9 @@ FOLLOW_PERIOD_S = 0.05
 conditions to be woken by the SDK's threads)."""
 STORM_CHANGES = 100
 """Subscription changes by one client within one look that are reported as a subscribe storm."""
+TIME_PERIOD_NS = 10_000_000
+"""Simulated time between two time messages to the viewers (100 a simulated second: a smooth
+clock, a tenth of /clock's rate)."""
 BACKLOG = 8192
 """Messages the SDK queues per client (its default is 1024): 1.4 s of six 1-kHz channels, so that
 a client held up for a moment (a parameter call on its connection) loses nothing."""
@@ -68,10 +74,15 @@ class FoxgloveNode(RigNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("foxglove_node", **kwargs)
         options = self.params(BridgeOptions)
+        self._sim_time: bool = self.get_parameter("use_sim_time").value
+        """The graph runs in simulated time (lockstep, or a bag played with its clock): the viewer's
+        clock is /clock's, and every message's log time its own stamp or the simulated time at
+        which it arrived."""
+        self._sim_now_ns, self._time_sent_ns = 0, None
         self._relays = {}
         for topic in topics.chosen(options.topics):
             relay = channels.Relay(topic, channels.channel(topic, self.resolve_topic_name(topic.name)),
-                                   options.max_rate_hz)
+                                   options.max_rate_hz, log_time=self._log_time(topic))
             self._relays[relay.channel.id()] = relay
         self._changes: queue.SimpleQueue[tuple[int, int, int]] = queue.SimpleQueue()
         self._watched: set[str] = set()
@@ -82,17 +93,44 @@ class FoxgloveNode(RigNode):
         except OSError as error:
             self._parameter_bridge.close()
             raise ParameterError(f"port {options.port} on {options.host}: {error.strerror or error}") from None
-        self._server = foxglove.start_server(
-            name=f"rig {self.get_fully_qualified_name()}", host="127.0.0.1", port=0,
-            capabilities=[Capability.Parameters],
-            server_listener=self, message_backlog_size=BACKLOG)
+        try:
+            self._server = foxglove.start_server(
+                name=f"rig {self.get_fully_qualified_name()}", host="127.0.0.1", port=0,
+                capabilities=[Capability.Parameters, *([Capability.Time] if self._sim_time else [])],
+                server_listener=self, message_backlog_size=BACKLOG)
+        except RuntimeError as error:
+            self._front.close()
+            self._parameter_bridge.close()
+            raise ParameterError(f"the Foxglove server: {str(error).removeprefix('FoxgloveError: ')}") from None
         self._front.serve(self._server.port)
         self.url = f"ws://{options.host}:{self._front.port}"
         self.create_timer(FOLLOW_PERIOD_S, self._follow_clients, clock=steady_clock())
         self.create_subscription(ParameterEvent, topics.PARAMETER_EVENTS.name, self._parameter_event,
                                  topics.PARAMETER_EVENTS.qos)
+        if self._sim_time:
+            self.create_subscription(Clock, topics.CLOCK.name, self._clock_tick, topics.CLOCK.qos, raw=True)
         self.get_logger().info(f"serving {self.url}: {len(self._relays)} channels "
                                "(Foxglove: Open connection, Foxglove WebSocket)")
+
+    def _log_time(self, topic: topics.Topic) -> Callable[[bytes], int] | None:
+        """How a message of ``topic`` is timed for the viewer: None (its arrival, wall clock) in
+        real time; in simulated time its own stamp where the loop stamps it in simulated time
+        (the samples, /clock), else the simulated time it arrived at."""
+        if not self._sim_time:
+            return None
+        if topic in topics.SAMPLES or topic is topics.CLOCK:
+            return source_time_ns
+        return lambda raw: self._sim_now_ns
+
+    def _clock_tick(self, raw: bytes) -> None:
+        """Simulated time: the viewer's clock, every TIME_PERIOD_NS of it (and on a jump back)."""
+        ns = cdr.read_clock(raw)
+        if ns is None:
+            return
+        self._sim_now_ns = ns
+        if self._time_sent_ns is None or not 0 <= ns - self._time_sent_ns < TIME_PERIOD_NS:
+            self._server.broadcast_time(ns)
+            self._time_sent_ns = ns
 
     # -- the SDK's listener (called from its threads)
     def on_subscribe(self, client, channel) -> None:
