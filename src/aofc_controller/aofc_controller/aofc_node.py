@@ -73,21 +73,26 @@ class AofcNode(RigNode):
         if isinstance(action, Repeat):
             self._publish(ns, action.answer)  # a resent sample: the same answer again
         elif isinstance(action, Ready):
-            self._lockstep.answered(ns, self._step(ns, *action.values))
+            self._lockstep.answered(ns, self._advance(*self._answer(ns, *action.values)))
 
     # -- realtime
     def _on_sample_realtime(self, ns: int, angles: tuple[float, ...]) -> None:
         if self._y_d is not None and self.outputs_ready():
-            self._step(ns, angles[2], self._y_d)
+            answer = self._answer(ns, angles[2], self._y_d)
+            self.health.note_answer(time.time_ns() - ns)  # stamps are wall time: the sample's age as u goes out
+            self._advance(*answer)
 
     def _on_reference_realtime(self, ns: int, y_d: tuple[float]) -> None:
         self._y_d = y_d[0]
 
-    def _step(self, ns: int, y: float, y_d: float) -> ctl.ControllerOutput:
+    def _answer(self, ns: int, y: float, y_d: float) -> tuple[ctl.ControllerOutput, ctl.Update]:
+        """One step's u, published at once: the NN's update (:meth:`_advance`) is off the loop's
+        serial path."""
         out, update = ctl.output(self.controller, self._state, y, y_d)
-        self._publish(ns, out)  # the answer first: the NN's update is off the loop's serial path
-        if not self.lockstep:  # stamps are wall time: the sample's age as its answer goes out
-            self.health.note_answer(time.time_ns() - ns)
+        self._publish(ns, out)
+        return out, update
+
+    def _advance(self, out: ctl.ControllerOutput, update: ctl.Update) -> ctl.ControllerOutput:
         self._state = ctl.advance(self.controller, self._state, out, update)
         self.counts["steps"] += 1
         if out.rejected:

@@ -117,7 +117,7 @@ class GraphPlan:
         recorded_apart = processes and mode == "realtime"
         # who hears the first sample: the controller, and the probe or the recorder of its own (and a
         # recorder beside the probe), named, so that a bystander (a live view's bridge) does not count
-        observers = [RECORDER] if recorded_apart else [PROBE_NODE] + ([RECORDER] * (record is not None))
+        observers = [RECORDER] if recorded_apart else [PROBE_NODE, *([RECORDER] if record is not None else [])]
         for name in LOOP_NODES:
             parameters[name]["start_subscribers"] = 1 + len(observers)
             parameters[name]["start_readers"] = ",".join(observers)

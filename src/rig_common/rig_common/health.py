@@ -75,13 +75,11 @@ def percentiles(values) -> dict[str, float]:
     n = len(a)
     if not n:
         return {**{key: math.nan for key in QUANTILES}, "max": math.nan}
-    below = {key: int(q * (n - 1)) for key, q in QUANTILES.items()}
-    ranked = np.partition(a, sorted({*below.values(), *(min(k + 1, n - 1) for k in below.values()), n - 1}))
-    figures = {}
-    for key, k in below.items():
-        low, high, fraction = ranked[k], ranked[min(k + 1, n - 1)], QUANTILES[key] * (n - 1) - k
-        figures[key] = float(low + (high - low) * fraction)
-    return {**figures, "max": float(ranked[n - 1])}
+    position = {key: q * (n - 1) for key, q in QUANTILES.items()}
+    ranks = {key: (int(p), min(int(p) + 1, n - 1)) for key, p in position.items()}
+    ranked = np.partition(a, sorted({n - 1, *(r for pair in ranks.values() for r in pair)}))
+    return {**{key: float(ranked[low] + (ranked[high] - ranked[low]) * (position[key] - low))
+               for key, (low, high) in ranks.items()}, "max": float(ranked[n - 1])}
 
 
 class Ring:

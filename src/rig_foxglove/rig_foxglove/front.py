@@ -31,21 +31,22 @@ HANDSHAKE_TIMEOUT_S = 10.0
 CHUNK = 1 << 16
 
 
+def _names_subprotocols(line: bytes) -> bool:
+    return line.partition(b":")[0].strip().lower() == HEADER
+
+
 def offered(head: bytes) -> list[str]:
-    """The subprotocols a request head offers, in order."""
-    names = []
-    for line in head.split(b"\r\n")[1:]:
-        name, _, value = line.partition(b":")
-        if name.strip().lower() == HEADER:
-            names += [v.strip().decode("latin-1") for v in value.split(b",") if v.strip()]
-    return names
+    """The subprotocols an HTTP head (a request's offer, or a response's choice) names, in order."""
+    return [v.strip().decode("latin-1") for line in head.split(b"\r\n")[1:] if _names_subprotocols(line)
+            for v in line.partition(b":")[2].split(b",") if v.strip()]
 
 
 def with_subprotocol(head: bytes, subprotocol: str) -> bytes:
-    """The head with its Sec-WebSocket-Protocol header(s) replaced by one naming ``subprotocol``."""
+    """The head with its Sec-WebSocket-Protocol header(s) replaced by one naming ``subprotocol``,
+    where the first of them was."""
     lines = head.split(b"\r\n")
-    kept = [line for line in lines if line.partition(b":")[0].strip().lower() != HEADER]
-    at = next((i for i, line in enumerate(lines) if line.partition(b":")[0].strip().lower() == HEADER), len(kept))
+    at = next(i for i, line in enumerate(lines) if _names_subprotocols(line))
+    kept = [line for line in lines if not _names_subprotocols(line)]
     return b"\r\n".join([*kept[:at], b"Sec-WebSocket-Protocol: " + subprotocol.encode(), *kept[at:]])
 
 
