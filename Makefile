@@ -4,9 +4,9 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/rig_foxglove src/aofc_rig
+PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_experiments src/rig_foxglove src/aofc_rig
 
-.PHONY: demo test lint bench sweep study clean
+.PHONY: demo test test-fast lint bench sweep study clean
 
 $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,10 +24,14 @@ demo: $(STAMP)
 	$(BIN)/rig bag info $(OUT)/bags/proposed
 	$(BIN)/rig study --budget 95 --out $(OUT)/study
 	@echo "figures and metrics: $(OUT)"
-	@echo "watch the rig live in Foxglove: $(BIN)/rig sim --mode realtime --duration 120 --live (README, Live view)"
+	@echo "watch the rig live in Foxglove: $(BIN)/rig sim --mode realtime --duration 120 --live (docs/live-view.md)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# The unit tier alone (no rclpy context, no executables): under a minute.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest tests/unit
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

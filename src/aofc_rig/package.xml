@@ -3,7 +3,7 @@
 <package format="3">
   <name>aofc_rig</name>
   <version>0.1.0</version>
-  <description>Composition of the emulated rig: scenarios, headless closed loop, metrics and the rig command.</description>
+  <description>The emulated rig as a ROS 2 graph: graph runs, operator verbs, bench, and the rig command.</description>
   <maintainer email="rig@example.com">AOFC rig developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,11 +14,10 @@
   <exec_depend>pendulum_sim</exec_depend>
   <exec_depend>aofc_controller</exec_depend>
   <exec_depend>reference_gen</exec_depend>
+  <exec_depend>aofc_experiments</exec_depend>
   <exec_depend>rig_foxglove</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

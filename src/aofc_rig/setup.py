@@ -17,12 +17,12 @@ setup(
     zip_safe=True,
     maintainer='AOFC rig developers',
     maintainer_email='rig@example.com',
-    description='Composition of the emulated rig: scenarios, headless closed loop, metrics and the rig command.',
+    description='The emulated rig as a ROS 2 graph: graph runs, operator verbs, bench, and the rig command.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'rig = aofc_rig.cli:main',
-            'rig_container = aofc_rig.container:main',
+            'rig = aofc_rig.cli.main:main',
+            'rig_container = aofc_rig.graph.container:main',
         ],
     },
 )

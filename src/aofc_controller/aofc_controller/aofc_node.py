@@ -15,10 +15,10 @@ import time
 import numpy as np
 
 from rig_common import topics
+from rig_common.executable import main as node_main
 from rig_common.health import ERROR, OK, Ring
 from rig_common.lockstep import Ready, Receiver, Repeat
 from rig_common.node import Group, ModeOptions, RigNode, Status
-from rig_common.runtime import main as node_main
 
 from . import controller as ctl
 from .params import ControllerParams

@@ -1,7 +1,7 @@
 """Many controllers stepped together on arrays, for sweeps over plants and over open choices.
 
 The arithmetic of :func:`aofc_controller.controller.step`, written for arrays with one entry
-per copy (tests/test_controller.py holds the two equal). Each copy has its own parameters
+per copy (tests/unit/test_controller.py holds the two equal). Each copy has its own parameters
 (coefficients, delay d, slope, switches, N̂(0)); only the NN's shape and the period are
 shared. One difference: nothing is rejected. A copy whose inputs turn non-finite keeps
 computing and its outputs turn non-finite too, so a diverged run shows as such instead of

@@ -3,16 +3,17 @@ each recorded to a bag, or headless), the metrics as JSON and as a table, and Fi
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
 from tqdm import tqdm
 
-from . import experiment, plots, scenarios
-from .readings import Reading
-from .trajectory import steps_for
+from aofc_experiments import plots, scenarios
+from aofc_experiments.readings import Reading
+from aofc_experiments.report import json_safe, markdown_cell
+from aofc_experiments.trajectory import steps_for
+from aofc_rig import sim
 
 COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("rms_vs_nominal", "rms_vs_nominal [rad]"), ("rms_model", "rms_model [rad]"),
@@ -20,23 +21,24 @@ COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("rms_phi", "rms_phi [V]"), ("rms_phi_err", "rms_phi_err [V]"),
            ("sat_fraction", "sat_fraction"), ("deadzone_fraction", "deadzone_fraction"),
            ("max_abs_u", "max_abs_u [V]"), ("finite", "finite"))
-"""The table's columns: every metric key, with its unit (tests/test_paper.py keeps them complete)."""
+"""The table's columns: every metric key, with its unit (tests/graph/test_paper.py keeps them complete)."""
+
+LOGS = "logs"
+"""The folder of the output where the graph runs' nodes log (rcl's log files)."""
 
 
 @dataclass(frozen=True)
 class PaperRun:
     out: Path
     reports: dict[str, dict[str, object]]
-    """Per scenario, the metrics of ``experiment.evaluate`` (NaN as None)."""
+    """Per scenario, the metrics of ``sim.evaluate`` (NaN as None)."""
     figures: list[Path]
 
 
 def _cell(value: object) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "n/a"
     if isinstance(value, bool):
         return "yes" if value else "NO"
-    return f"{value:.4g}" if isinstance(value, float) else str(value)
+    return markdown_cell(value, ".4g")
 
 
 def table(reports: dict[str, dict[str, object]]) -> str:
@@ -54,20 +56,21 @@ def _summary(report: dict[str, object]) -> str:
             f"{report['wall_s']:.1f} s")
 
 
-def _evaluate(scenario: scenarios.Scenario, duration: float | None, graph: bool, bag: Path):
+def _evaluate(scenario: scenarios.Scenario, duration: float | None, graph: bool, bag: Path, logs: Path):
     if not graph:
-        return experiment.evaluate(scenario, duration)
+        return sim.evaluate(scenario, duration)
     steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
     with tqdm(total=steps, desc=scenario.name, unit="sample", leave=False, disable=None) as bar:
-        return experiment.evaluate(scenario, duration, "lockstep", record=bag,
-                                   progress=lambda samples: bar.update(samples - bar.n))
+        return sim.evaluate(scenario, duration, "lockstep", record=bag, log_dir=logs,
+                            progress=lambda samples: bar.update(samples - bar.n))
 
 
 def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: bool = False,
         duration: float | None = None, on_start: Callable[[], None] = lambda: None,
         reading: Reading = Reading()) -> PaperRun:
     """Run ``names`` under ``reading`` of the open choices (graph runs record to
-    ``out/bags/<name>/``; the nominal loop has no rig and always runs headless) and write
+    ``out/bags/<name>/``, their nodes logging to ``out/logs/`` instead of the console; the nominal
+    loop has no rig and always runs headless) and write
     ``metrics.json``, ``metrics.md`` and the figures into ``out``. ``on_start`` runs once the
     arguments are found good, before the first run."""
     chosen = [reading.scenario(name) for name in dict.fromkeys(names)]
@@ -80,8 +83,8 @@ def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: 
     runs, reports = {}, {}
     with tqdm(chosen, desc="scenarios", unit="scenario", disable=None) as bar:
         for s in bar:
-            traj, report = _evaluate(s, duration, not (headless or s.nominal), bags / s.name)
-            runs[s.name], reports[s.name] = traj, experiment.json_safe(report)
+            traj, report = _evaluate(s, duration, not (headless or s.nominal), bags / s.name, out / LOGS)
+            runs[s.name], reports[s.name] = traj, json_safe(report)
             bar.write(_summary(report))
     (out / "metrics.json").write_text(json.dumps(reports, indent=2) + "\n")
     (out / "metrics.md").write_text(table(reports))

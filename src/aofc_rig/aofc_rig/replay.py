@@ -30,8 +30,6 @@ from rig_bag.parameter_log import parameters_in
 from rig_bag.reader import BagInfo, iter_messages
 from rig_common import messages, params_file, topics
 
-from .arguments import EXIT_USAGE
-
 CONTROLLER_NODE = "aofc_node"
 ZERO_AT_START = ("y_m", "e_hat1", "e_hat2", "u_nn")
 """The internals that are exactly 0 at the controller's initial state (see the module's docstring)."""
@@ -141,14 +139,6 @@ def replay(info: BagInfo, chosen: ReplayParams) -> dict[str, object]:
             "state_at_start": recorded,
             "starts_at_initial_state": None if recorded is None else all(v == 0.0 for v in recorded.values()),
             "params_source": chosen.source, "later_parameter_changes": chosen.later_changes}
-
-
-def exit_status(result: dict[str, object]) -> int:
-    """0: identical commands; 1: they differ; EXIT_USAGE: the bag does not start at the controller's
-    initial state, so the comparison says nothing about the controller."""
-    if result["starts_at_initial_state"] is False:
-        return EXIT_USAGE
-    return 0 if result["identical"] else 1
 
 
 def text(result: dict[str, object]) -> str:

@@ -5,7 +5,7 @@ pendulum_node:
     # rig_common.node.ModeOptions
     mode: realtime  # lockstep (simulated time, /clock from pendulum_node) or realtime (wall clock) (lockstep | realtime); read-only
     # pendulum_sim.plant.PendulumParams
-    J1: 0.0103  # inertia of disk 1, eq. (33)-(34); 0.0103, not the printed 0.103 (README) [kg m^2]; > 0, read-only
+    J1: 0.0103  # inertia of disk 1, eq. (33)-(34); 0.0103, not the printed 0.103 (docs/model.md) [kg m^2]; > 0, read-only
     J2: 0.0103  # inertia of disk 2, eq. (33)-(34) [kg m^2]; > 0, read-only
     J3: 0.0103  # inertia of disk 3 (motor, output), eq. (33)-(34) [kg m^2]; > 0, read-only
     K: 2.2625  # shaft stiffness (printed as kg m^2/s^2), eq. (33)-(34) [N m/rad]; > 0, read-only

@@ -14,11 +14,12 @@ import time
 from dataclasses import dataclass
 
 from rig_common import topics
+from rig_common.executable import main as node_main
 from rig_common.health import ERROR, OK, WARN, Throttle, Watchdog
 from rig_common.lockstep import Ready, Receiver, Repeat
 from rig_common.node import Group, ModeOptions, RigNode, Status
 from rig_common.peers import ended_upstream
-from rig_common.runtime import ACK_TIMEOUT_S, main as node_main, steady_clock
+from rig_common.runtime import ACK_TIMEOUT_S, steady_clock
 from rig_common.schema import param, parameter_set
 
 from . import actuator

@@ -13,9 +13,10 @@ import time
 from sensor_msgs.msg import JointState
 
 from rig_common import topics
+from rig_common.executable import main as node_main
 from rig_common.health import OK
 from rig_common.node import Group, RigNode, Status
-from rig_common.runtime import main as node_main, steady_clock
+from rig_common.runtime import steady_clock
 
 from .link import Link, LinkParams
 

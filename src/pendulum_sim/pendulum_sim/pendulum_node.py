@@ -19,11 +19,12 @@ from dataclasses import dataclass
 from rosgraph_msgs.msg import Clock
 
 from rig_common import cdr, topics
+from rig_common.executable import main as node_main
 from rig_common.health import ERROR, OK, AnswerTimes
 from rig_common.lockstep import Due, Sender
 from rig_common.node import Group, ModeOptions, RigNode, Status
 from rig_common.peers import SUBSCRIBER
-from rig_common.runtime import main as node_main, steady_clock
+from rig_common.runtime import steady_clock
 from rig_common.schema import param, parameter_set
 
 from .encoder import EncoderParams

@@ -6,7 +6,7 @@ and is the measured output y = θ3. Input: the applied voltage g(u) [V], held ov
 one control period (zero-order hold, like the rig's DAC).
 
 The step is classical RK4 with ``substeps`` equal sub-steps per period; the number
-is the one the convergence test in ``tests/test_plant.py`` justifies.
+is the one the convergence test in ``tests/unit/test_plant.py`` justifies.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ J_PRINTED = 0.103
 """kg·m², the inertia printed in Section V."""
 J_IMPLIED = 0.0103
 """kg·m², the inertia the paper's own (35)/(36) imply: K_vt/(3J) = K_n = 13.49 and
-σ2/J = c = 0.175 only hold for J ≈ 0.0103 (see README, "Where we differ")."""
+σ2/J = c = 0.175 only hold for J ≈ 0.0103 (see docs/model.md, "Inertia")."""
 
 PHYSICAL = "eq. (33)-(34)"
 
@@ -39,12 +39,12 @@ class PendulumParams:
     ``PendulumParams.as_printed()`` selects 0.103. The printed σ_f ≠ σ0 makes the steady-state
     friction (σ0/σ_f)·G(v) + σ2·v, half of T_c at speed (see :func:`steady_friction`).
     substeps: 2 (h = 0.5 ms): halving the step then changes θ3 by < 4e-7 rad over 5 s in every
-    scenario (6e-9 in the proposed one), inside the 1e-6 rad criterion of tests/test_plant.py.
+    scenario (6e-9 in the proposed one), inside the 1e-6 rad criterion of tests/unit/test_plant.py.
     One sub-step passes for the proposed scheme (1.5e-8) but not for the baseline (1.1e-6),
     whose stick-slip events the step must resolve.
     """
 
-    J1: float = param(J_IMPLIED, f"inertia of disk 1, {PHYSICAL}; 0.0103, not the printed 0.103 (README)",
+    J1: float = param(J_IMPLIED, f"inertia of disk 1, {PHYSICAL}; 0.0103, not the printed 0.103 (docs/model.md)",
                       "kg m^2", gt=0.0, read_only=True)
     J2: float = param(J_IMPLIED, f"inertia of disk 2, {PHYSICAL}", "kg m^2", gt=0.0, read_only=True)
     J3: float = param(J_IMPLIED, f"inertia of disk 3 (motor, output), {PHYSICAL}", "kg m^2", gt=0.0,

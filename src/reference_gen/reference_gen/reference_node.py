@@ -17,9 +17,9 @@ import time
 from rosgraph_msgs.msg import Clock
 
 from rig_common import cdr, topics
+from rig_common.executable import main as node_main
 from rig_common.node import Group, ModeOptions, RigNode
 from rig_common.peers import PUBLISHER
-from rig_common.runtime import main as node_main
 
 from .reference import ReferenceParams, reference
 

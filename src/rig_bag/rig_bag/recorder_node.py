@@ -15,10 +15,11 @@ from pathlib import Path
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from rig_common import topics
+from rig_common.executable import main as node_main
 from rig_common.health import OK
 from rig_common.node import Group, RigNode, Status
 from rig_common.parameters import ParameterError
-from rig_common.runtime import main as node_main, steady_clock
+from rig_common.runtime import steady_clock
 from rig_common.schema import param, parameter_set
 
 from .bag import BagError, BagWriter, TopicInfo
@@ -45,7 +46,7 @@ class RecorderOptions:
     """What to record, how often to flush (the most a SIGKILL can lose), and how to subscribe:
     reliably by default, as `ros2 bag record` does to reliable publishers, so that a sample it
     missed for a moment is repaired; in a realtime run it is scheduled so that it keeps up
-    (aofc_rig.layouts.OBSERVER_PRIORITY), and best_effort was measured (README, "Real time")."""
+    (aofc_rig.graph.layouts.OBSERVER_PRIORITY), and best_effort was measured (docs/performance.md, "Real time")."""
 
     bag: str = param("", "bag directory to create (must not exist or be empty); required", read_only=True)
     topics: str = param("", "comma-separated rig topics to record (empty: all)", read_only=True)

@@ -5,7 +5,7 @@ rclpy turns every received message into Python objects (~15 µs for a JointState
 nested constructors); the loop's nodes instead take raw delivery and decode with
 :class:`JointStateLayout` (~0.5 µs when the names are the expected ones), and publish
 the bytes it encodes.
-The byte layout is the one rmw_fastrtps produces; tests/test_cdr.py checks both directions
+The byte layout is the one rmw_fastrtps produces; tests/unit/test_cdr.py checks both directions
 against rclpy's own serialization.
 """
 from __future__ import annotations

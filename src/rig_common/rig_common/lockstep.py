@@ -1,4 +1,4 @@
-"""The lockstep protocol, without ROS (README, "Two modes").
+"""The lockstep protocol, without ROS (docs/architecture.md, "Two modes").
 
 The plant sends sample k stamped k·dt and waits for the applied voltage that answers it
 (:class:`Sender`: resend an unanswered sample, give up after a timeout). Every other node

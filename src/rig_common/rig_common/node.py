@@ -31,7 +31,7 @@ MODES = ("lockstep", "realtime")
 @dataclass(frozen=True)
 @parameter_set
 class ModeOptions:
-    """How the loop's nodes keep time (README, "Two modes")."""
+    """How the loop's nodes keep time (docs/architecture.md, "Two modes")."""
 
     mode: str = param("realtime", "lockstep (simulated time, /clock from pendulum_node) or realtime (wall clock)",
                       choices=MODES, read_only=True)
@@ -44,7 +44,7 @@ class ModeOptions:
 @dataclass(frozen=True)
 @parameter_set
 class SchedulingOptions:
-    """How a node process is scheduled (rig_common.runtime.run_nodes: a node executable, or a
+    """How a node process is scheduled (rig_common.executable.run_nodes: a node executable, or a
     container of several nodes, which must agree; nodes composed into another process, such as
     `rig`'s, leave that process as it is). rt_priority 0 keeps normal scheduling: a real-time
     priority is for the loop's nodes, as ros2_control's controller manager runs its loop at
@@ -52,7 +52,7 @@ class SchedulingOptions:
     normal work cannot starve them while they hold reliable subscriptions on the loop. gc_freeze:
     after start-up, collect once and freeze the objects made so far out of the cyclic GC (a full
     collection costs ~12 ms in a node process here). The other levers default to off, each
-    measured (README, "Real time"): lock_memory (mlockall), cpus (affinity), writer_priority
+    measured (docs/performance.md, "Real time"): lock_memory (mlockall), cpus (affinity), writer_priority
     (Fast DDS's asynchronous writer thread, which sends the repairs a reliable reader asks for)."""
 
     rt_priority: int = param(0, "SCHED_FIFO priority of the process (0: normal scheduling)", ge=0, le=99,
@@ -68,7 +68,7 @@ class SchedulingOptions:
         runtime.cpu_set(self.cpus)  # refuses what is not a CPU list
         if self.writer_priority and self.writer_priority >= self.rt_priority:
             raise ValueError(f"writer_priority must be below rt_priority (its send loop spins on a lock at "
-                             f"that priority: README, \"Real time\"), got {self.writer_priority} and "
+                             f"that priority: docs/performance.md, \"Real time\"), got {self.writer_priority} and "
                              f"{self.rt_priority}")
 
 

@@ -4,7 +4,7 @@ declare (a misspelt key), a node key that names no rig node (``pendulum:`` for `
 
 rcl applies to a node the ``ros__parameters`` of every top-level key that matches its fully
 qualified name: ``pendulum_node``, ``/rig2/pendulum_node``, or a wildcard (``/**`` every node,
-``*`` one namespace level, ``**`` any number). No ROS here: runtime.main reads the files before
+``*`` one namespace level, ``**`` any number). No ROS here: executable.main reads the files before
 rclpy.init, so that a missing file is one line, and checks them against the node once it is built.
 """
 from __future__ import annotations
@@ -15,13 +15,9 @@ from typing import Any, Callable
 
 import yaml
 
+from .nodes import KNOWN_NODES
 from .schema import param, parameter_set
 
-RIG_NODES = ("recorder_node", "reference_node", "fault_node", "aofc_node", "actuator_node", "pendulum_node")
-"""The node names of the rig's executables, in the order a graph run starts them
-(aofc_rig.composition): everything downstream first, the plant (which sends the first sample) last."""
-KNOWN_NODES = (*RIG_NODES, "foxglove_node")
-"""Every node executable of the project: the rig's and the live view's bridge (rig_foxglove)."""
 ROS_ARGS, END_OF_ROS_ARGS, PARAMS_FILE = "--ros-args", "--", "--params-file"
 PARAMETERS_KEY = "ros__parameters"
 
@@ -29,7 +25,7 @@ PARAMETERS_KEY = "ros__parameters"
 @dataclass(frozen=True)
 @parameter_set
 class ParamsFileOptions:
-    """How a node executable treats its params files (rig_common.runtime.main)."""
+    """How a node executable treats its params files (rig_common.executable.main)."""
 
     strict: bool = param(False, "a params-file key that this node does not declare, or a node key that names no "
                          "rig node, is an error (exit 2) instead of a warning", read_only=True)

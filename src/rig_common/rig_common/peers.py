@@ -1,4 +1,4 @@
-"""Whether a loop node's loop has closed, and what it still waits for (README, "Two modes").
+"""Whether a loop node's loop has closed, and what it still waits for (docs/architecture.md, "Two modes").
 
 A loop node declares the topics it needs a peer on (a publisher of what it reads, a subscriber
 of what it writes, by their resolved, remapped names), says once when its loop closed (its

@@ -1,4 +1,4 @@
-"""Every topic of the rig, defined once: name, type, QoS, units, rate (README, "Topics").
+"""Every topic of the rig, defined once: name, type, QoS, units, rate (docs/operating.md, "Topics").
 
 Names are relative, so a namespace (`--ros-args -r __ns:=/rig2`) moves the whole graph and
 each topic can be remapped (`--ros-args -r encoders:=/lab/encoders`). Only standard
@@ -103,7 +103,7 @@ def chosen(text: str) -> tuple[Topic, ...]:
 
 
 def markdown_table() -> str:
-    """The README's topic table, generated from the definitions above."""
+    """The topic table of docs/operating.md, generated from the definitions above."""
     rows = ["| topic | type | publisher | content | units | rate | QoS |", "|---|---|---|---|---|---|---|"]
     for t in ALL:
         qos = f"{t.qos.reliability.name.lower()}, keep_last {t.qos.depth}, {t.qos.durability.name.lower()}"

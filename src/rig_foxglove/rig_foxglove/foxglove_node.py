@@ -10,7 +10,7 @@ and sets the nodes' ROS parameters (rig_foxglove.parameters); a refused change c
 warning status with the node's reason, and the value the node kept.
 
 Run it in a process of its own, never in a loop node's: with a client connected the SDK's
-``log()`` has millisecond outliers in the calling process (README, "Live view").
+``log()`` has millisecond outliers in the calling process (docs/live-view.md, "Live view").
 """
 from __future__ import annotations
 
@@ -25,10 +25,11 @@ from rosgraph_msgs.msg import Clock
 
 from rig_bag.recorder_node import source_time_ns
 from rig_common import cdr, topics
+from rig_common.executable import main as node_main
 from rig_common.health import OK
 from rig_common.node import Group, RigNode, Status
 from rig_common.parameters import ParameterError
-from rig_common.runtime import main as node_main, steady_clock
+from rig_common.runtime import steady_clock
 from rig_common.schema import param, parameter_set
 
 from . import channels, sdk_log
@@ -51,7 +52,7 @@ a client held up for a moment (a parameter call on its connection) loses nothing
 @dataclass(frozen=True)
 @parameter_set
 class BridgeOptions:
-    """Where the bridge listens and what it offers (README, "Live view")."""
+    """Where the bridge listens and what it offers (docs/live-view.md, "Live view")."""
 
     host: str = param("127.0.0.1", "address to listen on; the default keeps the rig to this host (0.0.0.0: "
                       "anyone who reaches the machine can watch the rig and change its parameters)", read_only=True)

@@ -1,0 +1,195 @@
+"""Three measurements behind the study's verdicts (docs/study.md, "Why the default reading misses
+Figs. 12b and 13b"), each on the project's own modules:
+
+1. Under σ-modification the NN's input weights N̂ decay as exp(−Γ_N k t); every hidden unit
+   then outputs σ(0) = ½ and u_nn is one leaky integrator of the teaching signal r = Êᵀ P b̄:
+   with S = Σ M̂_i, (32) gives Ṡ = −Γ_M (n r/2 + k S), so u_nn = S/2 = −(Γ_M n/4)/(s + Γ_M k) r.
+2. Without u_dc the error dynamics (16) are those of A_m (eigenvalues 0, −c), for which (28)
+   has no P > 0. Linearised (the plant as its model (36), no hedging, the NN as the integrator
+   of 1), the loop u_nn → e → (ê, x_dc) → r → u_nn then has unstable poles: Fig. 13b's
+   divergence is a linear instability, and Q moves these poles.
+3. Condition (18), |∂φ/∂u| < 1, equivalently (20), |∂ẋ_r/∂u|/2 < b: with J = 0.0103 (what (35)
+   and (36) imply) it fails; with the printed J = 0.103 it holds.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from aofc_controller.controller import Controller
+from aofc_controller.design import Design, error_observer, lead, plant_model
+from aofc_controller.params import ControllerParams
+from pendulum_sim import actuator as act
+from pendulum_sim.plant import J_IMPLIED, J_PRINTED, PendulumParams, PendulumState
+
+from . import closed_loop
+from .analysis import modelling_error
+from .claims import LONG
+from .metrics import rms
+from .readings import Reading
+
+SETTLED_S = 20.0
+"""[s] from which N̂ has decayed (exp(−0.65 · 20) ≈ 2e-6 of N̂(0)) and u_nn is compared with the integrator."""
+LINEAR_U_V = 0.6
+"""[V], a command inside both the amplifier's linear range (0.1–1.3 V) and ĝ's (below 1.2 V)."""
+
+
+@dataclass(frozen=True)
+class NnDecay:
+    """Finding 1 on one 40-s proposed run; arrays per sample."""
+
+    t: np.ndarray
+    n_ratio: np.ndarray
+    """‖N̂(t)‖/‖N̂(0)‖."""
+    n_predicted: np.ndarray
+    """exp(−Γ_N k t)."""
+    u_nn: np.ndarray
+    integrator: np.ndarray
+    """u_nn predicted from SETTLED_S on: the Euler step of (32) with σ = ½ applied to r."""
+    gain: float
+    """Γ_M n/4 [1/s per unit of r]."""
+    pole: float
+    """Γ_M k [1/s]."""
+    rms_difference: float
+    rms_u_nn: float
+
+
+def settled_nn(p: ControllerParams) -> tuple[float, float]:
+    """(gain, pole) of u_nn = −gain/(s + pole) r once N̂ ≈ 0 (finding 1): Γ_M n/4 and Γ_M k."""
+    return p.gamma_m * p.n_hidden / 4.0, p.gamma_m * p.sigma_mod
+
+
+def nn_decay(reading: Reading = Reading(), duration: float = LONG) -> NnDecay:
+    scenario = reading.scenario("proposed", duration)
+    p = scenario.controller
+    norms, teaching = [], []
+
+    def observe(state, out) -> None:
+        norms.append(float(np.linalg.norm(state.N)))
+        teaching.append(out.teaching)
+
+    traj = closed_loop.run(scenario, observe=observe)
+    t, u_nn = traj["t"], traj["u_nn"]
+    n0 = float(np.linalg.norm(Controller(p).initial_state().N))
+    gain, pole = settled_nn(p)
+    first = int(np.searchsorted(t, SETTLED_S))
+    predicted = np.full_like(u_nn, np.nan)
+    predicted[first] = u_nn[first]
+    for k in range(first, len(t) - 1):  # u_nn[k+1] = (1 − dt Γ k) u_nn[k] − dt Γ (n/4) r[k]
+        predicted[k + 1] = (1.0 - p.dt * pole) * predicted[k] - p.dt * gain * teaching[k]
+    late = slice(first, None)
+    return NnDecay(t, np.array(norms) / n0, np.exp(-p.gamma_n * p.sigma_mod * (t + p.dt)), u_nn, predicted, gain,
+                   pole, rms(u_nn[late] - predicted[late]), rms(u_nn[late]))
+
+
+def linear_loop(p: ControllerParams) -> np.ndarray:
+    """The linearised loop of finding 2 as ẋ = A x, x = [e_1, e_2, ê_1, ê_2, x_dc, u_nn]: (16)
+    with Φ = 0 and u_dc = K(e_1) only if p.use_dc, the observer (31), K(s)'s state (which runs
+    either way, as in the controller), and u̇_nn = −Γ_M k u_nn − (Γ_M n/4) Êᵀ P b̄."""
+    m, obs, k = plant_model(p), error_observer(p), lead(p.k_gain, p.k_zero, p.k_pole)
+    pb = Design.from_params(p).p_b
+    a = np.zeros((6, 6))
+    b = m.B.ravel()
+    a[0:2, 0:2] = m.A
+    a[0:2, 5] = b                                # + b_m u_nn
+    if p.use_dc:                                 # − b_m u_dc, u_dc = C_k x_dc + D_k e_1
+        a[0:2, 0] -= b * k.D[0, 0]
+        a[0:2, 4] -= b * k.C[0, 0]
+    a[2:4, 2:4] = obs.A
+    a[2:4, 0] = obs.B.ravel()                    # ê driven by e_1
+    a[4, 4], a[4, 0] = k.A[0, 0], k.B[0, 0]      # x_dc driven by e_1
+    gain, pole = settled_nn(p)
+    a[5, 5] = -pole
+    a[5, 2:5] = -gain * pb
+    return a
+
+
+def sketch_poles(reading: Reading = Reading(), use_dc: bool = False) -> np.ndarray:
+    """Eigenvalues of :func:`linear_loop` under ``reading``, without u_dc (Fig. 13b) or with it."""
+    return np.linalg.eigvals(linear_loop(replace(reading.controller(ControllerParams()), use_dc=use_dc)))
+
+
+@dataclass(frozen=True)
+class Condition:
+    """Finding 3 at one inertia J = J1 = J2 = J3, at rest with u = LINEAR_U_V."""
+
+    J: float
+    dphi_du: float
+    """∂φ/∂u of (18), φ = Φ − (u − ĝ(u)) of (17), Φ of (37) (analysis.modelling_error)."""
+    dxr_du: float
+    """∂ẋ_r/∂u = ∂θ̈3/∂u from the plant's (33)."""
+    b: float
+    """b = K_n of (36)."""
+
+    @property
+    def holds_18(self) -> bool:
+        return abs(self.dphi_du) < 1.0
+
+    @property
+    def holds_20(self) -> bool:
+        return abs(self.dxr_du) / 2.0 < abs(self.b)
+
+
+def condition(J: float, controller: ControllerParams = ControllerParams(), delta: float = 1e-6) -> Condition:
+    plant = replace(PendulumParams(), J1=J, J2=J, J3=J)
+    actuator = act.ActuatorParams()
+    rest = PendulumState()
+
+    def phi(u: float) -> float:
+        g = act.dead_zone_saturation(u, actuator.dead_zone, actuator.u_lim)
+        return modelling_error(plant, controller, rest, g, u) - (u - act.saturation(u, controller.u_lim_hat))
+
+    def accel(u: float) -> float:
+        g = act.dead_zone_saturation(u, actuator.dead_zone, actuator.u_lim)
+        return plant.derivative(*rest, plant.K_vt * g)[5]
+
+    u = LINEAR_U_V
+    return Condition(J, (phi(u + delta) - phi(u - delta)) / (2 * delta),
+                     (accel(u + delta) - accel(u - delta)) / (2 * delta), controller.model_gain)
+
+
+MOMENTS = (5.0, 10.0, 20.0, 40.0)
+"""[s] at which findings.json gives ‖N̂‖/‖N̂(0)‖ and its prediction."""
+
+
+def _poles(values: np.ndarray) -> list[list[float]]:
+    return [[float(v.real), float(v.imag)] for v in sorted(values, key=lambda v: (-v.real, v.imag))]
+
+
+def summary(decay: NnDecay, readings: dict[str, Reading]) -> dict[str, object]:
+    """The three findings' numbers (findings.json), the sketch's poles for each named reading."""
+    at = [min(int(np.searchsorted(decay.t + (decay.t[1] - decay.t[0]), s - 1e-9)), len(decay.t) - 1)
+          for s in MOMENTS]
+    return {
+        "nn_decay": {"gain": decay.gain, "pole": decay.pole, "settled_s": SETTLED_S,
+                     "rms_difference": decay.rms_difference, "rms_u_nn": decay.rms_u_nn,
+                     "moments_s": list(MOMENTS), "n_ratio": [float(decay.n_ratio[k]) for k in at],
+                     "n_predicted": [float(decay.n_predicted[k]) for k in at]},
+        "sketch": {name: {"params": asdict(r), "no_dc": _poles(sketch_poles(r)),
+                          "proposed": _poles(sketch_poles(r, True))} for name, r in readings.items()},
+        "condition": [{**asdict(c), "holds_18": c.holds_18, "holds_20": c.holds_20}
+                      for c in (condition(J_IMPLIED), condition(J_PRINTED))],
+    }
+
+
+def markdown(numbers: dict[str, object]) -> str:
+    """The findings as study.md's last section."""
+    nn, lines = numbers["nn_decay"], ["", "## Why (aofc_experiments.findings; findings.png)", ""]
+    ratios = ", ".join(f"{t:g} s: {m:.3g} (exp: {p:.3g})"
+                       for t, m, p in zip(nn["moments_s"], nn["n_ratio"], nn["n_predicted"], strict=True))
+    lines += [f"1. ‖N̂(t)‖/‖N̂(0)‖ in proposed, default reading: {ratios}. From {nn['settled_s']:g} s on, "
+              f"u_nn = −{nn['gain']:g}/(s + {nn['pole']:g}) of Êᵀ P b̄ to {nn['rms_difference']:.2g} V rms "
+              f"(u_nn itself: {nn['rms_u_nn']:.3g} V rms).", ""]
+    for name, sketch in numbers["sketch"].items():
+        unstable = [f"{re:.3g} ± {abs(im):.3g}j" if im else f"{re:.3g}" for re, im in sketch["no_dc"]
+                    if re >= 0.0 and im >= 0.0]
+        lines.append(f"2. Linear sketch, reading `{name}`: without u_dc, poles in the right half-plane: "
+                     f"{', '.join(unstable) or 'none'}; with u_dc, largest real part "
+                     f"{max(re for re, _ in sketch['proposed']):.3g}.")
+    lines.append("")
+    for c in numbers["condition"]:
+        lines.append(f"3. J = {c['J']:g}: ∂φ/∂u = {c['dphi_du']:.3g} ((18) {'holds' if c['holds_18'] else 'fails'}), "
+                     f"|∂ẋ_r/∂u|/2 = {abs(c['dxr_du']) / 2:.3g} vs b = {c['b']:g} "
+                     f"((20) {'holds' if c['holds_20'] else 'fails'}).")
+    return "\n".join(lines) + "\n"

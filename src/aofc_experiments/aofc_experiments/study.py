@@ -1,0 +1,140 @@
+"""`rig study`: which readings of the paper's open choices reproduce which claims of Section V.
+
+Each reading (aofc_experiments.readings) runs the six scenarios of the claims headless, batched on
+arrays as the sweep is: baseline, proposed, no_nn and no_dc for LONG seconds, large_ch and
+large_no_ch for SHORT seconds. The baseline (C(s) alone) depends on a reading only through
+the discretization of C(s), so each task runs it once per discretization. Seven claims are
+then judged (aofc_experiments.claims).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, replace
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from reference_gen.reference import ReferenceParams
+
+from . import closed_loop, metrics, tasks
+from .claims import CLAIMS, LONG, LONG_RUNS, NAMES, RUNS, SHORT, SHORT_RUNS, Reports, judge
+from .readings import DEFAULT_BUDGET, PRESETS, Reading, draw
+from .report import json_safe, markdown_cell
+from .trajectory import Trajectory
+
+READINGS_PER_TASK = 48
+"""Readings per task: 144 copies of 40 s on arrays (about 0.7 GB of samples), large enough
+that the per-step cost of Python is shared, small enough for a progress bar and for a
+rerun on a dead worker to cost little. Tasks do not depend on the number of workers, so a
+study gives the same numbers wherever it runs."""
+
+
+@lru_cache(maxsize=None)
+def _nominal(reference: ReferenceParams, duration: float, discretization: str) -> Trajectory:
+    """The nominal loop under ``reference``: it depends on a reading only through C(s)'s
+    discretization (once per process)."""
+    return closed_loop.run(replace(Reading(discretization=discretization).scenario("nominal", duration),
+                                   reference=reference))
+
+
+def _report(traj: Trajectory) -> dict[str, object]:
+    s = traj.scenario
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverged run's metrics are inf or NaN, and judged so
+        report = metrics.compute(traj, _nominal(s.reference, s.duration, s.controller.discretization))
+    return {**report, "max_abs_y": float(np.max(np.abs(traj["y"])))}
+
+
+def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]:
+    """One task: per reading, its params, its metrics per scenario of RUNS and its claims;
+    ``job`` is (readings, long, short), the durations [s] of LONG_RUNS and SHORT_RUNS."""
+    readings, long, short = job
+    baselines = list(dict.fromkeys(r.discretization for r in readings))
+    reports: list[Reports] = [{} for _ in readings]
+    shared: dict[str, dict[str, object]] = {}
+    for names, duration, extra in ((LONG_RUNS, long, baselines), (SHORT_RUNS, short, [])):
+        keys = [(i, name) for i in range(len(readings)) for name in names]
+        batch = [readings[i].scenario(name, duration) for i, name in keys]
+        trajs = closed_loop.run_batch(batch + [Reading(discretization=d).scenario("baseline", duration) for d in extra])
+        for (i, name), traj in zip(keys, trajs[:len(keys)], strict=True):
+            reports[i][name] = _report(traj)
+        shared.update({d: _report(traj) for d, traj in zip(extra, trajs[len(keys):], strict=True)})
+    for reading, report in zip(readings, reports, strict=True):
+        report["baseline"] = shared[reading.discretization]
+    return [{"params": asdict(r), "claims": judge(m), "metrics": {name: m[name] for name in RUNS}}
+            for r, m in zip(readings, reports, strict=True)]
+
+
+def run(budget: int = DEFAULT_BUDGET, seed: int = 0, workers: int | None = None, scheduler: str | None = None,
+        durations: tuple[float, float] = (LONG, SHORT), per_task: int = READINGS_PER_TASK) -> dict[str, object]:
+    """The default reading and ``budget`` drawn ones, as tasks of ``per_task`` readings on local
+    processes or the Dask cluster at ``scheduler`` (aofc_experiments.tasks): study.json's document.
+    ``durations`` of LONG_RUNS and SHORT_RUNS [s] and ``per_task`` other than the defaults are
+    for tests (the claims' thresholds are the paper's at LONG and SHORT)."""
+    readings = [Reading()] + draw(budget, seed)
+    jobs = [(readings[i:i + per_task], *durations) for i in range(0, len(readings), per_task)]
+    with tasks.runner(scheduler, workers) as where:
+        results = [row for chunk in where.map(evaluate, jobs, f"study on {where.description}") for row in chunk]
+    return {"seed": seed, "budget": budget, "durations_s": list(durations), "claims": list(NAMES),
+            "default": results[0], "readings": results[1:]}
+
+
+def ranked(document: dict[str, object]) -> list[tuple[int, dict[str, object]]]:
+    """(index in ``readings``, reading) by claims reproduced, then by proposed ss_error."""
+    def key(item: tuple[int, dict]) -> tuple[int, float]:
+        ss = item[1]["metrics"]["proposed"]["ss_error"]
+        return -sum(item[1]["claims"].values()), ss if ss is not None and math.isfinite(ss) else math.inf
+    return sorted(enumerate(document["readings"]), key=key)
+
+
+def _row(label: str, r: dict[str, object]) -> str:
+    p, m = r["params"], r["metrics"]
+    params = " | ".join(markdown_cell(p[k]) for k in p)
+    held = " | ".join("✓" if r["claims"][n] else "✗" for n in NAMES)
+    cells = [m["proposed"]["ss_error"], m["proposed"]["rms_vs_nominal"], m["no_dc"]["extrema_per_half_period"]]
+    return (f"| {label} | {sum(r['claims'].values())} | {params} | {held} | "
+            + " | ".join(markdown_cell(v) for v in cells) + " |")
+
+
+def cell(text: str) -> str:
+    """``text`` inside a markdown table's cell (its ``|`` escaped)."""
+    return text.replace("|", "\\|")
+
+
+def markdown(document: dict[str, object], top: int = 25) -> str:
+    """study.md: how often each claim holds, then the readings ranked (the default among them)."""
+    readings = document["readings"]
+    lines = [f"# Study of the open choices: {len(readings)} readings, seed {document['seed']}", "",
+             "| claim | figure | rule | holds in | default |", "|---|---|---|---:|:---:|"]
+    for c in CLAIMS:
+        share = sum(r["claims"][c.name] for r in readings) / len(readings)
+        lines.append(f"| `{c.name}` | {c.figure} | {cell(c.rule)} | {100 * share:.0f}% | "
+                     f"{'✓' if document['default']['claims'][c.name] else '✗'} |")
+    counts = [sum(r["claims"].values()) for r in readings]
+    lines += ["", "Readings by claims reproduced: " + ", ".join(
+        f"{n}: {counts.count(n)}" for n in range(len(NAMES), -1, -1) if counts.count(n)), "",
+        f"## The {top} best readings, and the default", "",
+        "| rank | claims | " + " | ".join(document["default"]["params"]) + " | " + " | ".join(NAMES)
+        + " | proposed ss_error | proposed rms_vs_nominal | no_dc extrema/half-period |",
+        "|---" * (2 + len(document["default"]["params"]) + len(NAMES) + 3) + "|",
+        _row("default", document["default"])]
+    lines += [_row(str(rank + 1), r) for rank, (_, r) in enumerate(ranked(document)[:top])]
+    return "\n".join(lines) + "\n"
+
+
+def write(document: dict[str, object], out: Path) -> tuple[str, list[Path]]:
+    """study.json, study.md and study.png into ``out``, and the findings behind them
+    (aofc_experiments.findings: findings.json, findings.png); returns study.md's text and the figures."""
+    from . import findings, study_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    safe = json_safe(document)
+    (out / "study.json").write_text(json.dumps(safe, indent=1) + "\n")
+    decay = findings.nn_decay()
+    numbers = findings.summary(decay, PRESETS)
+    (out / "findings.json").write_text(json.dumps(numbers, indent=1) + "\n")
+    text = markdown(safe) + findings.markdown(numbers)
+    (out / "study.md").write_text(text)
+    return text, [study_figure.draw(safe, out / "study.png"), study_figure.findings(decay, numbers, safe,
+                                                                                     out / "findings.png")]

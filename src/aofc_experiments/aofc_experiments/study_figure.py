@@ -1,0 +1,129 @@
+"""The study's figure: where in the open choices each claim holds.
+
+One panel per open choice: its range cut into bins (log-spaced, as it is drawn), and per claim
+the fraction of the readings in each bin for which the claim holds; the last row is all
+claims at once. A last panel counts the readings by claims reproduced.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .claims import BOUND_U_V, LONG, NAMES
+from .readings import OPEN, Space
+
+BINS = 6
+
+
+def _edges(choice: str, space: Space) -> np.ndarray | None:
+    """Bin edges of a numeric choice (None for the discretization, binned by its values)."""
+    if choice == "discretization":
+        return None
+    low, high = space.q if choice.startswith("lyapunov_q") else getattr(space, choice)
+    return np.geomspace(low, high + (1 if choice == "delay_samples" else 0), BINS + 1)
+
+
+def _held(readings: list[dict], choice: str, space: Space) -> tuple[np.ndarray, list[str]]:
+    """(rows × bins) fractions of readings holding each claim (and all of them), and bin labels."""
+    values = [r["params"][choice] for r in readings]
+    edges = _edges(choice, space)
+    if edges is None:
+        labels = list(space.discretizations)
+        which = np.array([labels.index(v) for v in values])
+    else:
+        labels = [f"{a:.2g}" for a in edges[:-1]]
+        which = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, BINS - 1)
+    held = np.array([[r["claims"][n] for n in NAMES] + [all(r["claims"].values())] for r in readings], dtype=float)
+    table = np.full((held.shape[1], len(labels)), np.nan)
+    for b in range(len(labels)):
+        if np.any(which == b):
+            table[:, b] = held[which == b].mean(axis=0)
+    return table, labels
+
+
+def draw(document: dict, path: Path, space: Space = Space()) -> Path:
+    from .plots import _save, plt
+
+    readings = document["readings"]
+    fig, axes = plt.subplots(2, 4, figsize=(17, 8.5), constrained_layout=True)
+    image = None
+    for i, (ax, choice) in enumerate(zip(axes.flat, OPEN, strict=False)):
+        table, labels = _held(readings, choice, space)
+        image = ax.imshow(table, vmin=0.0, vmax=1.0, cmap="viridis", aspect="auto")
+        ax.set_xticks(range(len(labels)), labels, fontsize=8)
+        ax.set_yticks(range(len(NAMES) + 1), [*NAMES, "all seven"] if i % 4 == 0 else [""] * (len(NAMES) + 1),
+                      fontsize=8)
+        ax.set_title(f"{choice} (default {document['default']['params'][choice]})", fontsize=9)
+        ax.set_xlabel("bin from" if choice != "discretization" else "")
+    counts = [sum(r["claims"].values()) for r in readings]
+    last = axes.flat[-1]
+    last.bar(range(len(NAMES) + 1), [counts.count(n) for n in range(len(NAMES) + 1)], color="tab:blue")
+    last.axvline(sum(document["default"]["claims"].values()), color="tab:red", linestyle="--", label="default")
+    last.set_xlabel("claims reproduced")
+    last.set_ylabel("readings")
+    last.legend(fontsize=8)
+    fig.colorbar(image, ax=list(axes.flat[:len(OPEN)]), shrink=0.6,
+                 label="fraction of readings in the bin where the claim holds")
+    fig.suptitle(f"Which open choices reproduce Section V: {len(readings)} readings, seed {document['seed']}")
+    return _save(fig, path)
+
+
+def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
+    """The three findings (aofc_experiments.findings): N̂'s decay, u_nn as an integrator of r, the
+    linear sketch's poles without u_dc, what they say across the study, condition (18) over J."""
+    from aofc_controller.params import ControllerParams
+
+    from .findings import condition, sketch_poles
+    from .plots import _save, plt
+    from .readings import Reading
+
+    observer = ControllerParams().observer_poles[0]
+
+    fig, axes = plt.subplots(2, 3, figsize=(17, 9), constrained_layout=True)
+    (a, b, c), (d, e, f) = axes
+    a.semilogy(decay.t, decay.n_ratio, label="measured ‖N̂(t)‖/‖N̂(0)‖")
+    a.semilogy(decay.t, decay.n_predicted, "--", label=f"exp(−Γ_N k t), Γ_N k = {decay.pole:g}/s")
+    a.set(xlabel="time [s]", title="1. N̂ decays under σ-modification (proposed, default reading)")
+    a.legend(fontsize=8)
+    window = (decay.t >= 20.0) & (decay.t < 30.0)
+    b.plot(decay.t[window], decay.u_nn[window], label="u_nn of the run")
+    b.plot(decay.t[window], decay.integrator[window], "--",
+           label=f"−{decay.gain:g}/(s + {decay.pole:g}) of Êᵀ P b̄ (from {decay.t[window][0]:g} s)")
+    b.set(xlabel="time [s]", ylabel="V", title=f"1. u_nn is one leaky integrator: rms difference "
+                                               f"{decay.rms_difference:.2g} V of {decay.rms_u_nn:.2g} V")
+    b.legend(fontsize=8)
+    for name, sketch in numbers["sketch"].items():
+        for key, marker, what in (("no_dc", "x", "without"), ("proposed", "o", "with")):
+            re, im = np.array(sketch[key]).T
+            c.scatter(re, im, marker=marker, label=f"{name}, {what} u_dc")
+    c.axvline(0.0, color="k", linewidth=0.8)
+    c.set(xlim=(-40, 5), xlabel="Re [1/s]", ylabel="Im [rad/s]",
+          title=f"2. poles of the linearised loop (observer: {observer.real:g} ± {abs(observer.imag):g}j)")
+    c.legend(fontsize=8)
+    rows = [document["default"], *document["readings"]]
+    growth = [max(sketch_poles(Reading(**r["params"])).real) for r in rows]
+    held = np.array([r["claims"]["no_dc_bounded_oscillatory"] for r in rows])
+    peak = np.array([r["metrics"]["no_dc"]["max_abs_u"] for r in rows], dtype=float)  # None (NaN): diverged
+    peak = np.where(np.isfinite(peak), np.minimum(peak, 1e3), 1e3)
+    for mask, label, color in ((held, "no_dc bounded and oscillating", "tab:green"),
+                               (~held, "not (diverged, or too calm)", "tab:red")):
+        d.scatter(np.array(growth)[mask], peak[mask], s=8, color=color, label=label)
+    d.set(yscale="log", xlabel="largest Re of the sketch's poles without u_dc [1/s]",
+          ylabel=f"no_dc max |u| over {LONG:g} s [V] (diverged or above 1e3: 1e3)",
+          title="2. across the study's readings")
+    d.axvline(0.0, color="k", linewidth=0.8)
+    d.axhline(BOUND_U_V, color="k", linestyle=":", linewidth=0.8)
+    d.legend(fontsize=8)
+    inertias = np.geomspace(0.005, 0.2, 200)
+    conditions = [condition(J) for J in inertias]
+    e.semilogx(inertias, [abs(x.dphi_du) for x in conditions], label="|∂φ/∂u| (18)")
+    e.semilogx(inertias, [abs(x.dxr_du) / 2 / x.b for x in conditions], label="|∂ẋ_r/∂u| / (2 b) (20)")
+    e.axhline(1.0, color="k", linewidth=0.8)
+    for row in numbers["condition"]:
+        e.axvline(row["J"], color="tab:gray", linestyle=":")
+        e.annotate(f"J = {row['J']:g}: ∂φ/∂u = {row['dphi_du']:.2f}", (row["J"], 2.5), fontsize=8, rotation=90)
+    e.set(xlabel="J = J1 = J2 = J3 [kg m²]", ylim=(0, 4), title="3. condition (18)/(20) holds below the line")
+    e.legend(fontsize=8)
+    f.axis("off")
+    return _save(fig, path)

@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>aofc_experiments</name>
+  <version>0.1.0</version>
+  <description>Section V's experiments without ROS: scenarios, closed loop, metrics, study, sweep, figures.</description>
+  <maintainer email="rig@example.com">AOFC rig developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>pendulum_sim</exec_depend>
+  <exec_depend>aofc_controller</exec_depend>
+  <exec_depend>reference_gen</exec_depend>
+  <exec_depend>rig_common</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

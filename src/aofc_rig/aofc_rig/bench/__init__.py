@@ -1,0 +1,1 @@
+"""`rig bench`: this machine's wall-clock figures of the loop, each beside its floor."""

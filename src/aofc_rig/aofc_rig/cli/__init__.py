@@ -1,0 +1,1 @@
+"""The `rig` command: its parser (arguments) and what each subcommand does (main, operate)."""

@@ -1,0 +1,289 @@
+"""The `rig` command's arguments: every subcommand, its flags and their checks."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from aofc_experiments import scenarios
+from aofc_experiments.readings import DEFAULT_BUDGET as STUDY_BUDGET, PRESETS
+from aofc_rig.graph.layouts import DEFAULT_LAYOUT, LAYOUTS, OBSERVER_PRIORITY
+
+EXIT_USAGE = 2
+LIVE_PORT = 8765
+"""Foxglove's default port for a WebSocket connection."""
+BENCH_REALTIME_S = 30.0
+BENCH_REPEAT = 3
+"""`rig bench`'s realtime part: three 30-s runs, each beside its floor, a median and a worst run."""
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    return value
+
+
+def _from_zero(high: int, what: str):
+    """An argument type: an integer from 0 to ``high``."""
+    def parse(text: str) -> int:
+        if not text.isdigit() or int(text) > high:
+            raise argparse.ArgumentTypeError(f"must be {what} from 0 to {high}, got {text!r}")
+        return int(text)
+    return parse
+
+
+_priority = _from_zero(99, "an integer")
+_port = _from_zero(65535, "a TCP port")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
+def _setting(text: str) -> tuple[str, object]:
+    """KEY=VALUE, the value as YAML reads it (true, 1, 0-1)."""
+    import yaml
+
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    return key, yaml.safe_load(value) if value else ""
+
+
+def _live(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--live", type=_port, nargs="?", const=LIVE_PORT, default=None, metavar="PORT",
+                        help=f"serve the graph to the Foxglove app while it runs: the Foxglove bridge in a process "
+                             f"of its own on ws://127.0.0.1:PORT (default {LIVE_PORT}; 0: any free port)")
+
+
+class _OneLineErrors(argparse.ArgumentParser):
+    """Usage mistakes print one line naming what is wrong (and `--help` the rest)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _operator_commands(sub, reach: argparse.ArgumentParser) -> None:
+    """`rig topic`, `rig node`, `rig param` and `rig diag`: a running graph from a terminal, as
+    their ros2cli namesakes (aofc_rig.operate.session)."""
+    terminal = argparse.ArgumentParser(add_help=False, parents=[reach])
+    terminal.add_argument("--spin-time", type=_positive_seconds, default=3.0, metavar="S",
+                          help="seconds a listing (and `diag`) spends discovering the graph (default 3)")
+    terminal.add_argument("--timeout", type=_positive_seconds, default=5.0, metavar="S",
+                          help="seconds to wait for a named node or topic to be discovered, or to answer "
+                               "(default 5)")
+
+    def verbs(name: str, text: str) -> argparse._SubParsersAction:
+        return sub.add_parser(name, help=text).add_subparsers(dest="verb", required=True,
+                                                              parser_class=_OneLineErrors)
+
+    topic = verbs("topic", "list, measure and print the graph's topics")
+    listing = topic.add_parser("list", parents=[terminal], help="every topic of the graph")
+    listing.add_argument("-t", "--show-types", action="store_true", help="also the message type")
+    hz = topic.add_parser("hz", parents=[terminal], help="a topic's rate, every second, until Ctrl-C")
+    hz.add_argument("topic", metavar="TOPIC")
+    hz.add_argument("--window", "-w", type=_positive_int, default=10000, metavar="N",
+                    help="messages the statistics are taken over (default 10000)")
+    hz.add_argument("--duration", type=_positive_seconds, default=None, metavar="S", help="stop after S seconds")
+    echo = topic.add_parser("echo", parents=[terminal], help="print a topic's messages as YAML")
+    echo.add_argument("topic", metavar="TOPIC")
+    echo.add_argument("--once", action="store_true", help="print one message and exit")
+    echo.add_argument("--field", default=None, metavar="NAME", help="print only this field (dotted: header.stamp)")
+
+    node = verbs("node", "list the graph's nodes and what each offers")
+    node.add_parser("list", parents=[terminal], help="every node of the graph")
+    info = node.add_parser("info", parents=[terminal], help="a node's publishers, subscribers and services")
+    info.add_argument("node", metavar="NODE")
+
+    param = verbs("param", "list, get, set and dump a running node's parameters")
+    plist = param.add_parser("list", parents=[terminal], help="the parameters of one node or of every node")
+    plist.add_argument("node", nargs="?", default=None, metavar="NODE")
+    get = param.add_parser("get", parents=[terminal], help="one parameter's value")
+    get.add_argument("node", metavar="NODE")
+    get.add_argument("name", metavar="NAME")
+    put = param.add_parser("set", parents=[terminal], help="change a parameter (the node may refuse, with a reason)")
+    put.add_argument("node", metavar="NODE")
+    put.add_argument("name", metavar="NAME")
+    put.add_argument("value", metavar="VALUE", help="YAML: 1 is an integer (taken as 1.0 for a float), true a bool")
+    dump = param.add_parser("dump", parents=[terminal], help="every parameter, as a params file the node loads")
+    dump.add_argument("node", metavar="NODE")
+    dump.add_argument("--output", type=Path, default=None, metavar="FILE", help="write it here (default: stdout)")
+
+    diag = sub.add_parser("diag", parents=[terminal],
+                          help="every node's level, rate, latency p99, misses and message, refreshed each second")
+    diag.add_argument("--once", action="store_true",
+                      help="print the table once and exit: 0 if every node is OK, 1 otherwise")
+
+
+def _scheduler(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run the batches on the Dask cluster of this scheduler (tcp://HOST:8786) instead of "
+                             "local processes")
+
+
+def _reading(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--reading", default="default", choices=list(PRESETS), metavar="NAME",
+                        help=f"the paper's open choices (Q, d, sigmoid slope, N_hat(0), discretization) as one of: "
+                             f"{', '.join(PRESETS)} (default: default; docs/study.md, \"Which readings of the open "
+                             "choices reproduce Section V\")")
+
+
+def parser() -> argparse.ArgumentParser:
+    parser = _OneLineErrors(prog="rig", description=(
+        "Emulated ECP 205 torsional pendulum running the augmented adaptive output-feedback "
+        "controller of the paper."))
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineErrors)
+    reach = argparse.ArgumentParser(add_help=False)
+    reach.add_argument("--network", action="store_true",
+                       help="let the graph be discovered from other machines (default: this host only, "
+                            "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)")
+    sched = argparse.ArgumentParser(add_help=False)
+    sched.add_argument("--rt-priority", type=_priority, default=None, metavar="P",
+                       help="SCHED_FIFO priority of the rig's node processes in realtime process runs (0: normal "
+                            "scheduling; default 50)")
+    sched.add_argument("--observer-priority", type=_priority, default=OBSERVER_PRIORITY, metavar="P",
+                       help="SCHED_FIFO priority of the recorder's process in realtime process runs, below the "
+                            f"loop's (0: normal scheduling; default {OBSERVER_PRIORITY})")
+    sched.add_argument("--keep-awake", action="store_true",
+                       help="realtime: keep every CPU awake with an idle spinner (SCHED_IDLE) for the run, so "
+                            "that none halts while the loop waits on it (rig_common.machine)")
+    sched.add_argument("--scheduling", nargs="+", default=[], metavar="KEY=VALUE", type=_setting,
+                       help="more of the node processes' scheduling options (rig_common.node.SchedulingOptions: "
+                            "gc_freeze, lock_memory, cpus, writer_priority), e.g. lock_memory=true cpus=1")
+
+    sim = sub.add_parser("sim", parents=[reach, sched], help="run one scenario and print its metrics")
+    sim.add_argument("--headless", action="store_true", help="run the ROS-free closed loop instead of the graph")
+    sim.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                     help="graph timing: simulated time in lockstep (default) or the wall clock")
+    sim.add_argument("--processes", action="store_true",
+                     help="run the nodes as processes (default: one process, one executor)")
+    sim.add_argument("--layout", type=int, choices=list(LAYOUTS), default=None, metavar="N",
+                     help=f"with --processes: the four nodes in N processes, one of {', '.join(map(str, LAYOUTS))} "
+                          f"(default {DEFAULT_LAYOUT}; 1: all four; 2: plant and amplifier, controller and reference; "
+                          "4: one each, as by hand)")
+    sim.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS),
+                     metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
+    sim.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
+                     help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
+    _reading(sim)
+    sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    sim.add_argument("--record", type=Path, default=None, metavar="DIR",
+                     help="record every topic of the graph run into this new bag directory (MCAP)")
+    sim.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                     help="also write a plot of y_d, y and y_m to this file")
+    _live(sim)
+    faults = sim.add_argument_group("fault injection (graph runs): a faulty link in front of the topic's reader")
+    faults.add_argument("--fault-topic", default=None, metavar="TOPIC",
+                        help="encoders, reference, motor/command or motor/applied")
+    faults.add_argument("--drop", type=float, default=0.0, metavar="P", help="probability a message is lost")
+    faults.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="fixed delay of every message")
+    faults.add_argument("--jitter-ms", type=float, default=0.0, metavar="MS", help="further delay, uniform in [0, MS]")
+    faults.add_argument("--fault-after", type=int, default=0, metavar="N", help="let the first N messages through")
+    faults.add_argument("--fault-seed", type=int, default=0, metavar="S", help="seed of the losses and jitter")
+
+    paper = sub.add_parser("paper", parents=[reach],
+                           help="reproduce Section V: every scenario, metrics.json/md and Figs. 9-14")
+    paper.add_argument("--out", type=Path, required=True, metavar="DIR",
+                       help="folder for metrics.json, metrics.md, the figures and bags/<scenario>/")
+    paper.add_argument("--headless", action="store_true",
+                       help="run the ROS-free loop (default: the node graph in lockstep, each run recorded)")
+    paper.add_argument("--scenario", nargs="+", default=list(scenarios.SCENARIOS), choices=list(scenarios.SCENARIOS),
+                       metavar="NAME", help="run only these (default: all of them)")
+    paper.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
+                       help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
+    _reading(paper)
+
+    sweep = sub.add_parser("sweep", help="baseline and proposed scheme over random plant variations (headless)")
+    sweep.add_argument("--runs", type=_positive_int, default=100, metavar="N", help="rigs to draw (default 100)")
+    sweep.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
+    sweep.add_argument("--out", type=Path, default=Path("out/sweep"), metavar="DIR",
+                       help="folder for sweep.json, sweep.md and sweep.png (default: out/sweep)")
+    sweep.add_argument("--duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION, metavar="S",
+                       help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
+    sweep.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                       help="batches to split the runs into, one per worker (default: one per core, or per thread "
+                            "of the cluster with --scheduler)")
+    _scheduler(sweep)
+
+    study = sub.add_parser("study", help="which readings of the paper's open choices reproduce which claims of "
+                                         "Section V (headless)")
+    study.add_argument("--out", type=Path, required=True, metavar="DIR",
+                       help="folder for study.json, study.md, study.png, findings.json and findings.png")
+    study.add_argument("--budget", type=_positive_int, default=STUDY_BUDGET, metavar="N",
+                       help=f"readings to draw, besides the default one (default {STUDY_BUDGET}: "
+                            "about 8 minutes on 2 cores)")
+    study.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
+    study.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                       help="local processes (default: one per core; ignored with --scheduler)")
+    _scheduler(study)
+
+    bag = sub.add_parser("bag", help="inspect, recover and replay recorded bags")
+    bag_sub = bag.add_subparsers(dest="bag_command", required=True, parser_class=_OneLineErrors)
+    info = bag_sub.add_parser("info", help="topics, types, counts, duration, rates and QoS of a bag")
+    info.add_argument("bag", type=Path, metavar="BAG", help="bag directory (or its .mcap file)")
+    info.add_argument("--json", action="store_true", help="print the summary as JSON")
+    recover = bag_sub.add_parser("recover", help="rebuild a valid, indexed bag from an interrupted recording")
+    recover.add_argument("source", type=Path, metavar="IN")
+    recover.add_argument("target", type=Path, metavar="OUT", help="new bag directory")
+    play = bag_sub.add_parser("play", parents=[reach],
+                              help="republish a bag's messages with their recorded timing and QoS")
+    play.add_argument("bag", type=Path, metavar="BAG")
+    play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    play.add_argument("--topics", nargs="+", default=[], metavar="T", help="play only these topics")
+    play.add_argument("--clock", action="store_true", help="publish /clock from the recorded log times")
+    play.add_argument("--loop", action="store_true", help="play again and again until interrupted")
+    play.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name")
+    play.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+                      help="start once every played topic has N subscribers (default 0: at once)")
+    _live(play)
+    replay = bag_sub.add_parser("replay-controller",
+                                help="run a fresh controller on a bag's samples and compare its commands")
+    replay.add_argument("bag", type=Path, metavar="BAG")
+    replay.add_argument("--params", type=Path, default=None, metavar="FILE",
+                        help="aofc_node parameter file (default: the controller's parameters recorded in the bag, "
+                             "else its defaults)")
+    replay.add_argument("--json", action="store_true", help="print the comparison as JSON")
+
+    _operator_commands(sub, reach)
+
+    config = sub.add_parser("config", help="write every node's config/*.yaml from its parameter declarations")
+    config.add_argument("--check", action="store_true",
+                        help="write nothing; exit 1 naming the files that are not what would be written")
+
+    bench = sub.add_parser("bench", parents=[reach, sched],
+                           help="measure this machine: headless, lockstep and realtime graph (wall clock)")
+    bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
+    bench.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
+                       help="seconds of each realtime run (the node processes and the recorder's; default "
+                            f"{BENCH_REALTIME_S:g}, with --soak 600)")
+    bench.add_argument("--repeat", type=_positive_int, default=BENCH_REPEAT, metavar="N",
+                       help=f"runs of the realtime part, each beside its floor: the median and the worst "
+                            f"(default {BENCH_REPEAT})")
+    bench.add_argument("--load", type=_from_zero(64, "a number of processes"), default=0, metavar="K",
+                       help="run the realtime part beside K CPU-bound processes at normal priority (default 0)")
+    bench.add_argument("--layout", type=int, choices=list(LAYOUTS), nargs="+", default=[DEFAULT_LAYOUT], metavar="N",
+                       help=f"the realtime part's layouts, each beside a floor of its shape (default {DEFAULT_LAYOUT}; "
+                            "e.g. --layout 4 2 1)")
+    bench.add_argument("--lockstep-duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION,
+                       metavar="S", help=f"simulated seconds of the headless and lockstep runs "
+                                         f"(default {scenarios.DEFAULT_DURATION:g})")
+    bench.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    bench.add_argument("--graph", action="store_true", help="also compare the two executors (lockstep, 2 s)")
+    bench.add_argument("--live", action="store_true",
+                       help="only the live view's cost: the realtime loop without the Foxglove bridge, with it idle, "
+                            "with a client at full rate and at max_rate_hz 50 (--duration each; default 20)")
+    bench.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                       help="with --live: draw the Foxglove layout's plots from the frames the full-rate client "
+                            "received, to this file")
+    bench.add_argument("--soak", action="store_true",
+                       help="only the soak test: realtime with recording; memory and lateness over time")
+    return parser

@@ -1,0 +1,271 @@
+"""Composing the node graph without launch: the nodes in this process and executor, or as
+processes by the plan's layout (a node executable each, or rig_container for several). The
+observers run here (probe, recorder), but for a realtime process run, which a recorder process
+of its own observes."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator
+
+import rclpy
+import yaml
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from aofc_rig.graph import record
+from aofc_rig.graph.container import NAME as CONTAINER, node_class
+from aofc_rig.graph.layouts import RECORDER
+from aofc_rig.graph.plan import GraphError, GraphPlan
+from aofc_rig.graph.probe import OBSERVED, Probe, ProbeNode, sampling_wall_s
+from aofc_rig.graph.record import RecorderWatch
+from rig_common import messages, procstats, topics
+from rig_common.health import LoopRecord
+from rig_common.nodes import RIG_NODES
+from rig_common.params_file import PARAMETERS_KEY
+from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until
+
+STARTUP_TIMEOUT_S = 30.0
+"""Wall time for the graph to answer its first sample (processes starting, discovery)."""
+DRAIN_TIMEOUT_S = 5.0
+"""Wall time for the last messages to reach the observers once the plant has stopped."""
+PROGRESS_PERIOD_S = 0.25
+"""Wall time between progress reports of a one-process run. Only runs that ask for progress
+split the executor's spin into such slices: one unbroken spin_until_future_complete is the
+path with the long record (this rclpy's EventsExecutor has known stalls, FACTS.md)."""
+SLOWEST = 0.1
+"""A run slower than this fraction of real time (after start-up) is reported as failed."""
+STOP_TIMEOUT_S = 5.0
+"""Wall time a node process has to stop on SIGINT before it is killed."""
+
+
+@dataclass
+class Observers:
+    """The executor of this process, with the probe and, when recording, the recorder in it; or,
+    for a run a recorder process observes, the watch on that recorder."""
+
+    executor: object
+    probe: ProbeNode | None = None
+    watch: RecorderWatch | None = None
+    recorders: list[Node] = field(default_factory=list)
+
+    def complete(self, steps: int) -> bool:
+        """Every observer has the run's ``steps`` messages on every observed topic (lockstep)."""
+        names = ["/" + t.name for t in OBSERVED]
+        return self.probe.complete(steps) and all(node.recorded()[name] >= steps
+                                                  for node in self.recorders for name in names)
+
+
+@dataclass
+class Finished:
+    """How a run ended: the sampling's wall time, the samples the plant published (None: count
+    them in the record), per-topic publisher counts (one-process runs), the process monitor
+    (process runs), the plant's record of its loop (realtime), and the run's record when a
+    recorder process made it (None: the probe's)."""
+
+    wall_s: float
+    samples: int | None = None
+    published: dict[str, int] = field(default_factory=dict)
+    monitor: procstats.Monitor | None = None
+    loop: LoopRecord | None = None
+    data: Probe | None = None
+
+
+@contextmanager
+def observers(plan: GraphPlan) -> Iterator[Observers]:
+    """The observers of a run; the bag is finished and every observer destroyed on the way out."""
+    observed = Observers(make_executor())
+    if plan.recorded_apart:
+        observed.watch = RecorderWatch()
+    else:
+        observed.probe = ProbeNode()
+    if plan.record is not None and not plan.recorded_apart:
+        from rig_bag.recorder_node import RecorderNode
+
+        observed.recorders.append(RecorderNode(parameter_overrides=[
+            Parameter("bag", value=str(plan.record)), Parameter("use_sim_time", value=plan.lockstep)]))
+    nodes = [node for node in (observed.probe, observed.watch, *observed.recorders) if node is not None]
+    for node in nodes:
+        observed.executor.add_node(node)
+    try:
+        yield observed
+    finally:
+        for node in nodes:
+            observed.executor.remove_node(node)
+            node.destroy_node()  # the recorder's finishes the bag
+        observed.executor.shutdown()
+
+
+def _budget(plan: GraphPlan) -> float:
+    return STARTUP_TIMEOUT_S + plan.steps * plan.dt / SLOWEST
+
+
+def _wait(plan: GraphPlan, observed: Observers, plant_done: Callable[[], bool],
+          plant_error: Callable[[], str | None], progress: Callable[[], None] = lambda: None) -> None:
+    """Spin until the plant has published its samples and, in lockstep, the observers have the
+    answers. ``progress`` is called on every turn."""
+    budget = _budget(plan)
+    executor = observed.executor
+    if not spin_until(executor, lambda: progress() or plant_done() or plant_error() is not None, budget):
+        raise GraphError(f"the graph did not finish {plan.steps} samples within {budget:.0f} s")
+    if plant_error() is not None:
+        raise GraphError(plant_error())
+    if plan.lockstep and not spin_until(executor, lambda: observed.complete(plan.steps), DRAIN_TIMEOUT_S):
+        raise GraphError(f"the run's last messages did not all arrive within {DRAIN_TIMEOUT_S:.0f} s "
+                         f"(of {plan.steps} per topic)")
+    if not plan.lockstep and observed.probe is not None:
+        spin_until(executor, lambda: False, 0.2)  # let the answers to the last samples arrive
+
+
+def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
+    """The nodes in this process, in the observers' executor."""
+    executor = observed.executor
+    nodes: list[Node] = []
+    with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
+        timing = _ask_timing(plan, Path(tmp))
+        try:
+            for name in RIG_NODES:
+                if name in plan.parameters:
+                    overrides = [Parameter(k, value=v) for k, v in plan.parameters[name].items()]
+                    nodes.append(node_class(name)(parameter_overrides=overrides,
+                                                  cli_args=["--ros-args", *plan.remap_args(name)]))
+            for node in nodes:
+                node.announce_start()
+                executor.add_node(node)
+            freeze_start_up_objects()
+            plant = nodes[-1]
+            if plan.progress is None:
+                executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
+            else:  # the same, PROGRESS_PERIOD_S at a time
+                deadline = time.monotonic() + _budget(plan)
+                while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
+                    executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
+                    plan.progress(plant.counts["samples"])
+            for node in nodes[:-1]:  # the run is over for every node: summaries, no watchdog trip
+                node.finish()
+            _wait(plan, observed, plant.finished, lambda: plant.error)
+            published = {w.topic: w.count for node in nodes for w in vars(node).values()
+                         if isinstance(w, messages.JointStateWriter)}
+            finished = Finished(observed.probe.sampling_wall_s(), plant.counts["samples"], published)
+        finally:
+            for node in nodes:
+                executor.remove_node(node)
+                node.destroy_node()  # the plant's writes its timing record
+        finished.loop = _load(timing)
+        return finished
+
+
+def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
+    """The nodes as processes, grouped by the plan's layout: a node executable for a node alone,
+    rig_container for several (aofc_rig.graph.container), from parameter files of the plan."""
+    bindir = Path(sys.executable).parent
+    procs: dict[tuple[str, ...], subprocess.Popen] = {}
+    groups = plan.process_groups()
+    with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
+        folder = Path(tmp)
+        logs = {group: folder / f"{label(group)}.log" for group in groups}
+
+        def failure() -> str | None:
+            """The first process that stopped when it should not have, with its last log line."""
+            for group, p in procs.items():
+                code = p.poll()
+                if code not in (None, 0) or (code == 0 and "pendulum_node" not in group):
+                    lines = logs[group].read_text().strip().splitlines()
+                    return f"{' and '.join(group)} exited with status {code}: {lines[-1] if lines else 'no message'}"
+            return None
+
+        def launch(group: tuple[str, ...]) -> subprocess.Popen:
+            path = folder / f"{label(group)}.yaml"
+            path.write_text(yaml.safe_dump({name: {PARAMETERS_KEY: plan.parameters[name]} for name in group}))
+            command = [str(bindir / group[0])] if len(group) == 1 else [str(bindir / CONTAINER), *group]
+            remaps = [arg for name in group for arg in plan.remap_args(name, scoped=len(group) > 1)]
+            with open(logs[group], "w") as log:
+                return subprocess.Popen([*command, "--ros-args", "--params-file", str(path), *remaps],
+                                        stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+
+        timing = _ask_timing(plan, folder)
+        bag = _ask_bag(plan, folder)
+        try:
+            for group in groups[:-1]:
+                procs[group] = launch(group)
+            if observed.probe is not None:  # it hears the others before the plant's first sample
+                launched = {name for group in procs for name in group}
+                downstream = [t.name for t in OBSERVED if t.publisher in launched]
+                if not spin_until(observed.executor, lambda: observed.probe.connected(downstream)
+                                  or failure() is not None, STARTUP_TIMEOUT_S) or failure() is not None:
+                    raise GraphError(failure() or f"the nodes did not come up within {STARTUP_TIMEOUT_S:.0f} s")
+            freeze_start_up_objects()
+            plant = procs[groups[-1]] = launch(groups[-1])  # the plant's process last
+            monitor = procstats.Monitor({"rig": os.getpid(), **{label(g): p.pid for g, p in procs.items()}})
+            samples = observed.probe.counter(topics.ENCODERS.name) if observed.probe is not None else \
+                (lambda: observed.watch.recorded(topics.ENCODERS.name))
+
+            def report() -> None:
+                monitor.sample()
+                if plan.progress is not None:
+                    plan.progress(samples())
+            _wait(plan, observed, lambda: plant.poll() == 0, failure, report)
+            monitor.sample(force=True)
+            loop = _load(timing)
+            if bag is not None:  # until the bag holds the run's last messages, or what it can
+                last = record.last_stamps(loop)
+                spin_until(observed.executor, lambda: observed.watch.holds(last), DRAIN_TIMEOUT_S)
+            stop(procs.values())
+            wall = (observed.probe.sampling_wall_s() if observed.probe is not None
+                    else sampling_wall_s(loop.closed.stamp_ns))
+            return Finished(wall, monitor=monitor, loop=loop, data=None if bag is None else record.from_bag(bag))
+        finally:
+            stop(procs.values())
+
+
+def label(group: tuple[str, ...]) -> str:
+    """A process's name in the figures and its files: its nodes', joined by "+"."""
+    return "+".join(group)
+
+
+def _ask_timing(plan: GraphPlan, folder: Path) -> Path | None:
+    """Realtime: have the plant keep its record of the loop and write it into ``folder``."""
+    if plan.lockstep:
+        return None
+    timing = folder / "plant_timing.npz"
+    plan.parameters["pendulum_node"]["timing_file"] = str(timing)
+    return timing
+
+
+def _ask_bag(plan: GraphPlan, folder: Path) -> Path | None:
+    """A recorder process's bag: the one asked for, or one in ``folder`` for the run's record."""
+    if not plan.recorded_apart:
+        return None
+    bag = plan.record if plan.record is not None else folder / "record"
+    plan.parameters[RECORDER]["bag"] = str(bag)
+    return bag
+
+
+def _load(timing: Path | None) -> LoopRecord | None:
+    """The plant's record of its loop, written as it ended."""
+    try:
+        return None if timing is None else LoopRecord.load(timing)
+    except (OSError, ValueError, KeyError) as error:
+        raise GraphError(f"the plant's timing record {timing.name} could not be read: {error}") from None
+
+
+def stop(procs) -> None:
+    """SIGINT every process still running, then SIGKILL what has not stopped in STOP_TIMEOUT_S."""
+    procs = list(procs)
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + STOP_TIMEOUT_S
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()

@@ -1,0 +1,168 @@
+"""What a graph run is to do, before anything starts: the nodes' parameters for a scenario,
+the remappings of a faulty link, how many samples, and how it is observed."""
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from aofc_experiments.scenarios import Scenario
+from aofc_experiments.trajectory import steps_for
+from aofc_rig.graph.layouts import (
+    DEFAULT_LAYOUT,
+    LAYOUTS,
+    LOOP_PRIORITY,
+    OBSERVER_PRIORITY,
+    PROBE_NODE,
+    RECORDER,
+)
+from pendulum_sim.link import LinkParams
+from rig_common import topics
+from rig_common.node import SchedulingOptions
+from rig_common.nodes import LOOP_NODES
+
+FAULT_READERS = {topics.ENCODERS.name: "aofc_node", topics.REFERENCE.name: "aofc_node",
+                 topics.COMMAND.name: "actuator_node", topics.APPLIED.name: "pendulum_node"}
+"""The loop's links a Fault can be put on, and the node reading each (the probe and the
+recorder keep reading the topic itself)."""
+
+
+class GraphError(RuntimeError):
+    """The graph did not run to the end (a node failed, a message never came)."""
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A faulty link (pendulum_sim.fault_node) on ``topic``, in front of the node that reads it."""
+
+    topic: str
+    link: LinkParams
+
+    def __post_init__(self) -> None:
+        if self.topic not in FAULT_READERS:
+            raise ValueError(f"a fault can be put on one of {', '.join(FAULT_READERS)}, not {self.topic!r}")
+
+    def remaps(self) -> dict[str, list[str]]:
+        """Per node, its remappings: the reader reads ``faulty/<topic>`` instead."""
+        faulty = f"faulty/{self.topic}"
+        return {FAULT_READERS[self.topic]: [f"{self.topic}:={faulty}"],
+                "fault_node": [f"in:={self.topic}", f"out:={faulty}"]}
+
+
+def _fields(obj, prefix: str = "") -> dict[str, object]:
+    return {prefix + f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+
+def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict[str, object]]:
+    """The ROS parameters that make the four nodes run ``scenario``."""
+    if scenario.nominal:
+        raise ValueError("the nominal scenario has no rig to run a graph on: use --headless")
+    # use_sim_time stays off: in lockstep every loop message carries its sample's stamp and no
+    # node reads its ROS clock, while an rclpy time source costs each node a /clock message a step
+    common = {"mode": mode, "use_sim_time": False}
+    return {
+        "pendulum_node": {**common, **_fields(scenario.plant), **_fields(scenario.encoder, "encoder."),
+                          "max_steps": steps},
+        "actuator_node": {**common, **_fields(scenario.actuator)},
+        "aofc_node": {**common, **_fields(scenario.controller)},
+        "reference_node": {**common, **_fields(scenario.reference)},
+    }
+
+
+def loop_scheduling(mode: str, layout: int, scheduling: SchedulingOptions | None = None) -> SchedulingOptions:
+    """The scheduling of the loop's node processes: ``scheduling``, by default LOOP_PRIORITY in
+    realtime and normal scheduling in lockstep; a realtime loop in one process (layout 1) runs on
+    the last CPU unless ``scheduling.cpus`` names others (measured: 99.5-99.9% on time pinned,
+    91.7-99.2% free; docs/performance.md, "Real time"), the observers and everything else on the rest."""
+    realtime = mode == "realtime"
+    if scheduling is None:
+        scheduling = SchedulingOptions(rt_priority=LOOP_PRIORITY if realtime else 0)
+    if realtime and layout == 1 and not scheduling.cpus:
+        scheduling = dataclasses.replace(scheduling, cpus=str(max(os.sched_getaffinity(0))))
+    return scheduling
+
+
+@dataclass
+class GraphPlan:
+    """One graph run. ``parameters`` and ``remaps`` are per node; a node without parameters is not
+    started (the reference, when a bag being played provides it). A realtime process run is
+    observed by a recorder_node process of its own, as `ros2 bag record` runs, whose bag (``record``,
+    or a temporary one) is the run's record; any other run by the probe, and records in the
+    observers' executor (lockstep waits for the recorder's counts)."""
+
+    scenario: Scenario
+    mode: str
+    steps: int
+    parameters: dict[str, dict[str, object]]
+    remaps: dict[str, list[str]] = field(default_factory=dict)
+    processes: bool = False
+    record: Path | None = None
+    progress: Callable[[int], None] | None = None
+    """Called now and then with the samples done so far."""
+    layout: int = DEFAULT_LAYOUT
+    """Process runs: the loop's nodes in this many processes (LAYOUTS)."""
+
+    @classmethod
+    def make(cls, scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
+             record: Path | None = None, with_reference: bool = True,
+             progress: Callable[[int], None] | None = None, fault: Fault | None = None,
+             scheduling: SchedulingOptions | None = None, layout: int = DEFAULT_LAYOUT,
+             observer_priority: int = OBSERVER_PRIORITY) -> "GraphPlan":
+        """``scheduling``: of the loop's node processes (:func:`loop_scheduling`), ``layout`` their
+        number and ``observer_priority`` the recorder's SCHED_FIFO priority in realtime (process
+        runs only)."""
+        if layout not in LAYOUTS:
+            raise ValueError(f"layout must be one of {', '.join(map(str, LAYOUTS))} (processes), got {layout}")
+        steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
+        parameters = node_parameters(scenario, mode, steps)
+        if processes:
+            scheduling = loop_scheduling(mode, layout, scheduling)
+            for name in LOOP_NODES:
+                parameters[name].update(_fields(scheduling))
+        recorded_apart = processes and mode == "realtime"
+        # who hears the first sample: the controller, and the probe or the recorder of its own (and a
+        # recorder beside the probe), named, so that a bystander (a live view's bridge) does not count
+        observers = [RECORDER] if recorded_apart else [PROBE_NODE, *([RECORDER] if record is not None else [])]
+        for name in LOOP_NODES:
+            parameters[name]["start_subscribers"] = 1 + len(observers)
+            parameters[name]["start_readers"] = ",".join(observers)
+        if not with_reference:
+            del parameters["reference_node"]
+        if recorded_apart:  # its bag: composition.run_processes
+            parameters[RECORDER] = _fields(SchedulingOptions(rt_priority=observer_priority))
+        remaps: dict[str, list[str]] = {}
+        if fault is not None:
+            parameters["fault_node"] = _fields(fault.link)
+            remaps = fault.remaps()
+        return cls(scenario, mode, steps, parameters, remaps, processes, record, progress, layout)
+
+    @property
+    def lockstep(self) -> bool:
+        return self.mode == "lockstep"
+
+    @property
+    def recorded_apart(self) -> bool:
+        """A recorder_node process observes the run (realtime process runs)."""
+        return RECORDER in self.parameters
+
+    @property
+    def dt(self) -> float:
+        return self.scenario.controller.dt
+
+    def process_groups(self) -> list[tuple[str, ...]]:
+        """The nodes of each process of a process run, in start order: the recorder and a faulty
+        link first, each alone; the loop's nodes by the layout, the plant's process last (its first
+        sample starts the run)."""
+        alone = [(name,) for name in (RECORDER, "fault_node") if name in self.parameters]
+        loop = [group for group in (tuple(n for n in g if n in self.parameters) for g in LAYOUTS[self.layout])
+                if group]
+        loop.sort(key=lambda group: "pendulum_node" in group)
+        return alone + loop
+
+    def remap_args(self, name: str, scoped: bool = False) -> list[str]:
+        """The ``-r`` arguments of one node (``scoped``: prefixed with its name, as in a process
+        holding other nodes too)."""
+        prefix = f"{name}:" if scoped else ""
+        return [arg for remap in self.remaps.get(name, []) for arg in ("-r", prefix + remap)]

@@ -1,0 +1,116 @@
+"""The `main` of a node executable, and of several nodes in one process (rig_container): read the
+ROS arguments and params files, build the nodes, spin them until their run ends, clean up."""
+from __future__ import annotations
+
+import re
+import signal
+import sys
+from typing import Sequence
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation
+from rclpy.task import Future
+
+from . import node_help, params_file
+from .node import RigNode, settle_process
+from .parameters import ParameterError
+from .runtime import ACK_TIMEOUT_S, SPIN_PERIOD_S, make_executor, publish_synchronously
+
+
+def _refuse(name: str, error: object) -> int:
+    """A usage error of node executable ``name``: one line, status 2."""
+    print(f"{name}: error: {error}", file=sys.stderr)
+    return 2
+
+
+def main(name: str, factory: type[RigNode], args: list[str] | None = None) -> int:
+    """Entry point of one node executable (``factory``: its node class): :func:`run_nodes` with
+    that one node."""
+    return run_nodes(name, (factory,), args)
+
+
+def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | None = None) -> int:
+    """Run the nodes of ``factories`` as one process (``name``: its executable), each node with its
+    own parameters and topics, all in one executor: start, spin until finished or Ctrl-C/SIGTERM,
+    clean up. The run ends with the first node's run to end (the plant's, after max_steps; one
+    that failed), as it does in one process: the others then finish too. ``-h``/``--help`` prints
+    the nodes' parameters and exits 0 without starting ROS.
+
+    A parameter a node cannot start with, a params file that cannot be read, ROS arguments rcl
+    refuses, nodes of one process asking for different scheduling (node.settle_process), and with
+    ``strict`` what a params file gives that a node does not take (params_file.report; a warning
+    each without it) print one line and exit with status 2; a node that finishes with an error
+    (node.exit_code() != 0) makes the process exit with that status.
+
+    Ctrl-C and SIGTERM stop it through rclpy's signal handler (context shutdown), never as a
+    KeyboardInterrupt: that could fire in the middle of a callback (a recorder between writing a
+    message and counting it) and leave the node's state half-updated."""
+    argv = sys.argv if args is None else args
+    user_arguments, paths = params_file.split_arguments(argv[1:])
+    if node_help.wants_help(user_arguments):
+        print("\n".join(node_help.help_text(name, factory) for factory in factories), end="")
+        return 0
+    try:
+        files = {path: params_file.load(path) for path in paths}
+    except params_file.ParamsFileError as error:
+        return _refuse(name, error)
+    signal.signal(signal.SIGINT, lambda signum, frame: None)  # before rclpy.init, which chains to it
+    publish_synchronously()
+    try:
+        rclpy.init(args=argv)
+    except rclpy_implementation.RCLError as error:  # rcl has logged its own line before
+        return _refuse(name, re.sub(r", at [^,]+:[0-9]+", "", str(error)))
+    nodes: list[RigNode] = []
+    try:
+        try:
+            for factory in factories:
+                nodes.append(factory())
+            for node in nodes:
+                params_file.report(node, files)
+            settle = settle_process(nodes)
+        except (ParameterError, params_file.ParamsFileError) as error:
+            return _refuse(name, error)
+        for node in nodes:
+            node.announce_start()
+        executor = make_executor()
+        for node in nodes:
+            executor.add_node(node)
+        settle()
+        _spin(executor, nodes)
+        for node in nodes:
+            node.stopped()  # its summary, when Ctrl-C or SIGTERM ended it (finish() gave it otherwise)
+        code = max(node.exit_code() for node in nodes)
+        if rclpy.ok():  # finished on its own: let reliable readers take the last messages first
+            for publisher in (p for node in nodes for p in node.publishers):
+                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        for node in nodes:
+            executor.remove_node(node)
+        return code
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _spin(executor, nodes: Sequence[RigNode]) -> None:
+    """Spin until one node's run is over (then every node's is), rclpy shuts down, or Ctrl-C."""
+    first_done = Future()
+    for node in nodes:
+        node.done.add_done_callback(lambda _: first_done.done() or first_done.set_result(True))
+    try:
+        while rclpy.ok() and not first_done.done():
+            executor.spin_until_future_complete(first_done, timeout_sec=SPIN_PERIOD_S)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return
+    except Exception as error:
+        if rclpy.ok():
+            raise
+        # Ctrl-C or SIGTERM shut the context down while a callback was calling into rcl (a
+        # recorder creating a parameter client failed on the invalid context): that is the
+        # shutdown itself, not an error of the node
+        nodes[0].get_logger().debug(f"stopped during a callback: {error}")
+        return
+    for node in nodes:
+        node.finish()

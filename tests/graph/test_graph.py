@@ -1,0 +1,91 @@
+"""The node graph in lockstep and real time in this process, composed without launch (as `rig sim`
+does). As processes: tests/system/test_graph_processes.py; its plan and records: tests/unit/test_graph_plan.py."""
+import time
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+
+from aofc_experiments import closed_loop, metrics, scenarios
+from aofc_rig.graph import run as graph
+from rig_common import runtime, topics
+from support import assert_same_as_headless
+
+
+@pytest.fixture(scope="module")
+def lockstep_in_process():
+    return graph.run(scenarios.get("proposed"), "lockstep", 5.0)
+
+
+def test_lockstep_one_executor_equals_the_headless_loop(lockstep_in_process):
+    run = lockstep_in_process
+    print(f"\nlockstep, one executor: 5 s in {run.wall_s:.2f} s; max |graph - headless| = "
+          f"{assert_same_as_headless(run, 5.0)}")
+    # every topic once a sample (the reference one more: it runs a tick ahead), and again for a
+    # sample the plant resent (none on a quiet host; a loaded one can hold a step past 0.2 s)
+    for name, count in run.counts.items():
+        assert run.stamps[name] == 5000 + (name == topics.REFERENCE.name), name
+        assert count == run.stamps[name] + len(run.repeated.get(name, [])), name
+    assert run.samples == 5000
+
+
+def test_lockstep_tracking_as_claimed(lockstep_in_process):
+    report = metrics.compute(lockstep_in_process.trajectory,
+                                        closed_loop.run(scenarios.get("nominal"), 5.0))
+    assert report["finite"]
+    assert report["rms_model"] < 0.1 and report["rms_vs_nominal"] < 0.1
+    baseline = graph.run(scenarios.get("baseline"), "lockstep", 5.0).trajectory
+    assert np.mean(np.abs(baseline["y_d"] - baseline["y"])[-500:]) > 3 * np.mean(
+        np.abs(lockstep_in_process.trajectory["y_d"] - lockstep_in_process.trajectory["y"])[-500:])
+
+
+@pytest.mark.realtime
+def test_realtime_smoke_run_closes_the_loop():
+    run = graph.run(scenarios.get("proposed"), "realtime", 2.0)
+    assert run.samples == 2000
+    answered = len(run.trajectory)
+    print(f"\nrealtime, one executor, 2 s: {run.counts}; {answered} samples answered")
+    assert run.counts[topics.COMMAND.name] > 0 and answered > 0
+    assert np.max(run.trajectory["y"]) > 0.3  # the disks moved toward y_d = 1 rad: the loop is closed
+    assert np.all(np.isfinite(run.trajectory["u"]))
+
+
+def test_a_lost_answer_is_a_clear_error_not_a_hang(ros):
+    """Stop the actuator mid-run: the plant reports the unanswered sample after its timeout."""
+    from aofc_controller.aofc_node import AofcNode
+    from pendulum_sim.actuator_node import ActuatorNode
+    from pendulum_sim.pendulum_node import PendulumNode
+    from reference_gen.reference_node import ReferenceNode
+
+    common = [Parameter("mode", value="lockstep"), Parameter("use_sim_time", value=True)]
+    nodes = [ReferenceNode(parameter_overrides=common), AofcNode(parameter_overrides=common),
+             ActuatorNode(parameter_overrides=common)]
+    plant = PendulumNode(parameter_overrides=common + [Parameter("lockstep_timeout_s", value=0.5)])
+    executor = runtime.make_executor()
+    for node in nodes + [plant]:
+        executor.add_node(node)
+    try:
+        assert runtime.spin_until(executor, lambda: plant.steps >= 100, 30.0)
+        executor.remove_node(nodes[2])
+        nodes[2].destroy_node()  # the amplifier goes away
+        started = time.monotonic()
+        assert runtime.spin_until(executor, plant.finished, 10.0)
+        assert time.monotonic() - started >= 0.5
+        assert "no applied voltage answered sample" in plant.error and plant.exit_code() == 1
+    finally:
+        for node in nodes[:2] + [plant]:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+
+
+def test_the_executor_choice(monkeypatch):
+    """EventsExecutor by default (docs/performance.md, "Executors"); the
+    alternative still runs the graph to the same trajectory."""
+    assert type(runtime.make_executor()).__name__ == "EventsExecutor"
+    monkeypatch.setenv(runtime.EXECUTOR_ENV, "single")
+    run = graph.run(scenarios.get("proposed"), "lockstep", 0.3)
+    assert_same_as_headless(run, 0.3)
+    monkeypatch.setenv(runtime.EXECUTOR_ENV, "bogus")
+    with pytest.raises(ValueError, match=runtime.EXECUTOR_ENV):
+        runtime.make_executor()

@@ -1,0 +1,207 @@
+"""What the tests share besides fixtures (those are in conftest.py): the processes a test starts
+and their ending, one wait on a condition, and the harness of nodes in one executor.
+Importable as `support` from every tier (pytest.ini: `pythonpath = tests`)."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+"""The venv's bin folder: `rig`, the node executables, rig_container, colcon, dask."""
+WAIT_S = 20.0
+"""[s] of wall time for an event (a subscription matched, a frame, a log line) before a test fails."""
+PAPER_SHORT = 2.0
+"""[s] of the runs of the fixture ``graph_paper``: long enough for every signal to move, short enough for the suite."""
+STUDY_SHORT_DURATIONS = (9.0, 9.0)
+"""[s] of the fixture ``small_study``'s runs: about the shortest whose ss_error and extrema are defined (8.75 s)."""
+
+
+def wait_for(condition, what: str, timeout_s: float = WAIT_S):
+    """``condition()``'s first true value, polled every 10 ms; an AssertionError naming ``what``
+    if none came within ``timeout_s`` seconds."""
+    deadline = time.monotonic() + timeout_s
+    while not (result := condition()):
+        assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
+        time.sleep(0.01)
+    return result
+
+
+def end_process(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 10.0, group: bool = False) -> int:
+    """End ``proc`` whatever state it is in and return its exit status: ``sig``, up to ``timeout``
+    seconds for it to exit, then SIGKILL and wait. Never raises for a process that is slow to go.
+    ``group``: ``proc`` leads a process group of its own (``start_new_session=True``); SIGKILL
+    what is left of that group once ``proc`` has exited (the processes it started and left behind)."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    if group:
+        try:  # the group's id is not reused while any member lives
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:  # no member left
+            pass
+    return proc.returncode
+
+
+def _start_time(pid: int) -> str | None:
+    """When process ``pid`` started (field 22 of /proc/<pid>/stat), None if there is no such process."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+def _interruptible() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+class Processes:
+    """The OS processes one test starts, each leading a process group of its own. The fixture
+    ``processes`` ends every one still running, with what it started, after the test, pass or fail."""
+
+    def __init__(self) -> None:
+        self.started: list[subprocess.Popen] = []
+        self.running: list[subprocess.Popen] = []
+        self.adopted: list[tuple[int, str]] = []
+
+    def start(self, args: list[str], **popen_kwargs) -> subprocess.Popen:
+        """``args`` in a new session, with SIGINT at its default even where pytest runs with it
+        ignored (a background job of a script: then a Ctrl-C the test sends would be lost)."""
+        proc = subprocess.Popen(args, start_new_session=True, preexec_fn=_interruptible, **popen_kwargs)
+        self.started.append(proc)
+        self.running.append(proc)
+        return proc
+
+    def end(self, proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """End ``proc`` and its group now (``end_process``); returns its exit status."""
+        if proc in self.running:
+            self.running.remove(proc)
+        return end_process(proc, sig, timeout, group=True)
+
+    def adopt(self, pids) -> None:
+        """Processes a started one started (found by pid): SIGKILLed after the test if they are still
+        there, whatever group they are in (the same pid and start time: not a newcomer with a reused pid)."""
+        self.adopted += [(int(pid), t) for pid in pids if (t := _start_time(int(pid))) is not None]
+
+    def end_all(self) -> None:
+        while self.running:
+            self.end(self.running[-1])  # the last started first
+        for pid, started_at in self.adopted:
+            if _start_time(pid) == started_at:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        for proc in self.started:
+            for pipe in (proc.stdin, proc.stdout, proc.stderr):
+                if pipe is not None:
+                    pipe.close()
+
+
+def assert_no_child_processes() -> None:
+    """Every process the test started has ended and been reaped."""
+    with pytest.raises(ChildProcessError):
+        os.waitpid(-1, os.WNOHANG)
+
+
+def run_process(args: list[str], timeout: float, **popen_kwargs) -> subprocess.CompletedProcess:
+    """``subprocess.run(args, capture_output=True, text=True, timeout=timeout)``, except that the
+    process leads a group of its own and whatever is left of the group is killed when it returns,
+    times out or the test is interrupted (``subprocess.run`` kills only the process itself)."""
+    with subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                          **popen_kwargs) as proc:
+        try:
+            out, err = proc.communicate(timeout=timeout)
+        finally:
+            end_process(proc, signal.SIGKILL, group=True)
+    return subprocess.CompletedProcess(args, proc.returncode, out, err)
+
+
+def closed_pipe_run(args, timeout=120):
+    """``args`` with stdout a pipe whose reader has gone (`rig ... | head` once head has exited)."""
+    read, write = os.pipe()
+    os.close(read)  # before the process starts: every write it makes fails
+    try:
+        with subprocess.Popen(args, stdout=write, stderr=subprocess.PIPE, text=True, start_new_session=True) as proc:
+            try:
+                _, err = proc.communicate(timeout=timeout)
+            finally:
+                end_process(proc, signal.SIGKILL, group=True)
+    finally:
+        os.close(write)
+    return proc.returncode, err
+
+
+def assert_same_as_headless(run, duration: float):
+    """``run`` (a graph.GraphRun of the proposed scenario) is the headless loop's, to 1e-12."""
+    import numpy as np
+
+    from aofc_experiments import closed_loop, scenarios
+
+    headless = closed_loop.run(scenarios.get("proposed"), duration)
+    assert len(run.trajectory) == len(headless)
+    worst = max(float(np.max(np.abs(run.trajectory[c] - headless[c]))) for c in closed_loop.COLUMNS)
+    assert worst <= 1e-12, f"graph and headless differ by {worst}"
+    return worst
+
+
+class Harness:
+    """One executor with the nodes under test and a peer node to publish and listen (an rclpy
+    context must be up: the fixture ``harness``)."""
+
+    def __init__(self, *nodes) -> None:
+        from rclpy.node import Node
+
+        from rig_common.runtime import make_executor
+
+        self.peer = Node("test_peer")
+        self.nodes = [*nodes, self.peer]
+        self.executor = make_executor()
+        for node in self.nodes:
+            self.executor.add_node(node)
+        self.received: dict[str, list] = {}
+
+    def listen(self, topic) -> list:
+        from rig_common import messages
+
+        got = self.received.setdefault(topic.name, [])
+        messages.subscribe(self.peer, topic, lambda ns, v: got.append((ns, v)), lambda reason: None)
+        return got
+
+    def writer(self, topic, names=None):
+        """A messages.JointStateWriter of the topic's messages (``names``: of other, malformed ones)."""
+        from rig_common import messages
+
+        return messages.JointStateWriter(self.peer, topic, names)
+
+    def until(self, condition, timeout_s: float = 10.0) -> bool:
+        from rig_common.runtime import spin_until
+
+        return spin_until(self.executor, condition, timeout_s)
+
+    def close(self) -> None:
+        for node in self.nodes:
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown()
+
+
+def diagnostics_listener(h: Harness) -> dict[str, list]:
+    """Every status received, per status name."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from rig_common import topics
+
+    by_name: dict[str, list] = {}
+    h.peer.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
+                               lambda m: [by_name.setdefault(s.name, []).append(s) for s in m.status],
+                               topics.DIAGNOSTICS.qos)
+    return by_name

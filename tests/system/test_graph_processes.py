@@ -1,0 +1,48 @@
+"""The node graph as processes (`rig sim --processes`), composed without launch: lockstep in four,
+two or one process(es) equals the headless loop; a realtime run's record (in this process:
+tests/graph/test_graph.py)."""
+import numpy as np
+import pytest
+
+from aofc_experiments import scenarios
+from aofc_rig.graph import composition, run as graph
+from aofc_rig.graph.layouts import LAYOUTS
+from rig_common import topics
+from support import assert_no_child_processes, assert_same_as_headless
+
+LOOP_TOPICS = (topics.ENCODERS.name, topics.COMMAND.name, topics.APPLIED.name)
+
+
+def test_lockstep_processes_equal_the_headless_loop():
+    run = graph.run(scenarios.get("proposed"), "lockstep", 5.0, processes=True, layout=4)
+    print(f"\nlockstep, four processes: 5 s in {run.wall_s:.2f} s; counts {run.counts}")
+    assert_same_as_headless(run, 5.0)
+    for name in LOOP_TOPICS:
+        assert run.stamps[name] == 5000, name
+        # a duplicate can only be a resend of an unanswered sample, at start-up discovery (every
+        # 0.2 s until the last endpoints have matched): of the first samples, never mid-run
+        assert run.counts[name] == 5000 + len(run.repeated.get(name, [])), name
+        assert all(ns < 50 * 1_000_000 for ns in run.repeated.get(name, [])), (name, run.repeated[name][:5])
+    assert_no_child_processes()
+
+
+@pytest.mark.parametrize("layout", [2, 1])
+def test_lockstep_in_fewer_processes_equals_the_headless_loop(layout):
+    """rig_container composes them: each node its own, one executor a process."""
+    run = graph.run(scenarios.get("proposed"), "lockstep", 2.0, processes=True, layout=layout)
+    assert_same_as_headless(run, 2.0)
+    assert {composition.label(g) for g in LAYOUTS[layout]} <= set(run.usage)
+    assert_no_child_processes()
+
+
+@pytest.mark.realtime
+@pytest.mark.parametrize("layout", [1, 2])
+def test_a_realtime_process_run_comes_from_the_recorder_s_complete_bag(layout):
+    run = graph.run(scenarios.get("proposed"), "realtime", 2.0, processes=True, layout=layout)
+    assert run.samples == 2000 and len(run.loop) == 2000  # counted from the loop's closing
+    assert run.lost == {}  # graph.run raises otherwise
+    # a row for every answered sample (and for one whose answer the plant had stopped for, the last)
+    assert int(np.sum(run.loop.latency_us >= 0)) <= len(run.trajectory) <= 2000
+    assert set(run.loop.answered) <= set(run.received[topics.COMMAND.name])
+    assert "recorder_node" in run.usage and run.usage["rig"]["cpu_pct"] < 20  # no probe in this process
+    assert_no_child_processes()

@@ -1,0 +1,80 @@
+"""`rig study`'s runs: a small study on local processes (the fixture ``small_study``: conftest.py),
+the presets' claims in the study's 40-s and 20-s runs, and `rig study` and `rig sim --reading` as
+a user runs them. Here, not in tests/unit, for their time: each is tens of seconds of runs (the
+readings and the claims' rules: tests/unit/test_study.py)."""
+import json
+import math
+from dataclasses import asdict
+
+import pytest
+
+from aofc_experiments import claims, readings, study
+from aofc_experiments.report import json_safe
+from support import STUDY_SHORT_DURATIONS as SHORT_DURATIONS, run_process
+
+
+def test_a_study_does_not_depend_on_the_processes_it_runs_on(small_study):
+    assert json_safe(study.run(3, seed=4, workers=1, durations=SHORT_DURATIONS, per_task=2)) == small_study
+
+
+def test_a_study_judges_the_metrics_it_reports(small_study):
+    assert small_study["claims"] == list(claims.NAMES) and len(small_study["readings"]) == 3
+    assert small_study["default"]["params"] == asdict(readings.Reading())
+    assert [r["params"] for r in small_study["readings"]] == [asdict(r) for r in readings.draw(3, 4)]
+    for r in [small_study["default"], *small_study["readings"]]:
+        assert set(r["metrics"]) == set(claims.RUNS)
+        nan = {k: {key: math.nan if v is None else v for key, v in m.items()} for k, m in r["metrics"].items()}
+        assert r["claims"] == claims.judge(nan)
+        assert r["metrics"]["baseline"]["rms_vs_nominal"] is not None  # the nominal of its discretization
+    ranks = study.ranked(small_study)
+    counts = [sum(r["claims"].values()) for _, r in ranks]
+    assert counts == sorted(counts, reverse=True)
+
+
+def test_study_md_ranks_and_counts_the_readings(small_study):
+    text = study.markdown(small_study, top=3)
+    for c in claims.CLAIMS:
+        assert f"| `{c.name}` | {c.figure} | {study.cell(c.rule)} |" in text
+    assert "| default |" in text and "| 3 |" in text.split("## The 3 best")[1]
+
+
+def test_the_rate_weighted_preset_reproduces_six_claims_and_the_default_five():
+    """docs/study.md, "What it found": the preset saves Fig. 13b and keeps every other claim but
+    Fig. 12b; the default misses both (40-s and 20-s runs, as in the study)."""
+    default, preset = study.evaluate(([readings.preset("default"), readings.preset("rate_weighted")],
+                                      claims.LONG, claims.SHORT))
+    assert [n for n, held in default["claims"].items() if not held] == ["nn_tracks_phi", "no_dc_bounded_oscillatory"]
+    assert [n for n, held in preset["claims"].items() if not held] == ["nn_tracks_phi"]
+    mine, theirs = preset["metrics"], default["metrics"]
+    for run, key in (("proposed", "ss_error"), ("proposed", "rms_vs_nominal"), ("proposed", "rms_phi_err")):
+        assert mine[run][key] < theirs[run][key], (run, key)
+    assert mine["proposed"]["ss_error"] == pytest.approx(0.0106, abs=5e-4)
+    assert mine["no_dc"]["max_abs_u"] < 2.0 and mine["no_dc"]["extrema_per_half_period"] >= 2.0
+
+
+def test_rig_study_writes_its_files(rig_exe, tmp_path):
+    """The real durations (40 s and 20 s) on two readings: one task."""
+    out = run_process([rig_exe, "study", "--budget", "1", "--seed", "5", "--out", str(tmp_path)], timeout=600)
+    assert out.returncode == 0 and "Traceback" not in out.stderr, out.stderr
+    document = json.loads((tmp_path / "study.json").read_text())
+    assert document["claims"] == list(claims.NAMES) and document["durations_s"] == [claims.LONG, claims.SHORT]
+    assert len(document["readings"]) == 1 and document["seed"] == 5
+    default = document["default"]["metrics"]
+    assert default["proposed"]["ss_error"] == pytest.approx(0.0262, abs=5e-4)  # docs/study.md: Q = I at 40 s
+    assert (tmp_path / "study.md").read_text() in out.stdout
+    assert (tmp_path / "study.png").stat().st_size > 50_000 and (tmp_path / "findings.png").stat().st_size > 50_000
+    assert json.loads((tmp_path / "findings.json").read_text())["condition"][0]["holds_18"] is False
+    assert "2 readings (the default and 1 drawn)" in out.stdout
+
+
+def test_a_reading_reaches_the_controller_node(rig_exe):
+    """`--reading` on `rig sim`: the graph in lockstep gives the headless loop's numbers under
+    the preset, and they are not the default's."""
+    def metrics_of(*flags):
+        out = run_process([rig_exe, "sim", "--duration", "2", "--json", *flags], 300)
+        assert out.returncode == 0, out.stderr
+        report = json.loads(out.stdout)
+        return {k: report[k] for k in ("rms_track", "rms_model", "rms_phi_err", "max_abs_u")}
+    preset = metrics_of("--headless", "--reading", "rate_weighted")
+    assert metrics_of("--reading", "rate_weighted") == preset
+    assert metrics_of("--headless") != preset

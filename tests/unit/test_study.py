@@ -1,0 +1,84 @@
+"""`rig study`: the readings of the open choices and the claims' rules (the study's runs, on local
+processes and at full length, and `rig study` itself: tests/system/test_study_runs.py; on a Dask
+cluster: tests/system/test_cluster.py)."""
+import math
+from dataclasses import asdict, fields
+
+import pytest
+
+from aofc_controller.params import ControllerParams
+from aofc_experiments import claims, readings, scenarios, study
+
+
+def test_readings_are_a_pure_function_of_the_seed_and_stay_in_the_space():
+    first, again, other = readings.draw(200, 1), readings.draw(200, 1), readings.draw(200, 2)
+    assert first == again and first != other
+    space = readings.Space()
+    for r in first:
+        assert all(space.q[0] <= q <= space.q[1] for q in (r.lyapunov_q1, r.lyapunov_q2, r.lyapunov_q3))
+        assert space.delay_samples[0] <= r.delay_samples <= space.delay_samples[1]
+        assert space.sigmoid_slope[0] <= r.sigmoid_slope <= space.sigmoid_slope[1]
+        assert space.init_weight_scale[0] <= r.init_weight_scale <= space.init_weight_scale[1]
+    assert {r.discretization for r in first} == set(space.discretizations)
+    delays = [r.delay_samples for r in first]
+    assert min(delays) == 1 and max(delays) >= 40  # the ends of 1-50 are reached
+
+
+def test_a_reading_changes_the_open_choices_and_nothing_else():
+    r = readings.Reading(0.1, 2.0, 30.0, 3, 2.5, 1.5, "tustin")
+    for name in claims.RUNS:
+        base, mine = scenarios.get(name).controller, r.scenario(name).controller
+        changed = {f.name for f in fields(ControllerParams) if getattr(base, f.name) != getattr(mine, f.name)}
+        assert changed == set(readings.OPEN), name
+        assert asdict(r) == {k: getattr(mine, k) for k in readings.OPEN}
+    assert readings.Reading().controller(ControllerParams()) == ControllerParams()  # the default is today's
+    assert r.scenario("no_dc").controller.use_dc is False and r.scenario("no_dc", 7.0).duration == 7.0
+
+
+def _holding() -> dict[str, dict[str, float]]:
+    """Metrics under which every claim holds, each 10% inside its threshold."""
+    m = {name: {"ss_error": 0.02, "rms_vs_nominal": 0.05, "rms_phi": 1.0, "rms_phi_err": 0.5, "rms_model": 0.05,
+                "extrema_per_half_period": 1.0, "max_abs_y": 1.0, "max_abs_u": 1.0, "finite": True}
+         for name in claims.RUNS}
+    m["baseline"]["ss_error"] = 0.02 * claims.SS_IMPROVEMENT * 1.1
+    m["proposed"]["rms_vs_nominal"] = claims.NEAR_NOMINAL_RAD / 1.1
+    m["proposed"]["rms_phi_err"] = claims.NN_TRACKS_PHI / 1.1
+    m["no_nn"]["rms_model"] = 0.05 * claims.NO_NN_MODEL_GAP * 1.1
+    m["no_dc"].update(extrema_per_half_period=claims.OSCILLATION_RATIO * 1.1, max_abs_y=claims.BOUND_Y_RAD / 1.1,
+                      max_abs_u=claims.BOUND_U_V / 1.1)
+    m["large_ch"]["rms_model"] = claims.CH_TRACKS_MODEL_RAD / 1.1
+    m["large_no_ch"]["rms_model"] = claims.CH_TRACKS_MODEL_RAD / 1.1 * claims.HEDGE_NEEDED * 1.1
+    return m
+
+
+@pytest.mark.parametrize("run, key, value, broken", [
+    ("baseline", "ss_error", 0.02 * claims.SS_IMPROVEMENT * 0.9, {"ss_improvement"}),
+    ("proposed", "rms_vs_nominal", claims.NEAR_NOMINAL_RAD * 1.1, {"near_nominal"}),
+    ("proposed", "rms_phi_err", claims.NN_TRACKS_PHI * 1.1, {"nn_tracks_phi"}),
+    ("no_nn", "rms_model", 0.05 * claims.NO_NN_MODEL_GAP * 0.9, {"no_nn_model_gap"}),
+    ("no_dc", "max_abs_y", claims.BOUND_Y_RAD * 1.1, {"no_dc_bounded_oscillatory"}),
+    ("no_dc", "max_abs_u", claims.BOUND_U_V * 1.1, {"no_dc_bounded_oscillatory"}),
+    ("no_dc", "finite", False, {"no_dc_bounded_oscillatory"}),
+    ("no_dc", "extrema_per_half_period", claims.OSCILLATION_RATIO * 0.9, {"no_dc_bounded_oscillatory"}),
+    ("large_no_ch", "rms_model", claims.CH_TRACKS_MODEL_RAD * claims.HEDGE_NEEDED * 0.9 / 1.1, {"hedge_needed"}),
+    ("large_ch", "rms_model", claims.CH_TRACKS_MODEL_RAD * 1.1, {"ch_tracks_model", "hedge_needed"}),
+    ("proposed", "ss_error", math.nan, {"ss_improvement"}),  # undefined: the claim does not hold
+])
+def test_each_claim_falls_with_its_own_threshold(run, key, value, broken):
+    m = _holding()
+    assert all(claims.judge(m).values())
+    m[run][key] = value
+    assert {name for name, held in claims.judge(m).items() if not held} == broken
+
+
+def test_an_unknown_preset_names_the_choices():
+    with pytest.raises(ValueError, match="choose one of: default, rate_weighted"):
+        readings.preset("nope")
+
+
+def test_the_docs_state_each_claim_as_the_code_judges_it():
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "docs" / "study.md").read_text()
+    for c in claims.CLAIMS:
+        assert f"| `{c.name}` | {c.figure} | {study.cell(c.rule)} |" in readme, c.name

@@ -1,0 +1,55 @@
+"""`rig sweep`: plant variations, the batched closed loop (the table `rig sweep` writes:
+tests/system/test_sweep_cli.py)."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from aofc_controller.params import ControllerParams
+from aofc_experiments import closed_loop, scenarios, sweep
+
+
+def test_variations_are_a_pure_function_of_the_seed_and_stay_in_range():
+    first, again, other = sweep.variations(50, 1), sweep.variations(50, 1), sweep.variations(50, 2)
+    assert first == again and first != other
+    r = sweep.Ranges()
+    for v in first:
+        assert all(r.inertia[0] <= j <= r.inertia[1] for j in (v.J1, v.J2, v.J3))
+        assert r.stiffness[0] <= v.K <= r.stiffness[1] and r.friction[0] <= v.friction <= r.friction[1]
+        assert r.dead_zone[0] <= v.dead_zone <= r.dead_zone[1] and r.u_lim[0] <= v.u_lim <= r.u_lim[1]
+    s = first[0].scenario("proposed")
+    assert s.plant.J2 == pytest.approx(scenarios.get("proposed").plant.J2 * first[0].J2)
+    assert s.actuator.u_lim == first[0].u_lim and s.controller.u_lim_hat == 1.2  # the controller is not told
+
+
+@pytest.mark.parametrize("scheme", sweep.SCHEMES)
+def test_the_batched_loop_equals_the_scalar_one(scheme):
+    batch = [v.scenario(scheme) for v in sweep.variations(3, 0)]
+    together = closed_loop.run_batch(batch, 2.0)
+    for scenario, traj in zip(batch, together, strict=True):
+        alone = closed_loop.run(scenario, 2.0)
+        worst = max(float(np.max(np.abs(alone[c] - traj[c]))) for c in closed_loop.COLUMNS)
+        assert worst <= 1e-9, f"{scenario.name}: {worst}"
+
+
+def test_the_batched_loop_refuses_what_it_does_not_model():
+    with pytest.raises(ValueError, match="memory"):
+        closed_loop.run_batch([scenarios.get("proposed"), scenarios.get("backlash")], 0.1)
+    with pytest.raises(ValueError, match="ideal encoder"):
+        closed_loop.run_batch([scenarios.get("proposed"), scenarios.get("sensor_noise")], 0.1)
+    with pytest.raises(ValueError, match="n_hidden"):
+        closed_loop.run_batch([scenarios.get("proposed"), replace(scenarios.get("proposed"),
+                                                                  controller=ControllerParams(n_hidden=5))], 0.1)
+
+
+def test_scenarios_with_different_controllers_and_references_batch_as_if_alone():
+    """The study's batch: every Section V scenario but the nominal one, under two readings of
+    the open choices (d, slope, Q, N̂(0), Tustin), equal copy by copy to the scalar loop."""
+    other = dict(delay_samples=3, sigmoid_slope=2.5, lyapunov_q1=0.1, lyapunov_q3=30.0, init_weight_scale=1.5,
+                 discretization="tustin")
+    batch = [replace(s, controller=replace(s.controller, **changes))
+             for s in map(scenarios.get, scenarios.PAPER[1:]) for changes in ({}, other)]
+    for scenario, traj in zip(batch, closed_loop.run_batch(batch, 1.5), strict=True):
+        alone = closed_loop.run(scenario, 1.5)
+        worst = max(float(np.max(np.abs(alone[c] - traj[c]))) for c in closed_loop.COLUMNS)
+        assert worst <= 1e-9, f"{scenario.name} {scenario.controller}: {worst}"
