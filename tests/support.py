@@ -140,6 +140,24 @@ def closed_pipe_run(args, timeout=120):
     return proc.returncode, err
 
 
+def assert_strictly_readable(bag: Path) -> dict[str, int]:
+    """Every record of ``bag`` decoded by rosbags, a strict reader this project did not write (it
+    refuses a CDR message whose length is not the message's), and its counts per topic those of
+    `rig bag info`; returns them."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from rig_bag import reader
+
+    counts: dict[str, int] = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as strict:
+        for connection, _, raw in strict.messages():
+            strict.deserialize(raw, connection.msgtype)
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+    assert counts == {t.name: t.count for t in reader.read_info(bag).topics if t.count}
+    return counts
+
+
 def assert_same_as_headless(run, duration: float):
     """``run`` (a graph.GraphRun of the proposed scenario) is the headless loop's, to 1e-12."""
     import numpy as np

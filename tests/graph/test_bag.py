@@ -18,6 +18,7 @@ from aofc_rig.cli import main as cli
 from rig_bag import definitions, reader
 from rig_bag.player import message_class
 from rig_common import topics
+from support import assert_strictly_readable
 
 
 def test_recorded_bag_is_a_ros2_mcap_with_full_schemas_and_channel_metadata(recorded):
@@ -66,6 +67,7 @@ def test_every_message_decodes_and_counts_match_what_was_published(recorded):
     for topic, published in run.counts.items():
         assert counts["/" + topic] == published == 2000 + (topic == "reference"), topic
     assert counts["/clock"] == 2000  # and every /diagnostics status the nodes sent at 1 Hz decoded above
+    assert assert_strictly_readable(bag) == counts
 
 
 def test_metadata_yaml_agrees_with_the_file(recorded):
@@ -269,3 +271,32 @@ def test_replay_controller_says_when_the_bag_cannot_show_the_controllers_start(r
     assert out.startswith("different: ") and len(out.splitlines()) == 1
     assert "whether it starts at the controller's initial state is unknown" in out
     assert cli.main(["bag", "replay-controller", str(partial)]) == 0  # the commands are still the recorded ones
+
+
+def test_a_node_that_ran_before_the_recorder_is_snapshot_in_canonical_cdr(ros, tmp_path):
+    """Its declarations went out before the recorder listened, so the recorder asks it for its
+    parameters and writes the event itself (rig_common.cdr.encode_parameter_event): a strict
+    reader takes the bag, and the bag gives the node's values back."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from rig_bag.parameter_log import parameters_in
+    from rig_bag.recorder_node import RecorderNode
+    from support import Harness
+
+    early = Node("early_node")
+    early.declare_parameter("gain", 2.5)
+    early.declare_parameter("label", "δ")
+    early.declare_parameter("steps", [1, 2, 3])
+    bag = tmp_path / "snapshot"
+    recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(bag))])
+    h = Harness(early, recorder)
+    try:
+        assert h.until(lambda: recorder.snapshots.recorded("/early_node"), 30.0)
+    finally:
+        h.close()
+    assert assert_strictly_readable(bag)[topics.PARAMETER_EVENTS.name] >= 1
+    found = parameters_in(reader.read_info(bag))["/early_node"]
+    assert found.initial == {"use_sim_time": False, "start_type_description_service": True, "gain": 2.5,
+                             "label": "δ", "steps": [1, 2, 3]}
+    assert found.changes == []

@@ -14,7 +14,7 @@ from aofc_experiments import scenarios
 from aofc_rig.graph import run as graph
 from rig_bag import reader
 from rig_common import topics
-from support import closed_pipe_run, run_process, wait_for
+from support import assert_strictly_readable, closed_pipe_run, run_process, wait_for
 
 BIN = Path(sys.executable).parent
 
@@ -42,6 +42,7 @@ def test_sigint_or_sigterm_leaves_a_complete_valid_bag(processes, tmp_path, sig)
     assert info.message_count > 0
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["message_count"] == info.message_count
+    assert_strictly_readable(bag)  # a realtime bag, its recorder started after the nodes
 
 
 @pytest.mark.realtime

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from rig_common import nodes
-from support import Processes, run_process
+from support import Processes, assert_strictly_readable, run_process
 
 LOOP = tuple(name for name in nodes.RIG_NODES if nodes.BY_NAME[name].in_loop)
 BIN = Path(sys.executable).parent
@@ -209,6 +209,7 @@ def test_a_parameter_set_is_logged_recorded_and_replayed(tmp_path):
     finally:
         procs.end_all()
     assert "parameter gamma_m: 0.5 -> 1.0" in controller_log.read_text()
+    assert assert_strictly_readable(bag)["/parameter_events"] >= 1
     info = rig("bag", "info", str(bag), "--json")
     recorded = json.loads(info.stdout)["parameters"]["/aofc_node"]
     history = [recorded["initial"]["gamma_m"]] + [c["value"] for c in recorded["changes"] if c["name"] == "gamma_m"]

@@ -2,12 +2,14 @@
 import math
 
 import pytest
+from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterType, ParameterValue
 from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from rig_common import topics
-from rig_common.cdr import JointStateLayout, decode_joint_state, encode_clock, read_clock
+from rig_common.cdr import JointStateLayout, decode_joint_state, encode_clock, encode_parameter_event, read_clock
 
 LAYOUTS = [(topics.DISKS, "position"), (topics.MOTOR, "effort"), (topics.INTERNALS, "position"),
            (topics.DISKS[2:], "position"), (topics.GROUND_TRUTH, "position"), (("m",), "velocity"), ((), "effort")]
@@ -68,3 +70,31 @@ def test_garbage_is_a_value_error(raw):
     with pytest.raises(ValueError):
         decode_joint_state(raw)
     assert JointStateLayout(topics.MOTOR, "effort").read(raw) is None
+
+
+def _events() -> list[ParameterEvent]:
+    empty = ParameterEvent(node="/n")
+    scalars = ParameterEvent(node="/rig2/aofc_node", new_parameters=[
+        Parameter(name="gamma_m", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=1.5)),
+        Parameter(name="mode", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="lockstep")),
+        Parameter(name="max_steps", value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=-3)),
+        Parameter(name="on", value=ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True))])
+    arrays = ParameterEvent(node="/ü", changed_parameters=[Parameter(name="a", value=ParameterValue(
+        type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=["", "qq", "δ"],
+        byte_array_value=[b"\x01", b"\xff"],
+        bool_array_value=[True, False, True], integer_array_value=[1, 2, 3], double_array_value=[0.5]))],
+        deleted_parameters=[Parameter(name="gone")])
+    scalars.stamp.sec, scalars.stamp.nanosec = 12, 999_999_999
+    return [empty, scalars, arrays]
+
+
+@pytest.mark.parametrize("event", _events(), ids=("empty", "scalars", "arrays"))
+def test_a_parameter_event_is_canonical_cdr(event):
+    """rclpy reads our bytes back as the event; rosbags, a strict reader, reads them and writes
+    the very same bytes (it refuses rclpy's own serialization of the scalars' event: 320 bytes
+    for a message of 288)."""
+    ours = encode_parameter_event(event)
+    assert deserialize_message(ours, ParameterEvent) == event
+    store = get_typestore(Stores.ROS2_JAZZY)
+    name = "rcl_interfaces/msg/ParameterEvent"
+    assert store.serialize_cdr(store.deserialize_cdr(ours, name), name) == ours

@@ -12,9 +12,10 @@ from typing import Callable
 from rcl_interfaces.msg import Parameter, ParameterEvent
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 
 from rig_common import topics
+from rig_common.cdr import encode_parameter_event
 from rig_common.param_client import python_value, visible_nodes
 
 from .reader import BagInfo, iter_messages
@@ -38,6 +39,10 @@ class ParameterSnapshots:
         event = deserialize_message(data, ParameterEvent)
         if event.new_parameters:
             self._declared.add(event.node)
+
+    def recorded(self, full_name: str) -> bool:
+        """Whether the bag holds ``full_name``'s parameters: its declaration event or a snapshot."""
+        return full_name in self._declared
 
     def poll(self) -> None:
         """Ask the nodes now in the graph that have neither declared nor been asked (hidden nodes,
@@ -66,7 +71,7 @@ class ParameterSnapshots:
                                                           for n, v in zip(names, values, strict=False)])
         event.stamp = self._node.get_clock().now().to_msg()
         self._declared.add(full)
-        self._write(serialize_message(event))
+        self._write(encode_parameter_event(event))
 
 
 @dataclass

@@ -76,6 +76,8 @@ class RecorderNode(RigNode):
         except (BagError, OSError) as error:
             raise ParameterError(f"bag: {error}") from None
         self._closed = False
+        self.snapshots: ParameterSnapshots | None = None
+        """What it knows of the nodes' parameters (when it records /parameter_events)."""
         qos = topics.RECORDER_QOS
         if self._options.reliability == "best_effort":
             qos = QoSProfile(history=qos.history, depth=qos.depth, reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -106,7 +108,7 @@ class RecorderNode(RigNode):
 
     def _parameter_recorder(self, record):
         """Record /parameter_events, and ask the nodes that declared nothing while we listened."""
-        snapshots = ParameterSnapshots(self, record)
+        snapshots = self.snapshots = ParameterSnapshots(self, record)
         self.create_timer(SNAPSHOT_PERIOD_S, snapshots.poll, clock=steady_clock())
 
         def record_event(data: bytes) -> None:

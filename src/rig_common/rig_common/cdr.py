@@ -1,5 +1,5 @@
 """CDR (little-endian, XCDR1) encoding and decoding of sensor_msgs/JointState and
-rosgraph_msgs/Clock.
+rosgraph_msgs/Clock, and the canonical encoding of rcl_interfaces/ParameterEvent.
 
 rclpy turns every received message into Python objects (~15 µs for a JointState, three
 nested constructors); the loop's nodes instead take raw delivery and decode with
@@ -150,3 +150,57 @@ def decode_joint_state(raw: bytes) -> DecodedJointState:
     except (struct.error, UnicodeDecodeError) as error:
         raise ValueError(f"malformed JointState: {error}") from None
     return DecodedJointState(sec * NS_PER_S + nanosec, tuple(names), *arrays)
+
+
+class _Writer:
+    """Canonical CDR: each primitive at its natural alignment from the payload's start, padding
+    zero, nothing after the last field."""
+
+    def __init__(self) -> None:
+        self.data = bytearray()
+
+    def put(self, fmt: str, *values) -> None:
+        size = struct.calcsize("<" + fmt[-1])
+        self.data += bytes(_pad(len(self.data), size))
+        self.data += struct.pack("<" + fmt, *values)
+
+    def string(self, text: str) -> None:
+        raw = text.encode() + b"\x00"
+        self.put("I", len(raw))
+        self.data += raw
+
+    def sequence(self, fmt: str, values) -> None:
+        self.put("I", len(values))
+        if values:
+            self.put(f"{len(values)}{fmt}", *values)
+
+
+def _parameter_value(w: _Writer, v) -> None:
+    """rcl_interfaces/ParameterValue, its fields in the order of its .msg."""
+    w.put("B", v.type)
+    w.put("?", v.bool_value)
+    w.put("q", v.integer_value)
+    w.put("d", v.double_value)
+    w.string(v.string_value)
+    w.sequence("B", [b if isinstance(b, int) else b[0] for b in v.byte_array_value])
+    w.sequence("?", list(v.bool_array_value))
+    w.sequence("q", list(v.integer_array_value))
+    w.sequence("d", list(v.double_array_value))
+    w.put("I", len(v.string_array_value))
+    for text in v.string_array_value:
+        w.string(text)
+
+
+def encode_parameter_event(event) -> bytes:
+    """An rcl_interfaces/ParameterEvent (any object with its fields) as canonical CDR: what a
+    strict reader expects to the byte, which rclpy's serialize_message is not (its buffer runs
+    past the message, with bytes of no meaning: 168 for a message of 148)."""
+    w = _Writer()
+    w.put("iI", event.stamp.sec, event.stamp.nanosec)
+    w.string(event.node)
+    for parameters in (event.new_parameters, event.changed_parameters, event.deleted_parameters):
+        w.put("I", len(parameters))
+        for parameter in parameters:
+            w.string(parameter.name)
+            _parameter_value(w, parameter.value)
+    return ENCAPSULATION + bytes(w.data)

@@ -46,7 +46,9 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
 
     Ctrl-C and SIGTERM stop it through rclpy's signal handler (context shutdown), never as a
     KeyboardInterrupt: that could fire in the middle of a callback (a recorder between writing a
-    message and counting it) and leave the node's state half-updated."""
+    message and counting it) and leave the node's state half-updated. One that comes while the
+    process starts, before rclpy has its handlers, stops it as soon as its nodes are made, with
+    their summary (before its arguments are read, Python's own KeyboardInterrupt still ends it)."""
     argv = sys.argv if args is None else args
     user_arguments, paths = params_file.split_arguments(argv[1:])
     if node_help.wants_help(user_arguments):
@@ -56,7 +58,9 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
         files = {path: params_file.load(path) for path in paths}
     except params_file.ParamsFileError as error:
         return _refuse(name, error)
-    signal.signal(signal.SIGINT, lambda signum, frame: None)  # before rclpy.init, which chains to it
+    stopping: list[int] = []  # Ctrl-C or SIGTERM, from now on: rclpy.init's handlers chain to these
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, frame: stopping.append(number))
     publish_synchronously()
     try:
         rclpy.init(args=argv)
@@ -72,13 +76,18 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
             settle = settle_process(nodes)
         except (ParameterError, params_file.ParamsFileError) as error:
             return _refuse(name, error)
+        except Exception:
+            if rclpy.ok():
+                raise
+            return 0  # stopped while the nodes were being made: the context is gone, as on Ctrl-C
         for node in nodes:
             node.announce_start()
         executor = make_executor()
         for node in nodes:
             executor.add_node(node)
         settle()
-        _spin(executor, nodes)
+        if not stopping:  # a signal while starting: stop now, with the summary
+            _spin(executor, nodes)
         for node in nodes:
             node.stopped()  # its summary, when Ctrl-C or SIGTERM ended it (finish() gave it otherwise)
         code = max(node.exit_code() for node in nodes)

@@ -19,6 +19,8 @@ import sys
 from contextlib import contextmanager
 from typing import Iterator
 
+from . import lifeline
+
 BUSY = "while True: pass"
 IDLE_SPIN = ("import os, sys; os.sched_setaffinity(0, {int(sys.argv[1])}); "
              "os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))\n" + BUSY)
@@ -26,7 +28,7 @@ IDLE_SPIN = ("import os, sys; os.sched_setaffinity(0, {int(sys.argv[1])}); "
 
 @contextmanager
 def _processes(commands: list[list[str]]) -> Iterator[None]:
-    procs = [subprocess.Popen(command, stdin=subprocess.DEVNULL) for command in commands]
+    procs = [lifeline.start(command, stdin=subprocess.DEVNULL) for command in commands]
     try:
         yield
     finally:

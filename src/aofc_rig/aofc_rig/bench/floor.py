@@ -31,7 +31,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, LAYOUTS
-from rig_common import messages, runtime, topics
+from rig_common import lifeline, messages, runtime, topics
 from rig_common.health import AnswerTimes
 from rig_common.node import SchedulingOptions
 
@@ -218,9 +218,9 @@ def measure(mode: str, steps: int, scheduling: SchedulingOptions | None = None,
         out = Path(tmp) / "floor.json"
 
         def launch(roles: list[str]) -> subprocess.Popen:
-            return subprocess.Popen([sys.executable, "-m", "aofc_rig.bench.floor", ",".join(roles), mode, "--steps",
-                                     str(steps), "--scheduling", options, "--out", str(out)],
-                                    stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            return lifeline.start([sys.executable, "-m", "aofc_rig.bench.floor", ",".join(roles), mode, "--steps",
+                                   str(steps), "--scheduling", options, "--out", str(out)],
+                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         procs = [launch(roles) for roles in shape(mode, layout)]
         timeout = START_TIMEOUT_S + 0.002 * steps
         try:

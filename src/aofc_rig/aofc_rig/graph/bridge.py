@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Iterator
 
 from aofc_rig.graph import composition
+from rig_common import lifeline
 
 READY_TIMEOUT_S = 20.0
 """Wall time for the bridge to listen (a first start imports the SDK and rclpy)."""
@@ -27,8 +28,8 @@ class Bridge:
         self.url: str | None = None
         self._ready = threading.Event()
         self._echo = echo
-        self.process = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                        stderr=subprocess.STDOUT, text=True, bufsize=1)
+        self.process = lifeline.start(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                      stderr=subprocess.STDOUT, text=True, bufsize=1)
         threading.Thread(target=self._follow, name="foxglove_node output", daemon=True).start()
 
     def _follow(self) -> None:

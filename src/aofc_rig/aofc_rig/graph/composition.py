@@ -26,7 +26,7 @@ from aofc_rig.graph.layouts import RECORDER
 from aofc_rig.graph.plan import GraphError, GraphPlan
 from aofc_rig.graph.probe import OBSERVED, Probe, ProbeNode, sampling_wall_s
 from aofc_rig.graph.record import RecorderWatch
-from rig_common import messages, procstats, topics
+from rig_common import lifeline, messages, procstats, topics
 from rig_common.health import LoopRecord
 from rig_common.nodes import RIG_NODES
 from rig_common.params_file import PARAMETERS_KEY
@@ -100,7 +100,7 @@ def observers(plan: GraphPlan) -> Iterator[Observers]:
         for node in nodes:
             observed.executor.remove_node(node)
             node.destroy_node()  # the recorder's finishes the bag
-        observed.executor.shutdown()
+        observed.executor.shutdown(timeout_sec=STOP_TIMEOUT_S)
 
 
 def _budget(plan: GraphPlan) -> float:
@@ -187,8 +187,8 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             command = [str(bindir / group[0])] if len(group) == 1 else [str(bindir / CONTAINER), *group]
             remaps = [arg for name in group for arg in plan.remap_args(name, scoped=len(group) > 1)]
             with open(logs[group], "w") as log:
-                return subprocess.Popen([*command, "--ros-args", "--params-file", str(path), *remaps],
-                                        stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+                return lifeline.start([*command, "--ros-args", "--params-file", str(path), *remaps],
+                                      stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
 
         timing = _ask_timing(plan, folder)
         bag = _ask_bag(plan, folder)
@@ -268,4 +268,7 @@ def stop(procs) -> None:
             p.wait(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             p.kill()
-            p.wait()
+            try:
+                p.wait(timeout=STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:  # stuck in the kernel: nothing more to do from here
+                pass
