@@ -51,12 +51,34 @@ def end_process(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float
     return proc.returncode
 
 
-def _start_time(pid: int) -> str | None:
-    """When process ``pid`` started (field 22 of /proc/<pid>/stat), None if there is no such process."""
+def _stat(pid: int) -> list[str] | None:
+    """The fields of /proc/<pid>/stat after "pid (comm)" (state first), None if there is no such process."""
     try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except (OSError, IndexError):
         return None
+
+
+def _start_time(pid: int) -> str | None:
+    """When process ``pid`` started (field 22 of /proc/<pid>/stat), None if there is no such process."""
+    fields = _stat(pid)
+    return None if fields is None else fields[19]
+
+
+def children(pid: int) -> dict[int, str]:
+    """The processes whose parent is ``pid``, each with its start time (a reused pid is not them)."""
+    found = {}
+    for entry in Path("/proc").glob("[0-9]*"):
+        fields = _stat(int(entry.name))
+        if fields is not None and int(fields[1]) == pid:
+            found[int(entry.name)] = fields[19]
+    return found
+
+
+def running(pid: int, started_at: str) -> bool:
+    """Whether the process ``pid`` that started at ``started_at`` still runs (a zombie does not)."""
+    fields = _stat(pid)
+    return fields is not None and fields[19] == started_at and fields[0] != "Z"
 
 
 def _interruptible() -> None:

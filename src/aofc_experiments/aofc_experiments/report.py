@@ -14,7 +14,7 @@ def json_safe(report):
         return {k: json_safe(v) for k, v in report.items()}
     if isinstance(report, list):
         return [json_safe(v) for v in report]
-    return None if isinstance(report, float) and not math.isfinite(report) else report
+    return None if _undefined(report) else report
 
 
 def text(report: dict[str, object]) -> str:
