@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from support import PAPER_SHORT, STUDY_SHORT_DURATIONS, Harness, Processes
+from support import PAPER_SHORT, STUDY_SHORT_DURATIONS, Harness, Processes, end_daemons
 
 TESTS = Path(__file__).resolve().parent
 TIERS = ("unit", "graph", "system")
@@ -21,6 +21,16 @@ os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 200)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 os.environ.pop("RIG_EXECUTOR", None)
+SESSION_MARKER = f"RIG_TEST_SESSION={os.getpid()}"
+"""In the environment of everything the session starts: what finds the rig daemons it started."""
+os.environ["RIG_TEST_SESSION"] = str(os.getpid())
+
+
+@pytest.fixture(scope="session", autouse=True)
+def daemons():
+    """The rig daemons the operator commands of the session start (one per ROS domain), ended with it."""
+    yield
+    end_daemons(SESSION_MARKER)
 
 
 def tier(item: pytest.Item) -> str:

@@ -128,6 +128,32 @@ class Processes:
                     pipe.close()
 
 
+DAEMON_MODULE = "aofc_rig.operate.daemon"
+
+
+def end_daemons(marker: str) -> int:
+    """SIGTERM every rig daemon whose environment holds ``marker`` (NAME=VALUE: the operator
+    commands of this test session started them, and they outlive a command by design), SIGKILL
+    one still there after 5 s; how many there were."""
+    found = []
+    for entry in Path("/proc").glob("[0-9]*"):
+        try:
+            if (DAEMON_MODULE.encode() in (entry / "cmdline").read_bytes()
+                    and marker.encode() in (entry / "environ").read_bytes().split(b"\0")):
+                found.append((int(entry.name), _start_time(int(entry.name))))
+        except OSError:
+            continue
+    for pid, _ in found:
+        os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + 5.0
+    for pid, started_at in found:
+        while running(pid, started_at) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if running(pid, started_at):
+            os.kill(pid, signal.SIGKILL)
+    return len(found)
+
+
 def assert_no_child_processes() -> None:
     """Every process the test started has ended and been reaped."""
     with pytest.raises(ChildProcessError):

@@ -300,3 +300,63 @@ def test_a_node_that_ran_before_the_recorder_is_snapshot_in_canonical_cdr(ros, t
     assert found.initial == {"use_sim_time": False, "start_type_description_service": True, "gain": 2.5,
                              "label": "δ", "steps": [1, 2, 3]}
     assert found.changes == []
+
+
+def test_hidden_nodes_are_left_out_of_the_bags_parameters(ros, tmp_path):
+    """The terminal tools' own nodes (`_rig_cli_<pid>`, a daemon's) are not the rig's: a hidden
+    node running before the recorder is not snapshot, the events of one that declares and changes
+    parameters while the recorder listens are left out (and counted in its summary), and a visible
+    node beside them is recorded."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from rig_bag import baginfo
+    from rig_bag.parameter_log import parameters_in
+    from rig_bag.recorder_node import SNAPSHOT_PERIOD_S, RecorderNode
+    from support import Harness
+
+    nodes = [Node(name) for name in ("_rig_cli_1", "visible_node")]
+    for node in nodes:
+        node.declare_parameter("gain", 2.5)
+    bag = tmp_path / "hidden"
+    recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(bag))])
+    daemon = Node("_rig_daemon_1")
+    h = Harness(*nodes, recorder, daemon)
+    try:
+        assert h.until(lambda: recorder.snapshots.recorded("/visible_node"), 30.0)
+        assert h.until(lambda: daemon.count_subscribers(topics.PARAMETER_EVENTS.name) >= 1)
+        daemon.declare_parameter("gain", 2.5)
+        daemon.set_parameters([Parameter("gain", value=3.0)])
+        assert h.until(lambda: recorder.snapshots.left_out >= 2)
+        h.until(lambda: False, 2 * SNAPSHOT_PERIOD_S)  # time to ask _rig_cli_1 too, were it not hidden
+        summary = recorder.summary()
+    finally:
+        h.close()
+    info = reader.read_info(bag)
+    recorded = parameters_in(info)
+    assert "/visible_node" in recorded and not [name for name in recorded if "/_" in name], sorted(recorded)
+    out = baginfo.text(info)  # what `rig bag info` prints
+    assert "/visible_node" in out and "_rig" not in out
+    assert summary.endswith(f", left out {recorder.snapshots.left_out} parameter events of hidden nodes")
+
+
+def test_the_recorders_summary_gives_the_messages_it_wrote_and_the_bag(ros, tmp_path):
+    """Not the loop nodes' samples and deadline misses, which a recorder has none of."""
+    from rclpy.parameter import Parameter
+
+    from rig_bag.recorder_node import RecorderNode
+    from support import Harness
+
+    bag = tmp_path / "summary"
+    recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(bag)),
+                                                 Parameter("topics", value="encoders")])
+    h = Harness(recorder)
+    try:
+        encoders = h.writer(topics.ENCODERS)
+        assert h.until(lambda: encoders.subscribers() >= 1)
+        for k in range(3):
+            encoders.publish(k * 1_000_000, (0.0, 0.0, 0.0))
+        assert h.until(lambda: recorder.recorded()["/encoders"] == 3)
+        assert recorder.summary() == f"wrote 3 messages to {bag.absolute()} (/encoders 3)"
+    finally:
+        h.close()

@@ -33,13 +33,16 @@ def start_recording(processes, tmp_path, name):
 
 @pytest.mark.realtime
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_sigint_or_sigterm_leaves_a_complete_valid_bag(processes, tmp_path, sig):
+def test_sigint_or_sigterm_leaves_a_complete_valid_bag_and_a_summary_of_it(processes, tmp_path, sig):
     rig, recorder, bag = start_recording(processes, tmp_path, f"stopped_{sig.name}")
     code = processes.end(recorder, sig, timeout=30)  # SIGKILL after 30 s: exit -9
-    assert code == 0, f"recorder exit {code}: {recorder.stderr.read()}"
+    err = recorder.stderr.read()
+    assert code == 0, f"recorder exit {code}: {err}"
     processes.end(rig, timeout=30)
     info = reader.read_info(bag)
     assert info.message_count > 0
+    # the summary it logs as it stops: what the bag holds, and where
+    assert f"[recorder_node.stop]: stopped: wrote {info.message_count} messages to {bag} (" in err, err
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["message_count"] == info.message_count
     assert_strictly_readable(bag)  # a realtime bag, its recorder started after the nodes

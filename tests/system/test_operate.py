@@ -10,12 +10,19 @@ from pathlib import Path
 import pytest
 import yaml
 
+from aofc_rig.graph import record
+from pendulum_sim.plant import PendulumParams
+from rig_bag.recorder_node import LAST_STAMP
 from rig_common import nodes
 from support import Processes, assert_strictly_readable, run_process
 
 LOOP = tuple(name for name in nodes.RIG_NODES if nodes.BY_NAME[name].in_loop)
 BIN = Path(sys.executable).parent
 RIG_TIMEOUT_S = 60.0
+PERIOD_NS = round(PendulumParams().dt * 1e9)
+"""Lockstep sample k is stamped k·PERIOD_NS."""
+PER_SAMPLE = (*record.SAMPLED, *record.ANSWERED)
+"""The loop topics with a message for every lockstep sample (twice for a resent one)."""
 
 
 def rig(*args: str, env: dict | None = None):
@@ -30,21 +37,23 @@ def start_graph(procs: Processes, logs: Path, env: dict | None = None, extra: di
         procs.start(args, stdout=subprocess.DEVNULL, stderr=(logs / f"{name}.log").open("w"), env=env)
 
 
-def wait_recorded(env: dict, wanted: dict[str, int], timeout_s: float = 30.0) -> dict[str, int]:
-    """The recorder's counts ("recorded <topic>" of its 1-Hz /diagnostics, in ``env``'s domain)
-    once they reach at least ``wanted``, or the last ones seen after ``timeout_s``: a recorder drains its
-    queue after the loop has ended, and stopping it before would cut the bag short."""
+def wait_recorded(env: dict, last: dict[str, int], timeout_s: float = 30.0) -> dict[str, int]:
+    """The recorder's latest stamp per topic ("last stamp <topic>" of its 1-Hz /diagnostics, in
+    ``env``'s domain) once each reaches ``last`` [ns], or the latest ones seen after ``timeout_s``:
+    a recorder drains its queue after the loop has ended, and stopping it before would cut the bag
+    short. Stamps, not counts: a resent sample is recorded twice, so a count can reach the run's
+    length while its last messages are still queued (each writer's arrive in order)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
 
-    counts: dict[str, int] = {}
+    stamps: dict[str, int] = {}
 
     def take(array: DiagnosticArray) -> None:
         for status in array.status:
             if "recorder" in status.name:
-                counts.update({kv.key.removeprefix("recorded "): int(kv.value) for kv in status.values
-                               if kv.key.startswith("recorded ")})
+                stamps.update({kv.key.removeprefix(LAST_STAMP): int(kv.value) for kv in status.values
+                               if kv.key.startswith(LAST_STAMP)})
 
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
@@ -54,13 +63,30 @@ def wait_recorded(env: dict, wanted: dict[str, int], timeout_s: float = 30.0) ->
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = time.monotonic() + timeout_s
-        while any(counts.get(t, 0) < n for t, n in wanted.items()) and time.monotonic() < deadline:
+        while any(stamps.get(t, -1) < ns for t, ns in last.items()) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
         executor.shutdown()
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-    return {t: counts.get(t, 0) for t in wanted}
+    return {t: stamps.get(t, -1) for t in last}
+
+
+def unlike_the_run(bag: Path, steps: int) -> dict[str, str]:
+    """Per loop topic of a lockstep bag, how its stamps differ from the run's samples 0 ..
+    steps - 1: each PER_SAMPLE topic must hold exactly those, and the reference at least those (it
+    runs a tick ahead of the last). Empty: the bag holds every message of the run, from the first."""
+    run = {k * PERIOD_NS for k in range(steps)}
+    held = record.from_bag(bag).rows
+    differs = {}
+    for name in (*PER_SAMPLE, "reference"):
+        stamps = set(held.get(name, {}))
+        lacking, extra = sorted(run - stamps), sorted(stamps - run) if name in PER_SAMPLE else []
+        if lacking or extra:
+            differs[name] = (f"lacks {len(lacking)} of {steps}"
+                             + (f", samples {lacking[0] // PERIOD_NS}..{lacking[-1] // PERIOD_NS}" if lacking else "")
+                             + (f", and holds {len(extra)} not of the run" if extra else ""))
+    return differs
 
 
 @pytest.fixture(scope="module")
@@ -143,6 +169,9 @@ def test_param_set_get_and_refusals(graph):
     assert rig("param", "get", "aofc_node", "gamma_m").stdout.strip() == "Double value is: 1.0"
     undeclared = rig("param", "get", "aofc_node", "nope")
     assert undeclared.returncode == 1 and "nope is not declared by aofc_node" in undeclared.stderr
+    unset = rig("param", "set", "aofc_node", "nope", "1")
+    assert unset.returncode == 1
+    assert unset.stderr.strip().splitlines()[-1] == "Setting parameter failed: /aofc_node declares no parameter 'nope'"
 
 
 def test_param_dump_writes_a_file_a_node_loads(graph, tmp_path):
@@ -203,11 +232,10 @@ def test_a_parameter_set_is_logged_recorded_and_replayed(tmp_path):
         plant = procs.start([str(BIN / "pendulum_node"), *lockstep, "-p", f"max_steps:={steps}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         assert plant.wait(timeout=120) == 0
-        wanted = {"/encoders": steps, "/motor/command": steps}
-        got = wait_recorded(env, wanted)  # seen in CI: stopped 235 commands short
-        assert all(got[t] >= n for t, n in wanted.items()), got
+        got = wait_recorded(env, {f"/{name}": (steps - 1) * PERIOD_NS for name in PER_SAMPLE})
     finally:
         procs.end_all()
+    assert unlike_the_run(bag, steps) == {}, got  # every message of the run, from the first
     assert "parameter gamma_m: 0.5 -> 1.0" in controller_log.read_text()
     assert assert_strictly_readable(bag)["/parameter_events"] >= 1
     info = rig("bag", "info", str(bag), "--json")

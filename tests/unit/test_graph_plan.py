@@ -23,7 +23,7 @@ def test_a_lockstep_record_missing_a_stamp_is_a_graph_error_not_a_key_error():
     from aofc_rig.graph.probe import OBSERVED, Probe
 
     values = {topics.ENCODERS.name: (0.0, 0.0, 0.1), topics.REFERENCE.name: (1.0,), topics.COMMAND.name: (0.6,),
-              topics.APPLIED.name: (0.5,), topics.INTERNALS_TOPIC.name: (0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+              topics.APPLIED.name: (0.5,), topics.INTERNALS_TOPIC.name: (0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
               topics.GROUND_TRUTH_TOPIC.name: (0.0,) * 9}
     assert set(values) == {t.name for t in OBSERVED}
     full = Probe(rows={name: {0: v, 1_000_000: v} for name, v in values.items()})

@@ -71,9 +71,10 @@ class AofcNode(RigNode):
 
     def _handle(self, ns: int, action) -> None:
         if isinstance(action, Repeat):
-            self._publish(ns, action.answer)  # a resent sample: the same answer again
+            self._publish(ns, *action.answer)  # a resent sample: the same answer again
         elif isinstance(action, Ready):
-            self._lockstep.answered(ns, self._advance(*self._answer(ns, *action.values)))
+            y, y_d = action.values
+            self._lockstep.answered(ns, (self._advance(*self._answer(ns, y, y_d)), y_d))
 
     # -- realtime
     def _on_sample_realtime(self, ns: int, angles: tuple[float, ...]) -> None:
@@ -89,7 +90,7 @@ class AofcNode(RigNode):
         """One step's u, published at once: the NN's update (:meth:`_advance`) is off the loop's
         serial path."""
         out, update = ctl.output(self.controller, self._state, y, y_d)
-        self._publish(ns, out)
+        self._publish(ns, out, y_d)
         return out, update
 
     def _advance(self, out: ctl.ControllerOutput, update: ctl.Update) -> ctl.ControllerOutput:
@@ -107,9 +108,9 @@ class AofcNode(RigNode):
         self.note_handled()  # a sample and its reference: the controller's input is stale when steps stop
         return out
 
-    def _publish(self, ns: int, out: ctl.ControllerOutput) -> None:
+    def _publish(self, ns: int, out: ctl.ControllerOutput, y_d: float) -> None:
         self._command.publish(ns, [out.u])
-        self._internals.publish(ns, [out.u_lc, out.u_dc, out.u_nn, out.y_m, out.e_1, *out.e_hat])
+        self._internals.publish(ns, [out.u_lc, out.u_dc, out.u_nn, out.y_m, out.e_1, *out.e_hat, y_d])
 
     def status(self, now: int) -> Status:
         state = self._state

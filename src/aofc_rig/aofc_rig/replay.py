@@ -1,9 +1,14 @@
-"""`rig bag replay-controller`: feed a bag's encoder and reference samples through a fresh
-controller and compare its commands with the recorded ones (a controller regression check).
+"""`rig bag replay-controller`: answer a bag's encoder samples with a fresh controller as the
+live one answered them, and compare its commands with the recorded ones (a controller regression
+check).
 
-Exact for lockstep bags (sample and reference share each stamp). For realtime bags each
-sample is paired with the latest reference stamped at or before it, which approximates what
-the live controller saw.
+A command carries the stamp of the sample it answers, so the replay steps the controller on
+exactly the samples the live one answered, in their order, and skips the others: in realtime the
+controller reads only the newest sample (topics.NEWEST_QOS), so a sample that came while it was
+busy, or before its loop closed, was never answered and never moved its state. Each step is
+:func:`ctl.output` then :func:`ctl.advance` on one sample, as aofc_node's _answer and _advance.
+The reference each answer used is the y_d the controller's internals record (:func:`_reference`).
+The result says how many samples were skipped, and how many answers the bag lost the sample of.
 
 A fresh controller starts from its initial state, so only a bag that starts at the loop's first
 sample can be reproduced (a recorder started after the loop cannot). The criterion is the
@@ -69,11 +74,18 @@ class ReplayParams:
     later_changes: int = 0
 
 
+def _first_sample_ns(info: BagInfo) -> int | None:
+    """The log time of the bag's first encoder sample, read from its first chunk: the bag need not
+    be verified, a pass over all of it, before the replay's own pass (which checks every CRC)."""
+    first = next(iter_messages(info, topics=["/" + topics.ENCODERS.name]), None)
+    return None if first is None else first[2].log_time
+
+
 def replay_params(info: BagInfo, path: Path | None) -> ReplayParams:
     if path is not None:
         return ReplayParams(params_from_file(path), "file")
     recorded = [r for node, r in parameters_in(info).items() if node.rpartition("/")[2] == CONTROLLER_NODE]
-    first = next((t.first_ns for t in info.topics if t.name == "/" + topics.ENCODERS.name), None)
+    first = _first_sample_ns(info)
     if not recorded or first is None:
         return ReplayParams(ControllerParams(), "defaults")
     record = recorded[0]
@@ -81,20 +93,49 @@ def replay_params(info: BagInfo, path: Path | None) -> ReplayParams:
                         sum(t > first for t, _, _ in record.changes))
 
 
-def _records(info: BagInfo) -> dict[str, dict[int, tuple]]:
-    """Per topic, the values by stamp; the internals are optional."""
-    required = ["/" + t.name for t in (topics.ENCODERS, topics.REFERENCE, topics.COMMAND)]
-    wanted = {"/" + t.name: messages.layout(t) for t in (topics.ENCODERS, topics.REFERENCE, topics.COMMAND,
-                                                           topics.INTERNALS_TOPIC)}
-    rows: dict[str, dict[int, tuple]] = {name: {} for name in wanted}
-    for channel, _, message in iter_messages(info, topics=list(wanted)):
-        read = wanted[channel.topic].read(message.data)
+@dataclass(frozen=True)
+class Recorded:
+    """A bag's loop records, each topic's values by stamp (a sample's, or the one it answers)."""
+
+    samples: dict[int, tuple]
+    references: dict[int, tuple]
+    commands: dict[int, tuple]
+    internals: dict[int, tuple]
+    """Optional: empty when the bag has no controller/internals (or older ones, without y_d)."""
+
+    def answered(self) -> list[int]:
+        """The stamps the live controller answered, in order: it publishes its command and its
+        internals together, so either shows an answer (the bag may have lost the other)."""
+        return sorted(self.commands.keys() | self.internals.keys())
+
+
+def _records(info: BagInfo) -> Recorded:
+    loop = (topics.ENCODERS, topics.REFERENCE, topics.COMMAND, topics.INTERNALS_TOPIC)
+    layouts = {"/" + t.name: messages.layout(t) for t in loop}
+    rows: dict[str, dict[int, tuple]] = {name: {} for name in layouts}
+    for channel, _, message in iter_messages(info, topics=list(layouts)):
+        read = layouts[channel.topic].read(message.data)
         if read is not None:
             rows[channel.topic][read[0]] = read[1]
-    missing = [name for name in required if not rows[name]]
+    missing = ["/" + t.name for t in loop[:3] if not rows["/" + t.name]]
     if missing:
         raise BagError(f"{info.path}: no messages on {missing}; record the encoders, reference and command topics")
-    return rows
+    return Recorded(*(rows["/" + t.name] for t in loop))
+
+
+Y_D = topics.INTERNALS.index("y_d")
+
+
+def _reference(recorded: Recorded, stamps: list[int], ns: int) -> float | None:
+    """The reference the live controller answered the sample at ``ns`` with: the y_d its internals
+    record; in a bag without it (recorded before the internals held y_d), the latest reference
+    stamped at or before the sample, exact in lockstep, and in realtime wrong only if a reference
+    stamped just after a switch reached the controller first. None if the bag holds neither."""
+    internals = recorded.internals.get(ns)
+    if internals is not None:
+        return internals[Y_D]
+    latest = bisect.bisect_right(stamps, ns) - 1
+    return None if latest < 0 else recorded.references[stamps[latest]][0]
 
 
 def _state_at(internals: dict[int, tuple], stamp: int | None) -> dict[str, float] | None:
@@ -103,42 +144,59 @@ def _state_at(internals: dict[int, tuple], stamp: int | None) -> dict[str, float
     return None if values is None else {name: values[topics.INTERNALS.index(name)] for name in ZERO_AT_START}
 
 
+def _answers(recorded: Recorded, params: ControllerParams) -> tuple[list[tuple[int, float | None]], int]:
+    """A fresh controller answers the samples the live one answered, in order of their stamps,
+    each once: ([(stamp, its command minus the recorded one, None where the bag lost the
+    command)], the answers it cannot make: their sample or every reference before them missing)."""
+    controller = ctl.Controller(params)
+    state = controller.initial_state()
+    stamps = sorted(recorded.references)
+    replayed, unpaired = [], 0
+    for ns in recorded.answered():
+        sample = recorded.samples.get(ns)
+        y_d = None if sample is None else _reference(recorded, stamps, ns)
+        if y_d is None:
+            unpaired += 1
+            continue
+        answer = ctl.output(controller, state, sample[2], y_d)
+        state = ctl.advance(controller, state, *answer)
+        command = recorded.commands.get(ns)
+        replayed.append((ns, None if command is None else answer[0].u - command[0]))
+    return replayed, unpaired
+
+
 def replay(info: BagInfo, chosen: ReplayParams) -> dict[str, object]:
     """The comparison. Keys: compared, differing, identical, max_abs_du, rms_du; first_difference_s
     (its stamp [s]), start_stamp_s (the first replayed sample's), first_difference_after_start_s;
     state_at_start (the recorded ZERO_AT_START there, or None) and starts_at_initial_state (True,
-    False, or None when unknown); params_source and later_parameter_changes (ReplayParams)."""
-    params = chosen.params
-    rows = _records(info)
-    samples, references, commands = (rows["/" + t.name] for t in (topics.ENCODERS, topics.REFERENCE, topics.COMMAND))
-    ref_stamps = sorted(references)
-    controller = ctl.Controller(params)
-    state = controller.initial_state()
-    compared, differing, worst, sum_sq, first, start = 0, 0, 0.0, 0.0, None, None
-    for ns in sorted(samples):
-        i = bisect.bisect_right(ref_stamps, ns) - 1
-        if i < 0:
-            continue
-        start = ns if start is None else start
-        state, out = ctl.step(controller, state, samples[ns][2], references[ref_stamps[i]][0])
-        if ns not in commands:
-            continue
-        delta = out.u - commands[ns][0]
-        compared += 1
-        if delta != 0.0:
-            differing += 1
-            first = ns if first is None else first
-            worst = max(worst, abs(delta))
-            sum_sq += delta * delta
-    recorded = _state_at(rows["/" + topics.INTERNALS_TOPIC.name], start)
-    return {"compared": compared, "differing": differing, "identical": compared > 0 and differing == 0,
-            "max_abs_du": worst, "rms_du": math.sqrt(sum_sq / compared) if compared else 0.0,
+    False, or None when unknown); params_source and later_parameter_changes (ReplayParams);
+    skipped (recorded samples the live controller never answered) and unpaired (its answers
+    whose sample or reference the bag lacks, which the replay cannot make)."""
+    recorded = _records(info)
+    replayed, unpaired = _answers(recorded, chosen.params)
+    compared = [(ns, du) for ns, du in replayed if du is not None]
+    differing = [(ns, du) for ns, du in compared if du != 0.0]
+    start = replayed[0][0] if replayed else None
+    first = differing[0][0] if differing else None
+    state = _state_at(recorded.internals, start)
+    return {"compared": len(compared), "differing": len(differing), "identical": bool(compared) and not differing,
+            "max_abs_du": max((abs(du) for _, du in differing), default=0.0),
+            "rms_du": math.sqrt(sum(du * du for _, du in differing) / len(compared)) if compared else 0.0,
             "first_difference_s": None if first is None else first / 1e9,
             "start_stamp_s": None if start is None else start / 1e9,
             "first_difference_after_start_s": None if first is None else (first - start) / 1e9,
-            "state_at_start": recorded,
-            "starts_at_initial_state": None if recorded is None else all(v == 0.0 for v in recorded.values()),
-            "params_source": chosen.source, "later_parameter_changes": chosen.later_changes}
+            "state_at_start": state,
+            "starts_at_initial_state": None if state is None else all(v == 0.0 for v in state.values()),
+            "params_source": chosen.source, "later_parameter_changes": chosen.later_changes,
+            "skipped": len(recorded.samples.keys() - set(recorded.answered())), "unpaired": unpaired}
+
+
+def _pairing(result: dict[str, object]) -> str:
+    """What the replay left out, if anything (lockstep bags: nothing)."""
+    said = f", {result['skipped']} samples skipped (never answered)" if result["skipped"] else ""
+    if result["unpaired"]:
+        said += f", {result['unpaired']} commands not replayed (their sample or reference is not in the bag)"
+    return said
 
 
 def text(result: dict[str, object]) -> str:
@@ -147,7 +205,7 @@ def text(result: dict[str, object]) -> str:
         state = ", ".join(f"{name} {value:.6g}" for name, value in result["state_at_start"].items())
         return ("does not start at the controller's initial state, so no fresh controller can reproduce it "
                 f"(its first sample's internals: {state}; all 0 at the start): record from before the loop starts")
-    with_params = f" (parameters: {result['params_source']})"
+    with_params = f"{_pairing(result)} (parameters: {result['params_source']})"
     if result["later_parameter_changes"]:
         with_params += (f"; the bag records {result['later_parameter_changes']} change(s) of the controller's "
                         "parameters after its first sample, which the replay does not make")

@@ -3,7 +3,9 @@
 ``new_parameters``, and every accepted change as ``changed_parameters``; a node that was already
 running when the recorder started is asked for its parameters through its parameter services,
 and the answer is written as one such declaration event, so that every bag starts with the
-parameters of every node it saw. :func:`parameters_in` reads them back."""
+parameters of every node it saw. Hidden nodes (a leading underscore: the terminal tools' own,
+`_rig_cli_<pid>`) are left out of both, as `ros2 node list` leaves them out: they are not the
+rig's. :func:`parameters_in` reads them back."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -16,7 +18,7 @@ from rclpy.serialization import deserialize_message
 
 from rig_common import topics
 from rig_common.cdr import encode_parameter_event
-from rig_common.param_client import python_value, visible_nodes
+from rig_common.param_client import hidden, python_value, visible_nodes
 
 from .reader import BagInfo, iter_messages
 
@@ -25,18 +27,26 @@ Write = Callable[[bytes], None]
 
 
 class ParameterSnapshots:
-    """Asks every node that did not declare its parameters on /parameter_events while the
-    recorder listened for all of them, once, without blocking the recorder's executor."""
+    """Records the /parameter_events of visible nodes, and asks every visible node that did not
+    declare its parameters there while the recorder listened for all of them, once, without
+    blocking the recorder's executor."""
 
     def __init__(self, node: Node, write: Write) -> None:
         self._node, self._write = node, write
         self._declared: set[str] = set()
         self._clients: dict[str, AsyncParameterClient] = {}
         self._asked: set[str] = set()
+        self.left_out = 0
+        """Events of hidden nodes not written."""
 
-    def note_event(self, data: bytes) -> None:
-        """A recorded event: a node that declared its parameters needs no snapshot."""
+    def record_event(self, data: bytes) -> None:
+        """An event as it arrived: written unless its node is hidden; a node that declared its
+        parameters needs no snapshot."""
         event = deserialize_message(data, ParameterEvent)
+        if hidden(event.node):
+            self.left_out += 1
+            return
+        self._write(data)
         if event.new_parameters:
             self._declared.add(event.node)
 
@@ -45,8 +55,7 @@ class ParameterSnapshots:
         return full_name in self._declared
 
     def poll(self) -> None:
-        """Ask the nodes now in the graph that have neither declared nor been asked (hidden nodes,
-        a leading underscore, are left out, as `ros2 node list` leaves them out)."""
+        """Ask the visible nodes now in the graph that have neither declared nor been asked."""
         own = self._node.get_fully_qualified_name()
         for full in visible_nodes(self._node):
             if full == own or full in self._declared or full in self._asked:

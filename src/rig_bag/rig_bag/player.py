@@ -14,15 +14,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from rig_common.cdr import encode_clock
-from rig_common.runtime import publish_synchronously
+from rig_common.runtime import ACK_TIMEOUT_S, publish_synchronously
 
 from .bag import BagError
 from .reader import BagInfo, iter_messages, read_info
 
 WAIT_TIMEOUT_S = 30.0
 """How long --wait-subscribers waits before giving up."""
-ACK_TIMEOUT_S = 5.0
-"""How long the end of playback waits for reliable readers to acknowledge the last messages."""
 
 
 def message_class(type_name: str) -> type:

@@ -75,7 +75,6 @@ class RecorderNode(RigNode):
             self._bag = BagWriter(Path(self._options.bag), infos)
         except (BagError, OSError) as error:
             raise ParameterError(f"bag: {error}") from None
-        self._closed = False
         self.snapshots: ParameterSnapshots | None = None
         """What it knows of the nodes' parameters (when it records /parameter_events)."""
         qos = topics.RECORDER_QOS
@@ -110,15 +109,22 @@ class RecorderNode(RigNode):
         """Record /parameter_events, and ask the nodes that declared nothing while we listened."""
         snapshots = self.snapshots = ParameterSnapshots(self, record)
         self.create_timer(SNAPSHOT_PERIOD_S, snapshots.poll, clock=steady_clock())
-
-        def record_event(data: bytes) -> None:
-            record(data)
-            snapshots.note_event(data)
-        return record_event
+        return snapshots.record_event
 
     def recorded(self) -> dict[str, int]:
         """Messages written so far, per topic."""
         return self._bag.counts()
+
+    def summary(self) -> str:
+        """What the bag holds and where, instead of the loop nodes' samples and deadlines, which a
+        recorder has none of; and what it received and did not write (hidden nodes' parameter
+        events). Every message it received is written otherwise: what it never received it
+        cannot count (the run's record says what its bag lacks: aofc_rig.graph.record)."""
+        counts = self.recorded()
+        per_topic = ", ".join(f"{name} {count}" for name, count in counts.items())
+        left_out = self.snapshots.left_out if self.snapshots is not None else 0
+        return (f"wrote {sum(counts.values())} messages to {self._bag.directory.absolute()} ({per_topic})"
+                + (f", left out {left_out} parameter events of hidden nodes" if left_out else ""))
 
     def close(self) -> Path:
         """Finish the bag (idempotent); returns its directory."""

@@ -25,11 +25,16 @@ TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "Boolean", ParameterType.PARAMETER_I
 """How `ros2 param get` names a value's type ("Double value is: 0.5")."""
 
 
+def hidden(full: str) -> bool:
+    """Whether the node of full name ``full`` is hidden: its name has a leading underscore, as
+    `ros2 node list` leaves such nodes out (the terminal tools' own, `_rig_cli_<pid>`)."""
+    return full.rpartition("/")[2].startswith("_")
+
+
 def visible_nodes(node: Node) -> list[str]:
-    """The graph's nodes as ``node`` sees them, by full name, without hidden ones (a leading
-    underscore, as `ros2 node list` leaves them out)."""
-    return sorted({full_name(name, namespace) for name, namespace in node.get_node_names_and_namespaces()
-                   if not name.startswith("_")})
+    """The graph's nodes as ``node`` sees them, by full name, without hidden ones."""
+    names = {full_name(name, namespace) for name, namespace in node.get_node_names_and_namespaces()}
+    return sorted(full for full in names if not hidden(full))
 
 
 class ParameterClientError(RuntimeError):
@@ -81,19 +86,20 @@ class ParameterClient:
 
     def __init__(self, node: Node, executor, target: str, timeout_s: float = 5.0) -> None:
         self.target = full_name(target)
-        self._executor, self._timeout_s = executor, timeout_s
+        self._executor, self.timeout_s = executor, timeout_s
+        """How long each call waits for the node's answer [s]."""
         self._client = AsyncParameterClient(node, self.target)
 
     def _call(self, future, what: str):
-        if not spin_until(self._executor, future.done, self._timeout_s) or future.result() is None:
-            raise ParameterClientError(f"{self.target} did not answer {what} within {self._timeout_s:g} s")
+        if not spin_until(self._executor, future.done, self.timeout_s) or future.result() is None:
+            raise ParameterClientError(f"{self.target} did not answer {what} within {self.timeout_s:g} s")
         return future.result()
 
     def wait(self) -> None:
         """Wait for the node's parameter services; ParameterClientError naming the node if none."""
-        if not spin_until(self._executor, self._client.services_are_ready, self._timeout_s):
+        if not spin_until(self._executor, self._client.services_are_ready, self.timeout_s):
             raise ParameterClientError(f"no node {self.target} with parameter services "
-                                       f"(found within {self._timeout_s:g} s)")
+                                       f"(found within {self.timeout_s:g} s)")
 
     def names(self) -> list[str]:
         return sorted(self._call(self._client.list_parameters(), "list_parameters").result.names)
@@ -122,7 +128,10 @@ class ParameterClient:
     def _set(self, values: dict[str, Any], convert: Callable[[Any, ParameterDescriptor | None], ParameterValue]
              ) -> list[SetResult]:
         descriptors = self.describe(list(values))
+        declared = set(descriptors) if len(descriptors) == len(values) else set(self.names())
         messages = [ParameterMsg(name=name, value=convert(value, descriptors.get(name)))
-                    for name, value in values.items()]
-        results = self._call(self._client.set_parameters(messages), "set_parameters").results
-        return [SetResult(m.name, r.successful, r.reason) for m, r in zip(messages, results, strict=True)]
+                    for name, value in values.items() if name in declared]
+        results = self._call(self._client.set_parameters(messages), "set_parameters").results if messages else []
+        verdicts = {m.name: SetResult(m.name, r.successful, r.reason) for m, r in zip(messages, results, strict=True)}
+        return [verdicts.get(name, SetResult(name, False, f"{self.target} declares no parameter {name!r}"))
+                for name in values]

@@ -15,8 +15,11 @@ from rclpy.experimental import EventsExecutor
 
 SPIN_PERIOD_S = 0.1
 """spin_once timeout: how often a spinning process checks whether it should stop."""
-ACK_TIMEOUT_S = 1.0
-"""How long a node that finished waits for its readers to acknowledge its last messages."""
+ACK_TIMEOUT_S = 5.0
+"""How long a node that finished (and a bag player at its end) waits for its reliable readers to
+acknowledge its last messages; the wait ends as soon as they have. A message lost in transport is
+repaired at its writer's next heartbeat (Fast DDS: every 3 s), so the bound covers one round:
+with 1 s, a by-hand plant beside two CPU hogs left before the recorder had its last 244 samples."""
 
 
 EXECUTORS = ("events", "single")

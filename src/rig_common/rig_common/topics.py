@@ -29,14 +29,23 @@ lockstep they read with SAMPLE_QOS: there every sample must be answered."""
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 """/clock: reliable depth 1, as simulators publish it (rclpy's TimeSource reads it best-effort)."""
-RECORDER_QOS = SAMPLE_QOS
-"""What a recorder subscribes with: compatible with every publisher of the rig."""
+RECORDER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100_000, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+"""What a recorder (and a graph run's probe) subscribes with: reliable, so compatible with every
+publisher of the rig, and a history of 100 s of a 1-kHz topic. A recorder takes each message in
+a Python callback; a lockstep loop that outruns it (about 8 messages per step, 700-800 steps/s in
+four processes) had it fall 1,000 messages behind, and a history of SAMPLE_QOS's 1,000 then
+dropped the oldest unread ones mid-run (a by-hand bag lacked 136 of 2,000 encoder samples). With
+this one a recorder slowed by 300 us per message, 1,600 behind at worst, wrote every message
+(2026-12-18). The memory is taken only as the backlog grows."""
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
 
 DISKS = ("disk1", "disk2", "disk3")
 MOTOR = ("motor",)
-INTERNALS = ("u_lc", "u_dc", "u_nn", "y_m", "e_1", "e_hat1", "e_hat2")
+INTERNALS = ("u_lc", "u_dc", "u_nn", "y_m", "e_1", "e_hat1", "e_hat2", "y_d")
+"""The controller's internals, and last the reference it answered with (which `replay-controller`
+replays: in realtime no stamp tells which one that was)."""
 GROUND_TRUTH = ("theta1", "theta2", "theta3", "omega1", "omega2", "omega3", "z1", "z2", "z3")
 
 
@@ -69,7 +78,7 @@ COMMAND = Topic("motor/command", JointState, SAMPLE_QOS, "aofc_node",
 APPLIED = Topic("motor/applied", JointState, SAMPLE_QOS, "actuator_node",
                 "effort[0] = applied voltage g(u) (name motor)", "V", "1 kHz", MOTOR, "effort")
 INTERNALS_TOPIC = Topic("controller/internals", JointState, SAMPLE_QOS, "aofc_node",
-                        f"position = {', '.join(INTERNALS)}", "V (u_*), rad (y_m, e_1, e_hat1), rad/s (e_hat2)",
+                        f"position = {', '.join(INTERNALS)}", "V (u_*), rad (y_m, e_1, e_hat1, y_d), rad/s (e_hat2)",
                         "1 kHz", INTERNALS, "position")
 GROUND_TRUTH_TOPIC = Topic("pendulum/ground_truth", JointState, SAMPLE_QOS, "pendulum_node",
                            f"position = {', '.join(GROUND_TRUTH)}: the plant's physical state (for analysis, "

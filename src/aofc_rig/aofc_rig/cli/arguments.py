@@ -7,6 +7,7 @@ from pathlib import Path
 from aofc_experiments import scenarios
 from aofc_experiments.readings import DEFAULT_BUDGET as STUDY_BUDGET, PRESETS
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, LAYOUTS, OBSERVER_PRIORITY
+from aofc_rig.operate.daemon import IDLE_S
 
 EXIT_USAGE = 2
 LIVE_PORT = 8765
@@ -16,37 +17,49 @@ BENCH_REPEAT = 3
 """`rig bench`'s realtime part: three 30-s runs, each beside its floor, a median and a worst run."""
 
 
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value > 0.0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
-    return value
+RUN_S = 3600.0
+"""The longest run a flag accepts: an hour of 1-kHz steps (the headless loop keeps its trajectory,
+0.86 MB per simulated second measured, so about 3 GB)."""
+WAIT_S = 86400.0
+"""The longest wait or idle time a flag accepts: a day."""
+MANY = 1_000_000
+"""The largest count a flag accepts (runs, readings, messages, workers, repeats)."""
+SEED_MAX = 2**32 - 1
+"""numpy's seeds are 32-bit."""
 
 
-def _from_zero(high: int, what: str):
-    """An argument type: an integer from 0 to ``high``."""
-    def parse(text: str) -> int:
-        if not text.isdigit() or int(text) > high:
-            raise argparse.ArgumentTypeError(f"must be {what} from 0 to {high}, got {text!r}")
-        return int(text)
+def _seconds(high: float):
+    """An argument type: a finite number of seconds > 0 and at most ``high``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not 0.0 < value <= high:
+            raise argparse.ArgumentTypeError(f"must be a number of seconds > 0 and at most {high:g}, got {text!r}")
+        return value
     return parse
 
 
-_priority = _from_zero(99, "an integer")
-_port = _from_zero(65535, "a TCP port")
+def _count(low: int, high: int, what: str = "an integer"):
+    """An argument type: an integer from ``low`` to ``high``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be {what} from {low} to {high}, got {text!r}")
+        return value
+    return parse
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
+_priority = _count(0, 99)
+_port = _count(0, 65535, "a TCP port")
+_run_seconds = _seconds(RUN_S)
+_wait_seconds = _seconds(WAIT_S)
+_many = _count(1, MANY)
+_seed = _count(0, SEED_MAX)
 
 
 def _setting(text: str) -> tuple[str, object]:
@@ -73,14 +86,19 @@ class _OneLineErrors(argparse.ArgumentParser):
 
 
 def _operator_commands(sub, reach: argparse.ArgumentParser) -> None:
-    """`rig topic`, `rig node`, `rig param` and `rig diag`: a running graph from a terminal, as
-    their ros2cli namesakes (aofc_rig.operate.session)."""
+    """`rig topic`, `rig node`, `rig param`, `rig diag` and `rig daemon`: a running graph from a
+    terminal, as their ros2cli namesakes (aofc_rig.operate.session, aofc_rig.operate.daemon)."""
     terminal = argparse.ArgumentParser(add_help=False, parents=[reach])
-    terminal.add_argument("--spin-time", type=_positive_seconds, default=3.0, metavar="S",
-                          help="seconds a listing (and `diag`) spends discovering the graph (default 3)")
-    terminal.add_argument("--timeout", type=_positive_seconds, default=5.0, metavar="S",
-                          help="seconds to wait for a named node or topic to be discovered, or to answer "
-                               "(default 5)")
+    terminal.add_argument("--spin-time", type=_wait_seconds, default=3.0, metavar="S",
+                          help="seconds a new session spends discovering the graph before a listing (and `diag`) "
+                               "answers, at least (default 3)")
+    terminal.add_argument("--timeout", type=_wait_seconds, default=5.0, metavar="S",
+                          help="seconds to wait for a named node or topic, for the rig's loop nodes before a "
+                               "listing names the missing, or for an answer (default 5)")
+    terminal.add_argument("--no-daemon", action="store_true",
+                          help="discover the graph in this command instead of asking rig's daemon, which keeps "
+                               "the graph between commands (started on first use, ended after "
+                               f"{IDLE_S / 60:g} min idle)")
 
     def verbs(name: str, text: str) -> argparse._SubParsersAction:
         return sub.add_parser(name, help=text).add_subparsers(dest="verb", required=True,
@@ -91,9 +109,9 @@ def _operator_commands(sub, reach: argparse.ArgumentParser) -> None:
     listing.add_argument("-t", "--show-types", action="store_true", help="also the message type")
     hz = topic.add_parser("hz", parents=[terminal], help="a topic's rate, every second, until Ctrl-C")
     hz.add_argument("topic", metavar="TOPIC")
-    hz.add_argument("--window", "-w", type=_positive_int, default=10000, metavar="N",
+    hz.add_argument("--window", "-w", type=_many, default=10000, metavar="N",
                     help="messages the statistics are taken over (default 10000)")
-    hz.add_argument("--duration", type=_positive_seconds, default=None, metavar="S", help="stop after S seconds")
+    hz.add_argument("--duration", type=_wait_seconds, default=None, metavar="S", help="stop after S seconds")
     echo = topic.add_parser("echo", parents=[terminal], help="print a topic's messages as YAML")
     echo.add_argument("topic", metavar="TOPIC")
     echo.add_argument("--once", action="store_true", help="print one message and exit")
@@ -172,7 +190,7 @@ def parser() -> argparse.ArgumentParser:
                           "4: one each, as by hand)")
     sim.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS),
                      metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
-    sim.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
+    sim.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
                      help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
     _reading(sim)
     sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
@@ -198,18 +216,18 @@ def parser() -> argparse.ArgumentParser:
                        help="run the ROS-free loop (default: the node graph in lockstep, each run recorded)")
     paper.add_argument("--scenario", nargs="+", default=list(scenarios.SCENARIOS), choices=list(scenarios.SCENARIOS),
                        metavar="NAME", help="run only these (default: all of them)")
-    paper.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
+    paper.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
                        help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
     _reading(paper)
 
     sweep = sub.add_parser("sweep", help="baseline and proposed scheme over random plant variations (headless)")
-    sweep.add_argument("--runs", type=_positive_int, default=100, metavar="N", help="rigs to draw (default 100)")
-    sweep.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
+    sweep.add_argument("--runs", type=_many, default=100, metavar="N", help="rigs to draw (default 100)")
+    sweep.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the draws (default 0)")
     sweep.add_argument("--out", type=Path, default=Path("out/sweep"), metavar="DIR",
                        help="folder for sweep.json, sweep.md and sweep.png (default: out/sweep)")
-    sweep.add_argument("--duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION, metavar="S",
+    sweep.add_argument("--duration", type=_run_seconds, default=scenarios.DEFAULT_DURATION, metavar="S",
                        help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
-    sweep.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+    sweep.add_argument("--workers", type=_many, default=None, metavar="N",
                        help="batches to split the runs into, one per worker (default: one per core, or per thread "
                             "of the cluster with --scheduler)")
     _scheduler(sweep)
@@ -218,11 +236,11 @@ def parser() -> argparse.ArgumentParser:
                                          "Section V (headless)")
     study.add_argument("--out", type=Path, required=True, metavar="DIR",
                        help="folder for study.json, study.md, study.png, findings.json and findings.png")
-    study.add_argument("--budget", type=_positive_int, default=STUDY_BUDGET, metavar="N",
+    study.add_argument("--budget", type=_many, default=STUDY_BUDGET, metavar="N",
                        help=f"readings to draw, besides the default one (default {STUDY_BUDGET}: "
                             "about 8 minutes on 2 cores)")
-    study.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
-    study.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+    study.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the draws (default 0)")
+    study.add_argument("--workers", type=_many, default=None, metavar="N",
                        help="local processes (default: one per core; ignored with --scheduler)")
     _scheduler(study)
 
@@ -242,7 +260,7 @@ def parser() -> argparse.ArgumentParser:
     play.add_argument("--clock", action="store_true", help="publish /clock from the recorded log times")
     play.add_argument("--loop", action="store_true", help="play again and again until interrupted")
     play.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name")
-    play.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+    play.add_argument("--wait-subscribers", type=_count(0, 1000), default=0, metavar="N",
                       help="start once every played topic has N subscribers (default 0: at once)")
     _live(play)
     replay = bag_sub.add_parser("replay-controller",
@@ -254,6 +272,14 @@ def parser() -> argparse.ArgumentParser:
     replay.add_argument("--json", action="store_true", help="print the comparison as JSON")
 
     _operator_commands(sub, reach)
+    daemon = sub.add_parser("daemon", help="start, stop or show rig's daemon, which keeps the graph between "
+                                           "operator commands").add_subparsers(dest="verb", required=True,
+                                                                               parser_class=_OneLineErrors)
+    begin = daemon.add_parser("start", parents=[reach], help="start it (the operator commands do on first use)")
+    begin.add_argument("--idle", type=_wait_seconds, default=IDLE_S, metavar="S",
+                       help=f"seconds without a request after which it ends (default {IDLE_S:g})")
+    daemon.add_parser("stop", parents=[reach], help="end it")
+    daemon.add_parser("status", parents=[reach], help="whether it runs: its pid, age and the nodes it sees")
 
     config = sub.add_parser("config", help="write every node's config/*.yaml from its parameter declarations")
     config.add_argument("--check", action="store_true",
@@ -262,18 +288,18 @@ def parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", parents=[reach, sched],
                            help="measure this machine: headless, lockstep and realtime graph (wall clock)")
     bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
-    bench.add_argument("--duration", type=_positive_seconds, default=None, metavar="S",
+    bench.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
                        help="seconds of each realtime run (the node processes and the recorder's; default "
                             f"{BENCH_REALTIME_S:g}, with --soak 600)")
-    bench.add_argument("--repeat", type=_positive_int, default=BENCH_REPEAT, metavar="N",
+    bench.add_argument("--repeat", type=_many, default=BENCH_REPEAT, metavar="N",
                        help=f"runs of the realtime part, each beside its floor: the median and the worst "
                             f"(default {BENCH_REPEAT})")
-    bench.add_argument("--load", type=_from_zero(64, "a number of processes"), default=0, metavar="K",
+    bench.add_argument("--load", type=_count(0, 64, "a number of processes"), default=0, metavar="K",
                        help="run the realtime part beside K CPU-bound processes at normal priority (default 0)")
     bench.add_argument("--layout", type=int, choices=list(LAYOUTS), nargs="+", default=[DEFAULT_LAYOUT], metavar="N",
                        help=f"the realtime part's layouts, each beside a floor of its shape (default {DEFAULT_LAYOUT}; "
                             "e.g. --layout 4 2 1)")
-    bench.add_argument("--lockstep-duration", type=_positive_seconds, default=scenarios.DEFAULT_DURATION,
+    bench.add_argument("--lockstep-duration", type=_run_seconds, default=scenarios.DEFAULT_DURATION,
                        metavar="S", help=f"simulated seconds of the headless and lockstep runs "
                                          f"(default {scenarios.DEFAULT_DURATION:g})")
     bench.add_argument("--json", action="store_true", help="print the figures as one JSON object")

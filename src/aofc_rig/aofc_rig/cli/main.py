@@ -167,7 +167,8 @@ def _bag(args: argparse.Namespace) -> int:
     elif args.bag_command == "replay-controller":
         from aofc_rig import replay
 
-        info = reader.read_info(args.bag)  # read and checked once, for the parameters and the samples
+        # not verified: the replay reads every chunk and checks its CRC; a verifying pass would read the bag twice
+        info = reader.read_info(args.bag, verify=False)
         result = replay.replay(info, replay.replay_params(info, args.params))
         code = _replay_status(result)
         if not args.json and code == EXIT_USAGE:
@@ -237,7 +238,7 @@ def _command(argv: list[str] | None) -> int:
     try:
         return {"sim": _sim, "paper": _paper, "sweep": _sweep, "study": _study, "bench": _bench, "bag": _bag,
                 "config": _config, "topic": _operate, "node": _operate, "param": _operate,
-                "diag": _operate}[args.command](args)
+                "diag": _operate, "daemon": _operate}[args.command](args)
     except ValueError as error:
         print(f"rig: error: {error}", file=sys.stderr)
         return EXIT_USAGE

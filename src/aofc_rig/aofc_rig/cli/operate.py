@@ -1,67 +1,80 @@
-"""What `rig topic`, `rig node`, `rig param` and `rig diag` do with their arguments (the
-arguments: aofc_rig.cli.arguments; the work: aofc_rig.operate.session and operate_params). Exit status as
-ros2cli's: 0 done, 1 what was asked for is not there or was refused, 2 a usage mistake."""
+"""What `rig topic`, `rig node`, `rig param`, `rig diag` and `rig daemon` do with their arguments
+(the arguments: aofc_rig.cli.arguments; the work: aofc_rig.operate.session and operate_params, in
+the daemon's session (aofc_rig.operate.daemon) unless --no-daemon or the command streams). Exit
+status as ros2cli's: 0 done, 1 what was asked for is not there or was refused, 2 a usage mistake."""
 from __future__ import annotations
 
 import argparse
 import sys
+import time
+from pathlib import Path
+from typing import Callable
 
 from aofc_rig.cli.reach import reach
-from aofc_rig.operate import params as operate_params, session as operate
-from rig_common.param_client import ParameterClientError
+from aofc_rig.operate import daemon
+
+REFRESH = "\033[H\033[2J"
+"""What clears the terminal before each refreshed table of `rig diag`."""
 
 
-def _say(line: str) -> None:
-    print(line, flush=True)
+def _once(args: argparse.Namespace) -> bool:
+    return args.command != "diag" or args.once
 
 
-def _topic(terminal: operate.Session, args: argparse.Namespace) -> int:
-    if args.verb == "list":
-        print("\n".join(operate.topic_list(terminal, args.show_types)))  # never empty: /rosout at least
+def _streams(args: argparse.Namespace) -> bool:
+    """Commands that print until Ctrl-C run in their own session, beside the daemon."""
+    return args.command == "topic" and args.verb in ("hz", "echo")
+
+
+def _by_daemon(args: argparse.Namespace) -> int:
+    """The command answered by the daemon (started if none runs); a file to write, written here."""
+    payload = {key: value for key, value in vars(args).items() if not isinstance(value, Path)}
+    if args.command == "param" and args.verb == "dump":
+        payload["output"] = None
+    answer = daemon.request(payload, 10.0 + args.spin_time + 3 * args.timeout)  # its start, discovery, waits
+    if getattr(args, "output", None) is not None and answer["status"] == 0:
+        args.output.write_text(answer["stdout"])
+        answer["stdout"], answer["stderr"] = "", f"wrote {args.output}\n"
+    print(answer["stdout"], end="", flush=True)
+    print(answer["stderr"], end="", file=sys.stderr, flush=True)
+    return answer["status"]
+
+
+def _refreshed(answer: Callable[[], int], pause: Callable[[float], None]) -> int:
+    """`rig diag` without --once: the table again each second, until Ctrl-C."""
+    try:
+        while True:
+            print(REFRESH + time.strftime("%H:%M:%S"), flush=True)
+            answer()
+            pause(1.0)
+    except KeyboardInterrupt:
         return 0
-    if args.verb == "hz":
-        return operate.topic_hz(terminal, args.topic, args.window, args.duration, _say)
-    return operate.topic_echo(terminal, args.topic, args.once, args.field, _say)
 
 
-def _node(terminal: operate.Session, args: argparse.Namespace) -> int:
-    lines = terminal.nodes() if args.verb == "list" else operate.node_info(terminal, args.node)
-    if lines:
-        print("\n".join(lines))
+def _daemon(args: argparse.Namespace) -> int:
+    if args.verb == "start":
+        daemon.start(args.idle)
+    answer = daemon.request({"verb": "status" if args.verb == "start" else args.verb}, 10.0, start_if_absent=False)
+    if answer is None:
+        print("rig daemon: not running", file=sys.stderr if args.verb == "status" else sys.stdout)
+        return 1 if args.verb == "status" else 0
+    print(answer["stdout"], end="")
     return 0
-
-
-def _param(terminal: operate.Session, args: argparse.Namespace) -> int:
-    if args.verb == "list":
-        print("\n".join(operate_params.param_list(terminal, args.node)))
-    elif args.verb == "get":
-        print(operate_params.param_get(terminal, args.node, args.name))
-    elif args.verb == "set":
-        ok, text = operate_params.param_set(terminal, args.node, args.name, args.value)
-        print(text, file=sys.stdout if ok else sys.stderr)
-        return 0 if ok else 1
-    else:
-        text = operate_params.param_dump(terminal, args.node)
-        if args.output is None:
-            print(text, end="")
-        else:
-            args.output.write_text(text)
-            print(f"wrote {args.output}", file=sys.stderr)
-    return 0
-
-
-def _diag(terminal: operate.Session, args: argparse.Namespace) -> int:
-    return operate_params.diag(terminal, args.once, _say)
-
-
-COMMANDS = {"topic": _topic, "node": _node, "param": _param, "diag": _diag}
 
 
 def run(args: argparse.Namespace) -> int:
     reach(args)
     try:
-        with operate.session(args.spin_time, args.timeout) as terminal:
-            return COMMANDS[args.command](terminal, args)
-    except (operate.OperateError, ParameterClientError) as error:
+        if args.command == "daemon":
+            return _daemon(args)
+        if not (args.no_daemon or _streams(args)):
+            return _by_daemon(args) if _once(args) else _refreshed(lambda: _by_daemon(args), time.sleep)
+    except daemon.DaemonError as error:
         print(f"rig {args.command}: {error}", file=sys.stderr)
         return 1
+    from aofc_rig.operate.commands import execute
+    from aofc_rig.operate.session import session
+
+    with session(args.spin_time, args.timeout, message_info=args.command == "topic" and args.verb == "hz") as terminal:
+        return execute(terminal, args) if _once(args) else _refreshed(lambda: execute(terminal, args),
+                                                                      terminal.spin_for)

@@ -5,6 +5,7 @@ of its own observes."""
 from __future__ import annotations
 
 import os
+import secrets
 import signal
 import subprocess
 import sys
@@ -44,6 +45,10 @@ SLOWEST = 0.1
 """A run slower than this fraction of real time (after start-up) is reported as failed."""
 STOP_TIMEOUT_S = 5.0
 """Wall time a node process has to stop on SIGINT before it is killed."""
+FOLDER_PREFIX = "rig_graph_"
+"""A run's folder in the temp directory is named ``rig_graph_<pid of rig>_<random>``."""
+_REAPER = 'cat; rm -rf -- "$0"'
+"""The reaper's shell: wait for the end of the pipe on its stdin, then remove the folder ``$0``."""
 
 
 @dataclass
@@ -124,12 +129,45 @@ def _wait(plan: GraphPlan, observed: Observers, plant_done: Callable[[], bool],
         spin_until(executor, lambda: False, 0.2)  # let the answers to the last samples arrive
 
 
+@dataclass(frozen=True)
+class RunFolder:
+    """A run's temporary folder, and the write end of the pipe whose holders keep it."""
+
+    path: Path
+    keep: int
+
+
+@contextmanager
+def run_folder() -> Iterator[RunFolder]:
+    """A folder for the run's files (params files, logs, the plant's timing record, a bag) that
+    outlives neither the run nor its processes, SIGKILL of this one included, which no cleanup of
+    its own survives. A reaper, a shell in a session of its own (out of reach of Ctrl-C and group
+    kills), reads a pipe to its end, then removes the folder; the write end is held by this
+    process and by every node process it starts (``RunFolder.keep``), and the kernel closes it in
+    each as it ends, however it ends: the folder goes once nothing can write into it any more.
+    The reaper starts before the folder is made, so that no moment leaves one without it."""
+    folder = Path(tempfile.gettempdir()) / f"{FOLDER_PREFIX}{os.getpid()}_{secrets.token_hex(4)}"
+    read, keep = os.pipe()
+    reaper = subprocess.Popen(["sh", "-c", _REAPER, str(folder)], stdin=read, stdout=subprocess.DEVNULL,
+                              start_new_session=True)
+    os.close(read)
+    try:
+        folder.mkdir(mode=0o700)  # as tempfile.mkdtemp makes it: ours alone
+        yield RunFolder(folder, keep)
+    finally:
+        os.close(keep)
+        try:
+            reaper.wait(timeout=STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:  # a node process still holds the pipe: removed when it ends
+            pass
+
+
 def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
     """The nodes in this process, in the observers' executor."""
     executor = observed.executor
     nodes: list[Node] = []
-    with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
-        timing = _ask_timing(plan, Path(tmp))
+    with run_folder() as folder:
+        timing = _ask_timing(plan, folder.path)
         try:
             for name in RIG_NODES:
                 if name in plan.parameters:
@@ -168,8 +206,8 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
     bindir = Path(sys.executable).parent
     procs: dict[tuple[str, ...], subprocess.Popen] = {}
     groups = plan.process_groups()
-    with tempfile.TemporaryDirectory(prefix="rig_graph_") as tmp:
-        folder = Path(tmp)
+    with run_folder() as run:
+        folder = run.path
         logs = {group: folder / f"{label(group)}.log" for group in groups}
 
         def failure() -> str | None:
@@ -188,7 +226,8 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             remaps = [arg for name in group for arg in plan.remap_args(name, scoped=len(group) > 1)]
             with open(logs[group], "w") as log:
                 return lifeline.start([*command, "--ros-args", "--params-file", str(path), *remaps],
-                                      stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+                                      stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                      pass_fds=(run.keep,))
 
         timing = _ask_timing(plan, folder)
         bag = _ask_bag(plan, folder)

@@ -121,7 +121,7 @@ def _result(plan: GraphPlan, data: Probe, finished: composition.Finished) -> Gra
 def trajectory(scenario: Scenario, probe: Probe, lockstep: bool) -> Trajectory:
     """Rows for the samples that were answered, in stamp order. Lockstep: every sample has its
     reference of the same stamp (GraphError otherwise), and t = 0 at the first sample.
-    Realtime: the latest reference the controller can have seen, t = 0 where the reference's
+    Realtime: the reference the controller answered with (its internals' y_d), t = 0 where the reference's
     own time starts (its first message, y_d(0)), so that the metrics find its edges where they
     are even when the plant started later; a sample the loop did not answer is left out."""
     rows = probe.rows
@@ -137,16 +137,11 @@ def trajectory(scenario: Scenario, probe: Probe, lockstep: bool) -> Trajectory:
             if lockstep:
                 raise GraphError(f"lockstep: sample {ns} ns was not answered on every topic")
             continue
-        if lockstep:
-            if ns not in references:
-                raise GraphError(f"lockstep: no reference for the sample at {ns / cdr.NS_PER_S:.3f} s")
-            y_d = references[ns][0]
-        else:
-            i = np.searchsorted(ref_stamps, ns, side="right") - 1
-            y_d = references[int(ref_stamps[max(i, 0)])][0] if len(ref_stamps) else 0.0
+        u_lc, u_dc, u_nn, y_m, _, e_hat1, e_hat2, y_d = internals[ns]
+        if lockstep and references.get(ns, (None,))[0] != y_d:
+            raise GraphError(f"lockstep: the sample at {ns / cdr.NS_PER_S:.3f} s was not answered with its reference")
         x = PendulumState(*truths[ns])
         u, g = commands[ns][0], applied[ns][0]
-        u_lc, u_dc, u_nn, y_m, _, e_hat1, e_hat2 = internals[ns]
         table.append(Row((ns - origin) / cdr.NS_PER_S, y_d, rows[topics.ENCODERS.name][ns][2], y_m, u, g,
                          u_lc, u_dc, u_nn, e_hat1, e_hat2,
                          modelling_error(scenario.plant, scenario.controller, x, g, u), x.th1, x.th2, x.th3))

@@ -1,6 +1,8 @@
 """`rig topic` and `rig node`: a running graph seen from a terminal, as `ros2 topic` and `ros2 node`
-show it (ros2cli is not on PyPI). Every command runs in a :func:`session`: one hidden node of
-its own, ``--spin-time`` of discovery first, the node ended before the command returns."""
+show it (ros2cli is not on PyPI). Every command runs in a :class:`Session`: one hidden node and
+what it has seen of the graph (:class:`GraphMemory`). `rig`'s daemon (aofc_rig.operate.daemon)
+keeps one session across commands, as `ros2 daemon` keeps one participant; `--no-daemon` makes
+one for the command."""
 from __future__ import annotations
 
 import os
@@ -12,11 +14,13 @@ from typing import Any, Callable, Iterator
 import numpy as np
 import rclpy
 import yaml
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from rig_bag.player import message_class
+from rig_common.nodes import KNOWN_NODES, LOOP_NODES
 from rig_common.param_client import full_name, visible_nodes
 from rig_common.runtime import make_executor, spin_until
 
@@ -25,6 +29,11 @@ OBSERVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliabilit
 alike and never holds back a writer's history, so that watching the loop cannot slow it."""
 HZ_PERIOD_S = 1.0
 """How often `rig topic hz` prints, as `ros2 topic hz` does."""
+HZ_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT)
+"""OBSERVER_QOS with 10 s of a 1-kHz topic queued: while `rig topic hz` waits for the CPU, no
+message it should count is dropped from the queue."""
+FORGET_S = 60.0
+"""How long a node that left the graph is still named (gone) before a session forgets it."""
 Print = Callable[[str], None]
 
 
@@ -32,16 +41,62 @@ class OperateError(RuntimeError):
     """What the terminal asked for is not there (a node, a topic, a parameter, a field)."""
 
 
+def base_name(full: str) -> str:
+    return full.rpartition("/")[2]
+
+
+class GraphMemory:
+    """Every node a session has seen, so that a listing can name the nodes that should be there
+    and are not: one that left the graph (gone, for FORGET_S), and the rig's loop nodes in every
+    namespace where one of the project's nodes runs (missing until discovered)."""
+
+    def __init__(self) -> None:
+        self.last_seen: dict[str, float] = {}
+
+    def update(self, visible: list[str], now: float) -> None:
+        for name in visible:
+            self.last_seen[name] = now
+        for name, seen in list(self.last_seen.items()):
+            if now - seen > FORGET_S:
+                del self.last_seen[name]
+
+    def expected(self) -> set[str]:
+        namespaces = {name.rpartition("/")[0] for name in self.last_seen if base_name(name) in KNOWN_NODES}
+        return set(self.last_seen) | {f"{namespace}/{loop}" for namespace in namespaces for loop in LOOP_NODES}
+
+    def absent(self, visible: list[str], now: float, waited_s: float) -> list[str]:
+        """A line for each expected node that is not in ``visible``: gone (and when) or missing."""
+        return [f"gone: {name} (left the graph {now - self.last_seen[name]:.0f} s ago)" if name in self.last_seen
+                else f"missing: {name} (a loop node of the rig, not discovered in {waited_s:g} s)"
+                for name in sorted(self.expected() - set(visible))]
+
+
 class Session:
-    """The terminal's node in the graph and its executor. With no ros2 daemon, what it knows of
-    the graph comes from discovery, which took up to 2.8 s here for four nodes on a busy machine
-    (Fast DDS re-announces a participant every few seconds once its first announcements are
-    missed): a listing waits ``spin_time_s``; a command that names a node or a topic waits for
-    it, up to ``timeout_s``."""
+    """The terminal's node in the graph, its executor and its memory of the graph. What it knows
+    comes from discovery, which took up to 2.8 s here for four nodes on a busy machine (Fast DDS
+    re-announces a participant every few seconds once its first announcements are missed): a
+    listing waits until the session is ``spin_time_s`` old, and then until every node it expects
+    is there or it is ``timeout_s`` old; a command that names a node or a topic waits for it, up
+    to ``timeout_s``. A daemon's session is old: it answers at once."""
 
     def __init__(self, node: Node, executor, spin_time_s: float, timeout_s: float) -> None:
         self.node, self.executor = node, executor
         self.spin_time_s, self.timeout_s = spin_time_s, timeout_s
+        self.started = time.monotonic()
+        self.memory = GraphMemory()
+        self.statuses: dict | None = None
+        self.parameter_clients: dict = {}
+        """operate.params's client of each node's parameter services, by full name."""
+        """The latest /diagnostics status by name, once `rig diag` has subscribed (operate.params.watch)."""
+
+    def age(self) -> float:
+        return time.monotonic() - self.started
+
+    def refresh(self) -> list[str]:
+        """The nodes in the graph now (full names, hidden ones left out), remembered."""
+        visible = visible_nodes(self.node)
+        self.memory.update(visible, time.monotonic())
+        return visible
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -50,20 +105,23 @@ class Session:
     def wait_for(self, condition: Callable[[], bool], timeout_s: float | None) -> bool:
         return spin_until(self.executor, condition, timeout_s)
 
-    def discover(self) -> None:
-        """Spin ``spin_time_s``, so that a listing sees the whole graph."""
-        self.spin_for(self.spin_time_s)
+    def discover(self) -> tuple[list[str], list[str]]:
+        """The graph's nodes once the session knows the graph (see the class), and a line for
+        each node it expected and did not find."""
+        def known() -> bool:
+            visible = self.refresh()
+            return self.age() >= self.spin_time_s and (
+                self.age() >= self.timeout_s or self.memory.expected() <= set(visible))
 
-    def nodes(self) -> list[str]:
-        """The graph's nodes by full name, without hidden ones (a leading underscore)."""
-        self.discover()
-        return visible_nodes(self.node)
+        self.wait_for(known, None)
+        visible = self.refresh()
+        return visible, self.memory.absent(visible, time.monotonic(), self.timeout_s)
 
     def find_node(self, name: str) -> str:
         """The full name of a node given as `aofc_node` or `/aofc_node`, waiting for it to be
         discovered; OperateError if it is not there."""
         full = full_name(name)
-        if not self.wait_for(lambda: full in visible_nodes(self.node), self.timeout_s):
+        if not self.wait_for(lambda: full in self.refresh(), self.timeout_s):
             raise OperateError(f"Unable to find node '{full}' (waited {self.timeout_s:g} s)")
         return full
 
@@ -83,10 +141,13 @@ class Session:
 
 
 @contextmanager
-def session(spin_time_s: float, timeout_s: float) -> Iterator[Session]:
+def session(spin_time_s: float, timeout_s: float, message_info: bool = False) -> Iterator[Session]:
+    """A session of this process; ``message_info``: its callbacks may take a message's info (when
+    DDS received it), which this rclpy's EventsExecutor cannot give (a SystemError), so it runs a
+    SingleThreadedExecutor."""
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
     node = rclpy.create_node(f"_rig_cli_{os.getpid()}", start_parameter_services=False)
-    executor = make_executor()
+    executor = SingleThreadedExecutor() if message_info else make_executor()
     executor.add_node(node)
     try:
         yield Session(node, executor, spin_time_s, timeout_s)
@@ -97,10 +158,11 @@ def session(spin_time_s: float, timeout_s: float) -> Iterator[Session]:
 
 
 # -- rig topic
-def topic_list(terminal: Session, show_types: bool) -> list[str]:
-    terminal.discover()
+def topic_list(terminal: Session, show_types: bool) -> tuple[list[str], list[str]]:
+    """Every topic of the graph, once discovered, and the nodes expected and not found."""
+    _, absent = terminal.discover()
     return [f"{name} [{', '.join(types)}]" if show_types else name
-            for name, types in sorted(terminal.node.get_topic_names_and_types())]
+            for name, types in sorted(terminal.node.get_topic_names_and_types())], absent
 
 
 def hz_lines(arrivals: np.ndarray) -> list[str]:
@@ -114,11 +176,15 @@ def hz_lines(arrivals: np.ndarray) -> list[str]:
 
 def topic_hz(terminal: Session, topic: str, window: int, duration_s: float | None, out: Print) -> int:
     """Print the topic's rate every second over the last ``window`` messages, until Ctrl-C or for
-    ``duration_s``; 0 if messages came, 1 if none did."""
+    ``duration_s``; 0 if messages came, 1 if none did; in a session with ``message_info``. Each
+    message counts when DDS received it
+    (its received_timestamp), not when this process took it: a terminal beside a loop at SCHED_FIFO
+    waits for the CPU, and timing its callbacks had measured its own start-up (one 0.34-s gap)."""
     topic = full_name(topic)
     arrivals: deque[float] = deque(maxlen=window)
     terminal.node.create_subscription(message_class(terminal.topic_type(topic)), topic,
-                                      lambda data: arrivals.append(time.monotonic()), OBSERVER_QOS, raw=True)
+                                      lambda data, info: arrivals.append(info["received_timestamp"] * 1e-9),
+                                      HZ_QOS, raw=True)
     end = None if duration_s is None else time.monotonic() + duration_s
     printed_up_to = None
     try:

@@ -1,0 +1,53 @@
+"""A parameter changed while the loop runs: the bag records the change between the samples it
+came between, every record of it decodes with a strict reader (rosbags), and `rig bag info`
+gives the node's value before and after."""
+from rclpy.parameter import Parameter
+
+from rig_bag import reader
+from rig_bag.parameter_log import parameters_in
+from rig_common import runtime, topics
+from support import assert_strictly_readable
+
+STEPS = 600
+CHANGE_AT = 200
+"""The plant's samples before the change (of STEPS)."""
+
+
+def test_a_parameter_set_mid_run_is_recorded_in_canonical_cdr(ros, tmp_path):
+    from aofc_controller.aofc_node import AofcNode
+    from pendulum_sim.actuator_node import ActuatorNode
+    from pendulum_sim.pendulum_node import PendulumNode
+    from reference_gen.reference_node import ReferenceNode
+    from rig_bag.recorder_node import RecorderNode
+
+    bag = tmp_path / "midrun"
+    common = [Parameter("mode", value="lockstep"), Parameter("use_sim_time", value=True),
+              Parameter("start_readers", value="recorder_node"), Parameter("start_subscribers", value=2)]
+    recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(bag)),
+                                                 Parameter("use_sim_time", value=True)])
+    controller = AofcNode(parameter_overrides=common)
+    plant = PendulumNode(parameter_overrides=common + [Parameter("max_steps", value=STEPS)])
+    nodes = [recorder, ReferenceNode(parameter_overrides=common), controller, ActuatorNode(parameter_overrides=common),
+             plant]
+    executor = runtime.make_executor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        assert runtime.spin_until(executor, lambda: plant.steps >= CHANGE_AT, 60.0)
+        assert controller.set_parameters([Parameter("gamma_m", value=1.0)])[0].successful
+        assert runtime.spin_until(executor, plant.finished, 60.0)
+        wanted = {f"/{topics.ENCODERS.name}": STEPS, f"/{topics.COMMAND.name}": STEPS}
+        assert runtime.spin_until(executor, lambda: all(recorder.recorded().get(t, 0) >= n
+                                                        for t, n in wanted.items()), 30.0)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+    counts = assert_strictly_readable(bag)
+    assert counts[f"/{topics.COMMAND.name}"] == STEPS and counts[topics.PARAMETER_EVENTS.name] >= 1
+    found = parameters_in(reader.read_info(bag))["/aofc_node"]
+    assert found.initial["gamma_m"] == 0.5
+    assert [(name, value) for _, name, value in found.changes] == [("gamma_m", 1.0)]
+    (changed_ns, _, _), = found.changes
+    assert found.at(changed_ns - 1)["gamma_m"] == 0.5 and found.at(changed_ns)["gamma_m"] == 1.0

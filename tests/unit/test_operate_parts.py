@@ -1,0 +1,61 @@
+"""The operator commands' parts that need no graph: what a session expects and names as absent,
+a `rig diag` row's level as its node stops and leaves, and every numeric flag's bound."""
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from aofc_rig.cli.arguments import parser
+from aofc_rig.operate.params import STALE_S, Seen, diag_row, silent_row
+from aofc_rig.operate.session import FORGET_S, GraphMemory
+
+
+def test_a_session_expects_the_loop_where_a_node_of_ours_runs_and_names_what_is_absent():
+    memory = GraphMemory()
+    memory.update(["/rig2/pendulum_node", "/teleop"], now=0.0)
+    assert memory.expected() == {"/teleop", "/rig2/pendulum_node", "/rig2/actuator_node", "/rig2/aofc_node",
+                                 "/rig2/reference_node"}
+    memory.update(["/rig2/pendulum_node"], now=12.0)
+    assert memory.absent(["/rig2/pendulum_node"], now=12.0, waited_s=5.0) == [
+        "missing: /rig2/actuator_node (a loop node of the rig, not discovered in 5 s)",
+        "missing: /rig2/aofc_node (a loop node of the rig, not discovered in 5 s)",
+        "missing: /rig2/reference_node (a loop node of the rig, not discovered in 5 s)",
+        "gone: /teleop (left the graph 12 s ago)"]
+    memory.update([], now=12.0 + FORGET_S + 1.0)
+    assert memory.expected() == set()  # forgotten: nothing is expected of a graph that ended
+
+
+def test_a_node_of_a_graph_of_ours_alone_expects_nothing_else():
+    memory = GraphMemory()
+    memory.update(["/teleop"], now=0.0)
+    assert memory.absent(["/teleop"], now=1.0, waited_s=5.0) == []
+
+
+def status(level: bytes) -> DiagnosticStatus:
+    return DiagnosticStatus(level=level, name="aofc_node: controller", message="running")
+
+
+def test_a_diag_row_is_stale_once_statuses_stop_and_gone_once_the_node_left():
+    seen = Seen(status(DiagnosticStatus.OK), at=100.0)
+    assert diag_row(seen, 100.5, in_graph=True)["level"] == "OK"
+    stale = diag_row(seen, 100.0 + STALE_S + 1.0, in_graph=True)
+    assert (stale["level"], stale["message"]) == ("STALE", "last status 4 s ago")
+    assert diag_row(seen, 100.5, in_graph=False)["level"] == "GONE"
+    assert silent_row("/aofc_node", in_graph=False, waited_s=5.0)["level"] == "MISSING"
+    assert silent_row("/aofc_node", in_graph=True, waited_s=5.0)["message"] == "no status in 5 s"
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["sim", "--headless", "--duration", "1e9"], "--duration"),
+    (["sim", "--duration", "nan"], "--duration"),
+    (["bench", "--lockstep-duration", "inf"], "--lockstep-duration"),
+    (["sweep", "--seed", "-1"], "--seed"),
+    (["study", "--out", "x", "--budget", "0"], "--budget"),
+    (["node", "list", "--timeout", "1e6"], "--timeout"),
+    (["topic", "hz", "/encoders", "--window", "10000000"], "--window"),
+    (["bag", "play", "x", "--wait-subscribers", "-1"], "--wait-subscribers"),
+    (["daemon", "start", "--idle", "0"], "--idle"),
+])
+def test_every_numeric_flag_is_bounded_with_one_line(argv, flag, capsys):
+    with pytest.raises(SystemExit) as stopped:
+        parser().parse_args(argv)
+    error = capsys.readouterr().err.strip()
+    assert stopped.value.code == 2 and len(error.splitlines()) == 1 and f"argument {flag}" in error, error
