@@ -90,22 +90,29 @@ def test_play_remaps_topics_and_publishes_the_clock(recorded, ros, processes):
     from sensor_msgs.msg import JointState
 
     from rig_common import runtime
+    from rig_common.cdr import read_clock
 
     _, bag = recorded
     node = Node("play_listener")
     got, clocks = [], []
-    node.create_subscription(JointState, "/replayed", got.append, topics.SAMPLE_QOS, raw=True)
-    node.create_subscription(Clock, "/clock", clocks.append, topics.SAMPLE_QOS, raw=True)
+    # a recorder's deep history: this test's callbacks, beside two CPU hogs, fell more than 1,000 behind
+    node.create_subscription(JointState, "/replayed", got.append, topics.RECORDER_QOS, raw=True)
+    node.create_subscription(Clock, "/clock", lambda raw: clocks.append(read_clock(raw)), topics.RECORDER_QOS,
+                             raw=True)
     executor = runtime.make_executor()
     executor.add_node(node)
     player = processes.start([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/motor/applied",
                               "--remap", "/motor/applied:=/replayed", "--clock", "--rate", "4",
                               "--wait-subscribers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    last_ns = 1999 * 1_000_000  # the bag's last sample (2 s at 1 kHz, the first at 0)
     try:
-        assert runtime.spin_until(executor, lambda: len(got) == 2000 and len(clocks) == 2000, 60.0), \
-            (len(got), len(clocks))
+        assert runtime.spin_until(executor, lambda: len(got) == 2000 and clocks and clocks[-1] == last_ns, 60.0), \
+            (len(got), clocks[-1:])
         player.communicate(timeout=30)
         assert player.returncode == 0
+        # /clock keeps the newest tick only (topics.CLOCK_QOS, as simulators publish it): a reader that
+        # falls behind may miss ticks, never see time go back, and always gets the last one
+        assert clocks == sorted(set(clocks)) and set(clocks) <= {k * 1_000_000 for k in range(2000)}
     finally:  # the player is ended by the fixture
         executor.remove_node(node)
         node.destroy_node()
