@@ -65,7 +65,8 @@ def test_a_node_that_stops_is_stale_then_gone_and_a_new_daemon_names_it_missing(
     wait_for(lambda: diag_levels().get("/aofc_node") == "STALE", "the stopped controller's row STALE")
     controller.send_signal(signal.SIGINT)
     controller.send_signal(signal.SIGCONT)
-    assert procs.end(controller) == 0
+    assert controller.wait(timeout=20) == 0  # one Ctrl-C: a second, during its shutdown, would kill it
+    procs.end(controller)
     wait_for(lambda: diag_levels().get("/aofc_node") == "GONE", "the ended controller's row GONE")
     listed = rig("node", "list")
     assert (listed.returncode, listed.stdout.split()) == (1, sorted(set(LOOP) - {"/aofc_node"}))
