@@ -6,7 +6,7 @@ A command carries the stamp of the sample it answers, so the replay steps the co
 exactly the samples the live one answered, in their order, and skips the others: in realtime the
 controller reads only the newest sample (topics.NEWEST_QOS), so a sample that came while it was
 busy, or before its loop closed, was never answered and never moved its state. Each step is
-:func:`ctl.output` then :func:`ctl.advance` on one sample, as aofc_node's _answer and _advance.
+:func:`ctl.step` on one sample, as aofc_node's _answer then _advance.
 The reference each answer used is the y_d the controller's internals record (:func:`_reference`).
 The result says how many samples were skipped, and how many answers the bag lost the sample of.
 
@@ -158,10 +158,9 @@ def _answers(recorded: Recorded, params: ControllerParams) -> tuple[list[tuple[i
         if y_d is None:
             unpaired += 1
             continue
-        answer = ctl.output(controller, state, sample[2], y_d)
-        state = ctl.advance(controller, state, *answer)
+        state, out = ctl.step(controller, state, sample[2], y_d)
         command = recorded.commands.get(ns)
-        replayed.append((ns, None if command is None else answer[0].u - command[0]))
+        replayed.append((ns, None if command is None else out.u - command[0]))
     return replayed, unpaired
 
 
@@ -188,7 +187,8 @@ def replay(info: BagInfo, chosen: ReplayParams) -> dict[str, object]:
             "state_at_start": state,
             "starts_at_initial_state": None if state is None else all(v == 0.0 for v in state.values()),
             "params_source": chosen.source, "later_parameter_changes": chosen.later_changes,
-            "skipped": len(recorded.samples.keys() - set(recorded.answered())), "unpaired": unpaired}
+            "skipped": len(recorded.samples.keys() - recorded.commands.keys() - recorded.internals.keys()),
+            "unpaired": unpaired}
 
 
 def _pairing(result: dict[str, object]) -> str:

@@ -25,10 +25,15 @@ TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "Boolean", ParameterType.PARAMETER_I
 """How `ros2 param get` names a value's type ("Double value is: 0.5")."""
 
 
+def base_name(full: str) -> str:
+    """A node's name without its namespace."""
+    return full.rpartition("/")[2]
+
+
 def hidden(full: str) -> bool:
     """Whether the node of full name ``full`` is hidden: its name has a leading underscore, as
     `ros2 node list` leaves such nodes out (the terminal tools' own, `_rig_cli_<pid>`)."""
-    return full.rpartition("/")[2].startswith("_")
+    return base_name(full).startswith("_")
 
 
 def visible_nodes(node: Node) -> list[str]:

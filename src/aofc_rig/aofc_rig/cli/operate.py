@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 from typing import Callable
 
 from aofc_rig.cli.reach import reach
@@ -28,9 +27,7 @@ def _streams(args: argparse.Namespace) -> bool:
 
 def _by_daemon(args: argparse.Namespace) -> int:
     """The command answered by the daemon (started if none runs); a file to write, written here."""
-    payload = {key: value for key, value in vars(args).items() if not isinstance(value, Path)}
-    if args.command == "param" and args.verb == "dump":
-        payload["output"] = None
+    payload = {**vars(args), "output": None} if getattr(args, "output", None) is not None else vars(args)
     answer = daemon.request(payload, 10.0 + args.spin_time + 3 * args.timeout)  # its start, discovery, waits
     if getattr(args, "output", None) is not None and answer["status"] == 0:
         args.output.write_text(answer["stdout"])

@@ -9,11 +9,11 @@ from dataclasses import dataclass
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-from aofc_rig.operate.session import FORGET_S, OBSERVER_QOS, OperateError, Print, Session, base_name
+from aofc_rig.operate.session import FORGET_S, OBSERVER_QOS, OperateError, Print, Session
 from rig_common import topics
 from rig_common.health import LEVEL_NAMES
 from rig_common.nodes import KNOWN_NODES
-from rig_common.param_client import TYPE_NAMES, ParameterClient, python_value
+from rig_common.param_client import TYPE_NAMES, ParameterClient, base_name, python_value
 from rig_common.params_file import PARAMETERS_KEY
 
 STALE_S = 3.0

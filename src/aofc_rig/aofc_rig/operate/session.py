@@ -21,7 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from rig_bag.player import message_class
 from rig_common.nodes import KNOWN_NODES, LOOP_NODES
-from rig_common.param_client import full_name, visible_nodes
+from rig_common.param_client import base_name, full_name, visible_nodes
 from rig_common.runtime import make_executor, spin_until
 
 OBSERVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -39,10 +39,6 @@ Print = Callable[[str], None]
 
 class OperateError(RuntimeError):
     """What the terminal asked for is not there (a node, a topic, a parameter, a field)."""
-
-
-def base_name(full: str) -> str:
-    return full.rpartition("/")[2]
 
 
 class GraphMemory:
@@ -85,9 +81,9 @@ class Session:
         self.started = time.monotonic()
         self.memory = GraphMemory()
         self.statuses: dict | None = None
+        """The latest /diagnostics status by name, once `rig diag` has subscribed (operate.params.watch)."""
         self.parameter_clients: dict = {}
         """operate.params's client of each node's parameter services, by full name."""
-        """The latest /diagnostics status by name, once `rig diag` has subscribed (operate.params.watch)."""
 
     def age(self) -> float:
         return time.monotonic() - self.started
@@ -177,9 +173,9 @@ def hz_lines(arrivals: np.ndarray) -> list[str]:
 def topic_hz(terminal: Session, topic: str, window: int, duration_s: float | None, out: Print) -> int:
     """Print the topic's rate every second over the last ``window`` messages, until Ctrl-C or for
     ``duration_s``; 0 if messages came, 1 if none did; in a session with ``message_info``. Each
-    message counts when DDS received it
-    (its received_timestamp), not when this process took it: a terminal beside a loop at SCHED_FIFO
-    waits for the CPU, and timing its callbacks had measured its own start-up (one 0.34-s gap)."""
+    message counts when DDS received it (its received_timestamp), not when this process took it:
+    a terminal beside a loop at SCHED_FIFO waits for the CPU, and timing its callbacks had
+    measured its own start-up (one 0.34-s gap)."""
     topic = full_name(topic)
     arrivals: deque[float] = deque(maxlen=window)
     terminal.node.create_subscription(message_class(terminal.topic_type(topic)), topic,
