@@ -161,16 +161,24 @@ def test_a_design_the_paper_rules_out_is_refused(kwargs, words):
     design.check(ControllerParams(u_lim_hat=0.05, dead_zone_hat=0.0))  # no dead zone: any positive limit
 
 
-@pytest.mark.parametrize("switches", [{}, {"use_dc": False}, {"use_nn": False}, {"use_hedge": False},
-                                      {"use_dc": False, "use_nn": False}, {"nn_input_u": "now"}])
-def test_the_batch_controller_equals_the_scalar_one(switches):
+SLOW_CORRECTION = {"teaching": "correction", "gamma_m": 0.05, "gamma_n": 0.05}
+"""teaching "correction" at the Γ it works at (docs/study.md): its teaching signal multiplies the
+observer's innovation by about 1.7e4, so that on white noise of 1 rad in y the NN runs away
+chaotically and rounding alone sets batch and scalar copies apart; on 0.1 rad they agree to 1e-14."""
+
+
+@pytest.mark.parametrize("switches, y_noise", [
+    ({}, 1.0), ({"use_dc": False}, 1.0), ({"use_nn": False}, 1.0), ({"use_hedge": False}, 1.0),
+    ({"use_dc": False, "use_nn": False}, 1.0), ({"nn_input_u": "now"}, 1.0), ({"teaching": "input"}, 1.0),
+    ({"modification": "e"}, 1.0), (SLOW_CORRECTION, 0.1), ({**SLOW_CORRECTION, "use_dc": False}, 0.1)])
+def test_the_batch_controller_equals_the_scalar_one(switches, y_noise):
     """BatchController is step() on arrays: three copies fed different signals (large enough
     to saturate the hedge) give, copy by copy, the scalar controller's outputs."""
     from aofc_controller.batch import BatchController
 
     ctrl = ctl.Controller(ControllerParams(**switches))
     rng = np.random.default_rng(5)
-    y, y_d = rng.normal(0.0, 1.0, (300, 3)), np.repeat(rng.choice([-3.0, 3.0], 300)[:, None], 3, axis=1)
+    y, y_d = rng.normal(0.0, y_noise, (300, 3)), np.repeat(rng.choice([-3.0, 3.0], 300)[:, None], 3, axis=1)
     batch = BatchController([ctrl] * 3)
     states = [ctrl.initial_state()] * 3
     worst = 0.0
@@ -183,3 +191,63 @@ def test_the_batch_controller_equals_the_scalar_one(switches):
             theirs = (alone.u, alone.u_lc, alone.u_dc, alone.u_nn, alone.y_m, *alone.e_hat)
             worst = max(worst, max(abs(a - b) for a, b in zip(mine, theirs, strict=True)))
     assert worst <= 1e-9
+
+
+def _error_and_observer(p: ControllerParams, w: np.ndarray, known: np.ndarray, full: bool = False
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """e_1 (all of e if ``full``) of (16) driven by the input w (held over each period, which the ZOH
+    model is exact for), and ê of the controller's observer given ``known`` (teaching "input"'s input)."""
+    d = design.Design.from_params(p)
+    e, e_hat, es, e_hats = np.zeros(2), np.zeros(2), [], []
+    for w_k, known_k in zip(w, known, strict=True):
+        es.append(e.copy())
+        e_hats.append(e_hat.copy())
+        inputs = np.array([e[0], known_k]) if d.observer.B.shape[1] > 1 else np.array([e[0]])
+        e, e_hat = d.model.A @ e + d.model.B[:, 0] * w_k, d.observer.A @ e_hat + d.observer.B @ inputs
+    es = np.array(es)
+    return (es if full else es[:, 0]), np.array(e_hats)
+
+
+def test_the_correction_term_reads_the_input_that_the_observer_31_drops():
+    """teaching "correction": ŵ of design.input_estimate, from the observer's correction term,
+    estimates the input w of (16) that (31) leaves out: a constant w exactly once the observer has
+    settled (4e-4 measured), w = sin(t) within 3% rms (its lag, about 13 ms; the continuous
+    reading b_mᵀ L (e_1 − ê_1)/(b_mᵀ b_m) is off by 780% there: e_2 grows to 27 rad/s)."""
+    p = ControllerParams(teaching="correction")
+    t = np.arange(20000) * p.dt
+    settled = t > 1.0
+    g_w, g_1, g_2 = design.input_estimate(p)
+    for w, within in ((np.full_like(t, 0.3), 1e-3), (np.sin(t), 0.03)):
+        e_1, e_hat = _error_and_observer(p, w, np.zeros_like(w))
+        estimate = g_w * (e_1 - e_hat[:, 0]) - g_1 * e_hat[:, 0] - g_2 * e_hat[:, 1]
+        assert np.sqrt(np.mean((estimate - w)[settled] ** 2)) <= within * np.sqrt(np.mean(w[settled] ** 2))
+
+
+def test_the_observer_with_the_input_term_lags_less():
+    """teaching "input": with the whole input of (16) known, the observer's rate error is a small
+    fraction of (31)'s (0.0126 against 0.175 rad/s measured for w = sin(3 t) over 5 s; it is not 0,
+    as e_1 is held over each period, which the model's ZOH does not assume of w)."""
+    w = np.sin(np.arange(5000) * 1e-3 * 3.0)
+    errors = []
+    for teaching in ("input", "printed"):
+        p = ControllerParams(teaching=teaching)
+        e, e_hat = _error_and_observer(p, w, w, full=True)
+        errors.append(np.max(np.abs(e[:, 1] - e_hat[:, 1])))
+    assert errors[0] <= 0.1 * errors[1]
+
+
+def test_for_a_constant_disturbance_the_correction_teaching_signal_is_the_printed_one():
+    """At rest under a constant d_eq, (26) with the observer (31) settles with e_2 = 0, u_dc = −d_eq
+    and ê = e, so that d̂_eq = d_eq and −κ d̂_eq = Êᵀ P b̄: κ of design.teaching_gain has the right size
+    and sign (positive: u_nn then grows toward Φ)."""
+    p = ControllerParams()
+    a_bar, b_bar = design.error_dynamics(p)
+    d_eq = 0.3
+    e_state = np.linalg.solve(a_bar, b_bar[:, 0] * d_eq)  # Ė = Ā E − b̄ d_eq = 0
+    k = design.lead(p.k_gain, p.k_zero, p.k_pole)
+    u_dc = float(k.C[0, 0] * e_state[2] + k.D[0, 0] * e_state[0])
+    kappa = design.teaching_gain(p)
+    assert kappa > 0.0
+    assert u_dc == pytest.approx(-d_eq, rel=1e-9)
+    printed = float(e_state @ design.lyapunov_p(p) @ b_bar[:, 0])
+    assert kappa * u_dc == pytest.approx(printed, rel=1e-9)  # ê = e: the correction term is 0

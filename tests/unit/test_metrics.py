@@ -133,3 +133,35 @@ def test_extrema_per_half_period_tell_settling_from_oscillating():
     assert metrics.extrema_per_half_period(
         synthetic(lambda t, yd: settle(t, yd) + small * np.sin(4 * np.pi * t))) == pytest.approx(1.0)
     assert math.isnan(metrics.extrema_per_half_period(synthetic(settle, duration=8.7)))  # shorter than 8.75 s
+
+
+def test_phi_tracking_splits_the_spectrum_at_5_rad_s_and_takes_u_dc_into_the_compensation():
+    """Φ = a sine of 0.94 rad/s plus one of 20.1 rad/s (3 and 64 whole periods in 20 s, so each lies
+    in one DFT bin): u_nn = the slow one tracks Φ below the split only; with u_dc = −(the fast one)
+    the compensation u_nn − u_dc of (16) is Φ itself."""
+    traj = synthetic(lambda t, yd: yd)
+    t = traj["t"]
+    slow, fast = np.sin(2 * np.pi * 3 / 20.0 * t), 0.5 * np.sin(2 * np.pi * 64 / 20.0 * t)
+    traj.data.update(phi=slow + fast, u_nn=slow, u_dc=-fast)
+    m = metrics.compute(traj, None)
+    assert m["phi_ratio_low"] == pytest.approx(0.0, abs=1e-12)
+    assert m["phi_ratio_high"] == pytest.approx(1.0, abs=1e-12)
+    assert m["rms_phi_err"] / m["rms_phi"] == pytest.approx(0.5 / np.sqrt(1.0 + 0.25), rel=1e-3)
+    for key in ("comp_ratio", "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges"):
+        assert m[key] == pytest.approx(0.0, abs=1e-12), key
+
+
+def test_the_off_edges_ratios_leave_out_the_20_ms_after_each_edge():
+    """A spike of Φ in the EDGE_WINDOW_S after each of the 8 edges of a 20-s square wave, which
+    u_nn misses, counts in the whole-run ratio only; a constant Φ has no part above the split."""
+    traj = synthetic(lambda t, yd: yd)
+    t = traj["t"]
+    spike = ((t % 2.5) < metrics.EDGE_WINDOW_S - 1e-9).astype(float)
+    traj.data.update(phi=1.0 + 3.0 * spike, u_nn=np.ones_like(t))
+    m = metrics.compute(traj, None)
+    assert m["phi_ratio_off_edges"] == 0.0
+    assert m["rms_phi_err"] == pytest.approx(3.0 * np.sqrt(spike.mean()))
+    constant = synthetic(lambda t, yd: yd)
+    m = metrics.compute(constant, None)
+    assert m["phi_ratio_low"] == pytest.approx(0.2) and m["phi_ratio_off_edges"] == pytest.approx(0.2)
+    assert math.isnan(m["phi_ratio_high"]) and m["phi_ratio_high"].reason == "Φ has no part there"

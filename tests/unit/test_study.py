@@ -30,9 +30,71 @@ def test_a_reading_changes_the_open_choices_and_nothing_else():
         base, mine = scenarios.get(name).controller, r.scenario(name).controller
         changed = {f.name for f in fields(ControllerParams) if getattr(base, f.name) != getattr(mine, f.name)}
         assert changed == set(readings.OPEN), name
-        assert asdict(r) == {k: getattr(mine, k) for k in readings.OPEN}
+        assert {k: asdict(r)[k] for k in readings.OPEN} == {k: getattr(mine, k) for k in readings.OPEN}
     assert readings.Reading().controller(ControllerParams()) == ControllerParams()  # the default is today's
     assert r.scenario("no_dc").controller.use_dc is False and r.scenario("no_dc", 7.0).duration == 7.0
+    assert readings.departure(r) == 0.0
+
+
+def test_a_departure_changes_the_printed_values_it_names_and_says_how_far():
+    """Γ_M ×10 is one decade, k ÷10 another, the observer twice as fast log10(2), e-modification and
+    the observer with its input term one each."""
+    r = readings.Reading(gamma_m=5.0, sigma_mod=0.13, observer_speed=2.0, modification="e", teaching="input")
+    printed = ControllerParams()
+    mine = r.controller(printed)
+    changed = {f.name for f in fields(ControllerParams) if getattr(printed, f.name) != getattr(mine, f.name)}
+    assert changed == {"gamma_m", "sigma_mod", "observer_pole_re", "observer_pole_im", "modification", "teaching"}
+    assert mine.observer_poles[0] == 2.0 * printed.observer_poles[0]
+    assert readings.departure(r) == pytest.approx(1.0 + 1.0 + math.log10(2.0) + 1.0 + 1.0)
+    assert readings.departure(readings.Reading(n_hidden=40)) == pytest.approx(math.log10(2.0))
+
+
+def test_each_space_draws_what_it_names_and_leaves_the_rest_as_printed():
+    open_only, departures, both = (readings.draw(150, 3, which=w) for w in readings.SPACES)
+    printed, space = readings.Reading(), readings.DepartureSpace()
+    assert all(getattr(r, k) == getattr(printed, k) for r in open_only for k in readings.DEPARTURES)
+    assert all(getattr(r, k) == getattr(printed, k) for r in departures for k in readings.OPEN)
+    assert [{k: getattr(r, k) for k in readings.OPEN} for r in both] == \
+        [{k: getattr(r, k) for k in readings.OPEN} for r in open_only]  # the open draws come first
+    for r in departures:
+        assert all(space.gamma[0] <= g <= space.gamma[1] for g in (r.gamma_m, r.gamma_n))
+        assert space.sigma_mod[0] <= r.sigma_mod <= space.sigma_mod[1]
+        assert space.observer_speed[0] <= r.observer_speed <= space.observer_speed[1]
+        assert readings.departure(r) > 0.0
+    for name, values in (("n_hidden", space.hidden), ("teaching", space.teachings),
+                         ("modification", space.modifications)):
+        assert {getattr(r, name) for r in departures} == set(values), name
+    assert departures == readings.draw(150, 3, which="departures")
+    with pytest.raises(ValueError, match="choose one of: open, departures, all"):
+        readings.draw(1, 0, which="some")
+
+
+def _document(rows: list[tuple[dict[str, bool], float]], default: dict[str, bool], space: str = "departures") -> dict:
+    """A study's document from (claims, departure) per reading: the ranking and where each claim holds
+    need nothing else."""
+    metrics = {name: {"ss_error": 0.02, "rms_vs_nominal": 0.05, "extrema_per_half_period": 1.0, "rms_phi": 1.0,
+                      "rms_phi_err": 0.8} for name in claims.RUNS}
+
+    def row(held: dict[str, bool], distance: float) -> dict:
+        return {"params": asdict(readings.Reading()), "claims": held, "metrics": metrics, "departure": distance}
+    return {"seed": 0, "space": space, "default": row(default, 0.0), "readings": [row(*r) for r in rows]}
+
+
+def test_the_ranking_prefers_the_smallest_departure_that_holds_the_most_claims():
+    every = dict.fromkeys(claims.NAMES, True)
+    six = {**every, "nn_tracks_phi": False}
+    printed = {**six, "no_dc_bounded_oscillatory": False}
+    document = _document([(every, 2.5), (six, 0.0), (every, 1.2), (printed, 0.0)], printed)
+    assert [i for i, _ in study.ranked(document)] == [2, 0, 1, 3]
+    where = study.standing(document)
+    assert where["ss_improvement"] == "holds under the printed values"
+    assert where["no_dc_bounded_oscillatory"] == "holds under open choices only (the printed values kept)"
+    assert where["nn_tracks_phi"] == "needs a departure: the smallest, 1.2 decades, is reading 3"
+    text = study.markdown(document, top=4)
+    assert "# Study of departures from the printed values: 4 readings" in text
+    assert "| 1 (reading 3) | 7 | 1.2 |" in text and "needs a departure: the smallest, 1.2 decades" in text
+    nowhere = study.standing(_document([(printed, 1.0)], printed))
+    assert nowhere["nn_tracks_phi"] == "holds in no reading of this study"
 
 
 def _holding() -> dict[str, dict[str, float]]:

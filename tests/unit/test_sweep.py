@@ -5,7 +5,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from aofc_controller.params import ControllerParams
 from aofc_experiments import closed_loop, scenarios, sweep
 
 
@@ -37,18 +36,18 @@ def test_the_batched_loop_refuses_what_it_does_not_model():
         closed_loop.run_batch([scenarios.get("proposed"), scenarios.get("backlash")], 0.1)
     with pytest.raises(ValueError, match="ideal encoder"):
         closed_loop.run_batch([scenarios.get("proposed"), scenarios.get("sensor_noise")], 0.1)
-    with pytest.raises(ValueError, match="n_hidden"):
-        closed_loop.run_batch([scenarios.get("proposed"), replace(scenarios.get("proposed"),
-                                                                  controller=ControllerParams(n_hidden=5))], 0.1)
 
 
 def test_scenarios_with_different_controllers_and_references_batch_as_if_alone():
     """The study's batch: every Section V scenario but the nominal one, under two readings of
-    the open choices (d, slope, Q, N̂(0), Tustin), equal copy by copy to the scalar loop."""
+    the open choices (d, slope, Q, N̂(0), Tustin) and one of departures (Γ, k, the observer's poles,
+    the NN's size, its teaching signal and leak), equal copy by copy to the scalar loop."""
     other = dict(delay_samples=3, sigmoid_slope=2.5, lyapunov_q1=0.1, lyapunov_q3=30.0, init_weight_scale=1.5,
                  discretization="tustin")
+    departed = dict(gamma_m=3.0, gamma_n=0.2, sigma_mod=5.0, observer_pole_re=-164.24, observer_pole_im=164.24,
+                    n_hidden=7, teaching="input", modification="e")  # n_hidden: a batch of its own
     batch = [replace(s, controller=replace(s.controller, **changes))
-             for s in map(scenarios.get, scenarios.PAPER[1:]) for changes in ({}, other)]
+             for s in map(scenarios.get, scenarios.PAPER[1:]) for changes in ({}, other, departed)]
     for scenario, traj in zip(batch, closed_loop.run_batch(batch, 1.5), strict=True):
         alone = closed_loop.run(scenario, 1.5)
         worst = max(float(np.max(np.abs(alone[c] - traj[c]))) for c in closed_loop.COLUMNS)

@@ -53,7 +53,8 @@ class BatchController:
             raise ValueError(f"BatchController: the controllers must share {', '.join(SHARED)}")
         self.params = SimpleNamespace(**{f.name: np.array([getattr(c.params, f.name) for c in controllers])
                                          for f in fields(ControllerParams)})
-        self.coefficients = [np.array([c.coefficients[g] for c in controllers]).T for g in range(5)]
+        self.coefficients = [np.array([c.coefficients[g] for c in controllers]).T
+                             for g in range(len(controllers[0].coefficients))]
         starts = [c.initial_state() for c in controllers]
         copies = len(controllers)
         zeros = np.zeros(copies)
@@ -71,6 +72,11 @@ class BatchController:
         self._slope, self._k = p.sigmoid_slope[nn, None], p.sigma_mod[nn, None]
         self._rate_m, self._rate_n = (first.dt * p.gamma_m[nn])[:, None], (first.dt * p.gamma_n[nn])[:, None, None]
         self._pb = [c[nn] for c in self.coefficients[4]]
+        self._kappa, self._g_w, self._g_1, self._g_2 = (c[nn] for c in self.coefficients[5][2:])
+        self._correction = p.teaching[nn] == "correction"
+        self._e_mod = (p.modification[nn] == "e")[:, None]
+        self._input = p.teaching == "input"
+        """The copies (all, not only the NN's) whose observer has the input u_nn − u_dc."""
         # η of (22) per NN copy, gathered from the flattened buffers: u[k−1−j·d] (nn_input_u "now":
         # u[k−j·d], the first entry this sample's u, solved in _solve_now), y[k−j·d]
         d, rows = p.delay_samples[nn, None], nn[:, None]
@@ -85,7 +91,7 @@ class BatchController:
         """Advance every copy by one sample."""
         p = self.params
         (ca, cb, cc, cd), (ka, kb, kc, kd), (ma11, ma12, ma21, ma22, mb1, mb2), \
-            (oa11, oa12, oa21, oa22, ob1, ob2), _ = self.coefficients
+            (oa11, oa12, oa21, oa22, ob1, ob2), _, (oi1, oi2, *_) = self.coefficients
         e_d = y_d - y
         u_lc = cc * self.x_c + cd * e_d
         xm1, xm2 = self.x_m
@@ -97,7 +103,7 @@ class BatchController:
         u_nn = np.zeros_like(y)
         if len(self._nn):
             nn = self._nn
-            u_nn[nn] = self._nn_step(y[nn], self.x_dc[nn], eh1[nn], eh2[nn], (u_lc + u_dc)[nn])
+            u_nn[nn] = self._nn_step(y[nn], self.x_dc[nn], eh1[nn], eh2[nn], u_lc[nn], u_dc[nn], e_1[nn])
 
         u = u_lc + u_dc - u_nn
         u_h = np.where(p.use_hedge, u - np.clip(u, -p.u_lim_hat, p.u_lim_hat), 0.0)
@@ -107,15 +113,18 @@ class BatchController:
         self.x_m = (ma11 * xm1 + ma12 * xm2 + mb1 * v, ma21 * xm1 + ma22 * xm2 + mb2 * v)
         self.x_dc = ka * self.x_dc + kb * e_1
         self.e_hat = (oa11 * eh1 + oa12 * eh2 + ob1 * e_1, oa21 * eh1 + oa22 * eh2 + ob2 * e_1)
+        if self._input.any():
+            known = np.where(self._input, u_nn - u_dc, 0.0)
+            self.e_hat = (self.e_hat[0] + oi1 * known, self.e_hat[1] + oi2 * known)
         self.u_past = np.column_stack([u, self.u_past[:, :-1]])
         if self.y_past.shape[1]:
             self.y_past = np.column_stack([y, self.y_past[:, :-1]])
         return out
 
     def _nn_step(self, y: np.ndarray, x_dc: np.ndarray, eh1: np.ndarray, eh2: np.ndarray,
-                 u_ld: np.ndarray) -> np.ndarray:
-        """u_nn of (23) and the Euler step of (32), for the NN copies (inputs: theirs only;
-        ``u_ld``: u_lc + u_dc)."""
+                 u_lc: np.ndarray, u_dc: np.ndarray, e_1: np.ndarray) -> np.ndarray:
+        """u_nn of (23) and the Euler step of (32), for the NN copies (inputs: theirs only)."""
+        u_ld = u_lc + u_dc
         count = len(y)
         eta = np.column_stack([np.ones_like(y), self.u_past.ravel()[self._u_at].reshape(count, -1), y,
                                self.y_past.ravel()[self._y_at].reshape(count, -1)])
@@ -126,10 +135,14 @@ class BatchController:
         sig = expit(a * s)
         u_nn = np.einsum("ch,ch->c", M_old, sig)
         pb1, pb2, pb3 = self._pb
-        r = (pb1 * eh1 + pb2 * eh2 + pb3 * x_dc)[:, None]
+        w_hat = self._g_w * (e_1 - eh1) - self._g_1 * eh1 - self._g_2 * eh2
+        r = np.where(self._correction, self._kappa * (u_dc + w_hat),
+                     pb1 * eh1 + pb2 * eh2 + pb3 * x_dc)[:, None]
         dsig = a * sig * (1.0 - sig)
-        self.M = M_old - self._rate_m * ((sig - dsig * s) * r + k * M_old)
-        self.N = N_old - self._rate_n * (eta[:, :, None] * ((r * M_old) * dsig)[:, None, :] + k[:, :, None] * N_old)
+        leak = np.where(self._e_mod, k * np.abs(r), k)
+        self.M = M_old - self._rate_m * ((sig - dsig * s) * r + leak * M_old)
+        self.N = N_old - self._rate_n * (eta[:, :, None] * ((r * M_old) * dsig)[:, None, :]
+                                         + leak[:, :, None] * N_old)
         return u_nn
 
     def _solve_now(self, eta: np.ndarray, u_ld: np.ndarray) -> np.ndarray:

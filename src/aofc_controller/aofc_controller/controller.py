@@ -9,7 +9,8 @@ Order within a sample k (inputs y[k], y_d[k]):
     (nn_input_u "now": η holds u[k] itself, and u and u_nn are solved together: :func:`solve_now`)
   u_h  = u − ĝ(u)                         control hedge (13)
 then every state advances to k + 1: the filters by their discretization, the NN weights by
-an Euler step of (32) with teaching signal Ê = [ê; x_dc] from the observer (31).
+an Euler step of (32) with teaching signal Ê = [ê; x_dc] from the observer (31)
+(or a departure from it: ControllerParams.teaching and .modification).
 :func:`output` computes the first part, :func:`advance` the second, :func:`step` both.
 
 Scalar arithmetic for the 1- and 2-state filters; numpy only for the NN.
@@ -46,8 +47,8 @@ class ControllerOutput(NamedTuple):
     """True when the inputs (or the result) were not finite: the state was not advanced and the
     previous command is held."""
     teaching: float = 0.0
-    """The NN's teaching signal Êᵀ P b̄ of (32) [rad-equivalent]: how far u_nn is from the
-    modelling error Φ as the error observer sees it (0 when use_nn is off)."""
+    """The NN's teaching signal Êᵀ P b̄ of (32) [rad-equivalent] (teaching "correction": −κ d̂_eq): how
+    far u_nn is from the modelling error Φ as the error observer sees it (0 when use_nn is off)."""
 
 
 class ControllerState(NamedTuple):
@@ -82,17 +83,20 @@ class Controller:
     params: ControllerParams = field(default_factory=ControllerParams)
     design: Design = field(init=False, repr=False)
     coefficients: tuple = field(init=False, repr=False)
-    """The design as plain floats, for the scalar arithmetic of :func:`step`."""
+    """The design as plain floats, for the scalar arithmetic of :func:`step`: C(s), K(s), the model,
+    the observer (A, its e_1 column), P b̄, and (the observer's u_nn − u_dc column, Design.correction)."""
 
     def __post_init__(self) -> None:
         d = Design.from_params(self.params)
+        known_input = d.observer.B[:, 1] if d.observer.B.shape[1] > 1 else np.zeros(2)
         object.__setattr__(self, "design", d)
         object.__setattr__(self, "coefficients", (
             _floats(d.lead_c.A, d.lead_c.B, d.lead_c.C, d.lead_c.D),
             _floats(d.lead_k.A, d.lead_k.B, d.lead_k.C, d.lead_k.D),
             _floats(d.model.A, d.model.B),
-            _floats(d.observer.A, d.observer.B),
-            _floats(d.p_b)))
+            _floats(d.observer.A, d.observer.B[:, 0]),
+            _floats(d.p_b),
+            _floats(known_input) + d.correction))
 
     def initial_state(self) -> ControllerState:
         p = self.params
@@ -171,7 +175,9 @@ class Update(NamedTuple):
     """The hedged model's input u_lc − u_h (13)."""
     u: float
     r: float
-    """The teaching signal Êᵀ P b̄."""
+    """The teaching signal (ControllerOutput.teaching)."""
+    known: float
+    """u_nn − u_dc, the known part of the input of (16) (the observer's with teaching "input")."""
     eta: np.ndarray | None
     """η of (22) and the hidden layer's input and output (None when use_nn is off)."""
     s: np.ndarray | None
@@ -186,7 +192,7 @@ def output(ctrl: Controller, state: ControllerState, y: float, y_d: float
     if not (math.isfinite(y) and math.isfinite(y_d)):
         return state.last._replace(rejected=True), None
     p = ctrl.params
-    (_, _, cc, cd), (_, _, kc, kd), _, _, (pb1, pb2, pb3) = ctrl.coefficients
+    (_, _, cc, cd), (_, _, kc, kd), _, _, (pb1, pb2, pb3), (_, _, kappa, g_w, g_1, g_2) = ctrl.coefficients
 
     e_d = y_d - y
     u_lc = cc * state.x_c + cd * e_d
@@ -212,11 +218,16 @@ def output(ctrl: Controller, state: ControllerState, y: float, y_d: float
     v = u_lc - u_h
 
     eh1, eh2 = state.e_hat
-    r = pb1 * eh1 + pb2 * eh2 + pb3 * state.x_dc if p.use_nn else 0.0
+    if not p.use_nn:
+        r = 0.0
+    elif p.teaching == "correction":
+        r = kappa * (u_dc + g_w * (e_1 - eh1) - g_1 * eh1 - g_2 * eh2)
+    else:
+        r = pb1 * eh1 + pb2 * eh2 + pb3 * state.x_dc
     if not math.isfinite(u):
         return state.last._replace(rejected=True), None
     out = ControllerOutput(u, u_lc, u_dc, u_nn, y_m, e_1, (eh1, eh2), False, r)
-    return out, Update(y, e_d, e_1, v, u, r, eta, s, sig)
+    return out, Update(y, e_d, e_1, v, u, r, u_nn - u_dc, eta, s, sig)
 
 
 def advance(ctrl: Controller, state: ControllerState, out: ControllerOutput, update: Update | None
@@ -227,21 +238,25 @@ def advance(ctrl: Controller, state: ControllerState, out: ControllerOutput, upd
         return state
     p = ctrl.params
     (ca, cb, _, _), (ka, kb, _, _), (ma11, ma12, ma21, ma22, mb1, mb2), \
-        (oa11, oa12, oa21, oa22, ob1, ob2), _ = ctrl.coefficients
-    y, e_d, e_1, v, u, r, eta, s, sig = update
+        (oa11, oa12, oa21, oa22, ob1, ob2), _, (oi1, oi2, *_) = ctrl.coefficients
+    y, e_d, e_1, v, u, r, known, eta, s, sig = update
     M, N = state.M, state.N
     if p.use_nn:
         dsig = p.sigmoid_slope * sig * (1.0 - sig)
         dt = p.dt
-        M = M - (dt * p.gamma_m) * ((sig - dsig * s) * r + p.sigma_mod * M)
-        N = N - (dt * p.gamma_n) * (eta[:, None] * ((r * state.M) * dsig) + p.sigma_mod * N)
+        leak = p.sigma_mod * abs(r) if p.modification == "e" else p.sigma_mod
+        M = M - (dt * p.gamma_m) * ((sig - dsig * s) * r + leak * M)
+        N = N - (dt * p.gamma_n) * (eta[:, None] * ((r * state.M) * dsig) + leak * N)
     xm1, xm2 = state.x_m
     eh1, eh2 = state.e_hat
+    eh1, eh2 = oa11 * eh1 + oa12 * eh2 + ob1 * e_1, oa21 * eh1 + oa22 * eh2 + ob2 * e_1
+    if p.teaching == "input":
+        eh1, eh2 = eh1 + oi1 * known, eh2 + oi2 * known
     return ControllerState(
         x_c=ca * state.x_c + cb * e_d,
         x_m=(ma11 * xm1 + ma12 * xm2 + mb1 * v, ma21 * xm1 + ma22 * xm2 + mb2 * v),
         x_dc=ka * state.x_dc + kb * e_1,
-        e_hat=(oa11 * eh1 + oa12 * eh2 + ob1 * e_1, oa21 * eh1 + oa22 * eh2 + ob2 * e_1),
+        e_hat=(eh1, eh2),
         u_past=(u,) + state.u_past[:-1],
         y_past=((y,) + state.y_past[:-1]) if state.y_past else (),
         M=M, N=N, last=out)

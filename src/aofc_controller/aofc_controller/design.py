@@ -62,6 +62,40 @@ def error_observer(p: ControllerParams) -> StateSpace:
     return StateSpace(model.A - gain @ model.C, gain, np.eye(2), np.zeros((2, 1)))
 
 
+def observer_input(p: ControllerParams) -> StateSpace:
+    """The observer of :func:`error_observer` with the known part of (16)'s input as a second
+    input, [e_1, u_nn − u_dc] (teaching "input"): B = [L, b_m]."""
+    observer, model = error_observer(p), plant_model(p)
+    return StateSpace(observer.A, np.hstack([observer.B, model.B]), observer.C, np.zeros((2, 2)))
+
+
+def teaching_gain(p: ControllerParams) -> float:
+    """κ = −b̄ᵀ P Ā⁻¹ b̄ > 0: for a constant d_eq, E of (26) settles at Ā⁻¹ b̄ d_eq and the teaching
+    signal Eᵀ P b̄ at −κ d_eq (teaching "correction" uses −κ d̂_eq)."""
+    a_bar, b_bar = error_dynamics(p)
+    return float(-(b_bar.T @ lyapunov_p(p) @ np.linalg.solve(a_bar, b_bar))[0, 0])
+
+
+def input_estimate(p: ControllerParams) -> tuple[float, float, float]:
+    """(g_w, g_1, g_2) of ŵ = g_w (e_1 − ê_1) − g_1 ê_1 − g_2 ê_2: the input w of (16),
+    ė = A_m e + b_m w, which the observer (31) drops, read from its correction term at the period.
+
+    With the model e⁺ = A e + b w and the observer ê⁺ = A_o ê + l e_1 both discretized by ZOH at
+    dt, the observer's error ẽ = e − ê obeys ẽ⁺ = A_o ẽ + D e + b w with D = A − A_o − l c_mᵀ (of
+    order dt²: e_1 is not constant over a period). At rest, with e = ê + ẽ, ẽ = M (D ê + b w) with
+    M = (I − A + l c_mᵀ)⁻¹; its first entry, e_1 − ê_1, solved for w gives the gains: exact for a
+    constant w, and a lag of the observer's own (about 13 ms at the printed poles) otherwise. The
+    continuous reading, b_mᵀ L (e_1 − ê_1)/(b_mᵀ b_m), is off by about 0.5 V per rad/s of e_2."""
+    model = plant_model(p).discretize(p.dt, "zoh")
+    observer = error_observer(p).discretize(p.dt, "zoh")
+    a, b, c, gain = model.A, model.B[:, 0], model.C[0], observer.B[:, 0]
+    d = a - observer.A - np.outer(gain, c)
+    m = np.linalg.inv(np.eye(2) - a + np.outer(gain, c))
+    g_w = 1.0 / float(c @ m @ b)
+    g_1, g_2 = (float(v) for v in g_w * (c @ m @ d))
+    return g_w, g_1, g_2
+
+
 def error_dynamics(p: ControllerParams) -> tuple[np.ndarray, np.ndarray]:
     """Ā and b̄ of (27), for E = [e; x_dc] with K(s) realised by :func:`lead`."""
     m, k = plant_model(p), lead(p.k_gain, p.k_zero, p.k_pole)
@@ -121,19 +155,24 @@ class Design:
     model: StateSpace
     """Plant model (13) with input u_lc − u_h, ZOH."""
     observer: StateSpace
-    """Error observer (31) with input e_1, ZOH."""
+    """Error observer (31) with input e_1, ZOH (teaching "input": inputs e_1 and u_nn − u_dc)."""
     p_b: np.ndarray
     """P b̄ of (32): the teaching signal is Êᵀ P b̄."""
+    correction: tuple[float, float, float, float]
+    """(κ of :func:`teaching_gain`, g_w, g_1, g_2 of :func:`input_estimate`): teaching "correction"
+    is −κ d̂_eq = κ (u_dc + ŵ), with ŵ = g_w (e_1 − ê_1) − g_1 ê_1 − g_2 ê_2."""
 
     @classmethod
     def from_params(cls, p: ControllerParams) -> "Design":
         """ValueError if ``p`` breaks a rule of :func:`check`."""
         check(p)
         _, b_bar = error_dynamics(p)
+        observer = observer_input(p) if p.teaching == "input" else error_observer(p)
         return cls(
             lead_c=lead(p.c_gain, p.c_zero, p.c_pole).discretize(p.dt, p.discretization),
             lead_k=lead(p.k_gain, p.k_zero, p.k_pole).discretize(p.dt, p.discretization),
             model=plant_model(p).discretize(p.dt, "zoh"),
-            observer=error_observer(p).discretize(p.dt, "zoh"),
+            observer=observer.discretize(p.dt, "zoh"),
             p_b=(lyapunov_p(p) @ b_bar).ravel(),
+            correction=(teaching_gain(p), *input_estimate(p)),
         )

@@ -11,6 +11,8 @@ from rig_common.schema import param, parameter_set
 
 DISCRETIZATIONS = ("zoh", "tustin")
 NN_INPUT_U = ("previous", "now")
+TEACHING = ("printed", "input", "correction")
+MODIFICATIONS = ("sigma", "e")
 
 
 STRUCTURE = "sets the controller's structure or initial state: fixed once running"
@@ -42,6 +44,15 @@ class ControllerParams:
           u(t−d), ...: with u(t) itself, u_nn depends on u and u on u_nn, an algebraic loop of
           (15), (22) and (23) that "now" solves each sample (controller.solve_now). "previous"
           stays the default until `rig paper` has been compared under both.
+
+    Departures from the printed design, for `rig study --space departures` (the defaults are the paper's):
+      teaching = "printed": Ê of (31), the observer without an input term, as printed. "input":
+          the observer with the known part of (16)'s input, ê' = A_m ê + b_m (u_nn − u_dc) + L (e_1 − ê_1).
+          "correction": Êᵀ P b̄ replaced by −κ d̂_eq, with d̂_eq = −u_dc − ŵ the equivalent disturbance
+          (24) and ŵ the input of (16) read from the observer's correction term (design.input_estimate),
+          κ = −b̄ᵀ P Ā⁻¹ b̄ (design.teaching_gain), so that for a slow d_eq both signals agree.
+      modification = "sigma": the σ-modification k M̂, k N̂ of (32) as printed; "e": e-modification,
+          k |Êᵀ P b̄| M̂ and k |Êᵀ P b̄| N̂, a leak that vanishes with the teaching signal.
 
     Rules across fields that the paper implies (a lead C(s), u_lim_hat above the dead zone, a
     Hurwitz Ā of (27)) are aofc_controller.design.check, applied whenever a design is made.
@@ -94,6 +105,12 @@ class ControllerParams:
     nn_input_u: str = param("previous", "the u that eta (22) holds first: previous (u[k-1], a sample late) or now "
                             "(u[k] as (22) prints it, the algebraic loop of (15), (22)-(23) solved each sample); "
                             f"{STRUCTURE}", choices=NN_INPUT_U, read_only=True)
+    teaching: str = param("printed", "the NN's teaching signal: printed (E_hat of the observer (31)), input (the "
+                          "observer with the known input u_nn - u_dc of (16)) or correction (d_eq of (24) from the "
+                          f"observer's correction term, a departure); {STRUCTURE}", choices=TEACHING, read_only=True)
+    modification: str = param("sigma", "the leak of (32): sigma (k M_hat, k N_hat, as printed) or e (e-modification, "
+                              f"k |E_hat^T P b_bar| M_hat, a departure); {STRUCTURE}", choices=MODIFICATIONS,
+                              read_only=True)
     use_dc: bool = param(True, "add u_dc, the RIC output (off: Fig. 13b)")
     use_nn: bool = param(True, "add u_nn and adapt the NN (off: Fig. 13a)")
     use_hedge: bool = param(True, "feed u_h = u - g_hat(u) into the model (13) (off: Fig. 14a)")

@@ -33,6 +33,8 @@ aofc_node:
     lyapunov_q3: 1.0  # q3 of Q in (28), the weight of the K(s) state x_dc (open in the paper); > 0
     discretization: zoh  # discretization of C(s) and K(s) (open in the paper) (zoh | tustin); read-only
     nn_input_u: previous  # the u that eta (22) holds first: previous (u[k-1], a sample late) or now (u[k] as (22) prints it, the algebraic loop of (15), (22)-(23) solved each sample); sets the controller's structure or initial state: fixed once running (previous | now); read-only
+    teaching: printed  # the NN's teaching signal: printed (E_hat of the observer (31)), input (the observer with the known input u_nn - u_dc of (16)) or correction (d_eq of (24) from the observer's correction term, a departure); sets the controller's structure or initial state: fixed once running (printed | input | correction); read-only
+    modification: sigma  # the leak of (32): sigma (k M_hat, k N_hat, as printed) or e (e-modification, k |E_hat^T P b_bar| M_hat, a departure); sets the controller's structure or initial state: fixed once running (sigma | e); read-only
     use_dc: true  # add u_dc, the RIC output (off: Fig. 13b)
     use_nn: true  # add u_nn and adapt the NN (off: Fig. 13a)
     use_hedge: true  # feed u_h = u - g_hat(u) into the model (13) (off: Fig. 14a)

@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 
 from aofc_controller import controller as ctl
-from aofc_controller.batch import BatchController
+from aofc_controller.batch import SHARED, BatchController
 from aofc_controller.design import plant_model
 from pendulum_sim import actuator as act, encoder as enc, plant
 from reference_gen.reference import reference
@@ -70,14 +70,27 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer 
 
 
 def run_batch(batch: list[Scenario], duration: float | None = None) -> list[Trajectory]:
-    """Simulate scenarios that may differ in their plant, their controller's parameters (all
-    but the shapes of BatchController's SHARED), their reference and the dead zone and limit of
-    their memoryless amplifier, all at once on arrays (BatchPlant, BatchController): the same
-    step order and equations as :func:`run`, many times faster per run for a sweep or a study."""
+    """Simulate scenarios that may differ in their plant, their controller's parameters, their
+    reference and the dead zone and limit of their memoryless amplifier, on arrays (BatchPlant,
+    BatchController): the same step order and equations as :func:`run`, many times faster per
+    run for a sweep or a study. Scenarios that differ in BatchController's SHARED (the NN's shape)
+    run as separate batches, one after another; the trajectories come back in ``batch``'s order."""
     if any(s.nominal or not s.encoder.ideal or s.actuator.has_memory for s in batch):
         raise ValueError("run_batch: the scenarios must be rigs with an ideal encoder and amplifiers without memory")
     if duration is None and len({s.duration for s in batch}) > 1:
         raise ValueError("run_batch: scenarios of different durations need a duration for all of them")
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(batch):
+        groups.setdefault(tuple(getattr(s.controller, name) for name in SHARED), []).append(i)
+    out: list[Trajectory | None] = [None] * len(batch)
+    for members in groups.values():
+        for i, traj in zip(members, _run_group([batch[i] for i in members], duration), strict=True):
+            out[i] = traj
+    return out
+
+
+def _run_group(batch: list[Scenario], duration: float | None) -> list[Trajectory]:
+    """:func:`run_batch` for scenarios that share BatchController's SHARED."""
     dt = batch[0].controller.dt
     n = steps_for(batch[0].duration if duration is None else duration, dt)
     rig = plant.BatchPlant([s.plant for s in batch])

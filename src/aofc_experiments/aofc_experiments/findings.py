@@ -180,16 +180,17 @@ def markdown(numbers: dict[str, object]) -> str:
                        for t, m, p in zip(nn["moments_s"], nn["n_ratio"], nn["n_predicted"], strict=True))
     lines += [f"1. ‖N̂(t)‖/‖N̂(0)‖ in proposed, default reading: {ratios}. From {nn['settled_s']:g} s on, "
               f"u_nn = −{nn['gain']:g}/(s + {nn['pole']:g}) of Êᵀ P b̄ to {nn['rms_difference']:.2g} V rms "
-              f"(u_nn itself: {nn['rms_u_nn']:.3g} V rms).", ""]
+              f"(u_nn itself: {nn['rms_u_nn']:.3g} V rms)."]
+    lines.append("2. The linear sketch of the loop:")
     for name, sketch in numbers["sketch"].items():
         unstable = [f"{re:.3g} ± {abs(im):.3g}j" if im else f"{re:.3g}" for re, im in sketch["no_dc"]
                     if re >= 0.0 and im >= 0.0]
-        lines.append(f"2. Linear sketch, reading `{name}`: without u_dc, poles in the right half-plane: "
+        lines.append(f"   - reading `{name}`: without u_dc, poles in the right half-plane: "
                      f"{', '.join(unstable) or 'none'}; with u_dc, largest real part "
                      f"{max(re for re, _ in sketch['proposed']):.3g}.")
-    lines.append("")
+    lines.append("3. Condition (18)/(20) on the plant's inertia:")
     for c in numbers["condition"]:
-        lines.append(f"3. J = {c['J']:g}: ∂φ/∂u = {c['dphi_du']:.3g} ((18) {'holds' if c['holds_18'] else 'fails'}), "
+        lines.append(f"   - J = {c['J']:g}: ∂φ/∂u = {c['dphi_du']:.3g} ((18) {'holds' if c['holds_18'] else 'fails'}), "
                      f"|∂ẋ_r/∂u|/2 = {abs(c['dxr_du']) / 2:.3g} vs b = {c['b']:g} "
                      f"((20) {'holds' if c['holds_20'] else 'fails'}).")
     return "\n".join(lines) + "\n"

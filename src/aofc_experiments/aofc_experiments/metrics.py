@@ -12,12 +12,20 @@ import numpy as np
 from .trajectory import COLUMNS, Trajectory
 
 KEYS = ("rms_track", "rms_vs_nominal", "rms_model", "ss_error", "overshoot_pct", "extrema_per_half_period",
-        "rms_phi", "rms_phi_err", "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")
+        "rms_phi", "rms_phi_err", "phi_ratio_low", "phi_ratio_high", "phi_ratio_off_edges",
+        "comp_ratio", "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges",
+        "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")
 STEADY_FRACTION = 0.1
 """The last 10% of each half-period counts as steady state."""
 EXTREMUM_SWING = 0.01
 """[rad], how far y must fall back from a peak (or rise from a trough) for it to count as a
 turn: 1% of the 1-rad command, 25 counts of the 16000-count encoder."""
+BAND_SPLIT_RAD_S = 5.0
+"""[rad/s] where the Φ-tracking ratios split the spectrum: the bandwidth of the collapsed NN of the
+printed gains (a fixed filter of Φ, 4.8 rad/s; docs/study.md), above which most of Φ's energy lies."""
+EDGE_WINDOW_S = 0.02
+"""[s] after each edge of y_d that the ``_off_edges`` ratios leave out: the spike of Φ there, where
+∂Φ/∂u ≈ 2 (condition (18) fails), has decayed within 20 ms."""
 
 
 class Undefined(float):
@@ -139,6 +147,52 @@ def _at(t: np.ndarray, nominal: Trajectory) -> np.ndarray:
     return np.interp(t, nominal["t"], nominal["y"])
 
 
+def _band(x: np.ndarray, dt: float, low: bool) -> np.ndarray:
+    """The part of ``x`` below (``low``) or at and above BAND_SPLIT_RAD_S, split by the DFT of the
+    whole run: zero-phase, so that the parts add up to ``x``."""
+    spectrum = np.fft.rfft(x)
+    below = 2.0 * math.pi * np.fft.rfftfreq(len(x), dt) < BAND_SPLIT_RAD_S
+    return np.fft.irfft(np.where(below == low, spectrum, 0.0), len(x))
+
+
+def _off_edges(traj: Trajectory) -> np.ndarray:
+    """The samples that are not within EDGE_WINDOW_S after an edge of y_d."""
+    t = traj["t"]
+    keep = np.ones(len(t), dtype=bool)
+    for start, _ in _edges(traj):
+        keep &= ~((t >= start - 1e-9) & (t < start + EDGE_WINDOW_S - 1e-9))
+    return keep
+
+
+NO_PART = 1e-9
+"""A band of Φ whose RMS is below this fraction of RMS(Φ) has nothing to track (the DFT's rounding)."""
+
+
+def ratio(phi: np.ndarray, estimate: np.ndarray, whole: np.ndarray | None = None) -> float:
+    """RMS(Φ − estimate)/RMS(Φ): 0 for an estimate that tracks Φ exactly, 1 for none at all;
+    undefined where Φ (a part of ``whole``, the run's Φ) is next to nothing."""
+    size = rms(phi)
+    if not size > NO_PART * rms(phi if whole is None else whole):
+        return Undefined("Φ has no part there") if math.isfinite(size) else math.nan
+    return rms(phi - estimate) / size
+
+
+def phi_tracking(traj: Trajectory) -> dict[str, float]:
+    """Where Φ is tracked (Fig. 12b), by u_nn (``phi_``) and by the whole compensation of (16),
+    u_nn − u_dc (``comp_``): the ratio below and above BAND_SPLIT_RAD_S, and over the run without
+    the EDGE_WINDOW_S after each edge; ``comp_ratio`` over the whole run (for u_nn that is
+    rms_phi_err/rms_phi)."""
+    phi, dt, calm = traj["phi"], traj.scenario.controller.dt, _off_edges(traj)
+    values: dict[str, float] = {}
+    for name, estimate in (("phi", traj["u_nn"]), ("comp", traj["u_nn"] - traj["u_dc"])):
+        if name == "comp":
+            values["comp_ratio"] = ratio(phi, estimate)
+        for part, low in (("_low", True), ("_high", False)):
+            values[f"{name}_ratio{part}"] = ratio(_band(phi, dt, low), _band(estimate, dt, low), phi)
+        values[f"{name}_ratio_off_edges"] = ratio(phi[calm], estimate[calm])
+    return values
+
+
 def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | bool]:
     """All metrics of a run; ``nominal`` is the nominal loop under the same reference."""
     y, u = traj["y"], traj["u"]
@@ -153,6 +207,7 @@ def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | b
         "extrema_per_half_period": extrema_per_half_period(traj),
         "rms_phi": rms(traj["phi"]),
         "rms_phi_err": rms(traj["phi"] - traj["u_nn"]),
+        **phi_tracking(traj),
         "sat_fraction": float(np.mean(np.abs(u) - act.dead_zone > act.u_lim)),
         "deadzone_fraction": float(np.mean(np.abs(u) <= act.dead_zone)),
         "max_abs_u": float(np.max(np.abs(u))),

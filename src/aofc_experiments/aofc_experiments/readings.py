@@ -1,6 +1,8 @@
-"""Readings of the paper's open choices: the values Section V leaves open, one Reading per
-way of filling them in, the space `rig study` draws readings from, and the named presets of
-`--reading NAME`. The printed values (gains, Γ, k, L, the plant) are never part of a reading.
+"""Readings of the paper: the values Section V leaves open (the open choices) and, apart from
+them, departures from the values it prints (Γ_M, Γ_N, k, the observer's poles, the NN's size, its
+leak and its teaching signal); one Reading per way of filling them in, the spaces `rig study`
+draws readings from, and the named presets of `--reading NAME`. A reading's distance from the
+printed values (:func:`departure`) is zero for any reading of the open choices alone.
 """
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
-from aofc_controller.params import DISCRETIZATIONS, ControllerParams
+from aofc_controller.params import DISCRETIZATIONS, MODIFICATIONS, TEACHING, ControllerParams
 
 from . import scenarios
 
@@ -18,8 +20,10 @@ _DEFAULT = ControllerParams()
 
 @dataclass(frozen=True)
 class Reading:
-    """One filling-in of the open choices; each field is the ControllerParams field of that
-    name (its docstring gives units and equations). The defaults are the controller's."""
+    """One filling-in of the open choices, and of the departures from the printed values; each
+    field is the ControllerParams field of that name (its docstring gives units and equations),
+    but observer_speed, the factor on both parts of the observer's printed poles. The defaults are
+    the controller's, the printed values among them."""
 
     lyapunov_q1: float = _DEFAULT.lyapunov_q1
     lyapunov_q2: float = _DEFAULT.lyapunov_q2
@@ -28,10 +32,20 @@ class Reading:
     sigmoid_slope: float = _DEFAULT.sigmoid_slope
     init_weight_scale: float = _DEFAULT.init_weight_scale
     discretization: str = _DEFAULT.discretization
+    gamma_m: float = _DEFAULT.gamma_m
+    gamma_n: float = _DEFAULT.gamma_n
+    sigma_mod: float = _DEFAULT.sigma_mod
+    modification: str = _DEFAULT.modification
+    observer_speed: float = 1.0
+    n_hidden: int = _DEFAULT.n_hidden
+    teaching: str = _DEFAULT.teaching
 
     def controller(self, base: ControllerParams) -> ControllerParams:
-        """``base`` (its switches and printed values kept) with this reading's open choices."""
-        return replace(base, **asdict(self))
+        """``base`` (its switches kept) with this reading's open choices and departures."""
+        values = asdict(self)
+        speed = values.pop("observer_speed")
+        return replace(base, **values, observer_pole_re=speed * base.observer_pole_re,
+                       observer_pole_im=speed * base.observer_pole_im)
 
     def scenario(self, name: str, duration: float | None = None) -> scenarios.Scenario:
         """The named scenario of Section V under this reading (and ``duration`` [s] if given)."""
@@ -40,8 +54,22 @@ class Reading:
                        duration=base.duration if duration is None else duration)
 
 
-OPEN = tuple(f.name for f in fields(Reading))
+DEPARTURES = ("gamma_m", "gamma_n", "sigma_mod", "modification", "observer_speed", "n_hidden", "teaching")
+"""The departures from the printed values, in the order of study.json's params."""
+OPEN = tuple(f.name for f in fields(Reading) if f.name not in DEPARTURES)
 """The open choices, in the order of study.json's params and the study figure's panels."""
+_PRINTED = Reading()
+
+
+def departure(reading: Reading) -> float:
+    """How far ``reading`` departs from the printed values: the decades between each numeric
+    departure and its printed value (|log10(value/printed)|: Γ_M = 5 is one), plus one for each
+    named choice (the leak, the teaching signal) that is not the printed one."""
+    total = 0.0
+    for name in DEPARTURES:
+        mine, printed = getattr(reading, name), getattr(_PRINTED, name)
+        total += (mine != printed) if isinstance(printed, str) else abs(math.log10(mine / printed))
+    return float(total)
 
 
 @dataclass(frozen=True)
@@ -64,25 +92,81 @@ class Space:
     discretizations: tuple[str, ...] = DISCRETIZATIONS
 
 
+@dataclass(frozen=True)
+class DepartureSpace:
+    """Where `rig study --space departures` draws, each departure independently:
+
+    gamma: Γ_M and Γ_N each log-uniform 0.05–50: three decades around the printed 0.5.
+    sigma_mod: k log-uniform 0.01–10: from a leak too weak to matter over 40 s to one that holds
+        the weights near zero (the printed 1.3 is near the top).
+    modifications: σ- or e-modification, equally likely.
+    observer_speed: log-uniform 0.25–10 on the printed poles (−82.12 ± 82.12j): from a quarter as
+        fast to 10 times (−821 rad/s, still well inside the 1-kHz sampling, |p|·dt < 1.2).
+    hidden: the neurons, one of these, equally likely: a few sizes, so that a task's readings share
+        the arrays of one batch (closed_loop.run_batch runs each size apart).
+    teachings: the printed Ê of (31), the observer with its input term, or d_eq from its
+        correction term (ControllerParams.teaching), equally likely.
+    """
+
+    gamma: tuple[float, float] = (0.05, 50.0)
+    sigma_mod: tuple[float, float] = (0.01, 10.0)
+    modifications: tuple[str, ...] = MODIFICATIONS
+    observer_speed: tuple[float, float] = (0.25, 10.0)
+    hidden: tuple[int, ...] = (5, 10, 20, 40, 80)
+    teachings: tuple[str, ...] = TEACHING
+
+
+SPACES = {"open": "the open choices", "departures": "departures from the printed values",
+          "all": "the open choices and departures from the printed values"}
+"""What `rig study --space` varies, by name: the open choices (the printed values kept), the
+departures (the open choices at their defaults), or both."""
+
+
+def varied(space: str) -> tuple[str, ...]:
+    """The fields of a Reading that ``space`` of SPACES draws."""
+    return {"open": OPEN, "departures": DEPARTURES}.get(space, OPEN + DEPARTURES)
+
+
 DEFAULT_BUDGET = 800
 """Readings `rig study` draws by default: within the 10 minutes asked for on a 2-core machine
 (docs/study.md, "Measured")."""
 
 
-def draw(count: int, seed: int, space: Space = Space()) -> list[Reading]:
-    """``count`` readings from ``space``: a pure function of the seed."""
+def draw(count: int, seed: int, space: Space = Space(), which: str = "open",
+         departures: DepartureSpace = DepartureSpace()) -> list[Reading]:
+    """``count`` readings from ``space`` and ``departures``, varying what ``which`` of SPACES
+    names: a pure function of the seed (the open choices drawn first, so that "open" readings are
+    those of the open choices alone)."""
+    if which not in SPACES:
+        raise ValueError(f"unknown space {which!r}; choose one of: {', '.join(SPACES)}")
     rng = np.random.default_rng(seed)
 
     def log_uniform(bounds: tuple[float, float], n: int | tuple[int, int] = count) -> np.ndarray:
         return np.exp(rng.uniform(math.log(bounds[0]), math.log(bounds[1]), n))
 
-    q = log_uniform(space.q, (count, 3))
-    low, high = space.delay_samples
-    delay = np.minimum(np.floor(log_uniform((low, high + 1))), high).astype(int)
-    slope, scale = log_uniform(space.sigmoid_slope), log_uniform(space.init_weight_scale)
-    method = rng.integers(0, len(space.discretizations), count)
-    return [Reading(*map(float, q[i]), int(delay[i]), float(slope[i]), float(scale[i]),
-                    space.discretizations[method[i]]) for i in range(count)]
+    def pick(options: tuple) -> list:
+        return [options[i] for i in rng.integers(0, len(options), count)]
+
+    drawn: list[dict[str, object]] = [{} for _ in range(count)]
+    if which != "departures":
+        q = log_uniform(space.q, (count, 3))
+        low, high = space.delay_samples
+        delay = np.minimum(np.floor(log_uniform((low, high + 1))), high).astype(int)
+        slope, scale = log_uniform(space.sigmoid_slope), log_uniform(space.init_weight_scale)
+        method = pick(space.discretizations)
+        for i, values in enumerate(drawn):
+            values.update(lyapunov_q1=float(q[i, 0]), lyapunov_q2=float(q[i, 1]), lyapunov_q3=float(q[i, 2]),
+                          delay_samples=int(delay[i]), sigmoid_slope=float(slope[i]),
+                          init_weight_scale=float(scale[i]), discretization=method[i])
+    if which != "open":
+        gammas = log_uniform(departures.gamma, (count, 2))
+        k, speed = log_uniform(departures.sigma_mod), log_uniform(departures.observer_speed)
+        leak, hidden, teaching = pick(departures.modifications), pick(departures.hidden), pick(departures.teachings)
+        for i, values in enumerate(drawn):
+            values.update(gamma_m=float(gammas[i, 0]), gamma_n=float(gammas[i, 1]), sigma_mod=float(k[i]),
+                          modification=leak[i], observer_speed=float(speed[i]), n_hidden=int(hidden[i]),
+                          teaching=teaching[i])
+    return [Reading(**values) for values in drawn]
 
 
 PRESETS: dict[str, Reading] = {

@@ -1,4 +1,5 @@
-"""`rig study`: which readings of the paper's open choices reproduce which claims of Section V.
+"""`rig study`: which readings of the paper's open choices, or of departures from its printed
+values (``--space``), reproduce which claims of Section V.
 
 Each reading (aofc_experiments.readings) runs the six scenarios of the claims headless, batched on
 arrays as the sweep is: baseline, proposed, no_nn and no_dc for LONG seconds, large_ch and
@@ -20,7 +21,7 @@ from reference_gen.reference import ReferenceParams
 
 from . import closed_loop, metrics, tasks
 from .claims import CLAIMS, LONG, LONG_RUNS, NAMES, RUNS, SHORT, SHORT_RUNS, Reports, judge
-from .readings import DEFAULT_BUDGET, PRESETS, Reading, draw
+from .readings import DEFAULT_BUDGET, PRESETS, SPACES, Reading, departure, draw, varied
 from .report import json_safe, markdown_cell
 from .trajectory import Trajectory
 
@@ -67,34 +68,66 @@ def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]
 
 
 def run(budget: int = DEFAULT_BUDGET, seed: int = 0, workers: int | None = None, scheduler: str | None = None,
-        durations: tuple[float, float] = (LONG, SHORT), per_task: int = READINGS_PER_TASK) -> dict[str, object]:
-    """The default reading and ``budget`` drawn ones, as tasks of ``per_task`` readings on local
-    processes or the Dask cluster at ``scheduler`` (aofc_experiments.tasks): study.json's document.
-    ``durations`` of LONG_RUNS and SHORT_RUNS [s] and ``per_task`` other than the defaults are
-    for tests (the claims' thresholds are the paper's at LONG and SHORT)."""
-    readings = [Reading()] + draw(budget, seed)
-    jobs = [(readings[i:i + per_task], *durations) for i in range(0, len(readings), per_task)]
+        durations: tuple[float, float] = (LONG, SHORT), per_task: int = READINGS_PER_TASK,
+        space: str = "open") -> dict[str, object]:
+    """The default reading and ``budget`` drawn ones from ``space`` (readings.SPACES), as tasks of
+    ``per_task`` readings on local processes or the Dask cluster at ``scheduler``
+    (aofc_experiments.tasks): study.json's document. ``durations`` of LONG_RUNS and SHORT_RUNS [s]
+    and ``per_task`` other than the defaults are for tests (the claims' thresholds are the paper's
+    at LONG and SHORT). The tasks take the readings in order of their NN's size, so that each
+    task's runs share one batch's arrays; the document keeps the order of the draws."""
+    readings = [Reading()] + draw(budget, seed, which=space)
+    order = sorted(range(len(readings)), key=lambda i: readings[i].n_hidden)
+    jobs = [([readings[i] for i in order[j:j + per_task]], *durations) for j in range(0, len(order), per_task)]
     with tasks.runner(scheduler, workers) as where:
-        results = [row for chunk in where.map(evaluate, jobs, f"study on {where.description}") for row in chunk]
-    return {"seed": seed, "budget": budget, "durations_s": list(durations), "claims": list(NAMES),
+        rows = [row for chunk in where.map(evaluate, jobs, f"study on {where.description}") for row in chunk]
+    results = [row for _, row in sorted(zip(order, rows, strict=True), key=lambda pair: pair[0])]
+    for row in results:
+        row["departure"] = departure(Reading(**row["params"]))
+    return {"seed": seed, "budget": budget, "space": space, "durations_s": list(durations), "claims": list(NAMES),
             "default": results[0], "readings": results[1:]}
 
 
 def ranked(document: dict[str, object]) -> list[tuple[int, dict[str, object]]]:
-    """(index in ``readings``, reading) by claims reproduced, then by proposed ss_error."""
-    def key(item: tuple[int, dict]) -> tuple[int, float]:
+    """(index in ``readings``, reading) by claims reproduced, then by the smallest departure from
+    the printed values, then by proposed ss_error."""
+    def key(item: tuple[int, dict]) -> tuple[int, float, float]:
         ss = item[1]["metrics"]["proposed"]["ss_error"]
-        return -sum(item[1]["claims"].values()), ss if ss is not None and math.isfinite(ss) else math.inf
+        return (-sum(item[1]["claims"].values()), item[1]["departure"],
+                ss if ss is not None and math.isfinite(ss) else math.inf)
     return sorted(enumerate(document["readings"]), key=key)
 
 
-def _row(label: str, r: dict[str, object]) -> str:
+def _row(label: str, r: dict[str, object], names: tuple[str, ...]) -> str:
     p, m = r["params"], r["metrics"]
-    params = " | ".join(markdown_cell(p[k]) for k in p)
+    params = " | ".join(markdown_cell(p[k]) for k in names)
     held = " | ".join("✓" if r["claims"][n] else "✗" for n in NAMES)
-    cells = [m["proposed"]["ss_error"], m["proposed"]["rms_vs_nominal"], m["no_dc"]["extrema_per_half_period"]]
-    return (f"| {label} | {sum(r['claims'].values())} | {params} | {held} | "
+    cells = [m["proposed"]["ss_error"], m["proposed"]["rms_vs_nominal"], m["no_dc"]["extrema_per_half_period"],
+             m["proposed"]["rms_phi_err"] / m["proposed"]["rms_phi"]
+             if m["proposed"]["rms_phi_err"] is not None and m["proposed"]["rms_phi"] else None]
+    return (f"| {label} | {sum(r['claims'].values())} | {markdown_cell(r['departure'])} | {params} | {held} | "
             + " | ".join(markdown_cell(v) for v in cells) + " |")
+
+
+def standing(document: dict[str, object]) -> dict[str, str]:
+    """Per claim, where it holds: under the printed values (the default reading), under a reading
+    of the open choices only (departure 0), only under a departure (the smallest one named), or
+    in no reading of the study."""
+    rows = document["readings"]
+    out = {}
+    for name in NAMES:
+        if document["default"]["claims"][name]:
+            out[name] = "holds under the printed values"
+            continue
+        holding = [(r["departure"], i) for i, r in enumerate(rows) if r["claims"][name]]
+        if not holding:
+            out[name] = "holds in no reading of this study"
+        elif min(holding)[0] == 0.0:
+            out[name] = "holds under open choices only (the printed values kept)"
+        else:
+            smallest, i = min(holding)
+            out[name] = f"needs a departure: the smallest, {smallest:.3g} decades, is reading {i + 1}"
+    return out
 
 
 def cell(text: str) -> str:
@@ -103,23 +136,27 @@ def cell(text: str) -> str:
 
 
 def markdown(document: dict[str, object], top: int = 25) -> str:
-    """study.md: how often each claim holds, then the readings ranked (the default among them)."""
-    readings = document["readings"]
-    lines = [f"# Study of the open choices: {len(readings)} readings, seed {document['seed']}", "",
-             "| claim | figure | rule | holds in | default |", "|---|---|---|---:|:---:|"]
+    """study.md: how often each claim holds and where (printed values, open choices, a departure),
+    then the readings ranked (the default among them; ``departure``: readings.departure)."""
+    readings, names, where = document["readings"], varied(document["space"]), standing(document)
+    lines = [f"# Study of {SPACES[document['space']]}: {len(readings)} readings, seed {document['seed']}", "",
+             "| claim | figure | rule | holds in | default | where it holds |", "|---|---|---|---:|:---:|---|"]
     for c in CLAIMS:
         share = sum(r["claims"][c.name] for r in readings) / len(readings)
         lines.append(f"| `{c.name}` | {c.figure} | {cell(c.rule)} | {100 * share:.0f}% | "
-                     f"{'✓' if document['default']['claims'][c.name] else '✗'} |")
+                     f"{'✓' if document['default']['claims'][c.name] else '✗'} | {where[c.name]} |")
     counts = [sum(r["claims"].values()) for r in readings]
     lines += ["", "Readings by claims reproduced: " + ", ".join(
         f"{n}: {counts.count(n)}" for n in range(len(NAMES), -1, -1) if counts.count(n)), "",
         f"## The {top} best readings, and the default", "",
-        "| rank | claims | " + " | ".join(document["default"]["params"]) + " | " + " | ".join(NAMES)
-        + " | proposed ss_error | proposed rms_vs_nominal | no_dc extrema/half-period |",
-        "|---" * (2 + len(document["default"]["params"]) + len(NAMES) + 3) + "|",
-        _row("default", document["default"])]
-    lines += [_row(str(rank + 1), r) for rank, (_, r) in enumerate(ranked(document)[:top])]
+        "Ranked by claims reproduced, then by the departure from the printed values (decades, plus one per "
+        "named choice changed), then by proposed ss_error; \"3 (reading 41)\" is the third, the 41st of "
+        "study.json's readings.", "",
+        "| rank | claims | departure | " + " | ".join(names) + " | " + " | ".join(NAMES)
+        + " | proposed ss_error | proposed rms_vs_nominal | no_dc extrema/half-period | proposed rms_phi_err/rms_phi |",
+        "|---" * (3 + len(names) + len(NAMES) + 4) + "|",
+        _row("default", document["default"], names)]
+    lines += [_row(f"{rank + 1} (reading {i + 1})", r, names) for rank, (i, r) in enumerate(ranked(document)[:top])]
     return "\n".join(lines) + "\n"
 
 

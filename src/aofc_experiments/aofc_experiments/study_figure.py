@@ -1,37 +1,49 @@
-"""The study's figure: where in the open choices each claim holds.
+"""The study's figure: where in the choices it varied each claim holds.
 
-One panel per open choice: its range cut into bins (log-spaced, as it is drawn), and per claim
-the fraction of the readings in each bin for which the claim holds; the last row is all
-claims at once. A last panel counts the readings by claims reproduced.
+One panel per choice (the open ones, the departures, or both: study.varied): its range cut into
+bins (log-spaced, as it is drawn) or its values, and per claim the fraction of the readings in
+each bin for which the claim holds; the last row is all claims at once. A last panel counts the
+readings by claims reproduced.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from .claims import BOUND_U_V, LONG, NAMES
-from .readings import OPEN, Space
+from .readings import SPACES, DepartureSpace, Space, varied
 
 BINS = 6
+LISTED = ("discretization", "modification", "teaching", "n_hidden")
+"""The choices drawn from a list of values, binned by them."""
 
 
-def _edges(choice: str, space: Space) -> np.ndarray | None:
-    """Bin edges of a numeric choice (None for the discretization, binned by its values)."""
-    if choice == "discretization":
-        return None
-    low, high = space.q if choice.startswith("lyapunov_q") else getattr(space, choice)
-    return np.geomspace(low, high + (1 if choice == "delay_samples" else 0), BINS + 1)
+def _bounds(choice: str, space: Space, departures: DepartureSpace) -> tuple:
+    """A numeric choice's drawn range (low, high), or the values of one of LISTED."""
+    listed = {"discretization": space.discretizations, "modification": departures.modifications,
+              "teaching": departures.teachings, "n_hidden": departures.hidden}
+    if choice in listed:
+        return listed[choice]
+    if choice.startswith("lyapunov_q"):
+        return space.q
+    if choice.startswith("gamma_"):
+        return departures.gamma
+    return getattr(space, choice, None) or getattr(departures, choice)
 
 
-def _held(readings: list[dict], choice: str, space: Space) -> tuple[np.ndarray, list[str]]:
+def _held(readings: list[dict], choice: str, space: Space, departures: DepartureSpace
+          ) -> tuple[np.ndarray, list[str]]:
     """(rows × bins) fractions of readings holding each claim (and all of them), and bin labels."""
     values = [r["params"][choice] for r in readings]
-    edges = _edges(choice, space)
-    if edges is None:
-        labels = list(space.discretizations)
-        which = np.array([labels.index(v) for v in values])
+    bounds = _bounds(choice, space, departures)
+    if choice in LISTED:
+        labels = [str(v) for v in bounds]
+        which = np.array([labels.index(str(v)) for v in values])
     else:
+        low, high = bounds
+        edges = np.geomspace(low, high + (1 if choice == "delay_samples" else 0), BINS + 1)
         labels = [f"{a:.2g}" for a in edges[:-1]]
         which = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, BINS - 1)
     held = np.array([[r["claims"][n] for n in NAMES] + [all(r["claims"].values())] for r in readings], dtype=float)
@@ -42,20 +54,24 @@ def _held(readings: list[dict], choice: str, space: Space) -> tuple[np.ndarray, 
     return table, labels
 
 
-def draw(document: dict, path: Path, space: Space = Space()) -> Path:
+def draw(document: dict, path: Path, space: Space = Space(), departures: DepartureSpace = DepartureSpace()) -> Path:
     from .plots import _save, plt
 
-    readings = document["readings"]
-    fig, axes = plt.subplots(2, 4, figsize=(17, 8.5), constrained_layout=True)
+    readings, choices = document["readings"], varied(document["space"])
+    columns = 4
+    rows = math.ceil((len(choices) + 1) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(17, 4.25 * rows), constrained_layout=True)
     image = None
-    for i, (ax, choice) in enumerate(zip(axes.flat, OPEN, strict=False)):
-        table, labels = _held(readings, choice, space)
+    for i, (ax, choice) in enumerate(zip(axes.flat, choices, strict=False)):
+        table, labels = _held(readings, choice, space, departures)
         image = ax.imshow(table, vmin=0.0, vmax=1.0, cmap="viridis", aspect="auto")
         ax.set_xticks(range(len(labels)), labels, fontsize=8)
-        ax.set_yticks(range(len(NAMES) + 1), [*NAMES, "all seven"] if i % 4 == 0 else [""] * (len(NAMES) + 1),
+        ax.set_yticks(range(len(NAMES) + 1), [*NAMES, "all seven"] if i % columns == 0 else [""] * (len(NAMES) + 1),
                       fontsize=8)
         ax.set_title(f"{choice} (default {document['default']['params'][choice]})", fontsize=9)
-        ax.set_xlabel("bin from" if choice != "discretization" else "")
+        ax.set_xlabel("" if choice in LISTED else "bin from")
+    for ax in axes.flat[len(choices):-1]:
+        ax.axis("off")
     counts = [sum(r["claims"].values()) for r in readings]
     last = axes.flat[-1]
     last.bar(range(len(NAMES) + 1), [counts.count(n) for n in range(len(NAMES) + 1)], color="tab:blue")
@@ -63,9 +79,10 @@ def draw(document: dict, path: Path, space: Space = Space()) -> Path:
     last.set_xlabel("claims reproduced")
     last.set_ylabel("readings")
     last.legend(fontsize=8)
-    fig.colorbar(image, ax=list(axes.flat[:len(OPEN)]), shrink=0.6,
+    fig.colorbar(image, ax=list(axes.flat[:len(choices)]), shrink=0.6,
                  label="fraction of readings in the bin where the claim holds")
-    fig.suptitle(f"Which open choices reproduce Section V: {len(readings)} readings, seed {document['seed']}")
+    fig.suptitle(f"Which readings of {SPACES[document['space']]} reproduce Section V: {len(readings)} readings, "
+                 f"seed {document['seed']}")
     return _save(fig, path)
 
 

@@ -196,7 +196,7 @@ def operator_parser() -> argparse.ArgumentParser:
 def parser() -> argparse.ArgumentParser:
     """`rig` and every subcommand."""
     from aofc_experiments import scenarios
-    from aofc_experiments.readings import DEFAULT_BUDGET as STUDY_BUDGET
+    from aofc_experiments.readings import DEFAULT_BUDGET as STUDY_BUDGET, SPACES
 
     parser, sub, reach = _top()
     sched = argparse.ArgumentParser(add_help=False)
@@ -267,14 +267,18 @@ def parser() -> argparse.ArgumentParser:
                             "of the cluster with --scheduler)")
     _scheduler(sweep)
 
-    study = sub.add_parser("study", help="which readings of the paper's open choices reproduce which claims of "
-                                         "Section V (headless)")
+    study = sub.add_parser("study", help="which readings of the paper's open choices (or departures from its printed "
+                                         "values) reproduce which claims of Section V (headless)")
     study.add_argument("--out", type=Path, required=True, metavar="DIR",
                        help="folder for study.json, study.md, study.png, findings.json and findings.png")
     study.add_argument("--budget", type=_many, default=STUDY_BUDGET, metavar="N",
                        help=f"readings to draw, besides the default one (default {STUDY_BUDGET}: "
                             "about 8 minutes on 2 cores)")
     study.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the draws (default 0)")
+    study.add_argument("--space", default="open", choices=list(SPACES),
+                       help="what the readings vary: open (the paper's open choices, its printed values kept), "
+                            "departures (Gamma_M, Gamma_N, k, the leak, the observer's poles, the NN's size and its "
+                            "teaching signal, the open choices at their defaults) or all (both); default open")
     study.add_argument("--workers", type=_many, default=None, metavar="N",
                        help="local processes (default: one per core; ignored with --scheduler)")
     _scheduler(study)

@@ -134,7 +134,7 @@ def _study(args: argparse.Namespace) -> int:
     from aofc_experiments import study
 
     start = time.perf_counter()
-    document = study.run(args.budget, args.seed, args.workers, args.scheduler)
+    document = study.run(args.budget, args.seed, args.workers, args.scheduler, space=args.space)
     wall = time.perf_counter() - start
     text, figures = study.write(document, args.out)
     print(text)
