@@ -12,6 +12,7 @@
   <exec_depend>reference_gen</exec_depend>
   <exec_depend>rig_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-distributed</exec_depend>

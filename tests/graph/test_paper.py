@@ -47,7 +47,8 @@ def test_headless_gives_the_same_metrics(graph_paper, tmp_path):
 
 
 def test_metrics_table_has_a_row_per_scenario(graph_paper):
-    assert sorted(key for key, _ in paper.COLUMNS) == sorted(metrics.KEYS)  # a column per metric, none twice
+    shown = [key for key, _ in paper.COLUMNS + paper.PHI_COLUMNS]
+    assert sorted(shown) == sorted(metrics.KEYS)  # a column per metric, none twice
     rows = (graph_paper.out / "metrics.md").read_text().strip().splitlines()
     assert len(rows) == 2 + len(scenarios.SCENARIOS)
     assert rows[2].startswith("| nominal | headless |")

@@ -49,7 +49,8 @@ def test_runs_are_deterministic():
 
 def test_the_results_table_is_what_the_loop_gives(headless_reports):
     """docs/results.md, "Section V" quotes `rig paper`'s metrics.md; graph and headless runs agree to the bit,
-    so a fresh headless run must give the same cells (no_dc excepted: chaotic)."""
+    so a fresh headless run must give the same cells, but on the rows marked as depending on rounding
+    (ROUNDING_MARK: no_dc; the same code gives other digits on another machine)."""
     from pathlib import Path
 
     from aofc_rig import paper
@@ -61,7 +62,9 @@ def test_the_results_table_is_what_the_loop_gives(headless_reports):
     def cells(text: str) -> dict[str, list[str]]:
         return {row.split("|")[1].strip(): row.split("|")[3:] for row in text.strip().splitlines()[2:]}
 
-    assert set(cells(quoted)) == set(cells(fresh))
+    loose = {name.removesuffix(paper.ROUNDING_MARK) for name in cells(quoted) if name.endswith(paper.ROUNDING_MARK)}
+    assert loose == {"no_dc"}  # what the firmness probe finds (tests/unit/test_firmness.py)
+    assert {name.removesuffix(paper.ROUNDING_MARK) for name in cells(quoted)} == set(cells(fresh))
     for name, row in cells(fresh).items():
-        if name != "no_dc":
+        if name not in loose:
             assert cells(quoted)[name] == row, name

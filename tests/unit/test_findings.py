@@ -57,3 +57,36 @@ def test_condition_18_20_against_the_closed_form(J, holds):
     assert c.dphi_du == pytest.approx(p.K_vt / (J * ControllerParams().model_gain) - 1.0, rel=1e-6)
     assert c.dxr_du == pytest.approx(p.K_vt / J, rel=1e-6)
     assert c.holds_18 is holds and c.holds_20 is holds
+
+
+def test_the_collapsed_nn_is_the_filter_the_controller_s_matrices_predict(decay):
+    """Finding 4 (Fig. 12b): from 20 s on, when N̂ ≈ 0, u_nn/Φ of the run equals T(z) of
+    nn_filter.collapsed_filter at the square wave's harmonics, 1.26 to 39 rad/s. Measured: within
+    1.7% in magnitude and 1° in phase; what is left is (16) itself, a continuous-time identity that
+    the ZOH model of the error holds to only about this much (the plant's Φ is not held over a period)."""
+    from aofc_experiments import nn_filter
+
+    p = ControllerParams()
+    found = nn_filter.harmonics(decay.traj, findings.SETTLED_S)
+    model = nn_filter.response(p, found.omega)
+    assert np.all(found.phi > 0.05)  # each harmonic carries Φ: the ratio is measured, not noise
+    assert np.max(np.abs(np.abs(found.measured) / np.abs(model) - 1.0)) < 0.025
+    assert np.max(np.abs(np.degrees(np.angle(found.measured / model)))) < 1.5
+    assert nn_filter.bandwidth(p) == pytest.approx(4.84, abs=0.05)
+    assert abs(nn_filter.response(p, nn_filter.bandwidth(p))[0]) == pytest.approx(
+        abs(nn_filter.response(p, 0.0)[0]) / math.sqrt(2.0), rel=1e-6)
+
+
+def test_phi_lies_above_the_filter_and_the_observer_lags(decay):
+    """Finding 4's other numbers on the same run: more than half of Φ's energy above 5 rad/s, a
+    fifth of it within 20 ms of an edge, where Φ jumps by ∂φ/∂u of (18) times the applied voltage's
+    jump; ê_2 13 ms behind e_2 (its error then falls from 19% to 1.4%)."""
+    from aofc_experiments import nn_filter
+
+    traj = decay.traj
+    assert 0.5 < nn_filter.energy_above(traj) < 0.6
+    assert 0.15 < nn_filter.edge_share(traj) < 0.25
+    assert nn_filter.edge_slope(traj) == pytest.approx(findings.condition(J_IMPLIED).dphi_du, rel=0.03)
+    lag = nn_filter.observer_lag(traj, findings.SETTLED_S)
+    assert lag.lag_s == pytest.approx(0.013, abs=0.0015)
+    assert lag.error > 0.15 and lag.error_shifted < 0.03

@@ -10,6 +10,8 @@ Figs. 12b and 13b"), each on the project's own modules:
    divergence is a linear instability, and Q moves these poles.
 3. Condition (18), |∂φ/∂u| < 1, equivalently (20), |∂ẋ_r/∂u|/2 < b: with J = 0.0103 (what (35)
    and (36) imply) it fails; with the printed J = 0.103 it holds.
+4. The collapsed NN is a fixed filter T(z) of Φ, too slow for Φ, and taught late by the observer
+   (aofc_experiments.nn_filter, on finding 1's run).
 """
 from __future__ import annotations
 
@@ -23,11 +25,12 @@ from aofc_controller.params import ControllerParams
 from pendulum_sim import actuator as act
 from pendulum_sim.plant import J_IMPLIED, J_PRINTED, PendulumParams, PendulumState
 
-from . import closed_loop
+from . import closed_loop, nn_filter
 from .analysis import modelling_error
 from .claims import LONG
-from .metrics import rms
+from .metrics import BAND_SPLIT_RAD_S, EDGE_WINDOW_S, rms
 from .readings import Reading
+from .trajectory import Trajectory
 
 SETTLED_S = 20.0
 """[s] from which N̂ has decayed (exp(−0.65 · 20) ≈ 2e-6 of N̂(0)) and u_nn is compared with the integrator."""
@@ -53,6 +56,8 @@ class NnDecay:
     """Γ_M k [1/s]."""
     rms_difference: float
     rms_u_nn: float
+    traj: Trajectory
+    """The run itself (finding 4 reads it)."""
 
 
 def settled_nn(p: ControllerParams) -> tuple[float, float]:
@@ -80,7 +85,7 @@ def nn_decay(reading: Reading = Reading(), duration: float = LONG) -> NnDecay:
         predicted[k + 1] = (1.0 - p.dt * pole) * predicted[k] - p.dt * gain * teaching[k]
     late = slice(first, None)
     return NnDecay(t, np.array(norms) / n0, np.exp(-p.gamma_n * p.sigma_mod * (t + p.dt)), u_nn, predicted, gain,
-                   pole, rms(u_nn[late] - predicted[late]), rms(u_nn[late]))
+                   pole, rms(u_nn[late] - predicted[late]), rms(u_nn[late]), traj)
 
 
 def linear_loop(p: ControllerParams) -> np.ndarray:
@@ -170,7 +175,24 @@ def summary(decay: NnDecay, readings: dict[str, Reading]) -> dict[str, object]:
                           "proposed": _poles(sketch_poles(r, True))} for name, r in readings.items()},
         "condition": [{**asdict(c), "holds_18": c.holds_18, "holds_20": c.holds_20}
                       for c in (condition(J_IMPLIED), condition(J_PRINTED))],
+        "nn_filter": filter_summary(decay.traj),
     }
+
+
+def filter_summary(traj: Trajectory) -> dict[str, object]:
+    """Finding 4's numbers on ``traj`` (a proposed run of at least SETTLED_S plus a period)."""
+    p = traj.scenario.controller
+    found = nn_filter.harmonics(traj, SETTLED_S)
+    model = nn_filter.response(p, found.omega)
+    lag = nn_filter.observer_lag(traj, SETTLED_S)
+    return {"gamma_m": p.gamma_m, "sigma_mod": p.sigma_mod, "bandwidth_rad_s": nn_filter.bandwidth(p),
+            "split_rad_s": BAND_SPLIT_RAD_S,
+            "energy_above": nn_filter.energy_above(traj), "edge_window_s": EDGE_WINDOW_S,
+            "edge_share": nn_filter.edge_share(traj), "edge_slope": nn_filter.edge_slope(traj),
+            "harmonics": [{"omega": float(w), "measured_gain": float(abs(m)), "model_gain": float(abs(t)),
+                           "phase_difference_deg": float(np.degrees(np.angle(m / t))), "phi_v": float(a)}
+                          for w, m, t, a in zip(found.omega, found.measured, model, found.phi, strict=True)],
+            "observer_lag_s": lag.lag_s, "observer_error": lag.error, "observer_error_shifted": lag.error_shifted}
 
 
 def markdown(numbers: dict[str, object]) -> str:
@@ -193,4 +215,22 @@ def markdown(numbers: dict[str, object]) -> str:
         lines.append(f"   - J = {c['J']:g}: ∂φ/∂u = {c['dphi_du']:.3g} ((18) {'holds' if c['holds_18'] else 'fails'}), "
                      f"|∂ẋ_r/∂u|/2 = {abs(c['dxr_du']) / 2:.3g} vs b = {c['b']:g} "
                      f"((20) {'holds' if c['holds_20'] else 'fails'}).")
+    f = numbers["nn_filter"]
+    worst_gain = max(abs(h["measured_gain"] / h["model_gain"] - 1.0) for h in f["harmonics"])
+    worst_phase = max(abs(h["phase_difference_deg"]) for h in f["harmonics"])
+    first, last = f["harmonics"][0]["omega"], f["harmonics"][-1]["omega"]
+    lines += ["4. The collapsed NN is a fixed filter T(z) of Φ (aofc_experiments.nn_filter):",
+              "   - T(z) from the controller's own matrices matches the run's u_nn/Φ at the square wave's "
+              f"harmonics ({first:.3g} to {last:.3g} rad/s) to {100 * worst_gain:.2g}% in magnitude and "
+              f"{worst_phase:.2g}° in phase.",
+              f"   - Its bandwidth is {f['bandwidth_rad_s']:.3g} rad/s, while {100 * f['energy_above']:.0f}% of "
+              f"Φ's energy lies above {f['split_rad_s']:g} rad/s; {100 * f['edge_share']:.0f}% of it is the "
+              f"{1000 * f['edge_window_s']:g} ms after each edge, where Φ jumps by {f['edge_slope']:.3g} times the "
+              f"jump of the applied voltage ((18) fails: ∂φ/∂u = {numbers['condition'][0]['dphi_du']:.3g}).",
+              f"   - The observer's ê_2 trails e_2 = ẏ_m − ẏ by {1000 * f['observer_lag_s']:.3g} ms: "
+              f"{100 * f['observer_error']:.2g}% rms error, {100 * f['observer_error_shifted']:.2g}% once shifted.",
+              f"   - So under the printed Γ_M = {f['gamma_m']:g} I and k = {f['sigma_mod']:g} the NN cannot track Φ: "
+              "σ-modification collapses it to T(z), whose gain falls off above "
+              f"{f['bandwidth_rad_s']:.2g} rad/s, below most of Φ; a faster NN is taught "
+              f"{1000 * f['observer_lag_s']:.2g} ms late (docs/study.md)."]
     return "\n".join(lines) + "\n"

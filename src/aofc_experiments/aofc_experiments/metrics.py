@@ -43,7 +43,7 @@ def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else Undefined("no samples")
 
 
-def _edges(traj: Trajectory) -> list[tuple[float, float]]:
+def edges(traj: Trajectory) -> list[tuple[float, float]]:
     """(start, end) [s] of each constant stretch of y_d that follows a jump and begins within
     the run (the last one may be cut short by the end of the run)."""
     ref = traj.scenario.reference
@@ -64,7 +64,7 @@ def ss_error(traj: Trajectory) -> float:
     ref = traj.scenario.reference
     if ref.shape not in ("square", "step"):
         return Undefined(f"a {ref.shape} reference has no steady state")
-    stretches = _edges(traj)
+    stretches = edges(traj)
     if ref.shape == "square":
         h = ref.half_period
         stretches = [(a, b) for a, b in stretches
@@ -84,7 +84,7 @@ def overshoot_pct(traj: Trajectory) -> float:
     t, y, yd = traj["t"], traj["y"], traj["y_d"]
     ref = traj.scenario.reference
     values = []
-    for a, b in _edges(traj):
+    for a, b in edges(traj):
         m = (t >= a - 1e-9) & (t < b - 1e-9)
         if not m.any():
             continue
@@ -147,7 +147,7 @@ def _at(t: np.ndarray, nominal: Trajectory) -> np.ndarray:
     return np.interp(t, nominal["t"], nominal["y"])
 
 
-def _band(x: np.ndarray, dt: float, low: bool) -> np.ndarray:
+def band(x: np.ndarray, dt: float, low: bool) -> np.ndarray:
     """The part of ``x`` below (``low``) or at and above BAND_SPLIT_RAD_S, split by the DFT of the
     whole run: zero-phase, so that the parts add up to ``x``."""
     spectrum = np.fft.rfft(x)
@@ -155,11 +155,11 @@ def _band(x: np.ndarray, dt: float, low: bool) -> np.ndarray:
     return np.fft.irfft(np.where(below == low, spectrum, 0.0), len(x))
 
 
-def _off_edges(traj: Trajectory) -> np.ndarray:
+def off_edges(traj: Trajectory) -> np.ndarray:
     """The samples that are not within EDGE_WINDOW_S after an edge of y_d."""
     t = traj["t"]
     keep = np.ones(len(t), dtype=bool)
-    for start, _ in _edges(traj):
+    for start, _ in edges(traj):
         keep &= ~((t >= start - 1e-9) & (t < start + EDGE_WINDOW_S - 1e-9))
     return keep
 
@@ -182,13 +182,13 @@ def phi_tracking(traj: Trajectory) -> dict[str, float]:
     u_nn − u_dc (``comp_``): the ratio below and above BAND_SPLIT_RAD_S, and over the run without
     the EDGE_WINDOW_S after each edge; ``comp_ratio`` over the whole run (for u_nn that is
     rms_phi_err/rms_phi)."""
-    phi, dt, calm = traj["phi"], traj.scenario.controller.dt, _off_edges(traj)
+    phi, dt, calm = traj["phi"], traj.scenario.controller.dt, off_edges(traj)
     values: dict[str, float] = {}
     for name, estimate in (("phi", traj["u_nn"]), ("comp", traj["u_nn"] - traj["u_dc"])):
         if name == "comp":
             values["comp_ratio"] = ratio(phi, estimate)
         for part, low in (("_low", True), ("_high", False)):
-            values[f"{name}_ratio{part}"] = ratio(_band(phi, dt, low), _band(estimate, dt, low), phi)
+            values[f"{name}_ratio{part}"] = ratio(band(phi, dt, low), band(estimate, dt, low), phi)
         values[f"{name}_ratio_off_edges"] = ratio(phi[calm], estimate[calm])
     return values
 

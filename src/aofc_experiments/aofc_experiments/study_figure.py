@@ -87,8 +87,9 @@ def draw(document: dict, path: Path, space: Space = Space(), departures: Departu
 
 
 def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
-    """The three findings (aofc_experiments.findings): N̂'s decay, u_nn as an integrator of r, the
-    linear sketch's poles without u_dc, what they say across the study, condition (18) over J."""
+    """The four findings (aofc_experiments.findings): N̂'s decay, u_nn as an integrator of r, the
+    linear sketch's poles without u_dc, what they say across the study, condition (18) over J, and
+    the collapsed NN as the filter T(z) of Φ (gain, phase), the observer's lag, Φ's spike at an edge."""
     from aofc_controller.params import ControllerParams
 
     from .findings import condition, sketch_poles
@@ -97,8 +98,8 @@ def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
 
     observer = ControllerParams().observer_poles[0]
 
-    fig, axes = plt.subplots(2, 3, figsize=(17, 9), constrained_layout=True)
-    (a, b, c), (d, e, f) = axes
+    fig, axes = plt.subplots(3, 3, figsize=(17, 13.5), constrained_layout=True)
+    (a, b, c), (d, e, f), (g, h, i) = axes
     a.semilogy(decay.t, decay.n_ratio, label="measured ‖N̂(t)‖/‖N̂(0)‖")
     a.semilogy(decay.t, decay.n_predicted, "--", label=f"exp(−Γ_N k t), Γ_N k = {decay.pole:g}/s")
     a.set(xlabel="time [s]", title="1. N̂ decays under σ-modification (proposed, default reading)")
@@ -142,5 +143,49 @@ def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
         e.annotate(f"J = {row['J']:g}: ∂φ/∂u = {row['dphi_du']:.2f}", (row["J"], 2.5), fontsize=8, rotation=90)
     e.set(xlabel="J = J1 = J2 = J3 [kg m²]", ylim=(0, 4), title="3. condition (18)/(20) holds below the line")
     e.legend(fontsize=8)
-    f.axis("off")
+    _filter_panels(decay.traj, numbers["nn_filter"], f, g, h, i)
     return _save(fig, path)
+
+
+def _filter_panels(traj, found: dict, gain_ax, phase_ax, observer_ax, spike_ax) -> None:
+    """Finding 4's panels: T(z) against the run's u_nn/Φ (gain, phase), ê_2 against e_2 and Φ
+    against u_nn over the first edge after SETTLED_S."""
+    from .findings import SETTLED_S
+    from .nn_filter import response
+
+    p = traj.scenario.controller
+    omega = np.geomspace(0.3, 100.0, 400)
+    model = response(p, omega)
+    rows = found["harmonics"]
+    at = np.array([r["omega"] for r in rows])
+    gain_ax.loglog(omega, np.abs(model), label="T(z) from the controller's matrices")
+    gain_ax.loglog(at, [r["measured_gain"] for r in rows], "o", label="u_nn/Φ of the run, per harmonic")
+    gain_ax.axvline(found["bandwidth_rad_s"], color="tab:gray", linestyle=":",
+                    label=f"bandwidth {found['bandwidth_rad_s']:.3g} rad/s")
+    gain_ax.set(xlabel="ω [rad/s]", ylabel="|u_nn/Φ|",
+                title=f"4. the collapsed NN is T(z); {100 * found['energy_above']:.0f}% of Φ lies above "
+                      f"{found['split_rad_s']:g} rad/s")
+    gain_ax.legend(fontsize=8)
+    measured_phase = np.degrees(np.angle(response(p, at))) + np.array([r["phase_difference_deg"] for r in rows])
+    phase_ax.semilogx(omega, np.degrees(np.unwrap(np.angle(model))), label="T(z)")
+    phase_ax.semilogx(at, np.degrees(np.unwrap(np.radians(measured_phase))), "o", label="the run")
+    phase_ax.set(xlabel="ω [rad/s]", ylabel="phase [°]", title="4. ... in phase")
+    phase_ax.legend(fontsize=8)
+    dt = p.dt
+    edge = SETTLED_S + traj.scenario.reference.half_period
+    window = (traj["t"] >= edge - 0.05) & (traj["t"] < edge + 0.15)
+    t_ms = 1000.0 * (traj["t"][window] - edge)
+    e_2 = np.gradient(traj["y_m"] - traj["y"], dt)[window]
+    observer_ax.plot(t_ms, e_2, label="e_2 = ẏ_m − ẏ (central difference)")
+    observer_ax.plot(t_ms, traj["e_hat2"][window], "--",
+                     label=f"ê_2 of (31): {1000 * found['observer_lag_s']:.3g} ms late")
+    observer_ax.set(xlabel=f"ms after the edge at {edge:g} s", ylabel="rad/s", title="4. the observer's rate lags")
+    observer_ax.legend(fontsize=8)
+    spike_ax.plot(t_ms, traj["phi"][window], label="Φ")
+    spike_ax.plot(t_ms, traj["u_nn"][window], label="u_nn")
+    spike_ax.plot(t_ms, (traj["u_nn"] - traj["u_dc"])[window], label="u_nn − u_dc")
+    spike_ax.axvspan(0.0, 1000.0 * found["edge_window_s"], color="tab:gray", alpha=0.2,
+                     label=f"{1000 * found['edge_window_s']:g} ms: {100 * found['edge_share']:.0f}% of Φ's energy")
+    spike_ax.set(xlabel=f"ms after the edge at {edge:g} s", ylabel="V",
+                 title=f"4. Φ jumps {found['edge_slope']:.3g} × the applied voltage's jump ((18) fails)")
+    spike_ax.legend(fontsize=8)

@@ -9,7 +9,7 @@ from typing import Callable, Sequence
 
 from tqdm import tqdm
 
-from aofc_experiments import plots, scenarios
+from aofc_experiments import firmness, plots, scenarios
 from aofc_experiments.readings import Reading
 from aofc_experiments.report import json_safe, markdown_cell
 from aofc_experiments.trajectory import steps_for
@@ -21,7 +21,11 @@ COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("rms_phi", "rms_phi [V]"), ("rms_phi_err", "rms_phi_err [V]"),
            ("sat_fraction", "sat_fraction"), ("deadzone_fraction", "deadzone_fraction"),
            ("max_abs_u", "max_abs_u [V]"), ("finite", "finite"))
-"""The table's columns: every metric key, with its unit (tests/graph/test_paper.py keeps them complete)."""
+"""The table's columns: every metric key but PHI_COLUMNS', with its unit (tests/graph/test_paper.py keeps
+the two complete)."""
+PHI_COLUMNS = tuple((key, key) for key in ("phi_ratio_low", "phi_ratio_high", "phi_ratio_off_edges", "comp_ratio",
+                                           "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges"))
+"""The second table's: where Φ is tracked (ratios, docs/results.md "Metrics")."""
 
 LOGS = "logs"
 """The folder of the output where the graph runs' nodes log (rcl's log files)."""
@@ -41,12 +45,36 @@ def _cell(value: object) -> str:
     return markdown_cell(value, ".4g")
 
 
-def table(reports: dict[str, dict[str, object]]) -> str:
-    """The metrics as a markdown table, one row per scenario."""
-    lines = ["| scenario | mode | " + " | ".join(head for _, head in COLUMNS) + " |",
-             "|---|---|" + "---:|" * len(COLUMNS)]
+ROUNDING_MARK = " ‡"
+"""After a scenario's name in the table: its numbers depend on rounding (aofc_experiments.firmness)."""
+
+
+def table(reports: dict[str, dict[str, object]], columns: tuple[tuple[str, str], ...] = COLUMNS) -> str:
+    """The metrics of ``columns`` as a markdown table, one row per scenario (ROUNDING_MARK on those
+    not firm)."""
+    lines = ["| scenario | mode | " + " | ".join(head for _, head in columns) + " |",
+             "|---|---|" + "---:|" * len(columns)]
     for name, r in reports.items():
-        lines.append(f"| {name} | {r['mode']} | " + " | ".join(_cell(r[key]) for key, _ in COLUMNS) + " |")
+        mark = "" if r.get("firm", True) else ROUNDING_MARK
+        lines.append(f"| {name}{mark} | {r['mode']} | " + " | ".join(_cell(r[key]) for key, _ in columns) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def spread_table(reports: dict[str, dict[str, object]]) -> str:
+    """The spread of the scenarios that are not firm, or an empty string when all are."""
+    loose = {name: r["spread"] for name, r in reports.items() if not r.get("firm", True)}
+    if not loose:
+        return ""
+    heads = dict(COLUMNS)
+    lines = [f"{ROUNDING_MARK.strip()} These numbers depend on rounding: a nudge of the reference by "
+             f"{firmness.NUDGE_RAD:g} rad moves them by more than {firmness.FIRM_REL:g} of themselves, as another "
+             f"machine's rounding would. Their range over the run and {firmness.NUDGES} nudges "
+             f"(k·{firmness.NUDGE_RAD:g} rad, k = 1..{firmness.NUDGES}):", "",
+             "| scenario | " + " | ".join(heads[k] for k in firmness.KEYS) + " |",
+             "|---|" + "---:|" * len(firmness.KEYS)]
+    for name, spread in loose.items():
+        lines.append(f"| {name} | " + " | ".join(f"{_cell(spread[k][0])} – {_cell(spread[k][1])}"
+                                                for k in firmness.KEYS) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -84,8 +112,11 @@ def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: 
     with tqdm(chosen, desc="scenarios", unit="scenario", disable=None) as bar:
         for s in bar:
             traj, report = _evaluate(s, duration, not (headless or s.nominal), bags / s.name, out / LOGS)
+            firm = firmness.probe(s, report, duration)
+            report.update(firm=firm.firm, spread={k: list(v) for k, v in firm.spread.items()})
             runs[s.name], reports[s.name] = traj, json_safe(report)
             bar.write(_summary(report))
     (out / "metrics.json").write_text(json.dumps(reports, indent=2) + "\n")
-    (out / "metrics.md").write_text(table(reports))
+    (out / "metrics.md").write_text("\n".join(filter(None, (table(reports), "Where Φ is tracked:\n",
+                                                            table(reports, PHI_COLUMNS), spread_table(reports)))))
     return PaperRun(out, reports, plots.paper_figures(runs, out))
