@@ -43,7 +43,8 @@ class ControllerParams:
       nn_input_u = "previous": η of (22) holds u[k−1], u[k−1−d], ... where (22) prints u(t),
           u(t−d), ...: with u(t) itself, u_nn depends on u and u on u_nn, an algebraic loop of
           (15), (22) and (23) that "now" solves each sample (controller.solve_now). "previous"
-          stays the default until `rig paper` has been compared under both.
+          stays the default: under "now" every firm number of `rig paper` moves by far more than
+          its spread under rounding (large_no_ch's rms_phi_err by 14%; docs/model.md).
 
     Departures from the printed design, for `rig study --space departures` (the defaults are the paper's):
       teaching = "printed": Ê of (31), the observer without an input term, as printed. "input":
