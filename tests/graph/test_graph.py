@@ -29,13 +29,18 @@ def test_lockstep_one_executor_equals_the_headless_loop(lockstep_in_process):
     assert run.samples == 5000
 
 
-def test_lockstep_with_u_now_in_eta_equals_the_headless_loop():
-    """nn_input_u "now" (the algebraic loop of (15), (22)-(23) solved each sample) through the
-    graph gives the headless loop's run exactly, as "previous" does."""
+@pytest.mark.parametrize("changes", [
+    {"nn_input_u": "now"},
+    {"teaching": "correction", "gamma_m": 0.05, "gamma_n": 0.05, "modification": "e"},
+    {"teaching": "input", "n_hidden": 7, "observer_pole_re": -164.24, "observer_pole_im": 164.24}])
+def test_lockstep_with_other_structures_equals_the_headless_loop(changes):
+    """nn_input_u "now" (the algebraic loop of (15), (22)-(23) solved each sample), and the
+    departures of `rig study --space departures` (the teaching signal, the leak, the NN's size,
+    the observer's poles) through the graph give the headless loop's run exactly, as the defaults do."""
     from dataclasses import replace
 
     scenario = scenarios.get("proposed")
-    scenario = replace(scenario, controller=replace(scenario.controller, nn_input_u="now"))
+    scenario = replace(scenario, controller=replace(scenario.controller, **changes))
     run, headless = graph.run(scenario, "lockstep", 1.0), closed_loop.run(scenario, 1.0)
     assert len(run.trajectory) == len(headless) == 1000
     assert all(np.array_equal(run.trajectory[c], headless[c]) for c in closed_loop.COLUMNS)

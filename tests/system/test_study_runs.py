@@ -67,14 +67,25 @@ def test_rig_study_writes_its_files(rig_exe, tmp_path):
     assert "2 readings (the default and 1 drawn)" in out.stdout
 
 
-def test_a_reading_reaches_the_controller_node(rig_exe):
+def test_the_fig12_preset_holds_all_seven_claims():
+    """docs/study.md, "Departures from the printed values: `--space departures`": Γ_M = 2.5 and k = 3 reproduce Fig. 12b
+    (rms_phi_err/rms_phi 0.696, the claim's threshold 0.7) and keep the other six."""
+    [fig12] = study.evaluate(([readings.preset("fig12")], claims.LONG, claims.SHORT))
+    assert all(fig12["claims"].values()), fig12["claims"]
+    proposed = fig12["metrics"]["proposed"]
+    assert proposed["rms_phi_err"] / proposed["rms_phi"] == pytest.approx(0.6957, abs=2e-3)
+    assert readings.departure(readings.preset("fig12")) == pytest.approx(1.062, abs=1e-3)
+
+
+@pytest.mark.parametrize("preset", ["rate_weighted", "fig12"])
+def test_a_reading_reaches_the_controller_node(rig_exe, preset):
     """`--reading` on `rig sim`: the graph in lockstep gives the headless loop's numbers under
-    the preset, and they are not the default's."""
+    the preset (an open choice, or departures from the printed values), and they are not the default's."""
     def metrics_of(*flags):
         out = run_process([rig_exe, "sim", "--duration", "2", "--json", *flags], 300)
         assert out.returncode == 0, out.stderr
         report = json.loads(out.stdout)
         return {k: report[k] for k in ("rms_track", "rms_model", "rms_phi_err", "max_abs_u")}
-    preset = metrics_of("--headless", "--reading", "rate_weighted")
-    assert metrics_of("--reading", "rate_weighted") == preset
-    assert metrics_of("--headless") != preset
+    chosen = metrics_of("--headless", "--reading", preset)
+    assert metrics_of("--reading", preset) == chosen
+    assert metrics_of("--headless") != chosen

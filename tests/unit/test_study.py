@@ -134,7 +134,7 @@ def test_each_claim_falls_with_its_own_threshold(run, key, value, broken):
 
 
 def test_an_unknown_preset_names_the_choices():
-    with pytest.raises(ValueError, match="choose one of: default, rate_weighted"):
+    with pytest.raises(ValueError, match="choose one of: default, rate_weighted, fig12"):
         readings.preset("nope")
 
 

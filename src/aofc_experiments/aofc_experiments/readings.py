@@ -172,13 +172,17 @@ def draw(count: int, seed: int, space: Space = Space(), which: str = "open",
 PRESETS: dict[str, Reading] = {
     "default": Reading(),
     "rate_weighted": Reading(lyapunov_q1=0.1, lyapunov_q2=4.0, lyapunov_q3=1.0),
+    "fig12": Reading(gamma_m=2.5, sigma_mod=3.0),
 }
 """The readings `--reading NAME` offers (docs/study.md, "Which readings of the open choices reproduce
 Section V"). default: the controller's defaults. rate_weighted: Q = diag(0.1, 4, 1) in (28),
 the rate error e_2 weighted 40 times the position error e_1, the rest default. In `rig study`
 (800 readings) the readings that reproduce six of the seven claims share q2 in 2-10 and a small
 q1; this round one reproduces the six (Fig. 13b among them) with proposed's ss_error,
-rms_vs_nominal and rms_phi_err all below the default's."""
+rms_vs_nominal and rms_phi_err all below the default's. fig12: the smallest departure from the
+printed values found so far that holds all seven claims, Fig. 12b among them: Γ_M = 2.5 and k = 3
+(departure 1.06), from a scan of Γ_M × k (docs/study.md, "Departures from the printed values: `--space
+departures`")."""
 
 
 def preset(name: str) -> Reading:
