@@ -30,8 +30,12 @@ LABELS = {
     "g_u": ("$g(u)$ (applied)", dict(lw=1.0, alpha=0.85)),
     "phi": (r"$\Phi$ (true modelling error (37))", dict(lw=1.0)),
     "u_nn": ("$u_{nn}$ (NN output)", dict(lw=1.0, alpha=0.85)),
+    "compensation": ("$u_{nn} - u_{dc}$ (the compensation of (16))", dict(lw=1.0, alpha=0.85)),
 }
-UNITS = {"angle": "angle [rad]", "voltage": "voltage [V]", "phi": r"$\Phi$, $u_{nn}$ [V]"}
+DERIVED = {"compensation": lambda traj: traj["u_nn"] - traj["u_dc"]}
+"""Curves that are not columns of a Trajectory, by the name LABELS gives them."""
+UNITS = {"angle": "angle [rad]", "voltage": "voltage [V]", "phi": r"$\Phi$, $u_{nn}$ [V]",
+         "phi_compensation": r"$\Phi$, $u_{nn}$, $u_{nn} - u_{dc}$ [V]"}
 
 
 @dataclass(frozen=True)
@@ -62,7 +66,9 @@ PANELS = (
            ("baseline", "y", r"$y = \theta_3$: rig with $C(s)$ alone")), "angle"),
     _outputs("fig11b", "Fig. 11(b): output with the proposed scheme $u = u_{lc} + u_{dc} - u_{nn}$", "proposed"),
     _signals("fig12a", "Fig. 12(a): $u$ and $g(u)$, proposed scheme", "proposed", "u", "g_u", "voltage"),
-    _signals("fig12b", r"Fig. 12(b): $\Phi$ and $u_{nn}$, proposed scheme", "proposed", "phi", "u_nn", "phi"),
+    Panel("fig12b", r"Fig. 12(b): $\Phi$ and $u_{nn}$ (and $u_{nn} - u_{dc}$), proposed scheme",
+          (("proposed", "phi", None), ("proposed", "u_nn", None), ("proposed", "compensation", None)),
+          "phi_compensation"),
     _outputs("fig13a", "Fig. 13(a): output without $u_{nn}$", "no_nn"),
     _outputs("fig13b", "Fig. 13(b): output without $u_{dc}$", "no_dc"),
     _outputs("fig14a", "Fig. 14(a): 3 rad, output without CH", "large_no_ch"),
@@ -86,7 +92,7 @@ def _save(fig, path: Path) -> Path:
 def _draw(ax, traj: Trajectory, column: str, label: str | None, scale: float) -> None:
     """One curve, clipped to ±OFF_SCALE·scale if it runs off (its true peak then in the label)."""
     default, style = LABELS[column]
-    values = traj[column]
+    values = DERIVED[column](traj) if column in DERIVED else traj[column]
     peak = float(np.max(np.abs(values))) if len(values) else 0.0
     label = label or default
     if peak > OFF_SCALE * scale:
@@ -103,14 +109,14 @@ def _finish(ax, title: str, ylabel: str, xlabel: str = "time [s]") -> None:
     ax.legend(loc="best", framealpha=0.9, fontsize=8)
 
 
-def panel(spec: Panel, runs: dict[str, Trajectory], out: Path) -> Path:
-    """``out/<file>.png`` for one Panel."""
+def panel(spec: Panel, runs: dict[str, Trajectory], out: Path, note: str = "") -> Path:
+    """``out/<file>.png`` for one Panel (``note`` after its title, e.g. the reading it ran under)."""
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
     for name, column, label in spec.curves:
         traj = runs[name]
         scale = max(traj.scenario.reference.amplitude, 1.0) if spec.unit == "angle" else traj.scenario.actuator.u_lim
         _draw(ax, traj, column, label, scale)
-    _finish(ax, spec.title, UNITS[spec.unit])
+    _finish(ax, spec.title + note, UNITS[spec.unit])
     return _save(fig, out / f"{spec.file}.png")
 
 
@@ -181,10 +187,11 @@ def q_filter(out: Path) -> Path:
     return _save(fig, out / "fig10_q_filter.png")
 
 
-def paper_figures(runs: dict[str, Trajectory], out: Path) -> list[Path]:
-    """Every figure whose runs are in ``runs`` (Figs. 9 and 10 always)."""
+def paper_figures(runs: dict[str, Trajectory], out: Path, note: str = "") -> list[Path]:
+    """Every figure whose runs are in ``runs`` (Figs. 9 and 10 always; ``note`` after the titles of
+    the runs' figures)."""
     paths = [bode(out), q_filter(out)]
-    paths += [panel(spec, runs, out) for spec in PANELS if spec.scenarios <= set(runs)]
+    paths += [panel(spec, runs, out, note) for spec in PANELS if spec.scenarios <= set(runs)]
     if all(name in runs and f"{name}_baseline" in runs for name in EXTRAS):
         paths.append(extra_nonlinearities(runs, out))
     return paths

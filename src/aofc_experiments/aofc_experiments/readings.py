@@ -54,6 +54,13 @@ class Reading:
                        duration=base.duration if duration is None else duration)
 
 
+def describe(reading: Reading) -> str:
+    """The fields in which ``reading`` differs from the defaults, as name=value, or "" for none."""
+    changed = [(f.name, getattr(reading, f.name)) for f in fields(Reading)
+               if getattr(reading, f.name) != getattr(_PRINTED, f.name)]
+    return ", ".join(f"{name}={value:g}" if isinstance(value, float) else f"{name}={value}" for name, value in changed)
+
+
 DEPARTURES = ("gamma_m", "gamma_n", "sigma_mod", "modification", "observer_speed", "n_hidden", "teaching")
 """The departures from the printed values, in the order of study.json's params."""
 OPEN = tuple(f.name for f in fields(Reading) if f.name not in DEPARTURES)

@@ -10,7 +10,7 @@ from typing import Callable, Sequence
 from tqdm import tqdm
 
 from aofc_experiments import firmness, plots, scenarios
-from aofc_experiments.readings import Reading
+from aofc_experiments.readings import Reading, describe
 from aofc_experiments.report import json_safe, markdown_cell
 from aofc_experiments.trajectory import steps_for
 from aofc_rig import sim
@@ -119,4 +119,5 @@ def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: 
     (out / "metrics.json").write_text(json.dumps(reports, indent=2) + "\n")
     (out / "metrics.md").write_text("\n".join(filter(None, (table(reports), "Where Φ is tracked:\n",
                                                             table(reports, PHI_COLUMNS), spread_table(reports)))))
-    return PaperRun(out, reports, plots.paper_figures(runs, out))
+    note = f" [{describe(reading)}]" if describe(reading) else ""
+    return PaperRun(out, reports, plots.paper_figures(runs, out, note))
