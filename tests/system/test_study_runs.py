@@ -38,11 +38,18 @@ def test_study_md_ranks_and_counts_the_readings(small_study):
     assert "| default |" in text and "| 3 |" in text.split("## The 3 best")[1]
 
 
-def test_the_rate_weighted_preset_reproduces_six_claims_and_the_default_five():
+@pytest.fixture(scope="module")
+def presets() -> dict[str, dict]:
+    """Every preset as the study judges it (40-s and 20-s runs), in one batch."""
+    names = list(readings.PRESETS)
+    return dict(zip(names, study.evaluate(([readings.preset(n) for n in names], claims.LONG, claims.SHORT)),
+                    strict=True))
+
+
+def test_the_rate_weighted_preset_reproduces_six_claims_and_the_default_five(presets):
     """docs/study.md, "What it found": the preset saves Fig. 13b and keeps every other claim but
     Fig. 12b; the default misses both (40-s and 20-s runs, as in the study)."""
-    default, preset = study.evaluate(([readings.preset("default"), readings.preset("rate_weighted")],
-                                      claims.LONG, claims.SHORT))
+    default, preset = presets["default"], presets["rate_weighted"]
     assert [n for n, held in default["claims"].items() if not held] == ["nn_tracks_phi", "no_dc_bounded_oscillatory"]
     assert [n for n, held in preset["claims"].items() if not held] == ["nn_tracks_phi"]
     mine, theirs = preset["metrics"], default["metrics"]
@@ -67,10 +74,10 @@ def test_rig_study_writes_its_files(rig_exe, tmp_path):
     assert "2 readings (the default and 1 drawn)" in out.stdout
 
 
-def test_the_fig12_preset_holds_all_seven_claims():
+def test_the_fig12_preset_holds_all_seven_claims(presets):
     """docs/study.md, "Departures from the printed values: `--space departures`": Γ_M = 2.5 and k = 3 reproduce Fig. 12b
     (rms_phi_err/rms_phi 0.696, the claim's threshold 0.7) and keep the other six."""
-    [fig12] = study.evaluate(([readings.preset("fig12")], claims.LONG, claims.SHORT))
+    fig12 = presets["fig12"]
     assert all(fig12["claims"].values()), fig12["claims"]
     proposed = fig12["metrics"]["proposed"]
     assert proposed["rms_phi_err"] / proposed["rms_phi"] == pytest.approx(0.6957, abs=2e-3)
