@@ -38,6 +38,24 @@ def test_study_md_ranks_and_counts_the_readings(small_study):
     assert "| default |" in text and "| 3 |" in text.split("## The 3 best")[1]
 
 
+def test_a_departures_study_walks_its_best_reading_back_toward_the_printed_values():
+    """`--space departures`: the drawn readings, then (one round, one reading, here) the best of them
+    shrunk: each refined reading departs less than the one it came from, and study.md names it."""
+    document = study.run(2, seed=3, workers=1, durations=(3.0, 3.0), per_task=8, space="departures",
+                         refine=(1, 1))  # too short for most claims: the ranking then goes by departure
+    rows = document["readings"]
+    drawn = [r for r in rows if "parent" not in r]
+    assert [r["params"] for r in drawn] == [asdict(r) for r in readings.draw(2, 3, which="departures")]
+    refined = [r for r in rows if "parent" in r]
+    best = min(range(len(drawn)), key=lambda i: study._order(drawn[i]))
+    assert refined and {r["parent"] for r in refined} == {best}
+    shrunk = readings.shrink(readings.Reading(**drawn[best]["params"]))
+    assert [r["params"] for r in refined] == [asdict(r) for r in shrunk]
+    assert all(r["departure"] < drawn[best]["departure"] for r in refined)
+    text = study.markdown(json_safe(document), top=10)
+    assert f"and {len(refined)} refined from the best of them" in text and f"refined from {best + 1})" in text
+
+
 @pytest.fixture(scope="module")
 def presets() -> dict[str, dict]:
     """Every preset as the study judges it (40-s and 20-s runs), in one batch."""

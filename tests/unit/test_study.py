@@ -69,6 +69,18 @@ def test_each_space_draws_what_it_names_and_leaves_the_rest_as_printed():
         readings.draw(1, 0, which="some")
 
 
+def test_shrinking_a_reading_departs_less_and_keeps_the_open_choices():
+    r = readings.Reading(lyapunov_q2=4.0, gamma_m=8.0, sigma_mod=0.13, n_hidden=80, teaching="input")
+    smaller = readings.shrink(r)
+    assert len(smaller) == 4 + 1  # each of the four departures put back alone, and all numeric ones halfway
+    assert all(readings.departure(s) < readings.departure(r) for s in smaller)
+    assert all(s.lyapunov_q2 == 4.0 for s in smaller)
+    halfway = smaller[-1]
+    assert (halfway.gamma_m, halfway.n_hidden, halfway.teaching) == (2.0, 40, "input")
+    assert halfway.sigma_mod == pytest.approx(math.sqrt(0.13 * 1.3))
+    assert readings.shrink(readings.Reading(lyapunov_q1=3.0)) == []
+
+
 def _document(rows: list[tuple[dict[str, bool], float]], default: dict[str, bool], space: str = "departures") -> dict:
     """A study's document from (claims, departure) per reading: the ranking and where each claim holds
     need nothing else."""

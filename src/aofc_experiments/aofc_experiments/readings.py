@@ -79,6 +79,24 @@ def departure(reading: Reading) -> float:
     return float(total)
 
 
+def shrink(reading: Reading) -> list[Reading]:
+    """Readings that depart less from the printed values than ``reading`` does: each departure put
+    back to its printed value alone, and every numeric departure halfway back (the geometric mean
+    with the printed value, NN sizes rounded), the open choices kept."""
+    out, halfway = [], {}
+    for name in DEPARTURES:
+        mine, printed = getattr(reading, name), getattr(_PRINTED, name)
+        if mine == printed:
+            continue
+        out.append(replace(reading, **{name: printed}))
+        if not isinstance(printed, str):
+            middle = math.sqrt(mine * printed)
+            halfway[name] = int(round(middle)) if isinstance(printed, int) else middle
+    if halfway:
+        out.append(replace(reading, **halfway))
+    return out
+
+
 @dataclass(frozen=True)
 class Space:
     """Where `rig study` draws readings, each choice independently:

@@ -21,7 +21,7 @@ from reference_gen.reference import ReferenceParams
 
 from . import closed_loop, metrics, tasks
 from .claims import CLAIMS, LONG, LONG_RUNS, NAMES, RUNS, SHORT, SHORT_RUNS, Reports, judge
-from .readings import DEFAULT_BUDGET, PRESETS, SPACES, Reading, departure, draw, varied
+from .readings import DEFAULT_BUDGET, PRESETS, SPACES, Reading, departure, draw, shrink, varied
 from .report import json_safe, markdown_cell
 from .trajectory import Trajectory
 
@@ -67,23 +67,62 @@ def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]
             for r, m in zip(readings, reports, strict=True)]
 
 
-def run(budget: int = DEFAULT_BUDGET, seed: int = 0, workers: int | None = None, scheduler: str | None = None,
-        durations: tuple[float, float] = (LONG, SHORT), per_task: int = READINGS_PER_TASK,
-        space: str = "open") -> dict[str, object]:
-    """The default reading and ``budget`` drawn ones from ``space`` (readings.SPACES), as tasks of
-    ``per_task`` readings on local processes or the Dask cluster at ``scheduler``
-    (aofc_experiments.tasks): study.json's document. ``durations`` of LONG_RUNS and SHORT_RUNS [s]
-    and ``per_task`` other than the defaults are for tests (the claims' thresholds are the paper's
-    at LONG and SHORT). The tasks take the readings in order of their NN's size, so that each
-    task's runs share one batch's arrays; the document keeps the order of the draws."""
-    readings = [Reading()] + draw(budget, seed, which=space)
+REFINE = (3, 6)
+"""(rounds, readings per round) of the refinement that follows the draws of a space with
+departures: each round shrinks (readings.shrink) the best readings not yet shrunk (most claims,
+then smallest departure), up to 6 × 8 = 48 readings, one task. A random draw over seven departures
+seldom lands near the printed values; this walks the best ones back toward them, so that the
+smallest departure that holds the most claims is searched for, not only sampled."""
+
+
+def _evaluate(where, readings: list[Reading], durations: tuple[float, float], per_task: int,
+              what: str) -> list[dict[str, object]]:
+    """Each reading's row (evaluate), in order; the tasks take the readings in order of their NN's
+    size, so that each task's runs share one batch's arrays."""
     order = sorted(range(len(readings)), key=lambda i: readings[i].n_hidden)
     jobs = [([readings[i] for i in order[j:j + per_task]], *durations) for j in range(0, len(order), per_task)]
-    with tasks.runner(scheduler, workers) as where:
-        rows = [row for chunk in where.map(evaluate, jobs, f"study on {where.description}") for row in chunk]
+    rows = [row for chunk in where.map(evaluate, jobs, f"{what} on {where.description}") for row in chunk]
     results = [row for _, row in sorted(zip(order, rows, strict=True), key=lambda pair: pair[0])]
     for row in results:
         row["departure"] = departure(Reading(**row["params"]))
+    return results
+
+
+def _order(row: dict[str, object]) -> tuple[int, float, float]:
+    """The ranking's key: most claims, then the smallest departure, then the smallest proposed ss_error."""
+    ss = row["metrics"]["proposed"]["ss_error"]
+    return -sum(row["claims"].values()), row["departure"], ss if ss is not None and math.isfinite(ss) else math.inf
+
+
+def run(budget: int = DEFAULT_BUDGET, seed: int = 0, workers: int | None = None, scheduler: str | None = None,
+        durations: tuple[float, float] = (LONG, SHORT), per_task: int = READINGS_PER_TASK,
+        space: str = "open", refine: tuple[int, int] = REFINE) -> dict[str, object]:
+    """The default reading and ``budget`` drawn ones from ``space`` (readings.SPACES), as tasks of
+    ``per_task`` readings on local processes or the Dask cluster at ``scheduler``
+    (aofc_experiments.tasks), then, for a space with departures, the ``refine`` rounds of REFINE:
+    study.json's document. Refined readings follow the drawn ones in ``readings``, each with the
+    index of the reading it was shrunk from (``parent``). ``durations`` of LONG_RUNS and SHORT_RUNS
+    [s], ``per_task`` and ``refine`` other than the defaults are for tests (the claims' thresholds
+    are the paper's at LONG and SHORT)."""
+    drawn = [Reading()] + draw(budget, seed, which=space)
+    with tasks.runner(scheduler, workers) as where:
+        results = _evaluate(where, drawn, durations, per_task, "study")
+        rounds, top = refine if space != "open" else (0, 0)
+        shrunk, seen = set(), {tuple(asdict(r).values()) for r in drawn}
+        for n in range(rounds):
+            best = sorted((i for i in range(1, len(results)) if i not in shrunk and results[i]["departure"] > 0),
+                          key=lambda i: _order(results[i]))[:top]
+            candidates = []
+            for i in best:
+                shrunk.add(i)
+                for reading in shrink(Reading(**results[i]["params"])):
+                    if tuple(asdict(reading).values()) not in seen:
+                        seen.add(tuple(asdict(reading).values()))
+                        candidates.append((i - 1, reading))
+            if not candidates:
+                break
+            rows = _evaluate(where, [r for _, r in candidates], durations, per_task, f"refinement {n + 1}")
+            results += [{**row, "parent": parent} for (parent, _), row in zip(candidates, rows, strict=True)]
     return {"seed": seed, "budget": budget, "space": space, "durations_s": list(durations), "claims": list(NAMES),
             "default": results[0], "readings": results[1:]}
 
@@ -91,11 +130,7 @@ def run(budget: int = DEFAULT_BUDGET, seed: int = 0, workers: int | None = None,
 def ranked(document: dict[str, object]) -> list[tuple[int, dict[str, object]]]:
     """(index in ``readings``, reading) by claims reproduced, then by the smallest departure from
     the printed values, then by proposed ss_error."""
-    def key(item: tuple[int, dict]) -> tuple[int, float, float]:
-        ss = item[1]["metrics"]["proposed"]["ss_error"]
-        return (-sum(item[1]["claims"].values()), item[1]["departure"],
-                ss if ss is not None and math.isfinite(ss) else math.inf)
-    return sorted(enumerate(document["readings"]), key=key)
+    return sorted(enumerate(document["readings"]), key=lambda item: _order(item[1]))
 
 
 def _row(label: str, r: dict[str, object], names: tuple[str, ...]) -> str:
@@ -107,6 +142,11 @@ def _row(label: str, r: dict[str, object], names: tuple[str, ...]) -> str:
              if m["proposed"]["rms_phi_err"] is not None and m["proposed"]["rms_phi"] else None]
     return (f"| {label} | {sum(r['claims'].values())} | {markdown_cell(r['departure'])} | {params} | {held} | "
             + " | ".join(markdown_cell(v) for v in cells) + " |")
+
+
+def _label(i: int, row: dict[str, object]) -> str:
+    """Reading ``i`` of study.json's readings by its number (from 1), and where a refined one came from."""
+    return f"reading {i + 1}" + (f", refined from {row['parent'] + 1}" if "parent" in row else "")
 
 
 def standing(document: dict[str, object]) -> dict[str, str]:
@@ -126,7 +166,7 @@ def standing(document: dict[str, object]) -> dict[str, str]:
             out[name] = "holds under open choices only (the printed values kept)"
         else:
             smallest, i = min(holding)
-            out[name] = f"needs a departure: the smallest, {smallest:.3g} decades, is reading {i + 1}"
+            out[name] = f"needs a departure: the smallest, {smallest:.3g} decades, is {_label(i, rows[i])}"
     return out
 
 
@@ -138,9 +178,13 @@ def cell(text: str) -> str:
 def markdown(document: dict[str, object], top: int = 25) -> str:
     """study.md: how often each claim holds and where (printed values, open choices, a departure),
     then the readings ranked (the default among them; ``departure``: readings.departure)."""
-    readings, names, where = document["readings"], varied(document["space"]), standing(document)
-    lines = [f"# Study of {SPACES[document['space']]}: {len(readings)} readings, seed {document['seed']}", "",
-             "| claim | figure | rule | holds in | default | where it holds |", "|---|---|---|---:|:---:|---|"]
+    names, where = varied(document["space"]), standing(document)
+    readings = [r for r in document["readings"] if "parent" not in r]
+    refined = len(document["readings"]) - len(readings)
+    lines = [f"# Study of {SPACES[document['space']]}: {len(readings)} readings, seed {document['seed']}"
+             + (f", and {refined} refined from the best of them" if refined else ""), "",
+             "| claim | figure | rule | holds in (drawn readings) | default | where it holds |",
+             "|---|---|---|---:|:---:|---|"]
     for c in CLAIMS:
         share = sum(r["claims"][c.name] for r in readings) / len(readings)
         lines.append(f"| `{c.name}` | {c.figure} | {cell(c.rule)} | {100 * share:.0f}% | "
@@ -151,12 +195,12 @@ def markdown(document: dict[str, object], top: int = 25) -> str:
         f"## The {top} best readings, and the default", "",
         "Ranked by claims reproduced, then by the departure from the printed values (decades, plus one per "
         "named choice changed), then by proposed ss_error; \"3 (reading 41)\" is the third, the 41st of "
-        "study.json's readings.", "",
+        "study.json's readings (\"refined from 7\": shrunk from the 7th toward the printed values).", "",
         "| rank | claims | departure | " + " | ".join(names) + " | " + " | ".join(NAMES)
         + " | proposed ss_error | proposed rms_vs_nominal | no_dc extrema/half-period | proposed rms_phi_err/rms_phi |",
         "|---" * (3 + len(names) + len(NAMES) + 4) + "|",
         _row("default", document["default"], names)]
-    lines += [_row(f"{rank + 1} (reading {i + 1})", r, names) for rank, (i, r) in enumerate(ranked(document)[:top])]
+    lines += [_row(f"{rank + 1} ({_label(i, r)})", r, names) for rank, (i, r) in enumerate(ranked(document)[:top])]
     return "\n".join(lines) + "\n"
 
 

@@ -57,7 +57,8 @@ def _held(readings: list[dict], choice: str, space: Space, departures: Departure
 def draw(document: dict, path: Path, space: Space = Space(), departures: DepartureSpace = DepartureSpace()) -> Path:
     from .plots import _save, plt
 
-    readings, choices = document["readings"], varied(document["space"])
+    readings = [r for r in document["readings"] if "parent" not in r]  # the drawn ones: a fair sample
+    choices = varied(document["space"])
     columns = 4
     rows = math.ceil((len(choices) + 1) / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(17, 4.25 * rows), constrained_layout=True)
