@@ -128,6 +128,34 @@ def test_play_remaps_topics_and_publishes_the_clock(recorded, ros, processes):
         executor.shutdown()
 
 
+STALL_S = 1.0
+"""[s] the listener of the stall test is stopped: 4,000 messages at --rate 4, more than the 1,000 a
+KEEP_LAST writer of the recorded depth would keep for it (0.6 s lost 77 of 2,000 so)."""
+
+
+def test_a_reader_that_stalls_holds_the_replay_back_and_loses_nothing(recorded, processes):
+    """A reliable reader of a --rate 4 replay, stopped whole (SIGSTOP, its DDS threads too) for
+    STALL_S after its 400th message, still gets all 2,000 and DDS reports none lost: the player's
+    KEEP_ALL writer waits for it (run q3 of issue 23 lost a block of 88 in
+    test_play_remaps_topics_and_publishes_the_clock to such a stall, with a KEEP_LAST 1000 writer)."""
+    import os
+
+    _, bag = recorded
+    listener = processes.start([sys.executable, str(Path(__file__).parents[1] / "stalling_listener.py"),
+                                "/stalled", "2000", "400", "90"], stdout=subprocess.PIPE, text=True)
+    player = processes.start([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/motor/applied",
+                              "--remap", "/motor/applied:=/stalled", "--rate", "4", "--wait-subscribers", "1"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert listener.stdout.readline().strip() == "mark"
+    os.kill(listener.pid, signal.SIGSTOP)
+    time.sleep(STALL_S)  # the stall this test injects, not a wait for something
+    os.kill(listener.pid, signal.SIGCONT)
+    out, _ = listener.communicate(timeout=120)
+    assert out.split() == ["2000", "0"], out
+    _, err = player.communicate(timeout=60)
+    assert player.returncode == 0, err
+
+
 def test_bag_commands_end_quietly_on_a_closed_stdout(recorded):
     _, bag = recorded
     for args in (["info", str(bag)], ["info", str(bag), "--json"], ["replay-controller", str(bag)]):

@@ -8,6 +8,7 @@ from typing import Callable
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -21,6 +22,8 @@ from .reader import BagInfo, iter_messages, read_info, select
 
 WAIT_TIMEOUT_S = 30.0
 """How long --wait-subscribers waits before giving up."""
+HELD_BACK_S = 30.0
+"""How long a reliable reader that acknowledges nothing may hold the replay back before it fails."""
 
 
 def message_class(type_name: str) -> type:
@@ -32,13 +35,17 @@ def message_class(type_name: str) -> type:
 
 def qos_from(profiles: list) -> QoSProfile:
     """The recorded offered QoS (first profile), as a publisher QoS; rosbag2's default
-    (reliable, volatile, keep_last 10) where it says nothing usable."""
+    (reliable, volatile, keep_last 10) where it says nothing usable. A reliable topic is replayed
+    KEEP_ALL: its writer then keeps what a reliable reader has not acknowledged instead of dropping
+    it, so that a reader that stalls (stopped for 1 s at --rate 4, it lost 88 of 2,000 messages
+    to the recorded KEEP_LAST 1000) holds the replay back (:func:`_publish`) and loses nothing."""
     p = profiles[0] if profiles else {}
     depth = max(p.get("depth") or 0, 1000)  # a deep history absorbs bursts of the sleep-paced loop
     reliability = {"best_effort": ReliabilityPolicy.BEST_EFFORT}.get(p.get("reliability"), ReliabilityPolicy.RELIABLE)
     durability = {"transient_local": DurabilityPolicy.TRANSIENT_LOCAL}.get(p.get("durability"),
                                                                            DurabilityPolicy.VOLATILE)
-    history = HistoryPolicy.KEEP_ALL if p.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST
+    reliable = reliability == ReliabilityPolicy.RELIABLE
+    history = HistoryPolicy.KEEP_ALL if reliable or p.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST
     return QoSProfile(history=history, depth=depth, reliability=reliability, durability=durability)
 
 
@@ -118,7 +125,21 @@ def _play_once(info: BagInfo, publishers: dict, clock, rate: float) -> int:
             time.sleep(delay)
         if clock is not None:
             clock.publish(encode_clock(message.log_time))
-        publishers[channel.topic].publish(message.data)
+        _publish(publishers[channel.topic], channel.topic, message.data)
         published += 1
     return published
+
+
+def _publish(publisher, topic: str, data: bytes) -> None:
+    """Publish; when a KEEP_ALL writer's history is full (rmw gives up after its blocking time),
+    wait until its readers have acknowledged what it holds, then publish. The replay then runs
+    late, and catches up with the recorded timing once the reader does. (A reader whose process
+    has stopped is dropped by DDS when its participant's lease lapses, and the replay goes on.)"""
+    try:
+        publisher.publish(data)
+    except rclpy_implementation.RCLError:  # the history is full: a reader lags
+        if not publisher.wait_for_all_acked(Duration(seconds=HELD_BACK_S)):
+            raise BagError(f"{topic}: a reliable reader acknowledged nothing for {HELD_BACK_S:.0f} s; "
+                           "the replay stops") from None
+        publisher.publish(data)
 
