@@ -49,10 +49,14 @@ def test_headless_gives_the_same_metrics(graph_paper, tmp_path):
 def test_metrics_table_has_a_row_per_scenario(graph_paper):
     shown = [key for key, _ in paper.COLUMNS + paper.PHI_COLUMNS]
     assert sorted(shown) == sorted(metrics.KEYS)  # a column per metric, none twice
-    rows = (graph_paper.out / "metrics.md").read_text().strip().splitlines()
-    assert len(rows) == 2 + len(scenarios.SCENARIOS)
-    assert rows[2].startswith("| nominal | headless |")
-    assert all(row.count("|") == rows[0].count("|") for row in rows)
+    text = (graph_paper.out / "metrics.md").read_text()
+    main, phi = (t.strip().splitlines() for t in text.split("Where Φ is tracked:")[:2])
+    for rows, columns in ((main, paper.COLUMNS), (phi, paper.PHI_COLUMNS)):
+        assert len(rows) == 2 + len(scenarios.SCENARIOS)
+        assert rows[2].startswith("| nominal | headless |")
+        assert all(row.count("|") == 3 + len(columns) for row in rows)
+    loose = [r["firm"] for r in graph_paper.reports.values()]
+    assert ("‡ These numbers depend on rounding" in text) == (not all(loose))
 
 
 def test_every_figure_is_a_sensible_png_and_not_blank(graph_paper):

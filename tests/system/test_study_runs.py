@@ -35,7 +35,10 @@ def test_study_md_ranks_and_counts_the_readings(small_study):
     text = study.markdown(small_study, top=3)
     for c in claims.CLAIMS:
         assert f"| `{c.name}` | {c.figure} | {study.cell(c.rule)} |" in text
-    assert "| default |" in text and "| 3 |" in text.split("## The 3 best")[1]
+    ranks = text.split("## The 3 best")[1]
+    assert "| default |" in text and all(f"(reading {n}) |" in ranks for n in (1, 2, 3))
+    assert [line.split(" (")[0] for line in ranks.splitlines() if line.startswith("| ") and "(reading" in line] \
+        == ["| 1", "| 2", "| 3"]
 
 
 def test_a_departures_study_walks_its_best_reading_back_toward_the_printed_values():
