@@ -105,7 +105,10 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         processes.stop("aofc_node", signal.SIGKILL)
         killed_at = len(got[topics.APPLIED.name])
         assert spin_until(executor, lambda: any(s.level == DiagnosticStatus.ERROR and "watchdog" in s.message
-                                                for s in listener.amplifier), 30.0)
+                                                for s in listener.amplifier), 30.0), \
+            (f"{len(listener.amplifier)} amplifier statuses, the last: "
+             f"{[(s.level, s.message) for s in listener.amplifier[-3:]]}; applied after the kill: "
+             f"{sum(ns > killed_ns for ns, _ in got[topics.APPLIED.name])}\n{processes.logs_text()}")
         assert spin_until(executor, lambda: got[topics.APPLIED.name][-1][0] > killed_ns, 5.0)
 
         def at_rest() -> bool:  # no controller: the plant coasts, and the friction (34) stops it
