@@ -139,7 +139,9 @@ def _study(args: argparse.Namespace) -> int:
     text, figures = study.write(document, args.out)
     print(text)
     readings = len(document["readings"]) + 1
-    print(f"{readings} readings (the default and {args.budget} drawn) in {wall:.1f} s, "
+    refined = readings - 1 - args.budget
+    print(f"{readings} readings (the default and {args.budget} drawn"
+          + (f", {refined} refined" if refined else "") + f") in {wall:.1f} s, "
           f"{60 * readings / wall:.0f} per minute; table: {(args.out / 'study.md').resolve()}, "
           f"figures: {', '.join(str(f.resolve()) for f in figures)}")
     return 0
