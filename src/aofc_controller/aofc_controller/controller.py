@@ -82,6 +82,9 @@ class Controller:
 
     params: ControllerParams = field(default_factory=ControllerParams)
     design: Design = field(init=False, repr=False)
+    switches: tuple[bool, bool, bool, bool] = field(init=False, repr=False)
+    """(η holds u[k] (nn_input_u "now"), teaching "correction", teaching "input", e-modification),
+    decided once here rather than by comparing strings every sample."""
     coefficients: tuple = field(init=False, repr=False)
     """The design as plain floats, for the scalar arithmetic of :func:`step`: C(s), K(s), the model,
     the observer (A, its e_1 column), P b̄, and (the observer's u_nn − u_dc column, Design.correction)."""
@@ -90,6 +93,9 @@ class Controller:
         d = Design.from_params(self.params)
         known_input = d.observer.B[:, 1] if d.observer.B.shape[1] > 1 else np.zeros(2)
         object.__setattr__(self, "design", d)
+        p = self.params
+        object.__setattr__(self, "switches", (p.nn_input_u == "now", p.teaching == "correction",
+                                              p.teaching == "input", p.modification == "e"))
         object.__setattr__(self, "coefficients", (
             _floats(d.lead_c.A, d.lead_c.B, d.lead_c.C, d.lead_c.D),
             _floats(d.lead_k.A, d.lead_k.B, d.lead_k.C, d.lead_k.D),
@@ -200,7 +206,8 @@ def output(ctrl: Controller, state: ControllerState, y: float, y_d: float
     e_1 = y_m - y
     u_dc = kc * state.x_dc + kd * e_1 if p.use_dc else 0.0
 
-    if p.use_nn and p.nn_input_u == "now":
+    now, correction, _, _ = ctrl.switches
+    if p.use_nn and now:
         _, eta, s, sig, _ = solve_now(p, state, y, u_lc + u_dc)
         u_nn = float(state.M @ sig)
     elif p.use_nn:
@@ -220,7 +227,7 @@ def output(ctrl: Controller, state: ControllerState, y: float, y_d: float
     eh1, eh2 = state.e_hat
     if not p.use_nn:
         r = 0.0
-    elif p.teaching == "correction":
+    elif correction:
         r = kappa * (u_dc + g_w * (e_1 - eh1) - g_1 * eh1 - g_2 * eh2)
     else:
         r = pb1 * eh1 + pb2 * eh2 + pb3 * state.x_dc
@@ -241,16 +248,17 @@ def advance(ctrl: Controller, state: ControllerState, out: ControllerOutput, upd
         (oa11, oa12, oa21, oa22, ob1, ob2), _, (oi1, oi2, *_) = ctrl.coefficients
     y, e_d, e_1, v, u, r, known, eta, s, sig = update
     M, N = state.M, state.N
+    _, _, observes_input, e_modified = ctrl.switches
     if p.use_nn:
         dsig = p.sigmoid_slope * sig * (1.0 - sig)
         dt = p.dt
-        leak = p.sigma_mod * abs(r) if p.modification == "e" else p.sigma_mod
+        leak = p.sigma_mod * abs(r) if e_modified else p.sigma_mod
         M = M - (dt * p.gamma_m) * ((sig - dsig * s) * r + leak * M)
         N = N - (dt * p.gamma_n) * (eta[:, None] * ((r * state.M) * dsig) + leak * N)
     xm1, xm2 = state.x_m
     eh1, eh2 = state.e_hat
     eh1, eh2 = oa11 * eh1 + oa12 * eh2 + ob1 * e_1, oa21 * eh1 + oa22 * eh2 + ob2 * e_1
-    if p.teaching == "input":
+    if observes_input:
         eh1, eh2 = eh1 + oi1 * known, eh2 + oi2 * known
     return ControllerState(
         x_c=ca * state.x_c + cb * e_d,

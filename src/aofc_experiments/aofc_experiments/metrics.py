@@ -13,7 +13,7 @@ from .trajectory import COLUMNS, Trajectory
 
 KEYS = ("rms_track", "rms_vs_nominal", "rms_model", "ss_error", "overshoot_pct", "extrema_per_half_period",
         "rms_phi", "rms_phi_err", "phi_ratio_low", "phi_ratio_high", "phi_ratio_off_edges",
-        "comp_ratio", "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges",
+        "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges", "comp_ratio",
         "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")
 STEADY_FRACTION = 0.1
 """The last 10% of each half-period counts as steady state."""
@@ -183,14 +183,13 @@ def phi_tracking(traj: Trajectory) -> dict[str, float]:
     the EDGE_WINDOW_S after each edge; ``comp_ratio`` over the whole run (for u_nn that is
     rms_phi_err/rms_phi)."""
     phi, dt, calm = traj["phi"], traj.scenario.controller.dt, off_edges(traj)
+    compensation = traj["u_nn"] - traj["u_dc"]
     values: dict[str, float] = {}
-    for name, estimate in (("phi", traj["u_nn"]), ("comp", traj["u_nn"] - traj["u_dc"])):
-        if name == "comp":
-            values["comp_ratio"] = ratio(phi, estimate)
+    for name, estimate in (("phi", traj["u_nn"]), ("comp", compensation)):
         for part, low in (("_low", True), ("_high", False)):
             values[f"{name}_ratio{part}"] = ratio(band(phi, dt, low), band(estimate, dt, low), phi)
         values[f"{name}_ratio_off_edges"] = ratio(phi[calm], estimate[calm])
-    return values
+    return {**values, "comp_ratio": ratio(phi, compensation)}
 
 
 def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | bool]:

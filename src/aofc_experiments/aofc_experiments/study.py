@@ -94,6 +94,31 @@ def _order(row: dict[str, object]) -> tuple[int, float, float]:
     return -sum(row["claims"].values()), row["departure"], ss if ss is not None and math.isfinite(ss) else math.inf
 
 
+def _refine(where, results: list[dict[str, object]], seen: set[Reading], refine: tuple[int, int],
+            durations: tuple[float, float], per_task: int) -> list[dict[str, object]]:
+    """The refined rows (REFINE) after ``results`` (the default first, then the drawn readings);
+    ``seen``: the readings evaluated already."""
+    rounds, top = refine
+    shrunk: set[int] = set()
+    added: list[dict[str, object]] = []
+    for n in range(rounds):
+        rows = results + added
+        best = sorted((i for i in range(1, len(rows)) if i not in shrunk and rows[i]["departure"] > 0),
+                      key=lambda i: _order(rows[i]))[:top]
+        shrunk.update(best)
+        candidates = []
+        for i in best:
+            for reading in shrink(Reading(**rows[i]["params"])):
+                if reading not in seen:
+                    seen.add(reading)
+                    candidates.append((i - 1, reading))
+        if not candidates:
+            break
+        evaluated = _evaluate(where, [r for _, r in candidates], durations, per_task, f"refinement {n + 1}")
+        added += [{**row, "parent": parent} for (parent, _), row in zip(candidates, evaluated, strict=True)]
+    return added
+
+
 def run(budget: int = DEFAULT_BUDGET, seed: int = 0, workers: int | None = None, scheduler: str | None = None,
         durations: tuple[float, float] = (LONG, SHORT), per_task: int = READINGS_PER_TASK,
         space: str = "open", refine: tuple[int, int] = REFINE) -> dict[str, object]:
@@ -107,22 +132,8 @@ def run(budget: int = DEFAULT_BUDGET, seed: int = 0, workers: int | None = None,
     drawn = [Reading()] + draw(budget, seed, which=space)
     with tasks.runner(scheduler, workers) as where:
         results = _evaluate(where, drawn, durations, per_task, "study")
-        rounds, top = refine if space != "open" else (0, 0)
-        shrunk, seen = set(), {tuple(asdict(r).values()) for r in drawn}
-        for n in range(rounds):
-            best = sorted((i for i in range(1, len(results)) if i not in shrunk and results[i]["departure"] > 0),
-                          key=lambda i: _order(results[i]))[:top]
-            candidates = []
-            for i in best:
-                shrunk.add(i)
-                for reading in shrink(Reading(**results[i]["params"])):
-                    if tuple(asdict(reading).values()) not in seen:
-                        seen.add(tuple(asdict(reading).values()))
-                        candidates.append((i - 1, reading))
-            if not candidates:
-                break
-            rows = _evaluate(where, [r for _, r in candidates], durations, per_task, f"refinement {n + 1}")
-            results += [{**row, "parent": parent} for (parent, _), row in zip(candidates, rows, strict=True)]
+        if space != "open":
+            results += _refine(where, results, set(drawn), refine, durations, per_task)
     return {"seed": seed, "budget": budget, "space": space, "durations_s": list(durations), "claims": list(NAMES),
             "default": results[0], "readings": results[1:]}
 
