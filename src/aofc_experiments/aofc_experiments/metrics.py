@@ -11,10 +11,11 @@ import numpy as np
 
 from .trajectory import COLUMNS, Trajectory
 
+PHI_TRACKING_KEYS = ("phi_ratio_low", "phi_ratio_high", "phi_ratio_off_edges",
+                     "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges", "comp_ratio")
+"""The ratios of :func:`phi_tracking`, in the order it gives them."""
 KEYS = ("rms_track", "rms_vs_nominal", "rms_model", "ss_error", "overshoot_pct", "extrema_per_half_period",
-        "rms_phi", "rms_phi_err", "phi_ratio_low", "phi_ratio_high", "phi_ratio_off_edges",
-        "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges", "comp_ratio",
-        "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")
+        "rms_phi", "rms_phi_err", *PHI_TRACKING_KEYS, "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")
 STEADY_FRACTION = 0.1
 """The last 10% of each half-period counts as steady state."""
 EXTREMUM_SWING = 0.01

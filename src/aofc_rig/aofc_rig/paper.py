@@ -9,7 +9,7 @@ from typing import Callable, Sequence
 
 from tqdm import tqdm
 
-from aofc_experiments import firmness, plots, scenarios
+from aofc_experiments import firmness, metrics, plots, scenarios
 from aofc_experiments.readings import Reading, describe
 from aofc_experiments.report import json_safe, markdown_cell
 from aofc_experiments.trajectory import steps_for
@@ -23,8 +23,7 @@ COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("max_abs_u", "max_abs_u [V]"), ("finite", "finite"))
 """The table's columns: every metric key but PHI_COLUMNS', with its unit (tests/graph/test_paper.py keeps
 the two complete)."""
-PHI_COLUMNS = tuple((key, key) for key in ("phi_ratio_low", "phi_ratio_high", "phi_ratio_off_edges", "comp_ratio",
-                                           "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges"))
+PHI_COLUMNS = tuple((key, key) for key in metrics.PHI_TRACKING_KEYS)
 """The second table's: where Φ is tracked (ratios, docs/results.md "Metrics")."""
 
 LOGS = "logs"
@@ -119,5 +118,6 @@ def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: 
     (out / "metrics.json").write_text(json.dumps(reports, indent=2) + "\n")
     (out / "metrics.md").write_text("\n".join(filter(None, (table(reports), "Where Φ is tracked:\n",
                                                             table(reports, PHI_COLUMNS), spread_table(reports)))))
-    note = f" [{describe(reading)}]" if describe(reading) else ""
+    changed = describe(reading)
+    note = f" [{changed}]" if changed else ""
     return PaperRun(out, reports, plots.paper_figures(runs, out, note))
