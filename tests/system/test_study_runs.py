@@ -41,20 +41,22 @@ def test_study_md_ranks_and_counts_the_readings(small_study):
         == ["| 1", "| 2", "| 3"]
 
 
-def test_a_departures_study_walks_its_best_reading_back_toward_the_printed_values():
+def test_a_departures_study_refines_its_best_reading_toward_the_printed_values_and_by_compass_steps():
     """`--space departures`: the drawn readings, then (one round, one reading, here) the best of them
-    shrunk: each refined reading departs less than the one it came from, and study.md names it."""
+    refined: shrunk toward the printed values, each departing less, and its compass steps of
+    STEP_DECADES; study.md names where each came from."""
     document = study.run(2, seed=3, workers=1, durations=(3.0, 3.0), per_task=8, space="departures",
-                         refine=(1, 1))  # too short for most claims: the ranking then goes by departure
+                         refine=(1, 1), scan=False)  # too short for most claims: the ranking goes by departure
     rows = document["readings"]
     drawn = [r for r in rows if "parent" not in r]
     assert [r["params"] for r in drawn] == [asdict(r) for r in readings.draw(2, 3, which="departures")]
     refined = [r for r in rows if "parent" in r]
     best = min(range(len(drawn)), key=lambda i: study._order(drawn[i]))
     assert refined and {r["parent"] for r in refined} == {best}
-    shrunk = readings.shrink(readings.Reading(**drawn[best]["params"]))
-    assert [r["params"] for r in refined] == [asdict(r) for r in shrunk]
-    assert all(r["departure"] < drawn[best]["departure"] for r in refined)
+    around = readings.Reading(**drawn[best]["params"])
+    shrunk, stepped = readings.shrink(around), readings.steps(around, study.STEP_DECADES)
+    assert [r["params"] for r in refined] == [asdict(r) for r in shrunk + stepped]
+    assert all(r["departure"] < drawn[best]["departure"] for r in refined[:len(shrunk)])
     text = study.markdown(json_safe(document), top=10)
     assert f"and {len(refined)} refined from the best of them" in text and f"refined from {best + 1})" in text
 
@@ -65,6 +67,15 @@ def presets() -> dict[str, dict]:
     names = list(readings.PRESETS)
     return dict(zip(names, study.evaluate(([readings.preset(n) for n in names], claims.LONG, claims.SHORT)),
                     strict=True))
+
+
+def test_a_claims_margin_is_above_one_where_it_holds(presets):
+    """claims.Claim.margin, which the refinement ranks by, agrees with the claim's rule on real runs."""
+    for name, row in presets.items():
+        for c in claims.CLAIMS:
+            assert (c.margin(row["metrics"]) >= 1.0) == row["claims"][c.name], (name, c.name)
+        missed = [n for n, ok in row["claims"].items() if not ok]
+        assert (claims.nearness(row["metrics"], missed) < 1.0) == bool(missed)
 
 
 def test_the_rate_weighted_preset_reproduces_six_claims_and_the_default_five(presets):
@@ -91,18 +102,22 @@ def test_rig_study_writes_its_files(rig_exe, tmp_path):
     assert default["proposed"]["ss_error"] == pytest.approx(0.0262, abs=5e-4)  # docs/study.md: Q = I at 40 s
     assert (tmp_path / "study.md").read_text() in out.stdout
     assert (tmp_path / "study.png").stat().st_size > 50_000 and (tmp_path / "findings.png").stat().st_size > 50_000
-    assert json.loads((tmp_path / "findings.json").read_text())["condition"][0]["holds_18"] is False
+    found = json.loads((tmp_path / "findings.json").read_text())
+    assert found["condition"][0]["holds_18"] is False
+    assert found["claims"]["default"]["claims"] == document["default"]["claims"]  # finding 5, judged as the study does
+    assert set(found["claims"]) == set(readings.PRESETS) and "5. Where each of Section V's seven claims" in out.stdout
     assert "2 readings (the default and 1 drawn)" in out.stdout
 
 
 def test_the_fig12_preset_holds_all_seven_claims(presets):
-    """docs/study.md, "Departures from the printed values: `--space departures`": Γ_M = 2.5 and k = 3 reproduce Fig. 12b
-    (rms_phi_err/rms_phi 0.696, the claim's threshold 0.7) and keep the other six."""
+    """docs/study.md, "Departures from the printed values: `--space departures`": the departures
+    study's best reading, Γ_M = 2.27 and k = 3.08, reproduces Fig. 12b (rms_phi_err/rms_phi 0.699,
+    the claim's threshold 0.7) and keeps the other six, at a departure of 33/32 decades."""
     fig12 = presets["fig12"]
     assert all(fig12["claims"].values()), fig12["claims"]
     proposed = fig12["metrics"]["proposed"]
-    assert proposed["rms_phi_err"] / proposed["rms_phi"] == pytest.approx(0.6957, abs=2e-3)
-    assert readings.departure(readings.preset("fig12")) == pytest.approx(1.062, abs=1e-3)
+    assert proposed["rms_phi_err"] / proposed["rms_phi"] == pytest.approx(0.6986, abs=5e-4)
+    assert readings.departure(readings.preset("fig12")) == pytest.approx(33 / 32, abs=1e-9)
 
 
 @pytest.mark.parametrize("preset", ["rate_weighted", "fig12"])

@@ -90,3 +90,14 @@ def test_phi_lies_above_the_filter_and_the_observer_lags(decay):
     lag = nn_filter.observer_lag(traj, findings.SETTLED_S)
     assert lag.lag_s == pytest.approx(0.013, abs=0.0015)
     assert lag.error > 0.15 and lag.error_shifted < 0.03
+
+
+def test_each_claim_is_placed_at_the_smallest_reading_that_holds_it():
+    """Finding 5: the printed values first, then an open choice (departure 0), then the smallest departure."""
+    def row(departure: float, *held: str) -> dict:
+        return {"departure": departure, "claims": {name: name in held for name in "abcd"}}
+    named = {"default": row(0.0, "a"), "open": row(0.0, "a", "b"), "far": row(2.0, "a", "b", "c"),
+             "near": row(1.0, "c")}
+    assert [findings.where_it_holds(named, name) for name in "abcd"] == [
+        "under the printed values", "under an open choice (`open`)",
+        "only under a departure (`near`, 1 decades)", "in none of the named readings"]

@@ -2,7 +2,7 @@
 processes and at full length, and `rig study` itself: tests/system/test_study_runs.py; on a Dask
 cluster: tests/system/test_cluster.py)."""
 import math
-from dataclasses import asdict, fields
+from dataclasses import asdict, fields, replace
 
 import pytest
 
@@ -64,6 +64,8 @@ def test_each_space_draws_what_it_names_and_leaves_the_rest_as_printed():
     for name, values in (("n_hidden", space.hidden), ("teaching", space.teachings),
                          ("modification", space.modifications)):
         assert {getattr(r, name) for r in departures} == set(values), name
+    changed = [sum(getattr(r, k) != getattr(printed, k) for k in readings.DEPARTURES) for r in departures]
+    assert set(changed) == set(range(space.changed[0], space.changed[1] + 1))  # some departures per reading
     assert departures == readings.draw(150, 3, which="departures")
     with pytest.raises(ValueError, match="choose one of: open, departures, all"):
         readings.draw(1, 0, which="some")
@@ -79,6 +81,17 @@ def test_shrinking_a_reading_departs_less_and_keeps_the_open_choices():
     assert (halfway.gamma_m, halfway.n_hidden, halfway.teaching) == (2.0, 40, "input")
     assert halfway.sigma_mod == pytest.approx(math.sqrt(0.13 * 1.3))
     assert readings.shrink(readings.Reading(lyapunov_q1=3.0)) == []
+
+
+def test_compass_steps_move_one_real_valued_departure_each_by_the_step():
+    r = readings.Reading(lyapunov_q2=4.0, gamma_m=8.0, n_hidden=80, teaching="input")
+    stepped = readings.steps(r, 0.25)
+    assert len(stepped) == 2 * len(readings.STEPPED)
+    for s, (name, sign) in zip(stepped, [(n, sign) for n in readings.STEPPED for sign in (1, -1)], strict=True):
+        assert getattr(s, name) == pytest.approx(getattr(r, name) * 10 ** (0.25 * sign), rel=1e-12)
+        assert replace(s, **{name: getattr(r, name)}) == r  # nothing else moved
+    back = readings.steps(readings.Reading(gamma_m=0.5 * 10 ** 0.25), 0.25)[1]
+    assert back == readings.Reading()  # a step onto the printed value gives the printed value itself
 
 
 def _document(rows: list[tuple[dict[str, bool], float]], default: dict[str, bool], space: str = "departures") -> dict:
@@ -156,3 +169,17 @@ def test_the_docs_state_each_claim_as_the_code_judges_it():
     readme = (Path(__file__).resolve().parents[2] / "docs" / "study.md").read_text()
     for c in claims.CLAIMS:
         assert f"| `{c.name}` | {c.figure} | {study.cell(c.rule)} |" in readme, c.name
+
+
+def test_the_scan_lays_out_the_smallest_departures_one_and_two_at_a_time():
+    scan, printed = readings.near(), readings.Reading()
+    changed = [[k for k in readings.DEPARTURES if getattr(r, k) != getattr(printed, k)] for r in scan]
+    alone, pairs = [c for c in changed if len(c) == 1], [c for c in changed if len(c) == 2]
+    assert len(alone) + len(pairs) == len(scan) == len(set(scan))
+    space = readings.DepartureSpace()
+    named = sum(len(options) - 1 for options in (space.modifications, space.hidden, space.teachings))
+    assert len(alone) == 2 * len(readings.ALONE_DECADES) * len(readings.STEPPED) + named
+    assert len(pairs) == math.comb(len(readings.STEPPED), 2) * (2 * len(readings.PAIR_DECADES)) ** 2
+    assert all(getattr(r, k) == getattr(printed, k) for r in scan for k in readings.OPEN)
+    assert readings.Reading(gamma_m=0.5 * 10 ** 0.5, sigma_mod=1.3 * 10 ** 0.5) in scan
+    assert min(map(readings.departure, scan)) == pytest.approx(0.25)

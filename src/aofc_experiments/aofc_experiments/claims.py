@@ -3,6 +3,7 @@ metrics per scenario, its threshold a named constant here, and the durations of 
 they are judged on."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -38,32 +39,66 @@ def _bounded(r: dict[str, object]) -> bool:
 
 @dataclass(frozen=True)
 class Claim:
+    """A claim: ``holds`` judges it; ``margin`` says how near it is to holding, as the ratio of the
+    rule's two sides (1 on the threshold, above 1 where it holds; the study's refinement starts
+    from the readings nearest a claim they miss)."""
+
     name: str
     figure: str
     rule: str
     holds: Callable[[Reports], bool]
+    margin: Callable[[Reports], float]
+
+
+def _no_dc_margin(m: Reports) -> float:
+    r, p = m["no_dc"], m["proposed"]
+    if not r["finite"]:
+        return 0.0
+    return min(BOUND_Y_RAD / r["max_abs_y"], BOUND_U_V / r["max_abs_u"],
+               r["extrema_per_half_period"] / (OSCILLATION_RATIO * p["extrema_per_half_period"]))
 
 
 CLAIMS = (
     Claim("ss_improvement", "Fig. 11", f"baseline ss_error ≥ {SS_IMPROVEMENT:g} × proposed",
-          lambda m: m["baseline"]["ss_error"] >= SS_IMPROVEMENT * m["proposed"]["ss_error"]),
+          lambda m: m["baseline"]["ss_error"] >= SS_IMPROVEMENT * m["proposed"]["ss_error"],
+          lambda m: m["baseline"]["ss_error"] / (SS_IMPROVEMENT * m["proposed"]["ss_error"])),
     Claim("near_nominal", "Fig. 11b", f"proposed rms_vs_nominal ≤ {NEAR_NOMINAL_RAD:g} rad",
-          lambda m: m["proposed"]["rms_vs_nominal"] <= NEAR_NOMINAL_RAD),
+          lambda m: m["proposed"]["rms_vs_nominal"] <= NEAR_NOMINAL_RAD,
+          lambda m: NEAR_NOMINAL_RAD / m["proposed"]["rms_vs_nominal"]),
     Claim("nn_tracks_phi", "Fig. 12b", f"proposed rms_phi_err ≤ {NN_TRACKS_PHI:g} × rms_phi",
-          lambda m: m["proposed"]["rms_phi_err"] <= NN_TRACKS_PHI * m["proposed"]["rms_phi"]),
+          lambda m: m["proposed"]["rms_phi_err"] <= NN_TRACKS_PHI * m["proposed"]["rms_phi"],
+          lambda m: NN_TRACKS_PHI * m["proposed"]["rms_phi"] / m["proposed"]["rms_phi_err"]),
     Claim("no_nn_model_gap", "Fig. 13a", f"no_nn rms_model ≥ {NO_NN_MODEL_GAP:g} × proposed",
-          lambda m: m["no_nn"]["rms_model"] >= NO_NN_MODEL_GAP * m["proposed"]["rms_model"]),
+          lambda m: m["no_nn"]["rms_model"] >= NO_NN_MODEL_GAP * m["proposed"]["rms_model"],
+          lambda m: m["no_nn"]["rms_model"] / (NO_NN_MODEL_GAP * m["proposed"]["rms_model"])),
     Claim("no_dc_bounded_oscillatory", "Fig. 13b",
           f"no_dc max |y| ≤ {BOUND_Y_RAD:g} rad and max |u| ≤ {BOUND_U_V:g} V over {LONG:g} s, and "
           f"extrema_per_half_period ≥ {OSCILLATION_RATIO:g} × proposed",
           lambda m: _bounded(m["no_dc"]) and m["no_dc"]["extrema_per_half_period"]
-          >= OSCILLATION_RATIO * m["proposed"]["extrema_per_half_period"]),
+          >= OSCILLATION_RATIO * m["proposed"]["extrema_per_half_period"],
+          _no_dc_margin),
     Claim("hedge_needed", "Fig. 14", f"large_no_ch rms_model ≥ {HEDGE_NEEDED:g} × large_ch",
-          lambda m: m["large_no_ch"]["rms_model"] >= HEDGE_NEEDED * m["large_ch"]["rms_model"]),
+          lambda m: m["large_no_ch"]["rms_model"] >= HEDGE_NEEDED * m["large_ch"]["rms_model"],
+          lambda m: m["large_no_ch"]["rms_model"] / (HEDGE_NEEDED * m["large_ch"]["rms_model"])),
     Claim("ch_tracks_model", "Fig. 14b", f"large_ch rms_model ≤ {CH_TRACKS_MODEL_RAD:g} rad",
-          lambda m: m["large_ch"]["rms_model"] <= CH_TRACKS_MODEL_RAD),
+          lambda m: m["large_ch"]["rms_model"] <= CH_TRACKS_MODEL_RAD,
+          lambda m: CH_TRACKS_MODEL_RAD / m["large_ch"]["rms_model"]),
 )
 NAMES = tuple(c.name for c in CLAIMS)
+
+
+def nearness(reports: Reports, missed: list[str]) -> float:
+    """How near one reading is to holding the claims it misses: the smallest margin among them
+    (0 where a metric is undefined or infinite)."""
+    margins = []
+    for c in CLAIMS:
+        if c.name in missed:
+            try:
+                value = float(c.margin(reports))
+            except (TypeError, ZeroDivisionError):  # a metric None (undefined) or zero
+                value = 0.0
+            margins.append(value if math.isfinite(value) else 0.0)
+    return min(margins, default=math.inf)
 
 
 def judge(reports: Reports) -> dict[str, bool]:

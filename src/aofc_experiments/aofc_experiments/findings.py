@@ -12,6 +12,9 @@ Figs. 12b and 13b"), each on the project's own modules:
    and (36) imply) it fails; with the printed J = 0.103 it holds.
 4. The collapsed NN is a fixed filter T(z) of Φ, too slow for Φ, and taught late by the observer
    (aofc_experiments.nn_filter, on finding 1's run).
+5. Where each of Section V's seven claims holds: under the printed values, under an open choice
+   (a named reading at departure 0), or only under a named departure (the presets of `--reading`,
+   judged as the study judges a reading).
 """
 from __future__ import annotations
 
@@ -27,9 +30,9 @@ from pendulum_sim.plant import J_IMPLIED, J_PRINTED, PendulumParams, PendulumSta
 
 from . import closed_loop, nn_filter
 from .analysis import modelling_error
-from .claims import LONG
+from .claims import CLAIMS, LONG
 from .metrics import BAND_SPLIT_RAD_S, EDGE_WINDOW_S, rms
-from .readings import Reading
+from .readings import Reading, departure
 from .trajectory import Trajectory
 
 SETTLED_S = 20.0
@@ -162,8 +165,9 @@ def _poles(values: np.ndarray) -> list[list[float]]:
     return [[float(v.real), float(v.imag)] for v in sorted(values, key=lambda v: (-v.real, v.imag))]
 
 
-def summary(decay: NnDecay, readings: dict[str, Reading]) -> dict[str, object]:
-    """The three findings' numbers (findings.json), the sketch's poles for each named reading."""
+def summary(decay: NnDecay, readings: dict[str, Reading], judged: dict[str, dict[str, object]]) -> dict[str, object]:
+    """The findings' numbers (findings.json): the sketch's poles for each named reading, and, from
+    ``judged`` (each named reading's row, as study.evaluate gives it), its claims."""
     at = [min(int(np.searchsorted(decay.t + (decay.t[1] - decay.t[0]), s - 1e-9)), len(decay.t) - 1)
           for s in MOMENTS]
     return {
@@ -176,7 +180,29 @@ def summary(decay: NnDecay, readings: dict[str, Reading]) -> dict[str, object]:
         "condition": [{**asdict(c), "holds_18": c.holds_18, "holds_20": c.holds_20}
                       for c in (condition(J_IMPLIED), condition(J_PRINTED))],
         "nn_filter": filter_summary(decay.traj),
+        "claims": {name: {"departure": departure(r), "claims": judged[name]["claims"],
+                          "phi_ratio": phi_ratio(judged[name]["metrics"]["proposed"])}
+                   for name, r in readings.items()},
     }
+
+
+def phi_ratio(report: dict[str, object]) -> float | None:
+    """rms(Φ − u_nn)/rms(Φ) of a run's metrics (Fig. 12b's claim), None where undefined."""
+    err, phi = report["rms_phi_err"], report["rms_phi"]
+    return err / phi if err is not None and phi else None
+
+
+def where_it_holds(named: dict[str, dict[str, object]], claim: str) -> str:
+    """Where ``claim`` holds among the named readings (finding 5): under the printed values (the
+    default), under an open choice (departure 0), only under a departure (the smallest), or in none."""
+    if named["default"]["claims"][claim]:
+        return "under the printed values"
+    holding = sorted((r["departure"], name) for name, r in named.items() if r["claims"][claim])
+    if not holding:
+        return "in none of the named readings"
+    smallest, name = holding[0]
+    return f"under an open choice (`{name}`)" if smallest == 0.0 else \
+        f"only under a departure (`{name}`, {smallest:.3g} decades)"
 
 
 def filter_summary(traj: Trajectory) -> dict[str, object]:
@@ -233,4 +259,16 @@ def markdown(numbers: dict[str, object]) -> str:
               "σ-modification collapses it to T(z), whose gain falls off above "
               f"{f['bandwidth_rad_s']:.2g} rad/s, below most of Φ; a faster NN is taught "
               f"{1000 * f['observer_lag_s']:.2g} ms late (docs/study.md)."]
+    named = numbers["claims"]
+    lines += ["5. Where each of Section V's seven claims holds, by named reading (`--reading`; rms(Φ − u_nn)/rms(Φ) "
+              "after Fig. 12b's mark):", "",
+              "   | claim | figure | " + " | ".join(f"`{n}` ({r['departure']:.3g})" for n, r in named.items())
+              + " | where it holds |",
+              "   |---|---|" + ":---:|" * len(named) + "---|"]
+    for c in CLAIMS:
+        marks = ["✓" if r["claims"][c.name] else "✗" for r in named.values()]
+        if c.name == "nn_tracks_phi":
+            marks = [f"{m} ({r['phi_ratio']:.3g})" if r["phi_ratio"] is not None else m
+                     for m, r in zip(marks, named.values(), strict=True)]
+        lines.append(f"   | `{c.name}` | {c.figure} | " + " | ".join(marks) + f" | {where_it_holds(named, c.name)} |")
     return "\n".join(lines) + "\n"

@@ -97,6 +97,52 @@ def shrink(reading: Reading) -> list[Reading]:
     return out
 
 
+STEPPED = ("gamma_m", "gamma_n", "sigma_mod", "observer_speed")
+"""The departures :func:`steps` moves: the real-valued ones (the NN's sizes stay those of the space,
+so that a task's readings keep sharing one batch's arrays)."""
+
+
+def steps(reading: Reading, decades: float) -> list[Reading]:
+    """The compass neighbours of ``reading``: each of STEPPED, printed or not, times 10**decades and
+    10**-decades alone, the rest kept (a step that lands on the printed value gives the printed one)."""
+    out = []
+    for name in STEPPED:
+        mine, printed = getattr(reading, name), getattr(_PRINTED, name)
+        for sign in (1.0, -1.0):
+            value = mine * 10.0 ** (sign * decades)
+            out.append(replace(reading, **{name: printed if math.isclose(value, printed) else value}))
+    return out
+
+
+ALONE_DECADES = (0.25, 0.5, 0.75, 1.0)
+"""The scan's steps [decades] of one real-valued departure alone, either way (near)."""
+PAIR_DECADES = (0.5, 1.0)
+"""The scan's steps [decades] of each real-valued departure of a pair, either way (near): a 4 × 4
+grid per pair, up to one decade each, where the smallest departures that hold the claims lie
+(`fig12`, Γ_M = 2.27 with k = 3.08, is 0.66 + 0.38 decades)."""
+
+
+def near() -> list[Reading]:
+    """The scan of a space with departures, before its draws: each departure alone (each of STEPPED
+    at ±ALONE_DECADES, each other size or name), then each pair of STEPPED on the ±PAIR_DECADES grid;
+    the open choices as printed. The smallest departures, laid out as a grid: a random draw over
+    seven departures seldom lands this near the printed values."""
+    def at(name: str, decades: float) -> float:
+        return getattr(_PRINTED, name) * 10.0 ** decades
+
+    signed = [sign * d for d in ALONE_DECADES for sign in (1.0, -1.0)]
+    out = [replace(_PRINTED, **{name: at(name, d)}) for name in STEPPED for d in signed]
+    space = DepartureSpace()
+    out += [replace(_PRINTED, **{name: value}) for name, options in
+            (("modification", space.modifications), ("n_hidden", space.hidden), ("teaching", space.teachings))
+            for value in options if value != getattr(_PRINTED, name)]
+    grid = [sign * d for d in PAIR_DECADES for sign in (1.0, -1.0)]
+    for i, first in enumerate(STEPPED):
+        for second in STEPPED[i + 1:]:
+            out += [replace(_PRINTED, **{first: at(first, a), second: at(second, b)}) for a in grid for b in grid]
+    return out
+
+
 @dataclass(frozen=True)
 class Space:
     """Where `rig study` draws readings, each choice independently:
@@ -119,18 +165,24 @@ class Space:
 
 @dataclass(frozen=True)
 class DepartureSpace:
-    """Where `rig study --space departures` draws, each departure independently:
+    """Where `rig study --space departures` draws: some of the departures per reading (changed), each
+    of them independently from:
 
     gamma: Γ_M and Γ_N each log-uniform 0.05–50: three decades around the printed 0.5.
     sigma_mod: k log-uniform 0.01–10: from a leak too weak to matter over 40 s to one that holds
         the weights near zero (the printed 1.3 is near the top).
-    modifications: σ- or e-modification, equally likely.
+    modifications: σ-modification (printed) or e-modification.
     observer_speed: log-uniform 0.25–10 on the printed poles (−82.12 ± 82.12j): from a quarter as
         fast to 10 times (−821 rad/s, still well inside the 1-kHz sampling, |p|·dt < 1.2).
-    hidden: the neurons, one of these, equally likely: a few sizes, so that a task's readings share
+    hidden: the neurons, one of these (the printed 20 among them): a few sizes, so that a task's readings share
         the arrays of one batch (closed_loop.run_batch runs each size apart).
     teachings: the printed Ê of (31), the observer with its input term, or d_eq from its
-        correction term (ControllerParams.teaching), equally likely.
+        correction term (ControllerParams.teaching).
+    changed: how many of the seven departures a reading changes (the others keep their printed
+        values), uniform over this range, which ones uniform: as many readings change one or two
+        as change all seven, because the ranking prefers the smallest departure and a reading that
+        changes all seven is seldom small. A changed choice is drawn among the values that are not
+        the printed one (a name, a size: each equally likely) or over its whole range (a number).
     """
 
     gamma: tuple[float, float] = (0.05, 50.0)
@@ -139,6 +191,7 @@ class DepartureSpace:
     observer_speed: tuple[float, float] = (0.25, 10.0)
     hidden: tuple[int, ...] = (5, 10, 20, 40, 80)
     teachings: tuple[str, ...] = TEACHING
+    changed: tuple[int, int] = (1, len(DEPARTURES))
 
 
 SPACES = {"open": "the open choices", "departures": "departures from the printed values",
@@ -186,28 +239,39 @@ def draw(count: int, seed: int, space: Space = Space(), which: str = "open",
     if which != "open":
         gammas = log_uniform(departures.gamma, (count, 2))
         k, speed = log_uniform(departures.sigma_mod), log_uniform(departures.observer_speed)
-        leak, hidden, teaching = pick(departures.modifications), pick(departures.hidden), pick(departures.teachings)
+
+        def pick_other(options: tuple, printed: object) -> list:
+            return pick(tuple(o for o in options if o != printed))
+
+        leak = pick_other(departures.modifications, _PRINTED.modification)
+        hidden = pick_other(departures.hidden, _PRINTED.n_hidden)
+        teaching = pick_other(departures.teachings, _PRINTED.teaching)
+        low, high = departures.changed
+        changes = rng.integers(low, high + 1, count)
         for i, values in enumerate(drawn):
-            values.update(gamma_m=float(gammas[i, 0]), gamma_n=float(gammas[i, 1]), sigma_mod=float(k[i]),
-                          modification=leak[i], observer_speed=float(speed[i]), n_hidden=int(hidden[i]),
-                          teaching=teaching[i])
+            chosen = set(rng.choice(DEPARTURES, changes[i], replace=False))
+            candidate = dict(gamma_m=float(gammas[i, 0]), gamma_n=float(gammas[i, 1]), sigma_mod=float(k[i]),
+                             modification=leak[i], observer_speed=float(speed[i]), n_hidden=int(hidden[i]),
+                             teaching=teaching[i])
+            values.update({name: value for name, value in candidate.items() if name in chosen})
     return [Reading(**values) for values in drawn]
 
 
 PRESETS: dict[str, Reading] = {
     "default": Reading(),
     "rate_weighted": Reading(lyapunov_q1=0.1, lyapunov_q2=4.0, lyapunov_q3=1.0),
-    "fig12": Reading(gamma_m=2.5, sigma_mod=3.0),
+    "fig12": Reading(gamma_m=2.2657918188004094, sigma_mod=3.082785817360152),  # 0.5·10^(21/32), 1.3·10^(3/8)
 }
 """The readings `--reading NAME` offers (docs/study.md, "Which readings of the open choices reproduce
 Section V"). default: the controller's defaults. rate_weighted: Q = diag(0.1, 4, 1) in (28),
 the rate error e_2 weighted 40 times the position error e_1, the rest default. In `rig study`
 (800 readings) the readings that reproduce six of the seven claims share q2 in 2-10 and a small
 q1; this round one reproduces the six (Fig. 13b among them) with proposed's ss_error,
-rms_vs_nominal and rms_phi_err all below the default's. fig12: the smallest departure from the
-printed values found so far that holds all seven claims, Fig. 12b among them: Γ_M = 2.5 and k = 3
-(departure 1.06), from a scan of Γ_M × k (docs/study.md, "Departures from the printed values: `--space
-departures`")."""
+rms_vs_nominal and rms_phi_err all below the default's. fig12: the best reading of `rig study
+--space departures --budget 200` (seed 0), the smallest departure from the printed values found
+that holds all seven claims, Fig. 12b among them: Γ_M = 2.27 and k = 3.08 for the printed 0.5 and
+1.3 (21/32 and 3/8 of a decade: departure 1.03; the study's reading 599, its values exactly;
+docs/study.md, "Departures from the printed values: `--space departures`")."""
 
 
 def preset(name: str) -> Reading:

@@ -19,9 +19,9 @@ import numpy as np
 
 from reference_gen.reference import ReferenceParams
 
-from . import closed_loop, metrics, tasks
-from .claims import CLAIMS, LONG, LONG_RUNS, NAMES, RUNS, SHORT, SHORT_RUNS, Reports, judge
-from .readings import DEFAULT_BUDGET, PRESETS, SPACES, Reading, departure, draw, shrink, varied
+from . import closed_loop, metrics, study_figure, tasks
+from .claims import CLAIMS, LONG, LONG_RUNS, NAMES, RUNS, SHORT, SHORT_RUNS, Reports, judge, nearness
+from .readings import DEFAULT_BUDGET, PRESETS, SPACES, Reading, departure, draw, near, shrink, steps, varied
 from .report import json_safe, markdown_cell
 from .trajectory import Trajectory
 
@@ -67,12 +67,20 @@ def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]
             for r, m in zip(readings, reports, strict=True)]
 
 
-REFINE = (3, 6)
-"""(rounds, readings per round) of the refinement that follows the draws of a space with
-departures: each round shrinks (readings.shrink) the best readings not yet shrunk (most claims,
-then smallest departure), up to 6 × 8 = 48 readings, one task. A random draw over seven departures
-seldom lands near the printed values; this walks the best ones back toward them, so that the
-smallest departure that holds the most claims is searched for, not only sampled."""
+REFINE = (4, 8)
+"""(rounds, readings per round) of the refinement that follows the draws and the scan of a space
+with departures: each round takes 8 readings not yet refined (_starts: the best, by most claims
+then smallest departure, and those one claim short nearest to holding it) and evaluates their
+neighbours: each shrunk toward the printed values (readings.shrink), and each compass step
+(readings.steps) of STEP_DECADES, halved each round; up to 8 × 16 readings a round, three tasks.
+The draws and the scan find where claims hold; this walks the best of them toward the printed
+values and along the edge of the region where they hold, so that the smallest departure that
+holds the most claims is searched for, not only sampled."""
+
+STEP_DECADES = 0.25
+"""The first round's compass step [decades]: a factor 1.78, about the width of the region where
+Γ_M and k hold all seven claims (docs/study.md); the fourth round's, 1/32 decade (a factor 1.07),
+is finer than the margins of the claims' thresholds in those readings."""
 
 
 def _evaluate(where, readings: list[Reading], durations: tuple[float, float], per_task: int,
@@ -94,21 +102,39 @@ def _order(row: dict[str, object]) -> tuple[int, float, float]:
     return -sum(row["claims"].values()), row["departure"], ss if ss is not None and math.isfinite(ss) else math.inf
 
 
+def _starts(rows: list[dict[str, object]], refined: set[int], top: int) -> list[int]:
+    """The ``top`` rows a round refines, of those not refined yet (the default, row 0, never): half
+    the best (_order; at least one), then, of the rows one claim short of the most that depart
+    less than the best, those nearest to holding it (claims.nearness), then the best again if too
+    few: the best alone are often one family, and a reading that nearly holds a claim it misses
+    is where a small step may find them all."""
+    held = [sum(row["claims"].values()) for row in rows]
+    free = [i for i in range(1, len(rows)) if i not in refined and rows[i]["departure"] > 0]
+    ranked = sorted(free, key=lambda i: _order(rows[i]))
+    best = min((row["departure"] for row, n in zip(rows, held, strict=True) if n == max(held)))
+
+    def nearest(i: int) -> float:
+        return -nearness(rows[i]["metrics"], [name for name, ok in rows[i]["claims"].items() if not ok])
+
+    short = sorted((i for i in free if held[i] == max(held) - 1 and rows[i]["departure"] < best), key=nearest)
+    return list(dict.fromkeys(ranked[:(top + 1) // 2] + short + ranked))[:top]
+
+
 def _refine(where, results: list[dict[str, object]], seen: set[Reading], refine: tuple[int, int],
             durations: tuple[float, float], per_task: int) -> list[dict[str, object]]:
-    """The refined rows (REFINE) after ``results`` (the default first, then the drawn readings);
+    """The refined rows (REFINE) after ``results`` (the default first, then the drawn and scanned ones);
     ``seen``: the readings evaluated already."""
     rounds, top = refine
-    shrunk: set[int] = set()
+    refined: set[int] = set()
     added: list[dict[str, object]] = []
     for n in range(rounds):
         rows = results + added
-        best = sorted((i for i in range(1, len(rows)) if i not in shrunk and rows[i]["departure"] > 0),
-                      key=lambda i: _order(rows[i]))[:top]
-        shrunk.update(best)
+        best = _starts(rows, refined, top)
+        refined.update(best)
         candidates = []
         for i in best:
-            for reading in shrink(Reading(**rows[i]["params"])):
+            around = Reading(**rows[i]["params"])
+            for reading in shrink(around) + steps(around, STEP_DECADES / 2 ** n):
                 if reading not in seen:
                     seen.add(reading)
                     candidates.append((i - 1, reading))
@@ -121,19 +147,23 @@ def _refine(where, results: list[dict[str, object]], seen: set[Reading], refine:
 
 def run(budget: int = DEFAULT_BUDGET, seed: int = 0, workers: int | None = None, scheduler: str | None = None,
         durations: tuple[float, float] = (LONG, SHORT), per_task: int = READINGS_PER_TASK,
-        space: str = "open", refine: tuple[int, int] = REFINE) -> dict[str, object]:
+        space: str = "open", refine: tuple[int, int] = REFINE, scan: bool = True) -> dict[str, object]:
     """The default reading and ``budget`` drawn ones from ``space`` (readings.SPACES), as tasks of
     ``per_task`` readings on local processes or the Dask cluster at ``scheduler``
-    (aofc_experiments.tasks), then, for a space with departures, the ``refine`` rounds of REFINE:
-    study.json's document. Refined readings follow the drawn ones in ``readings``, each with the
-    index of the reading it was shrunk from (``parent``). ``durations`` of LONG_RUNS and SHORT_RUNS
-    [s], ``per_task`` and ``refine`` other than the defaults are for tests (the claims' thresholds
-    are the paper's at LONG and SHORT)."""
+    (aofc_experiments.tasks), then, for a space with departures, the scan of readings.near and the
+    ``refine`` rounds of REFINE: study.json's document. In ``readings`` the scan's readings (each
+    with ``scan``) follow the drawn ones, and the refined ones follow those, each with the index of
+    the reading it neighbours (``parent``). ``durations`` of LONG_RUNS and SHORT_RUNS [s],
+    ``per_task``, ``refine`` and ``scan`` other than the defaults are for tests (the claims'
+    thresholds are the paper's at LONG and SHORT)."""
     drawn = [Reading()] + draw(budget, seed, which=space)
+    scanned = near() if space != "open" and scan else []
     with tasks.runner(scheduler, workers) as where:
-        results = _evaluate(where, drawn, durations, per_task, "study")
+        results = _evaluate(where, drawn + scanned, durations, per_task, "study")
+        for row in results[len(drawn):]:
+            row["scan"] = True
         if space != "open":
-            results += _refine(where, results, set(drawn), refine, durations, per_task)
+            results += _refine(where, results, set(drawn + scanned), refine, durations, per_task)
     return {"seed": seed, "budget": budget, "space": space, "durations_s": list(durations), "claims": list(NAMES),
             "default": results[0], "readings": results[1:]}
 
@@ -157,7 +187,8 @@ def _row(label: str, r: dict[str, object], names: tuple[str, ...]) -> str:
 
 def _label(i: int, row: dict[str, object]) -> str:
     """Reading ``i`` of study.json's readings by its number (from 1), and where a refined one came from."""
-    return f"reading {i + 1}" + (f", refined from {row['parent'] + 1}" if "parent" in row else "")
+    return f"reading {i + 1}" + (f", refined from {row['parent'] + 1}" if "parent" in row else "") \
+        + (", scan" if "scan" in row else "")
 
 
 def standing(document: dict[str, object]) -> dict[str, str]:
@@ -190,9 +221,11 @@ def markdown(document: dict[str, object], top: int = 25) -> str:
     """study.md: how often each claim holds and where (printed values, open choices, a departure),
     then the readings ranked (the default among them; ``departure``: readings.departure)."""
     names, where = varied(document["space"]), standing(document)
-    readings = [r for r in document["readings"] if "parent" not in r]
-    refined = len(document["readings"]) - len(readings)
+    readings = study_figure.drawn(document)
+    scanned = sum("scan" in r for r in document["readings"])
+    refined = len(document["readings"]) - len(readings) - scanned
     lines = [f"# Study of {SPACES[document['space']]}: {len(readings)} readings, seed {document['seed']}"
+             + (f", a scan of {scanned} near the printed values" if scanned else "")
              + (f", and {refined} refined from the best of them" if refined else ""), "",
              "| claim | figure | rule | holds in (drawn readings) | default | where it holds |",
              "|---|---|---|---:|:---:|---|"]
@@ -206,7 +239,8 @@ def markdown(document: dict[str, object], top: int = 25) -> str:
         f"## The {top} best readings, and the default", "",
         "Ranked by claims reproduced, then by the departure from the printed values (decades, plus one per "
         "named choice changed), then by proposed ss_error; \"3 (reading 41)\" is the third, the 41st of "
-        "study.json's readings (\"refined from 7\": shrunk from the 7th toward the printed values).", "",
+        "study.json's readings (\"refined from 7\": a neighbour of the 7th, shrunk toward the printed values or a "
+        "compass step from it).", "",
         "| rank | claims | departure | " + " | ".join(names) + " | " + " | ".join(NAMES)
         + " | proposed ss_error | proposed rms_vs_nominal | no_dc extrema/half-period | proposed rms_phi_err/rms_phi |",
         "|---" * (3 + len(names) + len(NAMES) + 4) + "|",
@@ -218,13 +252,14 @@ def markdown(document: dict[str, object], top: int = 25) -> str:
 def write(document: dict[str, object], out: Path) -> tuple[str, list[Path]]:
     """study.json, study.md and study.png into ``out``, and the findings behind them
     (aofc_experiments.findings: findings.json, findings.png); returns study.md's text and the figures."""
-    from . import findings, study_figure
+    from . import findings
 
     out.mkdir(parents=True, exist_ok=True)
     safe = json_safe(document)
     (out / "study.json").write_text(json.dumps(safe, indent=1) + "\n")
     decay = findings.nn_decay()
-    numbers = findings.summary(decay, PRESETS)
+    judged = evaluate((list(PRESETS.values()), *document["durations_s"]))
+    numbers = findings.summary(decay, PRESETS, dict(zip(PRESETS, judged, strict=True)))
     (out / "findings.json").write_text(json.dumps(numbers, indent=1) + "\n")
     text = markdown(safe) + findings.markdown(numbers)
     (out / "study.md").write_text(text)

@@ -54,10 +54,16 @@ def _held(readings: list[dict], choice: str, space: Space, departures: Departure
     return table, labels
 
 
+def drawn(document: dict[str, object]) -> list[dict[str, object]]:
+    """The drawn readings of study.json's ``readings`` (neither scanned nor refined): a fair sample
+    of the space, which the shares of study.md's first table and study.png count."""
+    return [r for r in document["readings"] if "parent" not in r and "scan" not in r]
+
+
 def draw(document: dict, path: Path, space: Space = Space(), departures: DepartureSpace = DepartureSpace()) -> Path:
     from .plots import _save, plt
 
-    readings = [r for r in document["readings"] if "parent" not in r]  # the drawn ones: a fair sample
+    readings = drawn(document)
     choices = varied(document["space"])
     columns = 4
     rows = math.ceil((len(choices) + 1) / columns)

@@ -161,9 +161,9 @@ def _reading(parser: argparse.ArgumentParser) -> None:
     from aofc_experiments.readings import PRESETS
 
     parser.add_argument("--reading", default="default", choices=list(PRESETS), metavar="NAME",
-                        help=f"the paper's open choices (Q, d, sigmoid slope, N_hat(0), discretization) as one of: "
-                             f"{', '.join(PRESETS)} (default: default; docs/study.md, \"Which readings of the open "
-                             "choices reproduce Section V\")")
+                        help=f"a named reading of the paper's open choices (Q, d, sigmoid slope, N_hat(0), "
+                             f"discretization) and departures from its printed values (fig12): one of "
+                             f"{', '.join(PRESETS)} (default: default; docs/study.md)")
 
 
 OPERATOR_COMMANDS = ("topic", "node", "param", "diag", "daemon")

@@ -139,9 +139,11 @@ def _study(args: argparse.Namespace) -> int:
     text, figures = study.write(document, args.out)
     print(text)
     readings = len(document["readings"]) + 1
-    refined = readings - 1 - args.budget
+    scanned = sum("scan" in r for r in document["readings"])
+    refined = readings - 1 - args.budget - scanned
     print(f"{readings} readings (the default and {args.budget} drawn"
-          + (f", {refined} refined" if refined else "") + f") in {wall:.1f} s, "
+          + (f", {scanned} scanned" if scanned else "") + (f", {refined} refined" if refined else "")
+          + f") in {wall:.1f} s, "
           f"{60 * readings / wall:.0f} per minute; table: {(args.out / 'study.md').resolve()}, "
           f"figures: {', '.join(str(f.resolve()) for f in figures)}")
     return 0
