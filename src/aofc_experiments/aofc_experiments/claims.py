@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, TypeVar
 
 LONG, SHORT = 40.0, 20.0
 """[s] of the 1-rad runs (Figs. 11-13: long enough for no_dc to diverge or settle into its
@@ -31,6 +31,7 @@ CH_TRACKS_MODEL_RAD = 0.15
 """ch_tracks_model: large_ch rms_model ≤ this [rad] (Fig. 14b)."""
 
 Reports = dict[str, dict[str, object]]
+T = TypeVar("T")
 
 
 def _bounded(r: dict[str, object]) -> bool:
@@ -99,6 +100,17 @@ def nearness(reports: Reports, missed: list[str]) -> float:
                 value = 0.0
             margins.append(value if math.isfinite(value) else 0.0)
     return min(margins, default=math.inf)
+
+
+def first_held(claim: str, default: dict[str, bool], others: list[tuple[float, T, dict[str, bool]]]) \
+        -> tuple[float, T | None] | None:
+    """Where ``claim`` holds nearest the printed values: (0.0, None) if under the printed values
+    (``default``: the default reading's claims), else the smallest (departure, key) of ``others``
+    ((departure, key, claims) per reading) that holds it; None if none does."""
+    if default[claim]:
+        return 0.0, None
+    return min(((departure, key) for departure, key, held in others if held[claim]), default=None,
+               key=lambda pair: pair[0])
 
 
 def judge(reports: Reports) -> dict[str, bool]:

@@ -30,8 +30,8 @@ from pendulum_sim.plant import J_IMPLIED, J_PRINTED, PendulumParams, PendulumSta
 
 from . import closed_loop, nn_filter
 from .analysis import modelling_error
-from .claims import CLAIMS, LONG
-from .metrics import BAND_SPLIT_RAD_S, EDGE_WINDOW_S, rms
+from .claims import CLAIMS, LONG, first_held
+from .metrics import BAND_SPLIT_RAD_S, EDGE_WINDOW_S, phi_ratio, rms
 from .readings import Reading, departure
 from .trajectory import Trajectory
 
@@ -186,21 +186,16 @@ def summary(decay: NnDecay, readings: dict[str, Reading], judged: dict[str, dict
     }
 
 
-def phi_ratio(report: dict[str, object]) -> float | None:
-    """rms(Φ − u_nn)/rms(Φ) of a run's metrics (Fig. 12b's claim), None where undefined."""
-    err, phi = report["rms_phi_err"], report["rms_phi"]
-    return err / phi if err is not None and phi else None
-
-
 def where_it_holds(named: dict[str, dict[str, object]], claim: str) -> str:
     """Where ``claim`` holds among the named readings (finding 5): under the printed values (the
     default), under an open choice (departure 0), only under a departure (the smallest), or in none."""
-    if named["default"]["claims"][claim]:
-        return "under the printed values"
-    holding = sorted((r["departure"], name) for name, r in named.items() if r["claims"][claim])
-    if not holding:
+    found = first_held(claim, named["default"]["claims"],
+                       [(r["departure"], name, r["claims"]) for name, r in named.items() if name != "default"])
+    if found is None:
         return "in none of the named readings"
-    smallest, name = holding[0]
+    smallest, name = found
+    if name is None:
+        return "under the printed values"
     return f"under an open choice (`{name}`)" if smallest == 0.0 else \
         f"only under a departure (`{name}`, {smallest:.3g} decades)"
 

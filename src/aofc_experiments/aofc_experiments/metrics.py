@@ -217,6 +217,13 @@ def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | b
             for key, value in values.items()}
 
 
+def phi_ratio(report: dict[str, object]) -> float | None:
+    """rms_phi_err/rms_phi of a computed report (Fig. 12b's claim), None where either is undefined
+    (a study.json's None) or rms_phi is zero."""
+    err, phi = report["rms_phi_err"], report["rms_phi"]
+    return err / phi if err is not None and phi else None
+
+
 def _unexplained(value: object) -> bool:
     """A NaN or infinity from the signals themselves, not a metric the run cannot define."""
     return isinstance(value, float) and not math.isfinite(value) and not isinstance(value, Undefined)

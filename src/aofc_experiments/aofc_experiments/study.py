@@ -20,7 +20,7 @@ import numpy as np
 from reference_gen.reference import ReferenceParams
 
 from . import closed_loop, metrics, study_figure, tasks
-from .claims import CLAIMS, LONG, LONG_RUNS, NAMES, RUNS, SHORT, SHORT_RUNS, Reports, judge, nearness
+from .claims import CLAIMS, LONG, LONG_RUNS, NAMES, RUNS, SHORT, SHORT_RUNS, Reports, first_held, judge, nearness
 from .readings import DEFAULT_BUDGET, PRESETS, SPACES, Reading, departure, draw, near, shrink, steps, varied
 from .report import json_safe, markdown_cell
 from .trajectory import Trajectory
@@ -179,8 +179,7 @@ def _row(label: str, r: dict[str, object], names: tuple[str, ...]) -> str:
     params = " | ".join(markdown_cell(p[k]) for k in names)
     held = " | ".join("✓" if r["claims"][n] else "✗" for n in NAMES)
     cells = [m["proposed"]["ss_error"], m["proposed"]["rms_vs_nominal"], m["no_dc"]["extrema_per_half_period"],
-             m["proposed"]["rms_phi_err"] / m["proposed"]["rms_phi"]
-             if m["proposed"]["rms_phi_err"] is not None and m["proposed"]["rms_phi"] else None]
+             metrics.phi_ratio(m["proposed"])]
     return (f"| {label} | {sum(r['claims'].values())} | {markdown_cell(r['departure'])} | {params} | {held} | "
             + " | ".join(markdown_cell(v) for v in cells) + " |")
 
@@ -198,16 +197,16 @@ def standing(document: dict[str, object]) -> dict[str, str]:
     rows = document["readings"]
     out = {}
     for name in NAMES:
-        if document["default"]["claims"][name]:
-            out[name] = "holds under the printed values"
-            continue
-        holding = [(r["departure"], i) for i, r in enumerate(rows) if r["claims"][name]]
-        if not holding:
+        found = first_held(name, document["default"]["claims"],
+                           [(r["departure"], i, r["claims"]) for i, r in enumerate(rows)])
+        if found is None:
             out[name] = "holds in no reading of this study"
-        elif min(holding)[0] == 0.0:
+        elif found[1] is None:
+            out[name] = "holds under the printed values"
+        elif found[0] == 0.0:
             out[name] = "holds under open choices only (the printed values kept)"
         else:
-            smallest, i = min(holding)
+            smallest, i = found
             out[name] = f"needs a departure: the smallest, {smallest:.3g} decades, is {_label(i, rows[i])}"
     return out
 
@@ -217,13 +216,19 @@ def cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def tally(document: dict[str, object]) -> tuple[int, int, int]:
+    """study.json's readings as (drawn, scanned, refined)."""
+    rows = document["readings"]
+    scanned, refined = sum("scan" in r for r in rows), sum("parent" in r for r in rows)
+    return len(rows) - scanned - refined, scanned, refined
+
+
 def markdown(document: dict[str, object], top: int = 25) -> str:
     """study.md: how often each claim holds and where (printed values, open choices, a departure),
     then the readings ranked (the default among them; ``departure``: readings.departure)."""
     names, where = varied(document["space"]), standing(document)
     readings = study_figure.drawn(document)
-    scanned = sum("scan" in r for r in document["readings"])
-    refined = len(document["readings"]) - len(readings) - scanned
+    _, scanned, refined = tally(document)
     lines = [f"# Study of {SPACES[document['space']]}: {len(readings)} readings, seed {document['seed']}"
              + (f", a scan of {scanned} near the printed values" if scanned else "")
              + (f", and {refined} refined from the best of them" if refined else ""), "",

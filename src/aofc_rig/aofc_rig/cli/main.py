@@ -139,9 +139,8 @@ def _study(args: argparse.Namespace) -> int:
     text, figures = study.write(document, args.out)
     print(text)
     readings = len(document["readings"]) + 1
-    scanned = sum("scan" in r for r in document["readings"])
-    refined = readings - 1 - args.budget - scanned
-    print(f"{readings} readings (the default and {args.budget} drawn"
+    drawn, scanned, refined = study.tally(document)
+    print(f"{readings} readings (the default and {drawn} drawn"
           + (f", {scanned} scanned" if scanned else "") + (f", {refined} refined" if refined else "")
           + f") in {wall:.1f} s, "
           f"{60 * readings / wall:.0f} per minute; table: {(args.out / 'study.md').resolve()}, "
