@@ -1,16 +1,22 @@
-"""A listener for tests/system/test_bag_processes.py: subscribes to TOPIC with the recorder's QoS,
-prints "mark" when it has MARK messages and, at the end (COUNT messages, or TIMEOUT s), one line
-"<messages> <lost>" (lost: what DDS reported lost to it). The test stops this process (SIGSTOP)
-after the mark: a reader that stalls whole, its DDS threads too."""
+"""A listener for tests/system/test_bag_processes.py and test_graph_processes.py: subscribes to
+TOPIC with the recorder's QoS, prints "mark" when it has MARK messages and, at the end (COUNT
+messages, or TIMEOUT s), one line "<messages> <lost> <first stamp>" (lost: what DDS reported lost
+to it; the first message's stamp [ns]). After the mark it is stopped whole (SIGSTOP), its DDS
+threads too: by the test, or, given STALL [s], by a shell it starts, for that long (a test whose
+own process holds the GIL in a wait cannot time the stall itself)."""
+import os
+import subprocess
 import sys
 
 import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
 from sensor_msgs.msg import JointState
 
+from rig_bag.recorder_node import source_time_ns
 from rig_common import runtime, topics
 
 TOPIC, COUNT, MARK, TIMEOUT = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+STALL = float(sys.argv[5]) if len(sys.argv) > 5 else None
 
 rclpy.init()
 node = rclpy.create_node("stalling_listener")
@@ -21,6 +27,9 @@ def on_message(raw: bytes) -> None:
     got.append(raw)
     if len(got) == MARK:
         print("mark", flush=True)
+        if STALL is not None:
+            pid = os.getpid()
+            subprocess.Popen(["sh", "-c", f"kill -STOP {pid}; sleep {STALL}; kill -CONT {pid}"])
 
 
 def on_lost(info) -> None:
@@ -32,7 +41,7 @@ node.create_subscription(JointState, TOPIC, on_message, topics.RECORDER_QOS, raw
 executor = runtime.make_executor()
 executor.add_node(node)
 runtime.spin_until(executor, lambda: len(got) >= COUNT, TIMEOUT)
-print(len(got), lost[0], flush=True)
+print(len(got), lost[0], source_time_ns(got[0]) if got else -1, flush=True)
 executor.remove_node(node)
 node.destroy_node()
 executor.shutdown()

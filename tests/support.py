@@ -21,12 +21,14 @@ STUDY_SHORT_DURATIONS = (9.0, 9.0)
 """[s] of the fixture ``small_study``'s runs: about the shortest whose ss_error and extrema are defined (8.75 s)."""
 
 
-def wait_for(condition, what: str, timeout_s: float = WAIT_S):
+def wait_for(condition, what, timeout_s: float = WAIT_S):
     """``condition()``'s first true value, polled every 10 ms; an AssertionError naming ``what``
-    if none came within ``timeout_s`` seconds."""
+    (a string, or a callable giving one: what was seen by the time it failed) if none came within
+    ``timeout_s`` seconds."""
     deadline = time.monotonic() + timeout_s
     while not (result := condition()):
-        assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
+        assert time.monotonic() < deadline, \
+            f"timed out after {timeout_s} s waiting for {what() if callable(what) else what}"
         time.sleep(0.01)
     return result
 

@@ -151,7 +151,7 @@ def test_a_reader_that_stalls_holds_the_replay_back_and_loses_nothing(recorded, 
     time.sleep(STALL_S)  # the stall this test injects, not a wait for something
     os.kill(listener.pid, signal.SIGCONT)
     out, _ = listener.communicate(timeout=120)
-    assert out.split() == ["2000", "0"], out
+    assert out.split()[:2] == ["2000", "0"], out
     _, err = player.communicate(timeout=60)
     assert player.returncode == 0, err
 

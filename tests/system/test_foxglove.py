@@ -33,6 +33,13 @@ def stamp_ns(payload: bytes) -> int:
     return message.header.stamp.sec * cdr.NS_PER_S + message.header.stamp.nanosec
 
 
+def received(payloads: list[bytes], published: list[int]) -> str:
+    """What a client has of a run's samples (``published``: their stamps [ns]), in a line."""
+    at = {ns: i for i, ns in enumerate(published)}
+    got = [at.get(stamp_ns(p)) for p in payloads]
+    return f"{len(got)} frames of {len(published)} samples" + (f", samples {got[0]}..{got[-1]}" if got else "")
+
+
 def test_a_lockstep_run_reaches_a_client_whole(ros, bridge):
     import rclpy
 
@@ -55,7 +62,8 @@ def test_a_lockstep_run_reaches_a_client_whole(ros, bridge):
         run = graph.run(scenarios.get("proposed"), "lockstep", 3.0)
         published = run.received[topics.ENCODERS.name].tolist()
         frames = client.received.payloads
-        wait_for(lambda: frames.get(sid) and stamp_ns(frames[sid][-1]) == published[-1], "the run's last sample")
+        wait_for(lambda: frames.get(sid) and stamp_ns(frames[sid][-1]) == published[-1],
+                 lambda: f"the run's last sample: {received(frames.get(sid, []), published)}")
     messages = [deserialize_message(p, JointState) for p in frames[sid]]
     assert all(tuple(m.name) == topics.DISKS and len(m.position) == 3 for m in messages)
     got = sorted({stamp_ns(p) for p in frames[sid]})

@@ -1,6 +1,10 @@
 """The node graph as processes (`rig sim --processes`), composed without launch: lockstep in four,
 two or one process(es) equals the headless loop; a realtime run's record (in this process:
-tests/graph/test_graph.py)."""
+tests/graph/test_graph.py); a reader of another process that stalls as a run ends."""
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -8,7 +12,11 @@ from aofc_experiments import scenarios
 from aofc_rig.graph import composition, run as graph
 from aofc_rig.graph.layouts import LAYOUTS
 from rig_common import topics
-from support import assert_no_child_processes, assert_same_as_headless
+from support import assert_no_child_processes, assert_same_as_headless, wait_for
+
+STALL_S = 1.0
+"""[s] the reader of the stall test is stopped: longer than the last 500 samples of a lockstep run
+take (0.1-0.3 s), so that the run ends while it is stopped."""
 
 LOOP_TOPICS = (topics.ENCODERS.name, topics.COMMAND.name, topics.APPLIED.name)
 
@@ -46,3 +54,28 @@ def test_a_realtime_process_run_comes_from_the_recorder_s_complete_bag(layout):
     assert set(run.loop.answered) <= set(run.received[topics.COMMAND.name])
     assert "recorder_node" in run.usage and run.usage["rig"]["cpu_pct"] < 20  # no probe in this process
     assert_no_child_processes()
+
+
+def test_a_run_leaves_a_reader_that_stalls_nothing_short(ros, processes):
+    """A reliable reader of /encoders in another process (a bridge, a recorder), stopped whole
+    (SIGSTOP) for STALL_S 2,500 samples in, as the one-process lockstep run ends: it still gets every
+    sample from its first to the run's last. The run's writers wait for their readers'
+    acknowledgments before the nodes go (runtime.wait_for_readers), as a node process does; without
+    that, what the reader had not received when the run ended went with the writers (issue 23,
+    series 9: a Foxglove client lacked the run's last sample)."""
+    listener = processes.start([sys.executable, str(Path(__file__).parents[1] / "stalling_listener.py"),
+                                topics.ENCODERS.name, "3000", "2500", "30", str(STALL_S)],
+                               stdout=subprocess.PIPE, text=True)
+    import rclpy
+
+    watcher = rclpy.create_node("watcher")  # this process's participant, the run's, knows the listener
+    try:
+        wait_for(lambda: watcher.count_subscribers(topics.ENCODERS.name) == 1, "the listener's subscription")
+    finally:
+        watcher.destroy_node()
+    run = graph.run(scenarios.get("proposed"), "lockstep", 3.0)
+    out, _ = listener.communicate(timeout=120)
+    mark, count, lost, first = out.split()
+    published = run.received[topics.ENCODERS.name].tolist()
+    assert mark == "mark" and int(first) in published and published.index(int(first)) < 500, out  # stalled in it
+    assert (int(count), int(lost)) == (len(published) - published.index(int(first)), 0), out

@@ -14,7 +14,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from rig_common.cdr import encode_clock
-from rig_common.runtime import ACK_TIMEOUT_S, publish_synchronously
+from rig_common.runtime import publish_synchronously, wait_for_readers
 
 from . import definitions
 from .bag import BagError
@@ -95,8 +95,7 @@ def play(bag: Path, options: PlayOptions, on_start: Callable[[], None] = lambda:
         while True:
             published += _play_once(info, publishers, clock, options.rate)
             if not options.loop:
-                for publisher in publishers.values():  # the last messages reach their readers before we go
-                    publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+                wait_for_readers(publishers.values())  # the last messages reach their readers before we go
                 return published
     finally:
         node.destroy_node()

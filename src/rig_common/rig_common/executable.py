@@ -8,7 +8,6 @@ import sys
 from typing import Sequence
 
 import rclpy
-from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.task import Future
@@ -16,7 +15,7 @@ from rclpy.task import Future
 from . import node_help, params_file
 from .node import RigNode, settle_process
 from .parameters import ParameterError
-from .runtime import ACK_TIMEOUT_S, SPIN_PERIOD_S, make_executor, publish_synchronously
+from .runtime import SPIN_PERIOD_S, make_executor, publish_synchronously, wait_for_readers
 
 
 def _refuse(name: str, error: object) -> int:
@@ -92,8 +91,7 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
             node.stopped()  # its summary, when Ctrl-C or SIGTERM ended it (finish() gave it otherwise)
         code = max(node.exit_code() for node in nodes)
         if rclpy.ok():  # finished on its own: let reliable readers take the last messages first
-            for publisher in (p for node in nodes for p in node.publishers):
-                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+            wait_for_readers(p for node in nodes for p in node.publishers)
         for node in nodes:
             executor.remove_node(node)
         return code

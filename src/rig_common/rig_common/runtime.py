@@ -6,20 +6,42 @@ import gc
 import os
 import sys
 import time
-from typing import Callable
+from typing import Callable, Iterable
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 
 SPIN_PERIOD_S = 0.1
 """spin_once timeout: how often a spinning process checks whether it should stop."""
 ACK_TIMEOUT_S = 5.0
-"""How long a node that finished (and a bag player at its end) waits for its reliable readers to
-acknowledge its last messages; the wait ends as soon as they have. A message lost in transport is
-repaired at its writer's next heartbeat (Fast DDS: every 3 s), so the bound covers one round:
-with 1 s, a by-hand plant beside two CPU hogs left before the recorder had its last 244 samples."""
+"""How long the writers of a finished run (a node process's, a one-process graph's, a bag player's
+at its end) wait for their reliable readers to acknowledge the last messages (wait_for_readers);
+the wait ends as soon as they have. A message lost in transport is repaired at its writer's next
+heartbeat (Fast DDS: every 3 s), so the bound covers one round: with 1 s, a by-hand plant beside
+two CPU hogs left before the recorder had its last 244 samples."""
+
+
+ACK_POLL_S = 0.05
+"""[s] Longest single wait of wait_for_readers: rclpy holds the GIL while it waits, so the other
+threads of the process run between two (a 5-s wait held them all, seen in a test)."""
+
+
+def wait_for_readers(publishers: Iterable, timeout_s: float = ACK_TIMEOUT_S) -> bool:
+    """Wait until every reliable reader of ``publishers`` has acknowledged their messages, at most
+    ``timeout_s`` in all; whether they all did. A writer destroyed before that takes with it what
+    its readers have not received (a reader held up, or a message lost in transport and not yet
+    repaired): call this before the nodes of a finished run go."""
+    deadline = time.monotonic() + timeout_s
+    waiting = list(publishers)
+    while waiting:
+        poll_s = min(ACK_POLL_S, max(0.0, deadline - time.monotonic()))
+        waiting = [p for p in waiting if not p.wait_for_all_acked(Duration(nanoseconds=round(poll_s * 1e9)))]
+        if poll_s < ACK_POLL_S:
+            break
+    return not waiting
 
 
 EXECUTORS = ("events", "single")

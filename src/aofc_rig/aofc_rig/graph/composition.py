@@ -31,7 +31,7 @@ from rig_common import lifeline, messages, procstats, topics
 from rig_common.health import LoopRecord
 from rig_common.nodes import RIG_NODES
 from rig_common.params_file import PARAMETERS_KEY
-from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until
+from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until, wait_for_readers
 
 STARTUP_TIMEOUT_S = 30.0
 """Wall time for the graph to answer its first sample (processes starting, discovery)."""
@@ -189,6 +189,8 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
             for node in nodes[:-1]:  # the run is over for every node: summaries, no watchdog trip
                 node.finish()
             _wait(plan, observed, plant.finished, lambda: plant.error)
+            wait_for_readers(p for node in nodes for p in node.publishers)  # a bridge, a recorder of
+            # another process: what they have not received goes with the writers, as the nodes go
             published = {w.topic: w.count for node in nodes for w in vars(node).values()
                          if isinstance(w, messages.JointStateWriter)}
             finished = Finished(observed.probe.sampling_wall_s(), plant.counts["samples"], published)
