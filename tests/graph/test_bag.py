@@ -302,6 +302,39 @@ def test_a_node_that_ran_before_the_recorder_is_snapshot_in_canonical_cdr(ros, t
     assert found.changes == []
 
 
+def test_a_node_heard_declaring_only_some_parameters_has_them_all_in_the_bag(ros, tmp_path):
+    """The recorder hears a node's declarations only once its reader has matched the node's writer,
+    which can happen while the node declares (issue 23: a bag lacked aofc_node's first 16
+    declarations, gamma_m among them, beside two CPU hogs). The node is asked all the same, and the
+    bag holds each parameter once: those it was heard declaring as it declared them, the others
+    from its answer."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from rig_bag.parameter_log import parameters_in
+    from rig_bag.recorder_node import RecorderNode
+    from support import Harness, wait_for
+
+    node = Node("half_heard_node")
+    node.declare_parameter("gain", 2.5)  # no recorder yet
+    bag = tmp_path / "half"
+    recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(bag))])
+    wait_for(lambda: node.count_subscribers(topics.PARAMETER_EVENTS.name) >= 1, "the recorder's reader")
+    node.declare_parameter("steps", 7)  # heard (nothing spins yet, so the recorder has asked nothing)
+    h = Harness(node, recorder)
+    try:
+        assert h.until(lambda: recorder.snapshots.recorded("/half_heard_node"), 30.0)
+    finally:
+        h.close()
+    events = [deserialize_message(m.data, ParameterEvent) for _, _, m in
+              reader.iter_messages(reader.read_info(bag), topics=[topics.PARAMETER_EVENTS.name])]
+    declared = [p.name for e in events if e.node == "/half_heard_node" for p in e.new_parameters]
+    assert sorted(declared) == ["gain", "start_type_description_service", "steps", "use_sim_time"], declared
+    found = parameters_in(reader.read_info(bag))["/half_heard_node"]
+    assert found.initial == {"use_sim_time": False, "start_type_description_service": True, "gain": 2.5, "steps": 7}
+
+
 def test_hidden_nodes_are_left_out_of_the_bags_parameters(ros, tmp_path):
     """The terminal tools' own nodes (`_rig_cli_<pid>`, a daemon's) are not the rig's: a hidden
     node running before the recorder is not snapshot, the events of one that declares and changes

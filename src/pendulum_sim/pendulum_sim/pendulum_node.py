@@ -103,6 +103,11 @@ class PendulumNode(RigNode):
         """Periods integrated so far."""
         return self.rig.k
 
+    @property
+    def resends(self) -> int:
+        """Lockstep: samples sent again so far, unanswered after resend_period_s."""
+        return self._sender.resends
+
     def finished(self) -> bool:
         """The run is over: failed, or max_steps periods integrated (lockstep) or sampled (realtime)."""
         limit = self.params(RunOptions).max_steps
@@ -220,7 +225,7 @@ class PendulumNode(RigNode):
         super().destroy_node()
 
     def status(self, now: int) -> Status:
-        values = {"steps": str(self.rig.k), "resent": str(self._sender.resends)}
+        values = {"steps": str(self.steps), "resent": str(self.resends)}
         if not self.lockstep and self._input_timed_out(now):
             values["input"] = "timed out: 0 V applied"
             timeout = self.params(RunOptions).input_timeout_ms

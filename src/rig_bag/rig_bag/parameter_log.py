@@ -1,9 +1,12 @@
 """Every node's parameters in the bag, as rosbag2 records them: the /parameter_events topic
 (rcl_interfaces/msg/ParameterEvent). A node declaring its parameters publishes them there as
-``new_parameters``, and every accepted change as ``changed_parameters``; a node that was already
-running when the recorder started is asked for its parameters through its parameter services,
-and the answer is written as one such declaration event, so that every bag starts with the
-parameters of every node it saw. Hidden nodes (a leading underscore: the terminal tools' own,
+``new_parameters``, and every accepted change as ``changed_parameters``. The recorder hears a
+node's declarations only from the moment its reader matched the node's writer, which can be
+after them all (a node already running) or after some of them (a node declaring as discovery
+completes: a bag lacked aofc_node's first 16 declarations, gamma_m among them, beside two CPU
+hogs). So every node is asked for its parameters once, through its parameter services, and
+those of the answer it was not heard declaring are written as one such declaration event:
+every bag starts with every parameter of every node it saw. Hidden nodes (a leading underscore: the terminal tools' own,
 `_rig_cli_<pid>`) are left out of both, as `ros2 node list` leaves them out: they are not the
 rig's. :func:`parameters_in` reads them back."""
 from __future__ import annotations
@@ -27,38 +30,37 @@ Write = Callable[[bytes], None]
 
 
 class ParameterSnapshots:
-    """Records the /parameter_events of visible nodes, and asks every visible node that did not
-    declare its parameters there while the recorder listened for all of them, once, without
-    blocking the recorder's executor."""
+    """Records the /parameter_events of visible nodes, and asks every visible node once, without
+    blocking the recorder's executor, for the parameters it was not heard declaring."""
 
     def __init__(self, node: Node, write: Write) -> None:
         self._node, self._write = node, write
-        self._declared: set[str] = set()
+        self._heard: dict[str, set[str]] = {}
+        """Each node's parameters the recorder heard declared, by the node's full name."""
         self._clients: dict[str, AsyncParameterClient] = {}
         self._asked: set[str] = set()
+        self._complete: set[str] = set()
         self.left_out = 0
         """Events of hidden nodes not written."""
 
     def record_event(self, data: bytes) -> None:
-        """An event as it arrived: written unless its node is hidden; a node that declared its
-        parameters needs no snapshot."""
+        """An event as it arrived: written unless its node is hidden."""
         event = deserialize_message(data, ParameterEvent)
         if hidden(event.node):
             self.left_out += 1
             return
         self._write(data)
-        if event.new_parameters:
-            self._declared.add(event.node)
+        self._heard.setdefault(event.node, set()).update(p.name for p in event.new_parameters)
 
     def recorded(self, full_name: str) -> bool:
-        """Whether the bag holds ``full_name``'s parameters: its declaration event or a snapshot."""
-        return full_name in self._declared
+        """Whether the bag holds every parameter ``full_name`` had when it answered."""
+        return full_name in self._complete
 
     def poll(self) -> None:
-        """Ask the visible nodes now in the graph that have neither declared nor been asked."""
+        """Ask the visible nodes now in the graph that have not been asked."""
         own = self._node.get_fully_qualified_name()
         for full in visible_nodes(self._node):
-            if full == own or full in self._declared or full in self._asked:
+            if full == own or full in self._asked:
                 continue
             if full not in self._clients:
                 self._clients[full] = AsyncParameterClient(self._node, full)
@@ -67,20 +69,28 @@ class ParameterSnapshots:
                 self._asked.add(full)
                 client.list_parameters(callback=lambda future, c=client, n=full: self._got_names(c, n, future))
 
+    def _unheard(self, full: str, names: list[str]) -> list[str]:
+        return [n for n in names if n not in self._heard.get(full, set())]
+
     def _got_names(self, client: AsyncParameterClient, full: str, future) -> None:
-        names = list(future.result().result.names) if future.result() is not None else []
+        names = self._unheard(full, list(future.result().result.names) if future.result() is not None else [])
         if names:
             client.get_parameters(names, callback=lambda f: self._got_values(full, names, f))
+        elif future.result() is not None:
+            self._complete.add(full)
 
     def _got_values(self, full: str, names: list[str], future) -> None:
-        if future.result() is None or full in self._declared:
+        if future.result() is None:
             return
-        values = future.result().values
+        unheard = set(self._unheard(full, names))  # declarations may have arrived meanwhile
         event = ParameterEvent(node=full, new_parameters=[Parameter(name=n, value=v)
-                                                          for n, v in zip(names, values, strict=False)])
+                                                          for n, v in zip(names, future.result().values, strict=False)
+                                                          if n in unheard])
         event.stamp = self._node.get_clock().now().to_msg()
-        self._declared.add(full)
-        self._write(encode_parameter_event(event))
+        self._complete.add(full)
+        if event.new_parameters:
+            self._heard.setdefault(full, set()).update(p.name for p in event.new_parameters)
+            self._write(encode_parameter_event(event))
 
 
 @dataclass

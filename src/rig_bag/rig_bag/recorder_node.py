@@ -142,7 +142,7 @@ class RecorderNode(RigNode):
         super().stopped()
 
     def _parameter_recorder(self, record):
-        """Record /parameter_events, and ask the nodes that declared nothing while we listened."""
+        """Record /parameter_events, and ask every node for the parameters it was not heard declaring."""
         snapshots = self.snapshots = ParameterSnapshots(self, record)
         self.create_timer(SNAPSHOT_PERIOD_S, snapshots.poll, clock=steady_clock())
         return snapshots.record_event

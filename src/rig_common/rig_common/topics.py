@@ -91,7 +91,7 @@ DIAGNOSTICS = Topic("/diagnostics", DiagnosticArray, DIAGNOSTICS_QOS, "every nod
                     "us, ms, rad (in the values)", "1 Hz, and at once on a watchdog trip")
 PARAMETER_EVENTS = Topic("/parameter_events", ParameterEvent, qos_profile_parameter_events, "every node (rclpy)",
                          "each node's parameters as it declares them, and every accepted change; in a bag also "
-                         "the parameters of a node running before the recorder (rig_bag.parameter_log)",
+                         "those of a node that the recorder did not hear declare them (rig_bag.parameter_log)",
                          "as declared", "at start-up and on a change")
 
 ALL = (ENCODERS, REFERENCE, COMMAND, APPLIED, INTERNALS_TOPIC, GROUND_TRUTH_TOPIC, CLOCK, DIAGNOSTICS,
