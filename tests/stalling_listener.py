@@ -1,5 +1,6 @@
 """A listener for tests/system/test_bag_processes.py and test_graph_processes.py: subscribes to
-TOPIC with the recorder's QoS, prints "mark" when it has MARK messages and, at the end (COUNT
+TOPIC with the recorder's QoS, prints "mark" when it has MARK messages (or, MARK given as "2.5s",
+at its first message stamped 2.5 s or later) and, at the end (COUNT
 messages, or TIMEOUT s), one line "<messages> <lost> <first stamp>" (lost: what DDS reported lost
 to it; the first message's stamp [ns]). After the mark it is stopped whole (SIGSTOP), its DDS
 threads too: by the test, or, given STALL [s], by a shell it starts, for that long (a test whose
@@ -15,17 +16,20 @@ from sensor_msgs.msg import JointState
 from rig_bag.recorder_node import source_time_ns
 from rig_common import runtime, topics
 
-TOPIC, COUNT, MARK, TIMEOUT = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+TOPIC, COUNT, TIMEOUT = sys.argv[1], int(sys.argv[2]), float(sys.argv[4])
+MARK_NS = round(float(sys.argv[3][:-1]) * 1e9) if sys.argv[3].endswith("s") else None
+MARK = None if MARK_NS is not None else int(sys.argv[3])
 STALL = float(sys.argv[5]) if len(sys.argv) > 5 else None
 
 rclpy.init()
 node = rclpy.create_node("stalling_listener")
-got, lost = [], [0]
+got, lost, marked = [], [0], []
 
 
 def on_message(raw: bytes) -> None:
     got.append(raw)
-    if len(got) == MARK:
+    if len(got) == MARK or (MARK_NS is not None and source_time_ns(raw) >= MARK_NS and not marked):
+        marked.append(True)
         print("mark", flush=True)
         if STALL is not None:
             pid = os.getpid()

@@ -16,7 +16,8 @@ from support import assert_no_child_processes, assert_same_as_headless, wait_for
 
 STALL_S = 1.0
 """[s] the reader of the stall test is stopped: longer than the last 500 samples of a lockstep run
-take (0.1-0.3 s), so that the run ends while it is stopped."""
+take (0.1-0.3 s), so that the run ends while it is stopped. From the stamp, not a count: a reader
+that matched the run's writer late (seen: a quiet run whose 3,000 samples took 0.54 s) still stalls."""
 
 LOOP_TOPICS = (topics.ENCODERS.name, topics.COMMAND.name, topics.APPLIED.name)
 
@@ -58,13 +59,13 @@ def test_a_realtime_process_run_comes_from_the_recorder_s_complete_bag(layout):
 
 def test_a_run_leaves_a_reader_that_stalls_nothing_short(ros, processes):
     """A reliable reader of /encoders in another process (a bridge, a recorder), stopped whole
-    (SIGSTOP) for STALL_S 2,500 samples in, as the one-process lockstep run ends: it still gets every
+    (SIGSTOP) for STALL_S at sample 2,500, as the one-process lockstep run ends: it still gets every
     sample from its first to the run's last. The run's writers wait for their readers'
     acknowledgments before the nodes go (runtime.wait_for_readers), as a node process does; without
     that, what the reader had not received when the run ended went with the writers (issue 23,
     series 9: a Foxglove client lacked the run's last sample)."""
     listener = processes.start([sys.executable, str(Path(__file__).parents[1] / "stalling_listener.py"),
-                                topics.ENCODERS.name, "3000", "2500", "30", str(STALL_S)],
+                                topics.ENCODERS.name, "3000", "2.5s", "30", str(STALL_S)],
                                stdout=subprocess.PIPE, text=True)
     import rclpy
 
@@ -75,7 +76,7 @@ def test_a_run_leaves_a_reader_that_stalls_nothing_short(ros, processes):
         watcher.destroy_node()
     run = graph.run(scenarios.get("proposed"), "lockstep", 3.0)
     out, _ = listener.communicate(timeout=120)
-    mark, count, lost, first = out.split()
+    assert out.startswith("mark\n"), f"no stall: the listener's first sample came after 2.5 s: {out}"
+    count, lost, first = map(int, out.split()[1:])
     published = run.received[topics.ENCODERS.name].tolist()
-    assert mark == "mark" and int(first) in published and published.index(int(first)) < 500, out  # stalled in it
-    assert (int(count), int(lost)) == (len(published) - published.index(int(first)), 0), out
+    assert (count, lost) == (len(published) - published.index(first), 0), out
