@@ -1,8 +1,8 @@
 """A listener for tests/system/test_bag_processes.py and test_graph_processes.py: subscribes to
 TOPIC with the recorder's QoS, prints "mark" when it has MARK messages (or, MARK given as "2.5s",
-at its first message stamped 2.5 s or later) and, at the end (COUNT
-messages, or TIMEOUT s), one line "<messages> <lost> <first stamp>" (lost: what DDS reported lost
-to it; the first message's stamp [ns]). After the mark it is stopped whole (SIGSTOP), its DDS
+at its first message stamped 2.5 s or later) and, at the end (COUNT messages, or TIMEOUT s), one
+line "<messages> <lost> <first stamp>" (lost: what DDS reported lost to it; the first message's
+stamp [ns]). After the mark it is stopped whole (SIGSTOP), its DDS
 threads too: by the test, or, given STALL [s], by a shell it starts, for that long (a test whose
 own process holds the GIL in a wait cannot time the stall itself)."""
 import os

@@ -6,9 +6,9 @@ after them all (a node already running) or after some of them (a node declaring 
 completes: a bag lacked aofc_node's first 16 declarations, gamma_m among them, beside two CPU
 hogs). So every node is asked for its parameters once, through its parameter services, and
 those of the answer it was not heard declaring are written as one such declaration event:
-every bag starts with every parameter of every node it saw. Hidden nodes (a leading underscore: the terminal tools' own,
-`_rig_cli_<pid>`) are left out of both, as `ros2 node list` leaves them out: they are not the
-rig's. :func:`parameters_in` reads them back."""
+every bag starts with every parameter of every node it saw. Hidden nodes (a leading underscore:
+the terminal tools' own, `_rig_cli_<pid>`) are left out of both, as `ros2 node list` leaves them
+out: they are not the rig's. :func:`parameters_in` reads them back."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
