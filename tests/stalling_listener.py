@@ -28,7 +28,7 @@ got, lost, marked = [], [0], []
 
 def on_message(raw: bytes) -> None:
     got.append(raw)
-    if len(got) == MARK or (MARK_NS is not None and source_time_ns(raw) >= MARK_NS and not marked):
+    if not marked and (len(got) == MARK or (MARK_NS is not None and source_time_ns(raw) >= MARK_NS)):
         marked.append(True)
         print("mark", flush=True)
         if STALL is not None:

@@ -6,7 +6,6 @@ from rclpy.parameter import Parameter
 from rig_bag import reader
 from rig_bag.parameter_log import parameters_in
 from rig_common import runtime, topics
-from rig_common.messages import JointStateWriter
 from support import assert_strictly_readable
 
 STEPS = 600
@@ -48,8 +47,7 @@ def test_a_parameter_set_mid_run_is_recorded_in_canonical_cdr(ros, tmp_path):
     counts = assert_strictly_readable(bag)
     # every command the controller sent: one a sample, and a repeat for each sample the plant resent
     # (unanswered after resend_period_s of wall time: seen once, 601 of 600, beside two CPU hogs)
-    sent, = [w.count for w in vars(controller).values()
-             if isinstance(w, JointStateWriter) and w.topic == topics.COMMAND.name]
+    sent = controller.published()[topics.COMMAND.name]
     assert counts[f"/{topics.COMMAND.name}"] == sent == STEPS + plant.resends, (counts, sent, plant.resends)
     assert counts[topics.PARAMETER_EVENTS.name] >= 1
     found = parameters_in(reader.read_info(bag))["/aofc_node"]

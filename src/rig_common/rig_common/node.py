@@ -199,6 +199,10 @@ class RigNode(Node):
             self.peers.expect(topic, SUBSCRIBER)
         return writer
 
+    def published(self) -> dict[str, int]:
+        """Messages published so far, by loop topic this node writes."""
+        return {writer.topic: writer.count for writer, _ in self._outputs}
+
     def outputs_ready(self) -> bool:
         """Every loop topic the node writes has its start_subscribers readers (once they have, for
         the rest of the run: a reader leaving later does not stop the loop). Until then the node

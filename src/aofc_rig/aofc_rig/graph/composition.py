@@ -27,7 +27,7 @@ from aofc_rig.graph.layouts import RECORDER
 from aofc_rig.graph.plan import GraphError, GraphPlan
 from aofc_rig.graph.probe import OBSERVED, Probe, ProbeNode, sampling_wall_s
 from aofc_rig.graph.record import RecorderWatch
-from rig_common import lifeline, messages, procstats, topics
+from rig_common import lifeline, procstats, topics
 from rig_common.health import LoopRecord
 from rig_common.nodes import RIG_NODES
 from rig_common.params_file import PARAMETERS_KEY
@@ -191,8 +191,7 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
             _wait(plan, observed, plant.finished, lambda: plant.error)
             wait_for_readers(p for node in nodes for p in node.publishers)  # a bridge, a recorder of
             # another process: what they have not received goes with the writers, as the nodes go
-            published = {w.topic: w.count for node in nodes for w in vars(node).values()
-                         if isinstance(w, messages.JointStateWriter)}
+            published = {topic: n for node in nodes for topic, n in node.published().items()}
             finished = Finished(observed.probe.sampling_wall_s(), plant.counts["samples"], published)
         finally:
             for node in nodes:
