@@ -61,8 +61,10 @@ def test_each_accepted_run_time_change_is_one_info_line(ros, capfd):
                                                Parameter("diagnostics.stale_ms", value=50.0)]).successful
         logged = [line for line in capfd.readouterr().err.splitlines() if "parameter " in line]
         assert len(logged) == 3, logged
-        assert "[INFO]" in logged[0] and logged[0].endswith("[reference_node]: parameter amplitude: 1.0 -> 3.0")
-        assert {line.split("]: ")[-1] for line in logged[1:]} == {"parameter shape: 'square' -> 'sine'",
-                                                                  "parameter diagnostics.stale_ms: 100.0 -> 50.0"}
+        before = " (before the first sample)"  # a set on the node's own thread, before it sampled
+        assert "[INFO]" in logged[0]
+        assert logged[0].endswith("[reference_node]: parameter amplitude: 1.0 -> 3.0" + before)
+        assert {line.split("]: ")[-1] for line in logged[1:]} == {
+            "parameter shape: 'square' -> 'sine'" + before, "parameter diagnostics.stale_ms: 100.0 -> 50.0" + before}
     finally:
         node.destroy_node()

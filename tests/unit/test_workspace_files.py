@@ -43,7 +43,8 @@ STDLIB = set(sys.stdlib_module_names)
 ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "mcap": "python3-mcap",
                "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "control": "python3-control",
                "websockets": "python3-websockets", "foxglove": "python3-foxglove-sdk-pip",
-               "distributed": "python3-distributed", "pyarrow": "python3-pyarrow"}
+               "distributed": "python3-distributed", "pyarrow": "python3-pyarrow",
+               "threadpoolctl": "python3-threadpoolctl"}
 """The rosdep key of each third-party Python module the packages import (ROS packages are their own key)."""
 
 

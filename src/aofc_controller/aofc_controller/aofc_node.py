@@ -30,7 +30,7 @@ class AofcNode(RigNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("aofc_node", **kwargs)
-        self.controller = ctl.Controller(self.params(ControllerParams))
+        self.controller: ctl.Controller = self.prepared(ControllerParams)
         """The controller's design; its parameters are those in force."""
         self._state = self.controller.initial_state()
         self._lockstep = Receiver[ctl.ControllerOutput](("sample", "reference"))
@@ -52,14 +52,15 @@ class AofcNode(RigNode):
     def sample_period_s(self) -> float:
         return self.params(ControllerParams).dt
 
-    def check_parameters(self, value) -> None:
-        if isinstance(value, ControllerParams):
-            ctl.Controller(value)  # refuses e.g. a K(s) that destabilises (27)
+    def prepare_parameters(self, value) -> ctl.Controller | None:
+        """The redesign (discretizations, the Lyapunov equation (28)), which refuses e.g. a K(s)
+        that destabilises (27)."""
+        return ctl.Controller(value) if isinstance(value, ControllerParams) else None
 
-    def parameters_changed(self, value) -> None:
+    def parameters_changed(self, value, prepared) -> None:
         """Gains and switches may change at run time; the state (filters, NN) carries over."""
         if isinstance(value, ControllerParams):
-            self.controller = ctl.Controller(value)
+            self.controller = prepared
 
     # -- lockstep
     def _on_sample_lockstep(self, ns: int, angles: tuple[float, ...]) -> None:
@@ -74,14 +75,14 @@ class AofcNode(RigNode):
             self._publish(ns, *action.answer)  # a resent sample: the same answer again
         elif isinstance(action, Ready):
             y, y_d = action.values
-            self._lockstep.answered(ns, (self._advance(*self._answer(ns, y, y_d)), y_d))
+            self._lockstep.answered(ns, (self._advance(ns, *self._answer(ns, y, y_d)), y_d))
 
     # -- realtime
     def _on_sample_realtime(self, ns: int, angles: tuple[float, ...]) -> None:
         if self._y_d is not None and self.outputs_ready():
             answer = self._answer(ns, angles[2], self._y_d)
             self.health.note_answer(time.time_ns() - ns)  # stamps are wall time: the sample's age as u goes out
-            self._advance(*answer)
+            self._advance(ns, *answer)
 
     def _on_reference_realtime(self, ns: int, y_d: tuple[float]) -> None:
         self._y_d = y_d[0]
@@ -93,7 +94,7 @@ class AofcNode(RigNode):
         self._publish(ns, out, y_d)
         return out, update
 
-    def _advance(self, out: ctl.ControllerOutput, update: ctl.Update) -> ctl.ControllerOutput:
+    def _advance(self, ns: int, out: ctl.ControllerOutput, update: ctl.Update) -> ctl.ControllerOutput:
         self._state = ctl.advance(self.controller, self._state, out, update)
         self.counts["steps"] += 1
         if out.rejected:
@@ -106,6 +107,7 @@ class AofcNode(RigNode):
         self._e_1.append(out.e_1)
         self._teaching.append(out.teaching)
         self.note_handled()  # a sample and its reference: the controller's input is stale when steps stop
+        self.sample_boundary(ns)
         return out
 
     def _publish(self, ns: int, out: ctl.ControllerOutput, y_d: float) -> None:

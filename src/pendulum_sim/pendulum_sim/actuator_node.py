@@ -68,7 +68,7 @@ class ActuatorNode(RigNode):
     def sample_period_s(self) -> float:
         return self.params(ActuatorParams).dt
 
-    def parameters_changed(self, value) -> None:
+    def parameters_changed(self, value, prepared) -> None:
         if isinstance(value, WatchdogOptions):
             self._watchdog.timeout_ns = round(value.timeout_ms * 1e6)
 
@@ -92,6 +92,7 @@ class ActuatorNode(RigNode):
                                     f"({self.counts['non_finite']} so far)", throttle_duration_sec=1.0)
         self._applied.publish(ns, [out.applied])
         self.note_handled()
+        self.sample_boundary(ns)
         if self.counts["commands"] == 1:  # said once the answer is out
             self.loop_closed(f"first command on {self._commands.topic_name} answered")
         return out.applied

@@ -91,7 +91,7 @@ class PendulumNode(RigNode):
     def sample_period_s(self) -> float:
         return self.params(PendulumParams).dt
 
-    def parameters_changed(self, value) -> None:
+    def parameters_changed(self, value, prepared) -> None:
         if isinstance(value, EncoderParams):
             self.rig.set_encoder(value)
         elif isinstance(value, RunOptions):
@@ -165,6 +165,7 @@ class PendulumNode(RigNode):
             return  # a repeated answer to a sample already answered
         self._count_applied()
         self.rig.step(g[0])
+        self.sample_boundary(ns)
         if self.finished():
             self.finish()
         else:
@@ -206,6 +207,7 @@ class PendulumNode(RigNode):
         self._publish_sample(ns)
         self.answer_times.sample(ns, now)
         self.health.note_sample(now)
+        self.sample_boundary(ns)
         if self.finished():
             self.finish()
 

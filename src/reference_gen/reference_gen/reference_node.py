@@ -53,6 +53,7 @@ class ReferenceNode(RigNode):
             self.health.note_miss()
         self._published_at = now
         self.health.note_sample(now)
+        self.sample_boundary(stamp_ns)
         if self.health.counts["samples"] == 1:
             self.loop_closed(f"first reference sent on {self.resolve_topic_name(topics.REFERENCE.name)}")
 

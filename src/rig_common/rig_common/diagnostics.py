@@ -27,7 +27,7 @@ class Diagnostics:
         self._node, self._name, self._hardware_id, self._extra = node, name, hardware_id, extra
         self.health = health
         self._publisher = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.DIAGNOSTICS.qos)
-        node.create_timer(PERIOD_S, self.publish, clock=steady_clock())
+        self.timer = node.create_timer(PERIOD_S, self.publish, clock=steady_clock())
 
     def status(self) -> DiagnosticStatus:
         now = time.monotonic_ns()

@@ -13,19 +13,26 @@ from dataclasses import dataclass
 from typing import Any, Callable, ClassVar, Sequence, TypeVar
 
 import rclpy.logging
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.task import Future
 
-from . import messages, runtime, topics
+from . import messages, runtime, side, topics
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
-from .parameters import DataclassParameters, ParameterError, accept_integers_for_doubles
+from .parameters import DataclassParameters, Handover, ParameterError, accept_integers_for_doubles
 from .params_file import ParamsFileOptions
 from .peers import PUBLISHER, SUBSCRIBER, PeerWatch, StartupOptions
+from .runtime import steady_clock
 from .schema import param, parameter_set
 
 T = TypeVar("T")
 MODES = ("lockstep", "realtime")
+HANDOVER_POLL_S = 0.05
+"""[s] How often a node takes a handed-over change between its callbacks, for nodes that do not
+sample (or before their loop closes); a sampling node takes it at its next sample boundary."""
+HANDOVER_TIMEOUT_S = 2.0
+"""[s] How long a parameter set waits for the loop to take the change before it answers."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +60,9 @@ class SchedulingOptions:
     after start-up, collect once and freeze the objects made so far out of the cyclic GC (a full
     collection costs ~12 ms in a node process here). The other levers default to off, each
     measured (docs/performance.md, "Real time"): lock_memory (mlockall), cpus (affinity), writer_priority
-    (Fast DDS's asynchronous writer thread, which sends the repairs a reliable reader asks for)."""
+    (Fast DDS's asynchronous writer thread, which sends the repairs a reliable reader asks for).
+    blas_threads: the numerical libraries' pools, decided on purpose in every process that runs
+    loop nodes (runtime.loop_process)."""
 
     rt_priority: int = param(0, "SCHED_FIFO priority of the process (0: normal scheduling)", ge=0, le=99,
                              read_only=True)
@@ -63,6 +72,9 @@ class SchedulingOptions:
     cpus: str = param("", "CPUs the process may run on, e.g. 1 or 0-1 (empty: any)", read_only=True)
     writer_priority: int = param(0, "SCHED_FIFO priority of Fast DDS's asynchronous writer thread, below "
                                  "rt_priority (0: normal scheduling)", ge=0, le=99, read_only=True)
+    blas_threads: int = param(1, "threads of the process's numerical thread pools (BLAS, OpenMP): 1 keeps a "
+                              "redesign on the thread that asks for it (docs/performance.md, \"Thread pools\")",
+                              ge=1, le=256, read_only=True)
 
     def __post_init__(self) -> None:
         runtime.cpu_set(self.cpus)  # refuses what is not a CPU list
@@ -84,6 +96,7 @@ def settle_process(nodes: Sequence["RigNode"]) -> Callable[[], None]:
     scheduling, name = options[0], nodes[0].get_name()
 
     def settle() -> None:
+        runtime.loop_process(scheduling.blas_threads)
         runtime.schedule_process(name, scheduling.rt_priority, scheduling.writer_priority,
                                  runtime.cpu_set(scheduling.cpus), scheduling.lock_memory)
         if scheduling.gc_freeze:
@@ -102,7 +115,7 @@ class Group:
 class RigNode(Node):
     """Base of every rig node. Subclasses set ``PARAMETERS`` (their parameter dataclasses; the
     scheduling options and the ``diagnostics.*`` thresholds are added here) and ``DIAGNOSTIC`` (status name suffix and
-    hardware id), and may override :meth:`sample_period_s`, :meth:`check_parameters`,
+    hardware id), and may override :meth:`sample_period_s`, :meth:`prepare_parameters`,
     :meth:`parameters_changed` and :meth:`status`."""
 
     PARAMETERS: ClassVar[tuple[Group, ...]] = ()
@@ -122,8 +135,15 @@ class RigNode(Node):
         """Completes when the node's run is over (True) or has failed (False)."""
         self.error: str | None = None
         accept_integers_for_doubles(self)
-        self._groups = {g.cls: DataclassParameters(self, g.cls(), g.prefix, check=self.check_parameters,
-                                                   on_change=self._changed) for g in self.parameter_groups()}
+        self._groups = {g.cls: DataclassParameters(self, g.cls(), g.prefix, prepare=self.prepare_parameters)
+                        for g in self.parameter_groups()}
+        self._judged: list[tuple[DataclassParameters, Any, object]] = []
+        self._handover = Handover()
+        self._last_stamp_ns: int | None = None
+        self._last_change = ""
+        """The latest accepted set and the sample it took effect after (in the node's status)."""
+        self.add_on_set_parameters_callback(self._judge)
+        self.add_post_set_parameters_callback(self._hand_over)
         self.lockstep: bool = ModeOptions in self._groups and self.params(ModeOptions).lockstep
         """The loop's nodes in lockstep (their mode is read-only: decided once)."""
         self.health = Health(round(self.sample_period_s() * 1e9), self.params(HealthThresholds),
@@ -136,6 +156,10 @@ class RigNode(Node):
         self._outputs_ready = False
         role, hardware_id = self.DIAGNOSTIC
         self.diagnostics = Diagnostics(self, f"{name}: {role}", hardware_id, self.health, self._status)
+        self.side = side.side_thread(self.context)
+        """Where the node's services and status run, away from its loop (rig_common.side)."""
+        self.side.adopt(self, list(self.services), [self.diagnostics.timer])
+        self.create_timer(HANDOVER_POLL_S, lambda: self._handover.take(self._last_stamp_ns), clock=steady_clock())
 
     # -- parameters
     def params(self, cls: type[T]) -> T:
@@ -146,16 +170,65 @@ class RigNode(Node):
         """The nominal interval between the node's samples [s] (the loop's 1 kHz)."""
         return 0.001
 
-    def check_parameters(self, value: Any) -> None:
-        """Refuse a value (ValueError) for reasons beyond its dataclass; called at start-up too."""
+    def prepared(self, cls: type) -> Any:
+        """What :meth:`prepare_parameters` built for the current value of ``cls``."""
+        return self._groups[cls].prepared
 
-    def parameters_changed(self, value: Any) -> None:
-        """An accepted run-time change of one of the node's parameter dataclasses."""
+    def prepare_parameters(self, value: Any) -> object:
+        """What a value of one of the node's parameter dataclasses needs (a redesign), built away
+        from the loop's thread, or ValueError to refuse it for reasons beyond its dataclass; at
+        start-up too. :meth:`parameters_changed` gets it with the value."""
+        return None
 
-    def _changed(self, value: Any) -> None:
-        if isinstance(value, HealthThresholds):
-            self.health.thresholds = value
-        self.parameters_changed(value)
+    def parameters_changed(self, value: Any, prepared: object) -> None:
+        """An accepted run-time change of one of the node's parameter dataclasses, on the loop's
+        thread between two samples; ``prepared``: what :meth:`prepare_parameters` built for it."""
+
+    def sample_boundary(self, stamp_ns: int) -> None:
+        """The node has handled the sample stamped ``stamp_ns``: a change handed over now is in
+        force from its next sample (the loop's nodes call this after each sample)."""
+        self._last_stamp_ns = stamp_ns
+        if self._handover.pending is not None:
+            self._handover.take(stamp_ns)
+
+    def _judge(self, parameters: list) -> SetParametersResult:
+        """A run-time set, on the side thread: each group's new value and what it needs, or the
+        reason it is refused (nothing changes then)."""
+        self._judged = []
+        try:
+            judged = [(group, *change) for group in self._groups.values()
+                      if (change := group.judge(parameters)) is not None]
+        except ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self._judged = judged
+        return SetParametersResult(successful=True)
+
+    def _hand_over(self, parameters: list) -> None:
+        """An accepted set: the loop takes it between two samples (on the node's own thread, a
+        set made there, it is one); then a line for each parameter, with the sample it follows."""
+        judged, self._judged = self._judged, []
+        if not judged:
+            return
+        old = {group: group.value for group, _, _ in judged}
+
+        def apply() -> None:
+            for group, value, prepared in judged:
+                group.commit(value, prepared)
+                if isinstance(value, HealthThresholds):
+                    self.health.thresholds = value
+                self.parameters_changed(value, prepared)
+        if side.on_side_thread():
+            taken, stamp = self._handover.offer(apply, HANDOVER_TIMEOUT_S), self._handover.stamp_ns
+        else:
+            apply()
+            taken, stamp = True, self._last_stamp_ns
+        when = ("not taken by the loop yet" if not taken else "before the first sample" if stamp is None
+                else f"from the sample after stamp {stamp / 1e9:.6f} s")
+        lines = [f"{p.name}: {getattr(old[group], group.names[p.name])!r} -> {getattr(value, group.names[p.name])!r}"
+                 for p in parameters for group, value, _ in judged if p.name in group.names]
+        for line in lines:
+            self.get_logger().info(f"parameter {line} ({when})")
+        self._last_change = f"{'; '.join(lines)} ({when})"
 
     def announce_start(self) -> None:
         """One INFO line once the node is set up. It also pays, before the loop, what a process's
@@ -264,6 +337,10 @@ class RigNode(Node):
     def exit_code(self) -> int:
         return 0 if self.error is None else 1
 
+    def destroy_node(self) -> None:
+        side.leave(self)
+        super().destroy_node()
+
     # -- /diagnostics
     def status(self, now: int) -> Status:
         """The node's own level, reasons and values at monotonic time ``now`` [ns]."""
@@ -274,4 +351,6 @@ class RigNode(Node):
         if self.peers is not None:
             peer_level, peer_reasons = self.peers.status()
             level, reasons = max(level, peer_level), reasons + peer_reasons
+        if self._last_change:
+            values["last_parameter_change"] = self._last_change
         return level, reasons, {**values, "malformed": str(self.counts["malformed"])}

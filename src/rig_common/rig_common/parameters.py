@@ -3,17 +3,19 @@
 Each field becomes a parameter with a ParameterDescriptor (description with unit, range,
 read_only) taken from its declaration; the dataclass's own validation is the single judge of
 a value: at start-up a refused value raises :class:`ParameterError` (the node exits with one
-line), at run time the change is refused with SetParametersResult(successful=False); an accepted
-change is logged (INFO ``parameter NAME: OLD -> NEW``). An integer is taken for a float parameter
+line), at run time the change is refused with SetParametersResult(successful=False). A node
+judges a run-time change, and prepares what it needs, away from its loop's thread, and the loop
+takes it between two samples (:class:`Handover`; rig_common.node.RigNode). An integer is taken for a float parameter
 (``J1: 1`` in a params file, ``ros2 param set ... J1 1``): rclpy refuses INTEGER for a DOUBLE.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from typing import Any, Callable
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -74,56 +76,75 @@ def _declare(node: Node, name: str, default: Any, d: ParameterDescriptor) -> Any
 class DataclassParameters:
     """The fields of one parameter dataclass, declared on a node under an optional prefix.
 
-    ``value`` is the current dataclass instance; ``on_change(new)`` is called after an
-    accepted run-time change; ``check(new)``, if given, may refuse a value with ValueError for
-    reasons beyond the dataclass (a controller design that is not stable, say)."""
+    ``value`` is the current dataclass instance and ``prepared`` what ``prepare(value)`` built
+    for it (a controller's design, say; None without ``prepare``), which may also refuse a value
+    with ValueError for reasons beyond the dataclass (a design that is not stable). A run-time
+    change is judged by :meth:`judge`, away from the loop, and takes effect by :meth:`commit`."""
 
     def __init__(self, node: Node, default: Any, prefix: str = "",
-                 on_change: Callable[[Any], None] | None = None,
-                 check: Callable[[Any], object] | None = None) -> None:
-        self._names = {prefix + name: name for name, _ in schema.fields(default)}
-        self._logger = node.get_logger()
-        self._on_change = on_change
-        self._check = check
-        self._pending: Any = None
+                 prepare: Callable[[Any], object] | None = None) -> None:
+        self.names = {prefix + name: name for name, _ in schema.fields(default)}
+        """Each parameter's full name -> its field."""
+        self._prepare = prepare
         values = {}
-        for full, name in self._names.items():
+        for full, name in self.names.items():
             value = getattr(default, name)
             try:
                 values[name] = _declare(node, full, value, descriptor(full, value, schema.spec(default, name)))
             except ParameterException as error:
                 raise ParameterError(str(error)) from None
-        self.value = self._build(values, default)
-        node.add_on_set_parameters_callback(self._validate)
-        node.add_post_set_parameters_callback(self._apply)
+        self.value, self.prepared = self._build(values, default)
 
-    def _build(self, values: dict[str, Any], base: Any) -> Any:
+    def _build(self, values: dict[str, Any], base: Any) -> tuple[Any, object]:
         try:
             value = dataclasses.replace(base, **values)
-            if self._check is not None:
-                self._check(value)
-            return value
+            return value, None if self._prepare is None else self._prepare(value)
         except (ValueError, TypeError) as error:
             raise ParameterError(str(error)) from None
 
-    def _validate(self, parameters) -> SetParametersResult:
-        changes = {self._names[p.name]: p.value for p in parameters if p.name in self._names}
-        if not changes:
-            return SetParametersResult(successful=True)
-        try:
-            self._pending = self._build(changes, self.value)
-        except ParameterError as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
+    def judge(self, parameters: list[Parameter]) -> tuple[Any, object] | None:
+        """The value these parameters would make and what it needs, or None when they are not
+        this group's; ParameterError with the reason when the value is refused."""
+        changes = {self.names[p.name]: p.value for p in parameters if p.name in self.names}
+        return self._build(changes, self.value) if changes else None
 
-    def _apply(self, parameters) -> None:
-        if self._pending is None or not any(p.name in self._names for p in parameters):
+    def commit(self, value: Any, prepared: object) -> None:
+        self.value, self.prepared = value, prepared
+
+
+class Handover:
+    """A change prepared away from the loop, taken by the loop's thread between two samples, the
+    way ros2_control's RealtimeBuffer hands a new command to its update loop: the sample after
+    :meth:`take` uses it whole. :meth:`offer` (the side thread) waits until it is taken."""
+
+    def __init__(self) -> None:
+        self.pending: Callable[[], None] | None = None
+        """What the loop's thread applies at its next sample boundary (None: nothing)."""
+        self._lock = threading.Lock()
+        self._taken = threading.Condition(self._lock)
+        self._offered = self._applied = 0
+        self.stamp_ns: int | None = None
+        """The stamp of the last sample before the latest change took effect (None: none yet)."""
+
+    def offer(self, apply: Callable[[], None], timeout_s: float) -> bool:
+        """Queue ``apply`` after what is pending; whether the loop took it within ``timeout_s``."""
+        with self._lock:
+            earlier = self.pending
+            self.pending = apply if earlier is None else lambda: (earlier(), apply())
+            self._offered += 1
+            mine = self._offered
+            return self._taken.wait_for(lambda: self._applied >= mine, timeout_s)
+
+    def take(self, stamp_ns: int | None) -> None:
+        """The loop's thread, between two samples (``stamp_ns``: the last one's stamp)."""
+        if self.pending is None:
             return
-        old, self.value, self._pending = self.value, self._pending, None
-        for p in parameters:
-            if p.name in self._names:
-                name = self._names[p.name]
-                self._logger.info(f"parameter {p.name}: {getattr(old, name)!r} -> {getattr(self.value, name)!r}")
-        if self._on_change is not None:
-            self._on_change(self.value)
-
+        with self._lock:
+            apply, self.pending = self.pending, None
+            if apply is None:
+                return
+            try:
+                apply()
+            finally:
+                self.stamp_ns, self._applied = stamp_ns, self._offered
+                self._taken.notify_all()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gc
 import os
 import sys
+import threading
 import time
 from typing import Callable, Iterable
 
@@ -76,6 +77,44 @@ def publish_synchronously() -> None:
     os.environ.setdefault(PUBLICATION_MODE_ENV, "SYNCHRONOUS")
 
 
+SWITCH_INTERVAL_S = 0.0002
+"""[s] The interpreter's switch interval in a process that runs loop nodes (Python's default is
+5 ms): how long the loop's thread can wait for the interpreter's lock while its side thread
+(rig_common.side) computes, a redesign say. Measured: docs/performance.md, "Parameter changes"."""
+_OFF_LOOP: set[int] = set()
+"""Native ids of this process's threads that keep normal scheduling on any CPU (side threads)."""
+
+
+def keep_off_the_loop() -> None:
+    """The calling thread runs at normal scheduling on any CPU, now and when the process is
+    scheduled later (:func:`schedule_process`): it would otherwise inherit the loop's real-time
+    priority and CPU from the thread that started it."""
+    _OFF_LOOP.add(threading.get_native_id())
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    except (OSError, AttributeError):  # not Linux, or refused: it keeps what it inherited
+        pass
+
+
+_pools = None
+
+
+def loop_process(blas_threads: int) -> None:
+    """This process runs loop nodes: its numerical libraries' thread pools (BLAS, OpenMP) get
+    ``blas_threads`` threads, and the interpreter the switch interval SWITCH_INTERVAL_S.
+
+    A pool of OpenBLAS spins its threads while it waits for them; in a process whose threads are
+    all pinned to one CPU at SCHED_FIFO, the caller that spins never lets the thread it waits for
+    run, so the first matrix function (scipy's expm in a controller's redesign) spun for good, the
+    loop frozen (docs/performance.md, "Thread pools")."""
+    global _pools
+    import threadpoolctl  # after numpy: it limits the libraries loaded so far and later ones alike
+
+    _pools = threadpoolctl.threadpool_limits(limits=blas_threads)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+
+
 def use_realtime_priority(priority: int, name: str, writer_priority: int = 0) -> bool:
     """SCHED_FIFO at ``priority`` for every thread of this process (the executor's and the DDS
     middleware's receive and event threads) except Fast DDS's asynchronous writer thread, which
@@ -88,7 +127,7 @@ def use_realtime_priority(priority: int, name: str, writer_priority: int = 0) ->
     cores for good beside a loaded machine, the loop's threads starved. Below the holders' priority
     they preempt it."""
     try:
-        for tid in os.listdir("/proc/self/task"):
+        for tid in _loop_threads():
             if not _thread_name(tid).startswith(ASYNC_WRITER_THREAD):
                 os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
             elif writer_priority:
@@ -129,7 +168,7 @@ def schedule_process(name: str, priority: int, writer_priority: int = 0, cpus: s
     line on stderr, and the process runs on without it."""
     if cpus is not None:
         try:
-            for tid in os.listdir("/proc/self/task"):
+            for tid in _loop_threads():
                 os.sched_setaffinity(int(tid), cpus)
         except OSError as error:
             _refused(name, f"CPUs {sorted(cpus)}", error, "running on any CPU")
@@ -142,6 +181,11 @@ def schedule_process(name: str, priority: int, writer_priority: int = 0, cpus: s
                      "memory not locked")
     if priority:
         use_realtime_priority(priority, name, writer_priority)
+
+
+def _loop_threads() -> list[str]:
+    """This process's threads but those kept off the loop (:func:`keep_off_the_loop`)."""
+    return [tid for tid in os.listdir("/proc/self/task") if int(tid) not in _OFF_LOOP]
 
 
 def _thread_name(tid: str) -> str:

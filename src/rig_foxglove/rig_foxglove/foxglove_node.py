@@ -276,7 +276,7 @@ class FoxgloveNode(RigNode):
         if changed:
             self._server.publish_parameter_values(changed)
 
-    def parameters_changed(self, value) -> None:
+    def parameters_changed(self, value, prepared) -> None:
         if isinstance(value, BridgeOptions):
             for relay in self._relays.values():
                 relay.set_rate(value.max_rate_hz)

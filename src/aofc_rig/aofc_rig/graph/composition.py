@@ -27,8 +27,9 @@ from aofc_rig.graph.layouts import RECORDER
 from aofc_rig.graph.plan import GraphError, GraphPlan
 from aofc_rig.graph.probe import OBSERVED, Probe, ProbeNode, sampling_wall_s
 from aofc_rig.graph.record import RecorderWatch
-from rig_common import lifeline, procstats, topics
+from rig_common import lifeline, procstats, runtime, topics
 from rig_common.health import LoopRecord
+from rig_common.node import SchedulingOptions
 from rig_common.nodes import RIG_NODES
 from rig_common.params_file import PARAMETERS_KEY
 from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until, wait_for_readers
@@ -166,6 +167,7 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
     """The nodes in this process, in the observers' executor."""
     executor = observed.executor
     nodes: list[Node] = []
+    runtime.loop_process(SchedulingOptions().blas_threads)
     with run_folder() as folder:
         timing = _ask_timing(plan, folder.path)
         try:
