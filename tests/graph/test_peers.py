@@ -7,6 +7,7 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -137,6 +138,8 @@ def test_a_clean_stop_upstream_is_no_watchdog_error(harness, capfd):
     nodes = loop_nodes("realtime")
     actuator, plant = nodes[2], nodes[-1]
     h = harness(*nodes)
+    logged = []
+    h.peer.create_subscription(Log, "/rosout", logged.append, 100)
     assert h.until(lambda: actuator.counts["commands"] > 100, 15.0)
     h.executor.remove_node(plant)
     for _ in range(100):  # run the plant's timer events queued before the removal while it still exists
@@ -145,6 +148,8 @@ def test_a_clean_stop_upstream_is_no_watchdog_error(harness, capfd):
     h.nodes.remove(plant)
     assert h.until(lambda: actuator.tripped, 10.0)
     assert h.until(lambda: not actuator.trip_unreported, 10.0)  # judged once a clean stop had time to leave the graph
+    # the line comes from the process's side thread (RigNode.log_soon): waited for on /rosout, then read
+    assert h.until(lambda: any("watchdog" in m.msg for m in logged), 10.0)
     lines = [x for x in lines_of(capfd.readouterr().err, "actuator_node") if "watchdog" in x]
     assert len(lines) == 1 and lines[0].startswith("[INFO]"), lines
     assert lines[0].endswith("output 0 V: the loop ended upstream (/encoders has no publisher left)")

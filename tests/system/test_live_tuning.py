@@ -3,6 +3,7 @@ rig_container at SCHED_FIFO 50, every thread pinned to one CPU): it takes effect
 bag names, and the run ends on time. On 65fa87d the set froze that process for good
 (docs/performance.md, "Thread pools")."""
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -44,8 +45,9 @@ def test_a_set_in_the_default_realtime_layout_takes_effect_and_the_run_ends_on_t
                for kv in status.values if kv.key == "last_parameter_change"}
     assert len(changes) == 1, changes
     change = changes.pop()
-    assert change.startswith("gamma_m: 0.5 -> 0.75 (from the sample after stamp "), change
-    stamp_ns = round(float(change.rsplit("stamp ", 1)[1].removesuffix(" s)")) * 1e9)
+    # taken at a sample's start, or between two callbacks by the node's hand-over timer
+    assert re.fullmatch(r"gamma_m: 0\.5 -> 0\.75 \((from|after) the sample stamped [0-9.]+ s\)", change), change
+    stamp_ns = round(float(change.rsplit("stamped ", 1)[1].removesuffix(" s)")) * 1e9)
     sampled = sorted(record.from_bag(bag).rows["encoders"])
     assert sampled[0] < stamp_ns < sampled[-1]  # a sample of the run's, not one before or after it
 

@@ -75,14 +75,14 @@ class AofcNode(RigNode):
             self._publish(ns, *action.answer)  # a resent sample: the same answer again
         elif isinstance(action, Ready):
             y, y_d = action.values
-            self._lockstep.answered(ns, (self._advance(ns, *self._answer(ns, y, y_d)), y_d))
+            self._lockstep.answered(ns, (self._advance(*self._answer(ns, y, y_d)), y_d))
 
     # -- realtime
     def _on_sample_realtime(self, ns: int, angles: tuple[float, ...]) -> None:
         if self._y_d is not None and self.outputs_ready():
             answer = self._answer(ns, angles[2], self._y_d)
             self.health.note_answer(time.time_ns() - ns)  # stamps are wall time: the sample's age as u goes out
-            self._advance(ns, *answer)
+            self._advance(*answer)
 
     def _on_reference_realtime(self, ns: int, y_d: tuple[float]) -> None:
         self._y_d = y_d[0]
@@ -90,24 +90,23 @@ class AofcNode(RigNode):
     def _answer(self, ns: int, y: float, y_d: float) -> tuple[ctl.ControllerOutput, ctl.Update]:
         """One step's u, published at once: the NN's update (:meth:`_advance`) is off the loop's
         serial path."""
+        self.sample_starts(ns)
         out, update = ctl.output(self.controller, self._state, y, y_d)
         self._publish(ns, out, y_d)
         return out, update
 
-    def _advance(self, ns: int, out: ctl.ControllerOutput, update: ctl.Update) -> ctl.ControllerOutput:
+    def _advance(self, out: ctl.ControllerOutput, update: ctl.Update) -> ctl.ControllerOutput:
         self._state = ctl.advance(self.controller, self._state, out, update)
         self.counts["steps"] += 1
         if out.rejected:
             self.counts["rejected"] += 1
             self.health.note_rejected()
-            self.get_logger().warning("non-finite sample or reference: holding the last command",
-                                      throttle_duration_sec=1.0)
+            self.log_soon("warning", "non-finite sample or reference: holding the last command", throttle_s=1.0)
         if self.counts["steps"] == 1:  # said once the answer is out
             self.loop_closed(f"first sample on {self._samples.topic_name} answered")
         self._e_1.append(out.e_1)
         self._teaching.append(out.teaching)
         self.note_handled()  # a sample and its reference: the controller's input is stale when steps stop
-        self.sample_boundary(ns)
         return out
 
     def _publish(self, ns: int, out: ctl.ControllerOutput, y_d: float) -> None:

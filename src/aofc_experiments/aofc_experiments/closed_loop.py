@@ -22,7 +22,7 @@ from pendulum_sim import actuator as act, encoder as enc, plant
 from reference_gen.reference import reference
 
 from .analysis import modelling_error
-from .scenarios import Scenario
+from .scenarios import Change, Scenario, changed
 from .trajectory import COLUMNS, Row, Trajectory, sample_time, steps_for
 
 Observer = Callable[[ctl.ControllerState, ctl.ControllerOutput], None]
@@ -42,8 +42,24 @@ def run(scenario: Scenario, duration: float | None = None, observe: Observer | N
     return Trajectory.from_rows(scenario, rows)
 
 
+class _Schedule:
+    """A scenario's changes, due by the stamp of the sample they take effect at."""
+
+    def __init__(self, changes: tuple[Change, ...], dt: float, start_s: float) -> None:
+        self._pending = sorted(changes, key=lambda c: c.at_ns)
+        self._period_ns, self._start_ns = round(dt * 1e9), round(start_s * 1e9)
+
+    def due(self, k: int) -> list[Change]:
+        """The changes in force from sample ``k`` on that were not before it."""
+        stamp = self._start_ns + k * self._period_ns
+        due = [c for c in self._pending if c.at_ns <= stamp]
+        self._pending = self._pending[len(due):]
+        return due
+
+
 def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer | None, start_s: float) -> list[Row]:
     pp, ap, ep, rp, cp = s.plant, s.actuator, s.encoder, s.reference, s.controller
+    schedule = _Schedule(s.changes, cp.dt, start_s)
     if abs(pp.dt - cp.dt) > 1e-15 or abs(ap.dt - cp.dt) > 1e-15:
         raise ValueError(f"plant, actuator and controller periods differ: {pp.dt}, {ap.dt}, {cp.dt}")
     noise = ep.noise(n)
@@ -56,6 +72,12 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer 
     append = rows.append
     for k in range(n):
         t = start_s + sample_time(k, cp.dt)
+        due = schedule.due(k) if s.changes else ()
+        if due:
+            rp = changed(rp, [c for c in due if c.part == "reference"])
+            if any(c.part == "controller" for c in due):  # the state carries over, as in the node
+                cp = changed(cp, [c for c in due if c.part == "controller"])
+                controller = ctl.Controller(cp)
         y = x.th3 if ideal else measure(ep, x.th3, noise[k, 2])
         y_d = reference(rp, t)
         c_state, out = step_ctl(controller, c_state, y, y_d)
@@ -75,8 +97,9 @@ def run_batch(batch: list[Scenario], duration: float | None = None) -> list[Traj
     BatchController): the same step order and equations as :func:`run`, many times faster per
     run for a sweep or a study. Scenarios that differ in BatchController's SHARED (the NN's shape)
     run as separate batches, one after another; the trajectories come back in ``batch``'s order."""
-    if any(s.nominal or not s.encoder.ideal or s.actuator.has_memory for s in batch):
-        raise ValueError("run_batch: the scenarios must be rigs with an ideal encoder and amplifiers without memory")
+    if any(s.nominal or not s.encoder.ideal or s.actuator.has_memory or s.changes for s in batch):
+        raise ValueError("run_batch: the scenarios must be rigs with an ideal encoder, amplifiers without memory "
+                         "and no parameter changes")
     if duration is None and len({s.duration for s in batch}) > 1:
         raise ValueError("run_batch: scenarios of different durations need a duration for all of them")
     groups: dict[tuple, list[int]] = {}
@@ -125,9 +148,11 @@ def _run_nominal(s: Scenario, controller: ctl.Controller, n: int, start_s: float
     lim = cp.u_lim_hat
     x1 = x2 = 0.0
     c_state = controller.initial_state()
+    schedule = _Schedule(s.changes, cp.dt, start_s)  # the reference's changes (Scenario.nominal_counterpart)
     rows = []
     for k in range(n):
         t = start_s + sample_time(k, cp.dt)
+        rp = changed(rp, schedule.due(k)) if s.changes else rp
         y_d = reference(rp, t)
         c_state, out = ctl.step(controller, c_state, x1, y_d)
         u = out.u

@@ -29,6 +29,35 @@ SENSOR_NOISE = 1e-3
 added to the quantization: the sensor noise w of Fig. 2."""
 
 
+CHANGEABLE = ("controller", "reference")
+"""The parameter sets of a scenario that may change during a run (Change): the loop's own; the
+plant's and the amplifier's are the hardware's."""
+
+
+@dataclass(frozen=True)
+class Change:
+    """A parameter change during a run: field ``name`` of the scenario's parameter set ``part``
+    (one of CHANGEABLE) becomes ``value`` from the first sample stamped at or after ``at_s`` [s],
+    in a headless run as in lockstep (`rig sim --set-at`)."""
+
+    at_s: float
+    part: str
+    name: str
+    value: object
+
+    @property
+    def at_ns(self) -> int:
+        return round(self.at_s * 1e9)
+
+
+def changed(params, changes) -> object:
+    """``params`` (a parameter set) with ``changes`` (Changes of it) applied in order; ValueError
+    or TypeError from the dataclass for a value it refuses."""
+    for change in changes:
+        params = replace(params, **{change.name: change.value})
+    return params
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One closed-loop experiment.
@@ -46,11 +75,14 @@ class Scenario:
     encoder: EncoderParams = field(default_factory=EncoderParams)
     nominal: bool = False
     duration: float = DEFAULT_DURATION
+    changes: tuple[Change, ...] = ()
+    """Parameter changes during the run, in the order of their times."""
 
     def nominal_counterpart(self) -> "Scenario":
         """The nominal loop (36) + C(s) under the same reference, for ``rms_vs_nominal``."""
         return replace(SCENARIOS["nominal"], reference=self.reference, duration=self.duration,
-                       controller=replace(self.controller, use_dc=False, use_nn=False))
+                       controller=replace(self.controller, use_dc=False, use_nn=False),
+                       changes=tuple(c for c in self.changes if c.part == "reference"))
 
 
 _BASELINE = ControllerParams(use_dc=False, use_nn=False)

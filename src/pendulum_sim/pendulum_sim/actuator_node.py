@@ -83,16 +83,16 @@ class ActuatorNode(RigNode):
 
     def _apply(self, ns: int, u: float) -> float:
         """One sample of the amplifier: g(u), published."""
+        self.sample_starts(ns)
         self.counts["commands"] += 1
         self._state, out = actuator.apply(self.params(ActuatorParams), self._state, u)
         if out.rejected:
             self.counts["non_finite"] += 1
             self.health.note_rejected()
-            self.get_logger().error(f"non-finite command {u!r} applied as 0 V "
-                                    f"({self.counts['non_finite']} so far)", throttle_duration_sec=1.0)
+            self.log_soon("error", f"non-finite command {u!r} applied as 0 V ({self.counts['non_finite']} so far)",
+                          throttle_s=1.0)
         self._applied.publish(ns, [out.applied])
         self.note_handled()
-        self.sample_boundary(ns)
         if self.counts["commands"] == 1:  # said once the answer is out
             self.loop_closed(f"first command on {self._commands.topic_name} answered")
         return out.applied
@@ -115,8 +115,8 @@ class ActuatorNode(RigNode):
             self.health.note_input(now)
             resumed = self._resume_lines.due(now)
             if resumed:
-                self.get_logger().info("commands resumed: watchdog cleared" + _times(resumed))
-            self.diagnostics.publish()
+                self.log_soon("info", "commands resumed: watchdog cleared" + _times(resumed))
+            self.side.call_soon(self.diagnostics.publish)
         self._apply(ns, u[0])
         self.health.note_answer(time.time_ns() - ns)  # stamps are wall time: the sample's age now
 
@@ -126,7 +126,7 @@ class ActuatorNode(RigNode):
         now = time.monotonic_ns()
         if self._watchdog.check(now):
             self._trip = (now, f"no command for {(now - self._watchdog.last_fed) / 1e6:.0f} ms")
-            self.diagnostics.publish()
+            self.side.call_soon(self.diagnostics.publish)
         if self._trip is not None and now - self._trip[0] >= TRIP_JUDGED_AFTER_NS:
             self._log_trip()
         if self._watchdog.tripped:
@@ -139,13 +139,13 @@ class ActuatorNode(RigNode):
         (when, silent), self._trip = self._trip, None
         ended = ended_upstream(self, self._commands.topic_name) if self._watchdog.tripped else None
         if ended is not None:
-            self.get_logger().info(f"watchdog: {silent}, output 0 V: the loop ended upstream ({ended} has "
-                                   "no publisher left)")
+            self.log_soon("info", f"watchdog: {silent}, output 0 V: the loop ended upstream ({ended} has "
+                          "no publisher left)")
             return
         trips = self._trip_lines.due(when)
         if trips:
-            self.get_logger().error(f"watchdog: {silent} (timeout {self.params(WatchdogOptions).timeout_ms:g} "
-                                    "ms): output 0 V" + _times(trips))
+            self.log_soon("error", f"watchdog: {silent} (timeout {self.params(WatchdogOptions).timeout_ms:g} "
+                          "ms): output 0 V" + _times(trips))
 
     def summary(self) -> str:
         return f"{super().summary()}, watchdog trips {self._watchdog.trips}"

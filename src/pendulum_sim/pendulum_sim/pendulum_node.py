@@ -134,6 +134,8 @@ class PendulumNode(RigNode):
     # -- lockstep
     def _send(self, again: bool = False) -> None:
         ns = self.rig.k * self._period_ns
+        if not again:
+            self.sample_starts(ns)
         self._publish_sample(ns, again)  # the controller's input first: the reference is a tick ahead
         self._clock_pub.publish(cdr.encode_clock(ns))
         if not again:
@@ -165,7 +167,6 @@ class PendulumNode(RigNode):
             return  # a repeated answer to a sample already answered
         self._count_applied()
         self.rig.step(g[0])
-        self.sample_boundary(ns)
         if self.finished():
             self.finish()
         else:
@@ -204,10 +205,10 @@ class PendulumNode(RigNode):
             self.rig.apply_at(self._plant_time(self._applied_at + self._input_timeout_ns()), 0.0)
         self.rig.advance_to(self._plant_time(now))
         ns = self.get_clock().now().nanoseconds
+        self.sample_starts(ns)
         self._publish_sample(ns)
         self.answer_times.sample(ns, now)
         self.health.note_sample(now)
-        self.sample_boundary(ns)
         if self.finished():
             self.finish()
 

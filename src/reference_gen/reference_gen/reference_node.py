@@ -45,6 +45,7 @@ class ReferenceNode(RigNode):
             self.create_timer(self.sample_period_s(), self._on_timer)
 
     def _publish(self, stamp_ns: int, t_ns: int) -> None:
+        self.sample_starts(stamp_ns)
         y_d = reference(self.params(ReferenceParams), t_ns / cdr.NS_PER_S)
         self._pub.publish(stamp_ns, [y_d])
         now = time.monotonic_ns()
@@ -53,7 +54,6 @@ class ReferenceNode(RigNode):
             self.health.note_miss()
         self._published_at = now
         self.health.note_sample(now)
-        self.sample_boundary(stamp_ns)
         if self.health.counts["samples"] == 1:
             self.loop_closed(f"first reference sent on {self.resolve_topic_name(topics.REFERENCE.name)}")
 

@@ -174,6 +174,8 @@ class Health:
         """(the span [s] the figures cover, the sample times and their misses within it): the last
         window_s, or less when the node has sampled for less, or when the rings hold less."""
         times, misses = self._times.values(), self._misses.values()
+        held = min(len(times), len(misses))  # read beside the loop's thread, which may be between the two appends
+        times, misses = times[:held], misses[:held]
         start = now - round(self.thresholds.window_s * 1e9)
         if self._first_sample is None:
             return 0.0, times, misses

@@ -8,13 +8,19 @@ ros2/demos pendulum_control).
 """
 from __future__ import annotations
 
+import dataclasses
+import math
+import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, Callable, ClassVar, Sequence, TypeVar
 
 import rclpy.logging
+import yaml
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from . import messages, runtime, side, topics
@@ -31,6 +37,10 @@ MODES = ("lockstep", "realtime")
 HANDOVER_POLL_S = 0.05
 """[s] How often a node takes a handed-over change between its callbacks, for nodes that do not
 sample (or before their loop closes); a sampling node takes it at its next sample boundary."""
+_LOG = {"info": lambda logger, text: logger.info(text),
+        "warning": lambda logger, text: logger.warning(text),
+        "error": lambda logger, text: logger.error(text)}
+"""A line of each level from its own line of code: rclpy refuses one call site of two levels."""
 HANDOVER_TIMEOUT_S = 2.0
 """[s] How long a parameter set waits for the loop to take the change before it answers."""
 
@@ -46,6 +56,18 @@ class ModeOptions:
     @property
     def lockstep(self) -> bool:
         return self.mode == "lockstep"
+
+
+@dataclass(frozen=True)
+@parameter_set
+class ScheduledSets:
+    """Parameter changes at simulated times, for a lockstep run that is the same every time
+    (`rig sim --set-at` writes them): each is the node's own set (judged, logged, in
+    /parameter_events) at the start of the first sample stamped at or after its time. A set made
+    from outside during a run takes effect at whichever sample it reaches the loop by."""
+
+    scheduled_sets: str = param("", "lockstep: parameter changes at simulated times, 'T NAME VALUE' each, "
+                                "separated by ';' (T in s)", read_only=True)
 
 
 @dataclass(frozen=True)
@@ -82,6 +104,14 @@ class SchedulingOptions:
             raise ValueError(f"writer_priority must be below rt_priority (its send loop spins on a lock at "
                              f"that priority: docs/performance.md, \"Real time\"), got {self.writer_priority} and "
                              f"{self.rt_priority}")
+
+
+def _leading_float(entry: str) -> float:
+    """The time of a ScheduledSets entry, for their order (one that has none sorts first, to be refused)."""
+    try:
+        return float(entry.split(None, 1)[0])
+    except ValueError:
+        return -math.inf
 
 
 def settle_process(nodes: Sequence["RigNode"]) -> Callable[[], None]:
@@ -123,7 +153,8 @@ class RigNode(Node):
 
     @classmethod
     def parameter_groups(cls) -> tuple[Group, ...]:
-        loop = (Group(StartupOptions),) if any(g.cls is ModeOptions for g in cls.PARAMETERS) else ()
+        loop = ((Group(StartupOptions), Group(ScheduledSets)) if any(g.cls is ModeOptions for g in cls.PARAMETERS)
+                else ())
         return (*cls.PARAMETERS, *loop, Group(SchedulingOptions), Group(ParamsFileOptions),
                 Group(HealthThresholds, "diagnostics."))
 
@@ -139,8 +170,12 @@ class RigNode(Node):
                         for g in self.parameter_groups()}
         self._judged: list[tuple[DataclassParameters, Any, object]] = []
         self._handover = Handover()
-        self._last_stamp_ns: int | None = None
+        self._stamp_ns: int | None = None
+        """The stamp of the latest sample the node started on (sample_starts)."""
+        self._starting = False
         self._last_change = ""
+        self._log_due: dict[tuple, int] = {}
+        """Per calling line of log_soon, when it may log again [monotonic ns]."""
         """The latest accepted set and the sample it took effect after (in the node's status)."""
         self.add_on_set_parameters_callback(self._judge)
         self.add_post_set_parameters_callback(self._hand_over)
@@ -159,7 +194,9 @@ class RigNode(Node):
         self.side = side.side_thread(self.context)
         """Where the node's services and status run, away from its loop (rig_common.side)."""
         self.side.adopt(self, list(self.services), [self.diagnostics.timer])
-        self.create_timer(HANDOVER_POLL_S, lambda: self._handover.take(self._last_stamp_ns), clock=steady_clock())
+        self.create_timer(HANDOVER_POLL_S, self._take_between_callbacks, clock=steady_clock())
+        self._scheduled = self._schedule(self.params(ScheduledSets).scheduled_sets) if self._groups.get(
+            ScheduledSets) else []
 
     # -- parameters
     def params(self, cls: type[T]) -> T:
@@ -184,12 +221,52 @@ class RigNode(Node):
         """An accepted run-time change of one of the node's parameter dataclasses, on the loop's
         thread between two samples; ``prepared``: what :meth:`prepare_parameters` built for it."""
 
-    def sample_boundary(self, stamp_ns: int) -> None:
-        """The node has handled the sample stamped ``stamp_ns``: a change handed over now is in
-        force from its next sample (the loop's nodes call this after each sample)."""
-        self._last_stamp_ns = stamp_ns
+    def sample_starts(self, stamp_ns: int) -> None:
+        """The node starts on the sample stamped ``stamp_ns`` (the loop's nodes call this before
+        each new sample): a change handed over, and the scheduled sets due, are in force from it."""
+        self._stamp_ns, self._starting = stamp_ns, True
+        while self._scheduled and self._scheduled[0][0] <= stamp_ns:
+            _, name, value = self._scheduled.pop(0)
+            self.set_parameters([Parameter(name, value=value)])  # judged at start-up: accepted
         if self._handover.pending is not None:
-            self._handover.take(stamp_ns)
+            self._handover.take(self._moment())
+        self._starting = False
+
+    def _take_between_callbacks(self) -> None:
+        if self._handover.pending is not None:
+            self._handover.take(self._moment())
+
+    def _moment(self) -> str:
+        """The sample a change taken now is in force from, in words."""
+        if self._stamp_ns is None:
+            return "before the first sample"
+        return f"{'from' if self._starting else 'after'} the sample stamped {self._stamp_ns / 1e9:.6f} s"
+
+    def _schedule(self, text: str) -> list[tuple[int, str, Any]]:
+        """ScheduledSets.scheduled_sets as (stamp [ns], name, value) in time order, each judged
+        in turn against the values before it; ParameterError naming the first one refused."""
+        given = [e.strip() for e in text.split(";") if e.strip()]
+        if given and not self.lockstep:
+            raise ParameterError("scheduled_sets need simulated time (mode lockstep); in realtime set a parameter "
+                                 "while the loop runs")
+        entries, values = [], {cls: group.value for cls, group in self._groups.items()}
+        for entry in sorted(given, key=lambda e: _leading_float(e)):
+            at, name, raw = (entry.split(None, 2) + ["", ""])[:3]
+            try:
+                at_s, value = float(at), yaml.safe_load(raw)
+                group = next(g for g in self._groups.values() if name in g.names)
+                if self.describe_parameter(name).read_only:
+                    raise ValueError("it is read-only")
+                if isinstance(getattr(group.value, group.names[name]), float) and isinstance(value, int):
+                    value = float(value)
+                values[type(group.value)] = dataclasses.replace(values[type(group.value)],
+                                                                **{group.names[name]: value})
+                self.prepare_parameters(values[type(group.value)])
+            except (ValueError, TypeError, StopIteration, yaml.YAMLError) as error:
+                raise ParameterError(f"scheduled_sets: {entry!r} refused: "
+                                     f"{error or f'{name!r} is no parameter of this node'}") from None
+            entries.append((round(at_s * 1e9), name, value))
+        return entries
 
     def _judge(self, parameters: list) -> SetParametersResult:
         """A run-time set, on the side thread: each group's new value and what it needs, or the
@@ -218,12 +295,11 @@ class RigNode(Node):
                     self.health.thresholds = value
                 self.parameters_changed(value, prepared)
         if side.on_side_thread():
-            taken, stamp = self._handover.offer(apply, HANDOVER_TIMEOUT_S), self._handover.stamp_ns
+            taken = self._handover.offer(apply, HANDOVER_TIMEOUT_S)
+            when = self._handover.moment if taken else "not taken by the loop yet"
         else:
             apply()
-            taken, stamp = True, self._last_stamp_ns
-        when = ("not taken by the loop yet" if not taken else "before the first sample" if stamp is None
-                else f"from the sample after stamp {stamp / 1e9:.6f} s")
+            when = self._moment()
         lines = [f"{p.name}: {getattr(old[group], group.names[p.name])!r} -> {getattr(value, group.names[p.name])!r}"
                  for p in parameters for group, value, _ in judged if p.name in group.names]
         for line in lines:
@@ -240,11 +316,23 @@ class RigNode(Node):
                                             else ""))
 
     # -- input and output
+    def log_soon(self, level: str, text: str, throttle_s: float = 0.0) -> None:
+        """A log line written (and sent to /rosout) by the side thread: the loop's thread pays
+        a queue's hand-over for it, not the line (an rclpy line costs 0.1-30 ms here). With
+        ``throttle_s``: at most one line per that many seconds from the calling line of code."""
+        if throttle_s:
+            caller = sys._getframe(1)
+            site, now = (caller.f_code, caller.f_lineno), time.monotonic_ns()
+            if now < self._log_due.get(site, 0):
+                return
+            self._log_due[site] = now + round(throttle_s * 1e9)
+        self.side.call_soon(partial(_LOG[level], self.get_logger(), text))
+
     def reject(self, reason: str) -> None:
         """A message that cannot be read: counted, reported, logged (throttled), and dropped."""
         self.counts["malformed"] += 1
         self.health.note_rejected()
-        self.get_logger().warning(f"rejected a message on {reason}", throttle_duration_sec=1.0)
+        self.log_soon("warning", f"rejected a message on {reason}", throttle_s=1.0)
 
     def subscribe(self, topic: topics.Topic, callback):
         """Read one of the loop's topics: every sample in lockstep, the newest only in realtime

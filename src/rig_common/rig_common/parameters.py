@@ -123,8 +123,8 @@ class Handover:
         self._lock = threading.Lock()
         self._taken = threading.Condition(self._lock)
         self._offered = self._applied = 0
-        self.stamp_ns: int | None = None
-        """The stamp of the last sample before the latest change took effect (None: none yet)."""
+        self.moment = ""
+        """When the latest change took effect, in words (the sample it took effect at)."""
 
     def offer(self, apply: Callable[[], None], timeout_s: float) -> bool:
         """Queue ``apply`` after what is pending; whether the loop took it within ``timeout_s``."""
@@ -135,8 +135,8 @@ class Handover:
             mine = self._offered
             return self._taken.wait_for(lambda: self._applied >= mine, timeout_s)
 
-    def take(self, stamp_ns: int | None) -> None:
-        """The loop's thread, between two samples (``stamp_ns``: the last one's stamp)."""
+    def take(self, moment: str) -> None:
+        """The loop's thread, between two samples (``moment``: which, in words)."""
         if self.pending is None:
             return
         with self._lock:
@@ -146,5 +146,5 @@ class Handover:
             try:
                 apply()
             finally:
-                self.stamp_ns, self._applied = stamp_ns, self._offered
+                self.moment, self._applied = moment, self._offered
                 self._taken.notify_all()

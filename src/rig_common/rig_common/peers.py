@@ -9,6 +9,7 @@ realtime stamps wall-clock epoch time.
 """
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -71,6 +72,7 @@ class PeerWatch:
         self._needs: list[tuple[str, str, str]] = []
         """(declared name, resolved name, the peer it needs) of each topic."""
         self._since = time.monotonic()
+        self._flushing = threading.Lock()
         self._timer = node.create_timer(WATCH_PERIOD_S, self._look, clock=steady_clock())
 
     def expect(self, topic: Topic, peer: str) -> None:
@@ -96,9 +98,10 @@ class PeerWatch:
 
     def flush(self, logger=None) -> None:
         """Say now that the loop closed, if that is still to be said (with ``logger``: through it)."""
-        if self._closed_by is not None:
-            (logger or self._node.get_logger()).info(f"loop closed: {self._closed_by}")
-            self._closed_by = None
+        with self._flushing:  # the side thread's (from _look), or the node's own at its end
+            if self._closed_by is not None:
+                (logger or self._node.get_logger()).info(f"loop closed: {self._closed_by}")
+                self._closed_by = None
 
     def waiting(self) -> str:
         """What the node waits for, in words."""
@@ -113,7 +116,7 @@ class PeerWatch:
     def _look(self) -> None:
         if self.closed:
             self._timer.cancel()
-            return self.flush()
+            return self._node.side.call_soon(self.flush)
         waited = time.monotonic() - self._since
         timeout_s = self._node.params(StartupOptions).startup_timeout_s
         if 0 < timeout_s < waited:

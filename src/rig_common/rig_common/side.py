@@ -21,25 +21,26 @@ import rclpy.logging
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.guard_condition import GuardCondition
 
 from . import runtime
 
+_LOGGER = rclpy.logging.get_logger("rig_side_thread")
 JOIN_TIMEOUT_S = 2.0
 """[s] How long a process waits for its side thread to end once its last node has gone."""
 
 
 class _Entities:
-    """What the side thread's executor serves of one node: the executor reads these lists as it
-    reads a node's (rclpy.executors.Executor._wait_for_ready_callbacks)."""
+    """What the side thread's executor serves of one node (or of its own): the executor reads
+    these lists as it reads a node's (rclpy.executors.Executor._wait_for_ready_callbacks)."""
 
-    def __init__(self, node, services: list, timers: list) -> None:
-        self.node, self.services, self.timers = node, services, timers
+    def __init__(self, context: Context, services: list = (), timers: list = (), guards: list = ()) -> None:
+        self.services, self.timers, self.guards = list(services), list(timers), list(guards)
         self.subscriptions: list = []
         self.clients: list = []
-        self.guards: list = []
         self.waitables: list = []
         self.executor = None
-        self.context = node.context
+        self.context = context
 
 
 class SideThread:
@@ -47,11 +48,19 @@ class SideThread:
 
     def __init__(self, context: Context) -> None:
         self._context = context
+        self._handle = context.handle
+        """The context's life it serves: a context shut down and initialized again is a new one."""
         self._executor = SingleThreadedExecutor(context=context)
         self._entities: dict[int, _Entities] = {}
         self._calls: queue.SimpleQueue[Callable[[], Any]] = queue.SimpleQueue()
         self._lock = threading.Lock()
         self._stop = False
+        # what call_soon hands over runs as this guard's callback: an executor woken by its own
+        # guard (Executor.wake) waits again until its timeout instead of returning
+        group = MutuallyExclusiveCallbackGroup()
+        self._wakeup = GuardCondition(self._drain, group, context)
+        group.add_entity(self._wakeup)
+        self._executor.add_node(_Entities(context, guards=[self._wakeup]))
         self.thread = threading.Thread(target=self._run, name="rig side", daemon=True)
         self.thread.start()
 
@@ -64,12 +73,13 @@ class SideThread:
             entity.callback_group = group
             group.add_entity(entity)
         with self._lock:
-            entities = self._entities[id(node)] = _Entities(node, services, timers)
+            entities = self._entities[id(node)] = _Entities(node.context, services, timers)
         self._executor.add_node(entities)
 
     def release(self, node) -> bool:
-        """Give ``node``'s entities back to it (before it is destroyed, which destroys them);
-        whether the thread still serves other nodes."""
+        """Give ``node``'s entities back to it (before it is destroyed, which destroys them), after
+        what was handed over to be done soon; whether the thread still serves other nodes."""
+        self._drain()
         with self._lock:
             entities = self._entities.pop(id(node), None)
             others = bool(self._entities)
@@ -82,7 +92,22 @@ class SideThread:
     def call_soon(self, call: Callable[[], Any]) -> None:
         """Run ``call`` on the side thread soon (a few microseconds of the caller's)."""
         self._calls.put(call)
-        self._executor.wake()
+        self._wakeup.trigger()
+
+    def serves(self, context: Context) -> bool:
+        """Whether this thread is ``context``'s in the context's present life."""
+        return context.handle is self._handle and context.ok() and self.thread.is_alive()
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                call = self._calls.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                call()
+            except Exception as error:  # one failed call must not keep the others from running
+                _LOGGER.error(f"{type(error).__name__}: {error}", throttle_duration_sec=1.0)
 
     def stop(self) -> None:
         self._stop = True
@@ -92,18 +117,15 @@ class SideThread:
 
     def _run(self) -> None:
         runtime.keep_off_the_loop()
-        logger = rclpy.logging.get_logger("rig_side_thread")
-        while not self._stop and self._context.ok():
+        while not self._stop and self.serves(self._context):
             try:
                 self._executor.spin_once(timeout_sec=runtime.SPIN_PERIOD_S)
-                while not self._calls.empty():
-                    self._calls.get_nowait()()
             except ExternalShutdownException:
                 break
             except Exception as error:  # a failed status or service call must not end the others
-                if not self._context.ok():
+                if not self.serves(self._context):
                     break
-                logger.error(f"{type(error).__name__}: {error}", throttle_duration_sec=1.0)
+                _LOGGER.error(f"{type(error).__name__}: {error}", throttle_duration_sec=1.0)
         self._executor.shutdown(timeout_sec=0)
 
 
@@ -115,7 +137,7 @@ def side_thread(context: Context) -> SideThread:
     """The side thread of ``context``, started on first use."""
     with _THREADS_LOCK:
         side = _THREADS.get(id(context))
-        if side is None or not side.thread.is_alive():
+        if side is None or not side.serves(context):
             side = _THREADS[id(context)] = SideThread(context)
         return side
 

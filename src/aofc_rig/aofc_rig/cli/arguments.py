@@ -229,6 +229,10 @@ def parser() -> argparse.ArgumentParser:
                      help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
     _reading(sim)
     sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    sim.add_argument("--set-at", nargs=4, action="append", default=[], metavar=("T", "NODE", "NAME", "VALUE"),
+                     help="headless or lockstep: set NODE's parameter NAME (aofc_node's or reference_node's) to "
+                          "VALUE from the first sample stamped at or after T seconds; repeatable. The same run every "
+                          "time, in lockstep as headless")
     sim.add_argument("--record", type=Path, default=None, metavar="DIR",
                      help="record every topic of the graph run into this new bag directory (MCAP)")
     sim.add_argument("--plot", type=Path, default=None, metavar="PNG",

@@ -61,6 +61,13 @@ def _sim(args: argparse.Namespace) -> int:
 
     mode = "headless" if args.headless else args.mode
     scenario = preset(args.reading).scenario(args.scenario)
+    if args.set_at:
+        from aofc_rig.graph.plan import with_changes
+
+        if mode == "realtime":
+            raise ValueError("--set-at needs simulated time (--headless or --mode lockstep); in realtime, "
+                             "rig param set while the run goes")
+        scenario = with_changes(scenario, args.set_at)
     fault = None
     if args.fault_topic is not None:
         from aofc_rig.graph.run import Fault

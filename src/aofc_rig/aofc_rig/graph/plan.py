@@ -3,12 +3,16 @@ the remappings of a faulty link, how many samples, and how it is observed."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from aofc_experiments.scenarios import Scenario
+import yaml
+
+from aofc_controller.controller import Controller
+from aofc_experiments.scenarios import CHANGEABLE, Change, Scenario, changed
 from aofc_experiments.trajectory import steps_for
 from aofc_rig.graph.layouts import (
     DEFAULT_LAYOUT,
@@ -19,7 +23,7 @@ from aofc_rig.graph.layouts import (
     RECORDER,
 )
 from pendulum_sim.link import LinkParams
-from rig_common import topics
+from rig_common import schema, topics
 from rig_common.node import SchedulingOptions
 from rig_common.nodes import LOOP_NODES
 
@@ -56,6 +60,41 @@ SCENARIO_PARAMETERS = {"pendulum_node": (("plant", ""), ("encoder", "encoder."))
 """Which of a scenario's parameter sets each loop node takes as its ROS parameters, under which prefix."""
 
 
+def with_changes(scenario: Scenario, sets: list[list[str]]) -> Scenario:
+    """``scenario`` with the changes of `rig sim --set-at` ([T, NODE, NAME, VALUE] each, VALUE as
+    YAML reads it), each judged in time order against the values before it, as the node judges
+    it; ValueError naming the first one refused."""
+    changes = []
+    for at, node, name, value in sets:
+        if node not in {node_of(part) for part in CHANGEABLE}:
+            raise ValueError(f"--set-at: NODE must be one of {', '.join(node_of(part) for part in CHANGEABLE)}, "
+                             f"got {node!r}")
+        part = next(part for part in CHANGEABLE if node_of(part) == node)
+        try:
+            changes.append(Change(float(at), part, name, yaml.safe_load(value)))
+        except ValueError:
+            raise ValueError(f"--set-at: T must be a number of seconds, got {at!r}") from None
+    changes.sort(key=lambda c: c.at_ns)
+    for i, change in enumerate(changes):
+        declared = dict(schema.fields(getattr(scenario, change.part)))
+        if change.name not in declared or declared[change.name].read_only:
+            raise ValueError(f"--set-at: {change.name!r} is no settable parameter of {node_of(change.part)}"
+                             + (" (read-only)" if change.name in declared else ""))
+        try:
+            params = changed(getattr(scenario, change.part), [c for c in changes[:i + 1] if c.part == change.part])
+            if change.part == "controller":
+                Controller(params)
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"--set-at: {change.name} = {change.value!r} at {change.at_s:g} s refused: "
+                             f"{error}") from None
+    return dataclasses.replace(scenario, changes=tuple(changes))
+
+
+def node_of(part: str) -> str:
+    """The node that takes a scenario's parameter set as its own (without a prefix)."""
+    return next(node for node, parts in SCENARIO_PARAMETERS.items() if (part, "") in parts)
+
+
 def _fields(obj, prefix: str = "") -> dict[str, object]:
     return {prefix + f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
 
@@ -71,6 +110,10 @@ def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict
                                       for name, value in _fields(getattr(scenario, part), prefix).items()}}
                   for node, parts in SCENARIO_PARAMETERS.items()}
     parameters["pendulum_node"]["max_steps"] = steps
+    for change in scenario.changes:
+        node = parameters[node_of(change.part)]
+        node["scheduled_sets"] = "; ".join(filter(None, [node.get("scheduled_sets", ""),
+                                                         f"{change.at_s!r} {change.name} {json.dumps(change.value)}"]))
     return parameters
 
 
