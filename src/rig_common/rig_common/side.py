@@ -13,6 +13,7 @@ The loop's thread and this one share the interpreter's lock: the process's switc
 """
 from __future__ import annotations
 
+import atexit
 import queue
 import threading
 from typing import Any, Callable
@@ -134,12 +135,24 @@ _THREADS_LOCK = threading.Lock()
 
 
 def side_thread(context: Context) -> SideThread:
-    """The side thread of ``context``, started on first use."""
+    """The side thread of ``context``, started on first use; it ends with the context's shutdown
+    or the interpreter's exit at the latest (a thread still inside rcl then aborts the process:
+    "terminate called without an active exception"), e.g. after a node refused to start."""
     with _THREADS_LOCK:
         side = _THREADS.get(id(context))
         if side is None or not side.serves(context):
             side = _THREADS[id(context)] = SideThread(context)
+            context.on_shutdown(side.stop)
         return side
+
+
+@atexit.register
+def _stop_all() -> None:
+    with _THREADS_LOCK:
+        sides = list(_THREADS.values())
+        _THREADS.clear()
+    for side in sides:
+        side.stop()
 
 
 def leave(node) -> None:
