@@ -61,6 +61,20 @@ def test_every_numeric_flag_is_bounded_with_one_line(argv, flag, capsys):
     assert stopped.value.code == 2 and len(error.splitlines()) == 1 and f"argument {flag}" in error, error
 
 
+def test_param_set_takes_name_value_pairs_in_order():
+    args = operator_parser().parse_args(["param", "set", "aofc_node", "gamma_m", "0.6", "use_nn", "false"])
+    assert list(args.pairs.items()) == [("gamma_m", "0.6"), ("use_nn", "false")]
+
+
+@pytest.mark.parametrize("words, wrong", [(["gamma_m", "0.6", "use_nn"], "parameter 'use_nn' has no value"),
+                                          (["gamma_m", "0.6", "gamma_m", "1"], "parameter 'gamma_m' is named twice")])
+def test_param_set_refuses_an_odd_pair_with_one_line(words, wrong, capsys):
+    with pytest.raises(SystemExit) as stopped:
+        operator_parser().parse_args(["param", "set", "aofc_node", *words])
+    error = capsys.readouterr().err.strip()
+    assert stopped.value.code == 2 and len(error.splitlines()) == 1 and wrong in error, error
+
+
 @pytest.mark.parametrize("argv", [["node", "list"], ["node", "info", "/aofc_node", "--timeout", "2"],
                                   ["param", "set", "aofc_node", "gamma_m", "3", "--no-daemon"],
                                   ["topic", "hz", "/encoders", "--window", "50"], ["diag", "--once", "--network"],

@@ -85,6 +85,20 @@ class _OneLineErrors(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+class _Pairs(argparse.Action):
+    """`rig param set NODE NAME VALUE [NAME VALUE ...]`: every pair, by name, as ``pairs``."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        words = [namespace.name, namespace.value, *values]
+        if len(words) % 2:
+            parser.error(f"parameter {words[-1]!r} has no value: give NAME VALUE pairs")
+        names = words[::2]
+        twice = sorted({name for name in names if names.count(name) > 1})
+        if twice:
+            parser.error(f"parameter {twice[0]!r} is named twice")
+        namespace.pairs = dict(zip(names, words[1::2], strict=True))
+
+
 def _operator_commands(sub, reach: argparse.ArgumentParser) -> None:
     """`rig topic`, `rig node`, `rig param`, `rig diag` and `rig daemon`: a running graph from a
     terminal, as their ros2cli namesakes (aofc_rig.operate.session, aofc_rig.operate.daemon)."""
@@ -132,6 +146,9 @@ def _operator_commands(sub, reach: argparse.ArgumentParser) -> None:
     put.add_argument("node", metavar="NODE")
     put.add_argument("name", metavar="NAME")
     put.add_argument("value", metavar="VALUE", help="YAML: 1 is an integer (taken as 1.0 for a float), true a bool")
+    put.add_argument("pairs", nargs="*", metavar="NAME VALUE", action=_Pairs,
+                     help="more parameters of the same node, in pairs, set in this order in one request (as "
+                          "ros2cli's `ros2 param set` takes them from Rolling on); a line for each")
     dump = param.add_parser("dump", parents=[terminal], help="every parameter, as a params file the node loads")
     dump.add_argument("node", metavar="NODE")
     dump.add_argument("--output", type=Path, default=None, metavar="FILE", help="write it here (default: stdout)")

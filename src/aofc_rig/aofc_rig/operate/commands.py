@@ -50,9 +50,10 @@ def _param(terminal: operate.Session, args: argparse.Namespace) -> int:
     if args.verb == "get":
         print(operate_params.param_get(terminal, args.node, args.name))
     elif args.verb == "set":
-        ok, text = operate_params.param_set(terminal, args.node, args.name, args.value)
-        print(text, file=sys.stdout if ok else sys.stderr)
-        return 0 if ok else 1
+        verdicts = operate_params.param_set(terminal, args.node, args.pairs)
+        for ok, text in verdicts:
+            print(text, file=sys.stdout if ok else sys.stderr)
+        return 0 if all(ok for ok, _ in verdicts) else 1
     else:
         text = operate_params.param_dump(terminal, args.node)
         if args.output is None:

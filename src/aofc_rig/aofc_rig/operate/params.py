@@ -54,12 +54,14 @@ def param_get(terminal: Session, node: str, name: str) -> str:
     return f"{TYPE_NAMES[value.type]} value is: {python_value(value)}"
 
 
-def param_set(terminal: Session, node: str, name: str, text: str) -> tuple[bool, str]:
-    """The node's verdict: (True, "Set parameter successful") or (False, "Setting parameter failed: …")."""
-    result = _client(terminal, node).set({name: text})[0]
-    if result.successful:
-        return True, "Set parameter successful"
-    return False, "Setting parameter failed" + (f": {result.reason}" if result.reason else "")
+def param_set(terminal: Session, node: str, texts: dict[str, str]) -> list[tuple[bool, str]]:
+    """The node's verdict on each parameter, in one request: (True, "Set parameter successful")
+    or (False, "Setting parameter failed: …"), naming the parameter when there are several."""
+    results = _client(terminal, node).set(texts)
+    named = len(results) > 1
+    return [(r.successful, f"{'Set' if r.successful else 'Setting'} parameter{f' {r.name}' if named else ''} "
+                           f"{'successful' if r.successful else 'failed'}{f': {r.reason}' if r.reason else ''}")
+            for r in results]
 
 
 def param_dump(terminal: Session, node: str) -> str:
