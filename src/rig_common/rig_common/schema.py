@@ -96,7 +96,7 @@ def check(instance: Any) -> None:
         kind = _kind(value, f.default)
         if kind is None and p.choices and value not in p.choices:
             kind = f"one of {p.choices}"
-        if kind is None and not isinstance(value, (bool, str)) and not _within(value, p):
+        if kind is None and not isinstance(value, (bool, str)) and not within(value, p):
             kind = f"{_kind_name(f.default)} {p.bounds_text()}"
         if kind is not None:
             raise ValueError(f"{owner}.{f.name} must be {kind}, got {value!r}")
@@ -106,7 +106,8 @@ def _kind_name(default: Any) -> str:
     return "an integer" if isinstance(default, int) else "a finite number"
 
 
-def _within(value: float, p: Param) -> bool:
+def within(value: float, p: Param) -> bool:
+    """Whether ``value`` keeps ``p``'s bounds."""
     return not ((p.ge is not None and value < p.ge) or (p.gt is not None and value <= p.gt)
                 or (p.le is not None and value > p.le) or (p.lt is not None and value >= p.lt))
 

@@ -374,4 +374,9 @@ def parser() -> argparse.ArgumentParser:
                             "received, to this file")
     bench.add_argument("--soak", action="store_true",
                        help="only the soak test: realtime with recording; memory and lateness over time")
+    bench.add_argument("--tune", action="store_true",
+                       help="only what tuning a running rig costs: per --layout, a realtime run without parameter "
+                            "sets, one with a set every 0.5 s through `rig param set` and one through the Foxglove "
+                            "bridge (the loop nodes' settable parameters in turn, each to a nearby value and back); "
+                            "the loop's figures, each set's round trip and verdict (--duration each)")
     return parser

@@ -212,11 +212,14 @@ def _replay_status(result: dict[str, object]) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from aofc_experiments.report import json_safe
     from aofc_rig.bench import lockstep as bench
+    from aofc_rig.cli.arguments import BENCH_REALTIME_S
 
     if args.scenario == "nominal":
         raise ValueError("the nominal scenario has no rig to run a graph on; choose another --scenario")
     if args.plot is not None and not args.live:
         raise ValueError("--plot draws the live view's plots: it needs --live")
+    if args.live + args.soak + args.tune > 1:
+        raise ValueError("--live, --soak and --tune each run the bench's one part: give one of them")
     scheduling = _scheduling(args)
     reach(args)
     if args.live:
@@ -225,14 +228,19 @@ def _bench(args: argparse.Namespace) -> int:
         result = bench_live.run(args.scenario, args.duration or 20.0, scheduling, args.plot)
         print(json.dumps(json_safe(result)) if args.json else bench_live.text(result))
         return 0
+    if args.tune:
+        from aofc_rig.bench import tune as bench_tune
+
+        result = bench_tune.run(args.scenario, args.duration or BENCH_REALTIME_S, tuple(args.layout), scheduling,
+                                args.observer_priority)
+        print(json.dumps(json_safe(result)) if args.json else bench_tune.text(result))
+        return 0
     if args.soak:
         from aofc_rig.bench import realtime as bench_realtime
 
         result = bench_realtime.soak(args.scenario, args.duration or 600.0, scheduling, args.layout[0])
         print(json.dumps(json_safe(result)) if args.json else bench_realtime.soak_text(result))
         return 0 if result["passed"] else 1
-    from aofc_rig.cli.arguments import BENCH_REALTIME_S
-
     result = bench.run(args.scenario, args.duration or BENCH_REALTIME_S, args.lockstep_duration, args.graph,
                        scheduling, tuple(args.layout), args.repeat, args.load, args.observer_priority,
                        args.keep_awake)
