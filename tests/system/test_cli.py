@@ -50,6 +50,7 @@ def test_metrics_that_a_short_run_cannot_define_are_null(rig_exe):
     (["sim", "--mode", "realtime", "--processes", "--scheduling", "bogus=1"], "unknown key"),
     (["sim", "--mode", "realtime", "--processes", "--scheduling", "cpus=x"], "cpus must list CPUs"),
     (["bench", "--load", "-1"], "--load"),
+    (["bench", "--tune", "--soak"], "give one of them"),
     (["fly"], "invalid choice"),
 ])
 def test_bad_input_gets_one_clear_line_and_a_non_zero_exit(rig_exe, args, words):

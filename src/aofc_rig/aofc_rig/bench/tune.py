@@ -125,10 +125,10 @@ class Tuner:
                 due = start + k * SET_PERIOD_S
                 if due > end or self._stop.wait(max(0.0, due - time.monotonic())):
                     return
-                began = time.perf_counter()
+                sent_at, began = time.time(), time.perf_counter()
                 ok, said = self.setter.set("/" + node, {name: value})[name]
                 self.sets.append({"node": node, "name": name, "value": value, "accepted": ok, "answer": said,
-                                  "round_trip_ms": 1e3 * (time.perf_counter() - began)})
+                                  "sent_at_s": sent_at, "round_trip_ms": 1e3 * (time.perf_counter() - began)})
         except Exception as error:  # noqa: BLE001 (a set that fails ends the sets, and says why)
             self.error = f"{type(error).__name__}: {error}"
 
