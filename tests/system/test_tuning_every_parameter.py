@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from support import WAIT_S, run_process
+from support import WAIT_S, run_process, wait_for
 
 BIN = Path(sys.executable).parent
 START_S = 60.0
@@ -73,7 +73,6 @@ def test_every_settable_parameter_changes_during_a_run(processes, harness, tmp_p
 def bridge_url(log: Path) -> str:
     """Where `rig sim --live 0` serves the bridge, from its line on stderr."""
     from aofc_rig.graph.bridge import SERVING
-    from support import wait_for
 
     return wait_for(lambda: (found := SERVING.search(log.read_text())) and found.group(0), "the bridge's URL")
 
