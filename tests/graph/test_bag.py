@@ -6,10 +6,12 @@ import hashlib
 import json
 import random
 import sys
+from collections import Counter
 from pathlib import Path
 
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from rclpy.serialization import deserialize_message
@@ -29,7 +31,7 @@ def test_recorded_bag_is_a_ros2_mcap_with_full_schemas_and_channel_metadata(reco
         assert r.get_header().profile == "ros2"
         summary = r.get_summary()
         per_topic = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
-        diagnostics = per_topic.get("/diagnostics", 0)  # 1 Hz of wall time per node: as many as the run lasted
+        diagnostics = per_topic["/diagnostics"]  # counted in test_statuses_come_every_simulated_second
         # every node's parameters: its declaration event (or the recorder's snapshot of it), one per node
         assert per_topic["/parameter_events"] >= 4
         # 2000 a topic, the reference one more (sent a tick ahead: y_d of the tick after the last)
@@ -54,6 +56,18 @@ def test_recorded_bag_is_a_ros2_mcap_with_full_schemas_and_channel_metadata(reco
             assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
 
 
+def test_statuses_come_every_simulated_second(recorded):
+    """A lockstep node's status comes once a second of simulated time (rig_common.diagnostics), so
+    that the 2-s run's bag holds the same statuses on any machine: each node's at 1 s, and the
+    reference's at 2 s too (its last message, a tick ahead of the last sample); none on wall time."""
+    _, bag = recorded
+    names = Counter()
+    for _, _, message in reader.iter_messages(reader.read_info(bag), topics=["/diagnostics"]):
+        names.update(status.name for status in deserialize_message(message.data, DiagnosticArray).status)
+    assert names == {"pendulum_node: plant": 1, "actuator_node: amplifier": 1, "aofc_node: controller": 1,
+                     "reference_node: reference": 2, "recorder_node: bag": 1}
+
+
 def test_every_message_decodes_and_counts_match_what_was_published(recorded):
     run, bag = recorded
     counts: dict[str, int] = {}
@@ -66,7 +80,7 @@ def test_every_message_decodes_and_counts_match_what_was_published(recorded):
             last_log = message.log_time
     for topic, published in run.counts.items():
         assert counts["/" + topic] == published == 2000 + (topic == "reference"), topic
-    assert counts["/clock"] == 2000  # and every /diagnostics status the nodes sent at 1 Hz decoded above
+    assert counts["/clock"] == 2000  # and every /diagnostics status decoded above
     assert assert_strictly_readable(bag) == counts
 
 
@@ -222,7 +236,7 @@ def test_bag_info_gives_each_topic_its_rate_over_its_own_span(recorded, tmp_path
             continue
         expected = (len(times) - 1) / ((times[-1] - times[0]) / 1e9)
         assert listed[name]["rate_hz"] == pytest.approx(expected, rel=1e-12), name
-        if name not in ("/diagnostics", "/parameter_events"):  # 1 Hz of wall time; at start-up
+        if name not in ("/diagnostics", "/parameter_events"):  # 1 Hz of simulated time; at start-up
             assert listed[name]["rate_hz"] == pytest.approx(1000.0, abs=1.0), name  # not 750 Hz (1500 over 2 s)
     assert cli.main(["bag", "info", str(late)]) == 0
     row = next(line for line in capsys.readouterr().out.splitlines() if "/motor/command" in line)

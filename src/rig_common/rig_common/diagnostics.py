@@ -1,19 +1,27 @@
-"""A node's /diagnostics: its Health (rig_common.health) as one diagnostic_msgs status, at 1 Hz
-of wall time (steady clock) in both modes; a node publishes at once on an event (a watchdog trip)."""
+"""A node's /diagnostics: its Health (rig_common.health) as one diagnostic_msgs status a second
+of the node's time, as ROS's diagnostic_updater follows the node's clock. Simulated time while it
+runs: a loop node's own samples in lockstep, /clock under use_sim_time (the recorder, the live
+view's bridge), so that a run's statuses are the same however fast the machine; wall time
+(steady clock) otherwise, and while simulated time stands still longer than peers.QUIET_S. A node
+publishes at once on an event (a watchdog trip)."""
 from __future__ import annotations
 
 import time
 from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from . import topics
 from .health import LEVEL_NAMES, Health
+from .peers import QUIET_S
 from .runtime import steady_clock
 
 PERIOD_S = 1.0
-"""Wall time between two statuses."""
+"""[s] of the node's time between two statuses."""
+PERIOD_NS = round(PERIOD_S * 1e9)
 Status = tuple[int, list[str], dict[str, str]]
 """(level, reasons, values) of a status, or of a node's own part of it."""
 Extra = Callable[[int], Status]
@@ -27,7 +35,35 @@ class Diagnostics:
         self._node, self._name, self._hardware_id, self._extra = node, name, hardware_id, extra
         self.health = health
         self._publisher = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.DIAGNOSTICS.qos)
-        node.create_timer(PERIOD_S, self.publish, clock=steady_clock())
+        self._period = 0
+        """Simulated time: which period of PERIOD_S the latest status came in."""
+        self._moved = time.monotonic()
+        """When simulated time last moved (or the node started)."""
+        simulated = getattr(node, "lockstep", False) or node.get_parameter("use_sim_time").value
+        if getattr(node, "lockstep", False):  # a loop node (rig_common.node.RigNode): sample k is at k periods
+            health.on_sample = lambda samples: self._at((samples - 1) * health.period_ns)
+        elif simulated:
+            # not a timer on the ROS clock: rclpy's EventsExecutor, behind /clock, runs one once per
+            # tick queued, each run a period later than the last (seen: 16 statuses, then none)
+            clock = node.get_clock()
+            self._jumps = clock.create_jump_callback(
+                JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1)),
+                post_callback=lambda _: self._at(clock.now().nanoseconds))
+        node.create_timer(PERIOD_S, self._still if simulated else self.publish, clock=steady_clock())
+
+    def _at(self, sim_ns: int) -> None:
+        """Simulated time is ``sim_ns``: a status if that is in another period than the latest status."""
+        self._moved = time.monotonic()
+        period = sim_ns // PERIOD_NS
+        if period != self._period:
+            self._period = period
+            self.publish()
+
+    def _still(self) -> None:
+        """Simulated time standing still for over QUIET_S (the run not started, over, or stalled): a
+        status a second of wall time, as the node's log says what it waits for."""
+        if time.monotonic() - self._moved > QUIET_S:
+            self.publish()
 
     def status(self) -> DiagnosticStatus:
         now = time.monotonic_ns()

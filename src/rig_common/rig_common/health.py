@@ -10,6 +10,7 @@ import math
 from array import array
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -125,6 +126,8 @@ class Health:
     thresholds: HealthThresholds = field(default_factory=HealthThresholds)
     realtime: bool = True
     counts: dict[str, int] = field(default_factory=lambda: {"samples": 0, "deadline_misses": 0, "rejected": 0})
+    on_sample: Callable[[int], None] | None = None
+    """Called with the count of samples after each (rig_common.diagnostics: the statuses of lockstep)."""
 
     HEADROOM = 2
     """The rings hold twice a window's samples at the nominal rate, so that a loop running faster
@@ -146,6 +149,8 @@ class Health:
         self._times.append(now)
         self._misses.append(self._miss_now)
         self._miss_now = 0
+        if self.on_sample is not None:
+            self.on_sample(self.counts["samples"])
 
     def note_latency(self, ns: int) -> None:
         self._latencies.append(ns / 1e3)

@@ -88,7 +88,7 @@ CLOCK = Topic("/clock", Clock, CLOCK_QOS, "pendulum_node", "simulated time (lock
 DIAGNOSTICS = Topic("/diagnostics", DiagnosticArray, DIAGNOSTICS_QOS, "every node",
                     "each node's health: samples, period and latency p50/p99/max, deadline misses, rejected "
                     "and stale input; amplifier watchdog; NN weight norms and tracking errors",
-                    "us, ms, rad (in the values)", "1 Hz, and at once on a watchdog trip")
+                    "us, ms, rad (in the values)", "1 Hz (lockstep: sim), and at once on a watchdog trip")
 PARAMETER_EVENTS = Topic("/parameter_events", ParameterEvent, qos_profile_parameter_events, "every node (rclpy)",
                          "each node's parameters as it declares them, and every accepted change; in a bag also "
                          "those of a node that the recorder did not hear declare them (rig_bag.parameter_log)",
