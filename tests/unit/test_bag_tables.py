@@ -1,0 +1,40 @@
+"""`rig bag export`'s tables of a small bag written here: a topic's columns are those of all its
+messages, not of its first (a recorded run's tables: tests/graph/test_bag_export.py)."""
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from pyarrow import csv, parquet
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+
+from aofc_rig.export import export_tables
+from rig_bag import reader
+from rig_bag.bag import BagWriter, TopicInfo
+from rig_bag.tables import RECEIVE_TIME, STAMP
+
+READ = {"csv": lambda path: csv.read_csv(path, convert_options=csv.ConvertOptions(strings_can_be_null=True)),
+        "parquet": parquet.read_table}
+
+
+def diagnostics_bag(path):
+    """/diagnostics: a first message with no status (as a node publishes before it has one), then one."""
+    topic = TopicInfo.of("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QoSProfile(depth=10))
+    writer = BagWriter(path, [topic])
+    status = DiagnosticStatus(level=b"\x01", name="aofc_node: controller", message="late",
+                              values=[KeyValue(key="samples", value="1000")])
+    for k, array in enumerate([DiagnosticArray(), DiagnosticArray(status=[status])]):
+        array.header.stamp.sec = k
+        writer.write("/diagnostics", serialize_message(array), k * 10**9, k * 10**9)
+    return writer.close()
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_a_topic_has_the_columns_of_its_later_messages(tmp_path, fmt):
+    info = reader.read_info(diagnostics_bag(tmp_path / "bag"))
+    written = export_tables(info, tmp_path / "out", ["/diagnostics"], fmt)
+    assert written == {"/diagnostics": (tmp_path / "out" / f"diagnostics.{fmt}", 2)}
+    table = READ[fmt](written["/diagnostics"][0]).to_pydict()
+    assert table[RECEIVE_TIME] == [0, 10**9] and table[STAMP] == [0, 10**9]
+    assert table["status[0].name"] == [None, "aofc_node: controller"]
+    assert table["status[0].level"] == [None, 1]
+    assert table["status[0].values[0].key"] == [None, "samples"]
+    assert table["status[0].values[0].value"] == [None, 1000 if fmt == "csv" else "1000"]  # CSV has no types
