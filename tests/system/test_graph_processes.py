@@ -18,6 +18,10 @@ STALL_S = 1.0
 """[s] the reader of the stall test is stopped: longer than the last 500 samples of a lockstep run
 take (0.1-0.3 s), so that the run ends while it is stopped. From the stamp, not a count: a reader
 that matched the run's writer late (seen: a quiet run whose 3,000 samples took 0.54 s) still stalls."""
+STALL_RUN_S = 11.0
+"""[s] of the stall test's run, its mark 0.5 s before the end: the reader must match the run's writer
+before the mark, which the run does not wait for; 10.5 s of simulated time are 0.5 s of wall time at
+four times this machine's speed (a 3-s run left 0.13 s there)."""
 
 LOOP_TOPICS = (topics.ENCODERS.name, topics.COMMAND.name, topics.APPLIED.name)
 
@@ -59,13 +63,14 @@ def test_a_realtime_process_run_comes_from_the_recorder_s_complete_bag(layout):
 
 def test_a_run_leaves_a_reader_that_stalls_nothing_short(ros, processes):
     """A reliable reader of /encoders in another process (a bridge, a recorder), stopped whole
-    (SIGSTOP) for STALL_S at sample 2,500, as the one-process lockstep run ends: it still gets every
+    (SIGSTOP) for STALL_S at the sample stamped 10.5 s, as the one-process lockstep run ends: it still gets every
     sample from its first to the run's last. The run's writers wait for their readers'
     acknowledgments before the nodes go (runtime.wait_for_readers), as a node process does; without
     that, what the reader had not received when the run ended went with the writers (issue 23,
     series 9: a Foxglove client lacked the run's last sample)."""
     listener = processes.start([sys.executable, str(Path(__file__).parents[1] / "stalling_listener.py"),
-                                topics.ENCODERS.name, "3000", "2.5s", "30", str(STALL_S)],
+                                topics.ENCODERS.name, str(round(STALL_RUN_S * 1000)), f"{STALL_RUN_S - 0.5}s", "30",
+                                str(STALL_S)],
                                stdout=subprocess.PIPE, text=True)
     import rclpy
 
@@ -74,9 +79,9 @@ def test_a_run_leaves_a_reader_that_stalls_nothing_short(ros, processes):
         wait_for(lambda: watcher.count_subscribers(topics.ENCODERS.name) == 1, "the listener's subscription")
     finally:
         watcher.destroy_node()
-    run = graph.run(scenarios.get("proposed"), "lockstep", 3.0)
+    run = graph.run(scenarios.get("proposed"), "lockstep", STALL_RUN_S)
     out, _ = listener.communicate(timeout=120)
-    assert out.startswith("mark\n"), f"no stall: the listener's first sample came after 2.5 s: {out}"
+    assert out.startswith("mark\n"), f"no stall: the listener's first sample came after {STALL_RUN_S - 0.5} s: {out}"
     count, lost, first = map(int, out.split()[1:])
     published = run.received[topics.ENCODERS.name].tolist()
     assert (count, lost) == (len(published) - published.index(first), 0), out
