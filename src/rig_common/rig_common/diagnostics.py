@@ -37,8 +37,8 @@ class Diagnostics:
         self._publisher = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.DIAGNOSTICS.qos)
         self._period = 0
         """Simulated time: which period of PERIOD_S the latest status came in."""
-        self._moved = time.monotonic()
-        """When simulated time last moved (or the node started)."""
+        self._moved: float | None = None
+        """When simulated time last moved, or the node was first spun (monotonic [s])."""
         simulated = getattr(node, "lockstep", False) or node.get_parameter("use_sim_time").value
         if getattr(node, "lockstep", False):  # a loop node (rig_common.node.RigNode): sample k is at k periods
             health.on_sample = lambda samples: self._at((samples - 1) * health.period_ns)
@@ -61,8 +61,14 @@ class Diagnostics:
 
     def _still(self) -> None:
         """Simulated time standing still for over QUIET_S (the run not started, over, or stalled): a
-        status a second of wall time, as the node's log says what it waits for."""
-        if time.monotonic() - self._moved > QUIET_S:
+        status a second of wall time, as the node's log says what it waits for. Counted from the
+        first tick, not from the node's making: a process spins its nodes once it has made them all
+        (seen: a 2-s run's reference and recorder, counted from their making at a quarter of this
+        machine's speed, one status more each in the bag)."""
+        now = time.monotonic()
+        if self._moved is None:
+            self._moved = now
+        elif now - self._moved > QUIET_S:
             self.publish()
 
     def status(self) -> DiagnosticStatus:
