@@ -39,8 +39,9 @@ class Diagnostics:
         """Simulated time: which period of PERIOD_S the latest status came in."""
         self._moved: float | None = None
         """When simulated time last moved, or the node was first spun (monotonic [s])."""
-        simulated = getattr(node, "lockstep", False) or node.get_parameter("use_sim_time").value
-        if getattr(node, "lockstep", False):  # a loop node (rig_common.node.RigNode): sample k is at k periods
+        lockstep = getattr(node, "lockstep", False)  # a loop node (rig_common.node.RigNode) in lockstep
+        simulated = lockstep or node.get_parameter("use_sim_time").value
+        if lockstep:  # its sample k is at k periods
             health.on_sample = lambda samples: self._at((samples - 1) * health.period_ns)
         elif simulated:
             # not a timer on the ROS clock: rclpy's EventsExecutor, behind /clock, runs one once per

@@ -119,5 +119,6 @@ def _spin(executor, nodes: Sequence[RigNode]) -> None:
         # shutdown itself, not an error of the node
         nodes[0].get_logger().debug(f"stopped during a callback: {error}")
         return
-    for node in nodes:
-        node.finish()
+    if first_done.done():  # else Ctrl-C or SIGTERM shut rclpy down between two spins: stopped(), not finish()
+        for node in nodes:
+            node.finish()
