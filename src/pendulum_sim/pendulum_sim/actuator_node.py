@@ -116,7 +116,7 @@ class ActuatorNode(RigNode):
             resumed = self._resume_lines.due(now)
             if resumed:
                 self.log_soon("info", "commands resumed: watchdog cleared" + _times(resumed))
-            self.side.call_soon(self.diagnostics.publish)
+            self.diagnostics.publish_soon()
         self._apply(ns, u[0])
         self.health.note_answer(time.time_ns() - ns)  # stamps are wall time: the sample's age now
 
@@ -126,7 +126,7 @@ class ActuatorNode(RigNode):
         now = time.monotonic_ns()
         if self._watchdog.check(now):
             self._trip = (now, f"no command for {(now - self._watchdog.last_fed) / 1e6:.0f} ms")
-            self.side.call_soon(self.diagnostics.publish)
+            self.diagnostics.publish_soon()
         if self._trip is not None and now - self._trip[0] >= TRIP_JUDGED_AFTER_NS:
             self._log_trip()
         if self._watchdog.tripped:
