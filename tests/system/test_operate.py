@@ -14,7 +14,7 @@ from aofc_rig.graph import record
 from pendulum_sim.plant import PendulumParams
 from rig_bag.recorder_node import LAST_STAMP
 from rig_common import nodes
-from support import Processes, assert_strictly_readable, run_process
+from support import Processes, assert_strictly_readable, end_daemons, run_process
 
 LOOP = tuple(name for name in nodes.RIG_NODES if nodes.BY_NAME[name].in_loop)
 BIN = Path(sys.executable).parent
@@ -91,7 +91,9 @@ def unlike_the_run(bag: Path, steps: int) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
-    """The loop running, its logs in a folder; the loop is closed (the plant receives voltages)."""
+    """The loop running, its logs in a folder; the loop is closed (the plant receives voltages).
+    The session's rig daemon goes first: it would name the nodes of earlier tests' runs as gone."""
+    end_daemons(f"RIG_TEST_SESSION={os.environ['RIG_TEST_SESSION']}")
     logs = tmp_path_factory.mktemp("graph_logs")
     procs = Processes()
     try:

@@ -112,7 +112,10 @@ class SideThread:
 
     def stop(self) -> None:
         self._stop = True
-        self._executor.wake()
+        try:
+            self._wakeup.trigger()
+        except Exception:  # the context is gone already: the thread's wait ends with it
+            pass
         if threading.current_thread() is not self.thread:
             self.thread.join(JOIN_TIMEOUT_S)
 
