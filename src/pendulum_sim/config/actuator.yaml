@@ -18,7 +18,7 @@ actuator_node:
     startup_timeout_s: 60.0  # wall time for the loop to close (the first sample handled) before the node fails naming the missing peer (0: wait for ever) [s]; >= 0
     start_subscribers: 1  # readers each of the node's loop topics must have before it publishes on them (one fewer for ground truth and internals); >= 0 and <= 1000, read-only
     start_readers: ''  # nodes whose readers each of the node's loop topics must have matched before it publishes on them, comma-separated, e.g. recorder_node (empty: any readers); read-only
-    # rig_common.node.ScheduledSets
+    # rig_common.parameter_changes.ScheduledSets
     scheduled_sets: ''  # lockstep: parameter changes at simulated times, 'T NAME VALUE' each, separated by ';' (T in s); read-only
     # rig_common.node.SchedulingOptions
     rt_priority: 0  # SCHED_FIFO priority of the process (0: normal scheduling); >= 0 and <= 99, read-only

@@ -8,8 +8,6 @@ ros2/demos pendulum_control).
 """
 from __future__ import annotations
 
-import dataclasses
-import math
 import sys
 import time
 from dataclasses import dataclass
@@ -17,32 +15,24 @@ from functools import partial
 from typing import Any, Callable, ClassVar, Sequence, TypeVar
 
 import rclpy.logging
-import yaml
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from . import messages, runtime, side, topics
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
-from .parameters import DataclassParameters, Handover, ParameterError, accept_integers_for_doubles
+from .parameter_changes import ParameterChanges, ScheduledSets
+from .parameters import DataclassParameters, ParameterError, accept_integers_for_doubles
 from .params_file import ParamsFileOptions
 from .peers import PUBLISHER, SUBSCRIBER, PeerWatch, StartupOptions
-from .runtime import steady_clock
 from .schema import param, parameter_set
 
 T = TypeVar("T")
 MODES = ("lockstep", "realtime")
-HANDOVER_POLL_S = 0.05
-"""[s] How often a node takes a handed-over change between its callbacks, for nodes that do not
-sample (or before their loop closes); a sampling node takes it at its next sample boundary."""
 _LOG = {"info": lambda logger, text: logger.info(text),
         "warning": lambda logger, text: logger.warning(text),
         "error": lambda logger, text: logger.error(text)}
 """A line of each level from its own line of code: rclpy refuses one call site of two levels."""
-HANDOVER_TIMEOUT_S = 2.0
-"""[s] How long a parameter set waits for the loop to take the change before it answers."""
 
 
 @dataclass(frozen=True)
@@ -56,18 +46,6 @@ class ModeOptions:
     @property
     def lockstep(self) -> bool:
         return self.mode == "lockstep"
-
-
-@dataclass(frozen=True)
-@parameter_set
-class ScheduledSets:
-    """Parameter changes at simulated times, for a lockstep run that is the same every time
-    (`rig sim --set-at` writes them): each is the node's own set (judged, logged, in
-    /parameter_events) at the start of the first sample stamped at or after its time. A set made
-    from outside during a run takes effect at whichever sample it reaches the loop by."""
-
-    scheduled_sets: str = param("", "lockstep: parameter changes at simulated times, 'T NAME VALUE' each, "
-                                "separated by ';' (T in s)", read_only=True)
 
 
 @dataclass(frozen=True)
@@ -106,14 +84,6 @@ class SchedulingOptions:
                              f"{self.rt_priority}")
 
 
-def _leading_float(entry: str) -> float:
-    """The time of a ScheduledSets entry, for their order (one that has none sorts first, to be refused)."""
-    try:
-        return float(entry.split(None, 1)[0])
-    except ValueError:
-        return -math.inf
-
-
 def settle_process(nodes: Sequence["RigNode"]) -> Callable[[], None]:
     """These nodes run as a process of their own: what gives the process their scheduling options,
     to call once every thread of it is up (the executor's too). ParameterError naming the two
@@ -142,7 +112,7 @@ class Group:
     prefix: str = ""
 
 
-class RigNode(Node):
+class RigNode(ParameterChanges, Node):
     """Base of every rig node. Subclasses set ``PARAMETERS`` (their parameter dataclasses; the
     scheduling options and the ``diagnostics.*`` thresholds are added here) and ``DIAGNOSTIC`` (status name suffix and
     hardware id), and may override :meth:`sample_period_s`, :meth:`prepare_parameters`,
@@ -168,17 +138,9 @@ class RigNode(Node):
         accept_integers_for_doubles(self)
         self._groups = {g.cls: DataclassParameters(self, g.cls(), g.prefix, prepare=self.prepare_parameters)
                         for g in self.parameter_groups()}
-        self._judged: list[tuple[DataclassParameters, Any, object]] = []
-        self._handover = Handover()
-        self._stamp_ns: int | None = None
-        """The stamp of the latest sample the node started on (sample_starts)."""
-        self._starting = False
-        self._last_change = ""
         self._log_due: dict[tuple, int] = {}
         """Per calling line of log_soon, when it may log again [monotonic ns]."""
-        """The latest accepted set and the sample it took effect after (in the node's status)."""
-        self.add_on_set_parameters_callback(self._judge)
-        self.add_post_set_parameters_callback(self._hand_over)
+        self.watch_parameter_sets()
         self.lockstep: bool = ModeOptions in self._groups and self.params(ModeOptions).lockstep
         """The loop's nodes in lockstep (their mode is read-only: decided once)."""
         self.health = Health(round(self.sample_period_s() * 1e9), self.params(HealthThresholds),
@@ -194,9 +156,7 @@ class RigNode(Node):
         self.side = side.side_thread(self.context)
         """Where the node's services and status run, away from its loop (rig_common.side)."""
         self.side.adopt(self, list(self.services), [self.diagnostics.timer])
-        self.create_timer(HANDOVER_POLL_S, self._take_between_callbacks, clock=steady_clock())
-        self._scheduled = self._schedule(self.params(ScheduledSets).scheduled_sets) if self._groups.get(
-            ScheduledSets) else []
+        self.take_sets_between_callbacks()
 
     # -- parameters
     def params(self, cls: type[T]) -> T:
@@ -206,105 +166,6 @@ class RigNode(Node):
     def sample_period_s(self) -> float:
         """The nominal interval between the node's samples [s] (the loop's 1 kHz)."""
         return 0.001
-
-    def prepared(self, cls: type) -> Any:
-        """What :meth:`prepare_parameters` built for the current value of ``cls``."""
-        return self._groups[cls].prepared
-
-    def prepare_parameters(self, value: Any) -> object:
-        """What a value of one of the node's parameter dataclasses needs (a redesign), built away
-        from the loop's thread, or ValueError to refuse it for reasons beyond its dataclass; at
-        start-up too. :meth:`parameters_changed` gets it with the value."""
-        return None
-
-    def parameters_changed(self, value: Any, prepared: object) -> None:
-        """An accepted run-time change of one of the node's parameter dataclasses, on the loop's
-        thread between two samples; ``prepared``: what :meth:`prepare_parameters` built for it."""
-
-    def sample_starts(self, stamp_ns: int) -> None:
-        """The node starts on the sample stamped ``stamp_ns`` (the loop's nodes call this before
-        each new sample): a change handed over, and the scheduled sets due, are in force from it."""
-        self._stamp_ns, self._starting = stamp_ns, True
-        while self._scheduled and self._scheduled[0][0] <= stamp_ns:
-            _, name, value = self._scheduled.pop(0)
-            self.set_parameters([Parameter(name, value=value)])  # judged at start-up: accepted
-        if self._handover.pending is not None:
-            self._handover.take(self._moment())
-        self._starting = False
-
-    def _take_between_callbacks(self) -> None:
-        if self._handover.pending is not None:
-            self._handover.take(self._moment())
-
-    def _moment(self) -> str:
-        """The sample a change taken now is in force from, in words."""
-        if self._stamp_ns is None:
-            return "before the first sample"
-        return f"{'from' if self._starting else 'after'} the sample stamped {self._stamp_ns / 1e9:.6f} s"
-
-    def _schedule(self, text: str) -> list[tuple[int, str, Any]]:
-        """ScheduledSets.scheduled_sets as (stamp [ns], name, value) in time order, each judged
-        in turn against the values before it; ParameterError naming the first one refused."""
-        given = [e.strip() for e in text.split(";") if e.strip()]
-        if given and not self.lockstep:
-            raise ParameterError("scheduled_sets need simulated time (mode lockstep); in realtime set a parameter "
-                                 "while the loop runs")
-        entries, values = [], {cls: group.value for cls, group in self._groups.items()}
-        for entry in sorted(given, key=lambda e: _leading_float(e)):
-            at, name, raw = (entry.split(None, 2) + ["", ""])[:3]
-            try:
-                at_s, value = float(at), yaml.safe_load(raw)
-                group = next(g for g in self._groups.values() if name in g.names)
-                if self.describe_parameter(name).read_only:
-                    raise ValueError("it is read-only")
-                if isinstance(getattr(group.value, group.names[name]), float) and isinstance(value, int):
-                    value = float(value)
-                values[type(group.value)] = dataclasses.replace(values[type(group.value)],
-                                                                **{group.names[name]: value})
-                self.prepare_parameters(values[type(group.value)])
-            except (ValueError, TypeError, StopIteration, yaml.YAMLError) as error:
-                raise ParameterError(f"scheduled_sets: {entry!r} refused: "
-                                     f"{error or f'{name!r} is no parameter of this node'}") from None
-            entries.append((round(at_s * 1e9), name, value))
-        return entries
-
-    def _judge(self, parameters: list) -> SetParametersResult:
-        """A run-time set, on the side thread: each group's new value and what it needs, or the
-        reason it is refused (nothing changes then)."""
-        self._judged = []
-        try:
-            judged = [(group, *change) for group in self._groups.values()
-                      if (change := group.judge(parameters)) is not None]
-        except ParameterError as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        self._judged = judged
-        return SetParametersResult(successful=True)
-
-    def _hand_over(self, parameters: list) -> None:
-        """An accepted set: the loop takes it between two samples (on the node's own thread, a
-        set made there, it is one); then a line for each parameter, with the sample it follows."""
-        judged, self._judged = self._judged, []
-        if not judged:
-            return
-        old = {group: group.value for group, _, _ in judged}
-
-        def apply() -> None:
-            for group, value, prepared in judged:
-                group.commit(value, prepared)
-                if isinstance(value, HealthThresholds):
-                    self.health.thresholds = value
-                self.parameters_changed(value, prepared)
-        if side.on_side_thread():
-            taken = self._handover.offer(apply, HANDOVER_TIMEOUT_S)
-            when = self._handover.moment if taken else "not taken by the loop yet"
-        else:
-            apply()
-            when = self._moment()
-        lines = [f"{p.name}: {getattr(old[group], group.names[p.name])!r} -> {getattr(value, group.names[p.name])!r}"
-                 for p in parameters for group, value, _ in judged if p.name in group.names]
-        for line in lines:
-            self.get_logger().info(f"parameter {line} ({when})")
-        self._last_change = f"{'; '.join(lines)} ({when})"
 
     def announce_start(self) -> None:
         """One INFO line once the node is set up. It also pays, before the loop, what a process's
@@ -439,6 +300,6 @@ class RigNode(Node):
         if self.peers is not None:
             peer_level, peer_reasons = self.peers.status()
             level, reasons = max(level, peer_level), reasons + peer_reasons
-        if self._last_change:
-            values["last_parameter_change"] = self._last_change
+        if self.last_change:
+            values["last_parameter_change"] = self.last_change
         return level, reasons, {**values, "malformed": str(self.counts["malformed"])}

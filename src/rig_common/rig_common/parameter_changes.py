@@ -1,0 +1,170 @@
+"""How a rig node takes a run-time parameter change: judged, and what it needs built, away from
+the loop's thread (the side thread serves the parameter services: rig_common.side), then taken by
+the loop's thread at the start of a sample (parameters.Handover); and the scheduled sets of a
+lockstep run (ScheduledSets). docs/performance.md, "Parameter changes"."""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
+
+from . import side
+from .health import HealthThresholds
+from .parameters import DataclassParameters, Handover, ParameterError
+from .runtime import steady_clock
+from .schema import param, parameter_set
+
+HANDOVER_POLL_S = 0.05
+"""[s] How often a node takes a handed-over change between its callbacks, for nodes that do not
+sample (or before their loop closes); a sampling node takes it at its next sample boundary."""
+HANDOVER_TIMEOUT_S = 2.0
+"""[s] How long a parameter set waits for the loop to take the change before it answers."""
+
+
+@dataclass(frozen=True)
+@parameter_set
+class ScheduledSets:
+    """Parameter changes at simulated times, for a lockstep run that is the same every time
+    (`rig sim --set-at` writes them): each is the node's own set (judged, logged, in
+    /parameter_events) at the start of the first sample stamped at or after its time. A set made
+    from outside during a run takes effect at whichever sample it reaches the loop by."""
+
+    scheduled_sets: str = param("", "lockstep: parameter changes at simulated times, 'T NAME VALUE' each, "
+                                "separated by ';' (T in s)", read_only=True)
+
+
+def _leading_float(entry: str) -> float:
+    """The time of a ScheduledSets entry, for their order (one that has none sorts first, to be refused)."""
+    try:
+        return float(entry.split(None, 1)[0])
+    except ValueError:
+        return -math.inf
+
+
+class ParameterChanges:
+    """RigNode's part that takes parameter changes (a mixin: it uses the node's ``_groups``,
+    ``health`` and ``lockstep``)."""
+
+    def watch_parameter_sets(self) -> None:
+        """Judge and hand over every run-time set from now on (once the groups are declared)."""
+        self._judged: list[tuple[DataclassParameters, Any, object]] = []
+        self._handover = Handover()
+        self._stamp_ns: int | None = None
+        """The stamp of the latest sample the node started on (sample_starts)."""
+        self._starting = False
+        self.last_change = ""
+        """The latest accepted set and the sample it took effect from (in the node's status)."""
+        self.add_on_set_parameters_callback(self._judge)
+        self.add_post_set_parameters_callback(self._hand_over)
+
+    def take_sets_between_callbacks(self) -> None:
+        """From now on also between two callbacks, for a node that is not sampling; and read the
+        scheduled sets (once the mode is known)."""
+        self.create_timer(HANDOVER_POLL_S, self._take_between_callbacks, clock=steady_clock())
+        self._scheduled = (self._schedule(self.params(ScheduledSets).scheduled_sets) if ScheduledSets in self._groups
+                           else [])
+
+    def prepared(self, cls: type) -> Any:
+        """What :meth:`prepare_parameters` built for the current value of ``cls``."""
+        return self._groups[cls].prepared
+
+    def prepare_parameters(self, value: Any) -> object:
+        """What a value of one of the node's parameter dataclasses needs (a redesign), built away
+        from the loop's thread, or ValueError to refuse it for reasons beyond its dataclass; at
+        start-up too. :meth:`parameters_changed` gets it with the value."""
+        return None
+
+    def parameters_changed(self, value: Any, prepared: object) -> None:
+        """An accepted run-time change of one of the node's parameter dataclasses, on the loop's
+        thread between two samples; ``prepared``: what :meth:`prepare_parameters` built for it."""
+
+    def sample_starts(self, stamp_ns: int) -> None:
+        """The node starts on the sample stamped ``stamp_ns`` (the loop's nodes call this before
+        each new sample): a change handed over, and the scheduled sets due, are in force from it."""
+        self._stamp_ns, self._starting = stamp_ns, True
+        while self._scheduled and self._scheduled[0][0] <= stamp_ns:
+            _, name, value = self._scheduled.pop(0)
+            self.set_parameters([Parameter(name, value=value)])  # judged at start-up: accepted
+        if self._handover.pending is not None:
+            self._handover.take(self._moment())
+        self._starting = False
+
+    def _take_between_callbacks(self) -> None:
+        if self._handover.pending is not None:
+            self._handover.take(self._moment())
+
+    def _moment(self) -> str:
+        """The sample a change taken now is in force from, in words."""
+        if self._stamp_ns is None:
+            return "before the first sample"
+        return f"{'from' if self._starting else 'after'} the sample stamped {self._stamp_ns / 1e9:.6f} s"
+
+    def _schedule(self, text: str) -> list[tuple[int, str, Any]]:
+        """ScheduledSets.scheduled_sets as (stamp [ns], name, value) in time order, each judged
+        in turn against the values before it; ParameterError naming the first one refused."""
+        given = [e.strip() for e in text.split(";") if e.strip()]
+        if given and not self.lockstep:
+            raise ParameterError("scheduled_sets need simulated time (mode lockstep); in realtime set a parameter "
+                                 "while the loop runs")
+        entries, values = [], {cls: group.value for cls, group in self._groups.items()}
+        for entry in sorted(given, key=lambda e: _leading_float(e)):
+            at, name, raw = (entry.split(None, 2) + ["", ""])[:3]
+            try:
+                at_s, value = float(at), yaml.safe_load(raw)
+                group = next(g for g in self._groups.values() if name in g.names)
+                if self.describe_parameter(name).read_only:
+                    raise ValueError("it is read-only")
+                if isinstance(getattr(group.value, group.names[name]), float) and isinstance(value, int):
+                    value = float(value)
+                values[type(group.value)] = dataclasses.replace(values[type(group.value)],
+                                                                **{group.names[name]: value})
+                self.prepare_parameters(values[type(group.value)])
+            except (ValueError, TypeError, StopIteration, yaml.YAMLError) as error:
+                raise ParameterError(f"scheduled_sets: {entry!r} refused: "
+                                     f"{error or f'{name!r} is no parameter of this node'}") from None
+            entries.append((round(at_s * 1e9), name, value))
+        return entries
+
+    def _judge(self, parameters: list) -> SetParametersResult:
+        """A run-time set, on the side thread: each group's new value and what it needs, or the
+        reason it is refused (nothing changes then)."""
+        self._judged = []
+        try:
+            judged = [(group, *change) for group in self._groups.values()
+                      if (change := group.judge(parameters)) is not None]
+        except ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self._judged = judged
+        return SetParametersResult(successful=True)
+
+    def _hand_over(self, parameters: list) -> None:
+        """An accepted set: the loop takes it between two samples (on the node's own thread, a
+        set made there, it is one); then a line for each parameter, with the sample it follows."""
+        judged, self._judged = self._judged, []
+        if not judged:
+            return
+        old = {group: group.value for group, _, _ in judged}
+
+        def apply() -> None:
+            for group, value, prepared in judged:
+                group.commit(value, prepared)
+                if isinstance(value, HealthThresholds):
+                    self.health.thresholds = value
+                self.parameters_changed(value, prepared)
+        if side.on_side_thread():
+            taken = self._handover.offer(apply, HANDOVER_TIMEOUT_S)
+            when = self._handover.moment if taken else "not taken by the loop yet"
+        else:
+            apply()
+            when = self._moment()
+        lines = [f"{p.name}: {getattr(old[group], group.names[p.name])!r} -> {getattr(value, group.names[p.name])!r}"
+                 for p in parameters for group, value, _ in judged if p.name in group.names]
+        for line in lines:
+            self.get_logger().info(f"parameter {line} ({when})")
+        self.last_change = f"{'; '.join(lines)} ({when})"
+
