@@ -55,9 +55,9 @@ def ros():
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from rig_common.runtime import publish_synchronously
+    from rig_common.runtime import configure_dds
 
-    publish_synchronously()
+    configure_dds()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     yield
     rclpy.try_shutdown()

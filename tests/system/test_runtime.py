@@ -10,8 +10,8 @@ import pytest
 PROBE = """
 import json, os, rclpy
 from std_msgs.msg import String
-from rig_common.runtime import publish_synchronously, use_realtime_priority
-publish_synchronously()
+from rig_common.runtime import configure_dds, use_realtime_priority
+configure_dds()
 rclpy.init(args=[])
 node = rclpy.create_node("scheduling_probe")
 node.create_publisher(String, "probe", 10).publish(String(data="up"))

@@ -14,7 +14,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from rig_common.cdr import encode_clock
-from rig_common.runtime import publish_synchronously, wait_for_readers
+from rig_common.runtime import configure_dds, wait_for_readers
 
 from . import definitions
 from .bag import BagError
@@ -83,7 +83,7 @@ def play(bag: Path, options: PlayOptions, on_start: Callable[[], None] = lambda:
     wanted = [t for t in select(info, options.topics) if not (options.clock and t.name == "/clock")]
     remaps = parse_remaps(list(options.remaps))
     on_start()
-    publish_synchronously()
+    configure_dds()
     rclpy.init(args=[])
     node = Node("rig_bag_player")
     try:

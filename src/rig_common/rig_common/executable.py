@@ -15,7 +15,7 @@ from rclpy.task import Future
 from . import node_help, params_file
 from .node import RigNode, settle_process
 from .parameters import ParameterError
-from .runtime import SPIN_PERIOD_S, make_executor, publish_synchronously, wait_for_readers
+from .runtime import SPIN_PERIOD_S, configure_dds, make_executor, wait_for_readers
 
 
 def _refuse(name: str, error: object) -> int:
@@ -60,7 +60,7 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
     stopping: list[int] = []  # Ctrl-C or SIGTERM, from now on: rclpy.init's handlers chain to these
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, frame: stopping.append(number))
-    publish_synchronously()
+    configure_dds()
     try:
         rclpy.init(args=argv)
     except rclpy_implementation.RCLError as error:  # rcl has logged its own line before

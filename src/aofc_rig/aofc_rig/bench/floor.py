@@ -166,7 +166,7 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, help="source: write the figures here (JSON)")
     options = parser.parse_args(args)
     scheduling = SchedulingOptions(**options.scheduling)
-    runtime.publish_synchronously()
+    runtime.configure_dds()
     rclpy.init(args=[])
     nodes = []
     try:

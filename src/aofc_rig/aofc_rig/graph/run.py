@@ -23,7 +23,7 @@ from pendulum_sim.plant import PendulumState
 from rig_common import cdr, topics
 from rig_common.health import LoopRecord
 from rig_common.node import SchedulingOptions
-from rig_common.runtime import publish_synchronously
+from rig_common.runtime import configure_dds
 
 __all__ = ["Fault", "GraphError", "GraphRun", "run", "trajectory"]
 
@@ -79,7 +79,7 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
                           layout, observer_priority)
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
-        publish_synchronously()
+        configure_dds()
         if log_dir is not None:
             os.environ["ROS_LOG_DIR"] = str(log_dir)
         quiet = [] if log_dir is None else ["--ros-args", "--disable-stdout-logs"]
