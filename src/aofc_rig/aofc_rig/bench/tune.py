@@ -39,6 +39,8 @@ ON_TIME_POINTS, MAX_LATENCY_RATIO, MORE_MISSED_TICKS = -0.5, 2.0, 10
 """Issue 36's Done criterion for a run with sets, against the no-set run of the same layout: on time
 at most 0.5 points lower, max latency at most twice, at most 10 more missed ticks, and every sample."""
 RIG = str(Path(sys.executable).parent / "rig")
+BRIDGE_POLL_S = 0.1
+"""How often the bridge is asked again for parameters it does not list yet."""
 
 
 VERDICT = re.compile(r"(?:Set|Setting) parameter(?: (?P<name>\S+))? (?P<verdict>successful|failed)(?:: .*)?$")
@@ -85,8 +87,15 @@ class Bridge:
         self._ids = count()
 
     def values(self, node: str, names: list[str]) -> dict[str, object]:
-        return {p["name"].partition(SEPARATOR)[2]: p["value"]
-                for p in self.client.get_parameters([node + SEPARATOR + name for name in names], self._id())}
+        """The values, once the bridge has them all: it lists a node's parameters some time after
+        it discovers the node (seen: one missing just after the loop closed, a KeyError)."""
+        deadline = time.monotonic() + CALL_TIMEOUT_S
+        while True:
+            got = {p["name"].partition(SEPARATOR)[2]: p["value"]
+                   for p in self.client.get_parameters([node + SEPARATOR + name for name in names], self._id())}
+            if set(names) <= set(got) or time.monotonic() > deadline:
+                return {name: got[name] for name in names}  # a KeyError names what the bridge still lacks
+            time.sleep(BRIDGE_POLL_S)
 
     def set(self, node: str, values: dict[str, object]) -> dict[str, tuple[bool, str]]:
         """The node's verdict on each value: (accepted, the bridge's status about a refused one)."""
