@@ -27,6 +27,7 @@ from rclpy.guard_condition import GuardCondition
 from . import runtime
 
 _LOGGER = rclpy.logging.get_logger("rig_side_thread")
+THREAD_NAME = "rig side"
 JOIN_TIMEOUT_S = 2.0
 """[s] How long a process waits for its side thread to end once its last node has gone."""
 
@@ -62,7 +63,7 @@ class SideThread:
         self._wakeup = GuardCondition(self._drain, group, context)
         group.add_entity(self._wakeup)
         self._executor.add_node(_Entities(context, guards=[self._wakeup]))
-        self.thread = threading.Thread(target=self._run, name="rig side", daemon=True)
+        self.thread = threading.Thread(target=self._run, name=THREAD_NAME, daemon=True)
         self.thread.start()
 
     def adopt(self, node, services: list, timers: list) -> None:
@@ -171,4 +172,4 @@ def leave(node) -> None:
 
 def on_side_thread() -> bool:
     """Whether the calling thread is a side thread."""
-    return threading.current_thread().name == "rig side"
+    return threading.current_thread().name == THREAD_NAME
