@@ -68,3 +68,31 @@ def test_each_accepted_run_time_change_is_one_info_line(ros, capfd):
             "parameter shape: 'square' -> 'sine'" + before, "parameter diagnostics.stale_ms: 100.0 -> 50.0" + before}
     finally:
         node.destroy_node()
+
+
+def test_a_set_the_loop_does_not_take_in_time_is_refused_and_changes_nothing(ros):
+    """A set through the parameter services (the side thread) to a node whose loop's thread does
+    not come to a sample boundary: refused after HANDOVER_TIMEOUT_S, and never applied later."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from aofc_controller.aofc_node import AofcNode
+    from rig_common.param_client import ParameterClient
+    from rig_common.parameter_changes import HANDOVER_TIMEOUT_S
+
+    controller, caller = AofcNode(), Node("_caller")
+    executor = SingleThreadedExecutor()
+    executor.add_node(caller)  # the controller's own executor is never spun: its loop never takes
+    try:
+        client = ParameterClient(caller, executor, "/aofc_node", timeout_s=5 * HANDOVER_TIMEOUT_S)
+        client.wait()
+        [result] = client.set_values({"gamma_m": 0.75})
+        assert not result.successful and "did not take the change" in result.reason, result
+        assert "nothing changed" in result.reason
+        assert controller.get_parameter("gamma_m").value == 0.5 and controller.controller.params.gamma_m == 0.5
+        controller.sample_starts(0)  # the loop comes to a boundary at last: the withdrawn change stays out
+        assert controller.controller.params.gamma_m == 0.5 and controller.last_change == ""
+    finally:
+        executor.shutdown()
+        caller.destroy_node()
+        controller.destroy_node()

@@ -7,7 +7,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import yaml
 from rcl_interfaces.msg import SetParametersResult
@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 
 from . import side
 from .health import HealthThresholds
-from .parameters import DataclassParameters, Handover, ParameterError
+from .parameters import Handover, ParameterError
 from .runtime import steady_clock
 from .schema import param, parameter_set
 
@@ -52,7 +52,9 @@ class ParameterChanges:
 
     def watch_parameter_sets(self) -> None:
         """Judge and hand over every run-time set from now on (once the groups are declared)."""
-        self._judged: list[tuple[DataclassParameters, Any, object]] = []
+        self._judged: list[str] = []
+        """The accepted set's lines ('NAME: OLD -> NEW') from :meth:`_judge` to :meth:`_hand_over`."""
+        self._apply_judged: Callable[[], None] = lambda: None
         self._handover = Handover()
         self._stamp_ns: int | None = None
         """The stamp of the latest sample the node started on (sample_starts)."""
@@ -90,12 +92,12 @@ class ParameterChanges:
         while self._scheduled and self._scheduled[0][0] <= stamp_ns:
             _, name, value = self._scheduled.pop(0)
             self.set_parameters([Parameter(name, value=value)])  # judged at start-up: accepted
-        if self._handover.pending is not None:
+        if self._handover.pending:
             self._handover.take(self._moment())
         self._starting = False
 
     def _take_between_callbacks(self) -> None:
-        if self._handover.pending is not None:
+        if self._handover.pending:
             self._handover.take(self._moment())
 
     def _moment(self) -> str:
@@ -131,24 +133,20 @@ class ParameterChanges:
         return entries
 
     def _judge(self, parameters: list) -> SetParametersResult:
-        """A run-time set, on the side thread: each group's new value and what it needs, or the
-        reason it is refused (nothing changes then)."""
+        """A run-time set: each group's new value and what it needs, or the reason it is refused
+        (nothing changes then). From the side thread (the parameter services) an accepted change
+        is handed to the loop here, so that one the loop does not take in time is refused too."""
         self._judged = []
         try:
             judged = [(group, *change) for group in self._groups.values()
                       if (change := group.judge(parameters)) is not None]
         except ParameterError as error:
             return SetParametersResult(successful=False, reason=str(error))
-        self._judged = judged
-        return SetParametersResult(successful=True)
-
-    def _hand_over(self, parameters: list) -> None:
-        """An accepted set: the loop takes it between two samples (on the node's own thread, a
-        set made there, it is one); then a line for each parameter, with the sample it follows."""
-        judged, self._judged = self._judged, []
         if not judged:
-            return
-        old = {group: group.value for group, _, _ in judged}
+            return SetParametersResult(successful=True)
+        lines = [f"{p.name}: {getattr(group.value, group.names[p.name])!r} -> "
+                 f"{getattr(value, group.names[p.name])!r}"
+                 for p in parameters for group, value, _ in judged if p.name in group.names]
 
         def apply() -> None:
             for group, value, prepared in judged:
@@ -156,15 +154,27 @@ class ParameterChanges:
                 if isinstance(value, HealthThresholds):
                     self.health.thresholds = value
                 self.parameters_changed(value, prepared)
-        if side.on_side_thread():
-            taken = self._handover.offer(apply, HANDOVER_TIMEOUT_S)
-            when = self._handover.moment if taken else "not taken by the loop yet"
+        if not side.on_side_thread():
+            self._judged, self._apply_judged = lines, apply  # a set on the node's own thread: applied once stored
+        elif self._handover.offer(apply, HANDOVER_TIMEOUT_S):
+            self._judged = lines
         else:
-            apply()
+            return SetParametersResult(successful=False, reason=f"the loop did not take the change within "
+                                       f"{HANDOVER_TIMEOUT_S:g} s (it is stalled or stopped): nothing changed")
+        return SetParametersResult(successful=True)
+
+    def _hand_over(self, parameters: list) -> None:
+        """An accepted set, stored: applied now if made on the node's own thread (the side
+        thread's was taken by the loop already); a line for each parameter, with the sample it
+        takes effect from."""
+        lines, self._judged = self._judged, []
+        if not lines:
+            return
+        if side.on_side_thread():
+            when = self._handover.moment
+        else:
+            self._apply_judged()
             when = self._moment()
-        lines = [f"{p.name}: {getattr(old[group], group.names[p.name])!r} -> {getattr(value, group.names[p.name])!r}"
-                 for p in parameters for group, value, _ in judged if p.name in group.names]
         for line in lines:
             self.get_logger().info(f"parameter {line} ({when})")
         self.last_change = f"{'; '.join(lines)} ({when})"
-

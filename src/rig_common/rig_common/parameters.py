@@ -115,11 +115,12 @@ class DataclassParameters:
 class Handover:
     """A change prepared away from the loop, taken by the loop's thread between two samples, the
     way ros2_control's RealtimeBuffer hands a new command to its update loop: the sample after
-    :meth:`take` uses it whole. :meth:`offer` (the side thread) waits until it is taken."""
+    :meth:`take` uses it whole. :meth:`offer` (the side thread) waits until it is taken, and
+    withdraws it when it is not taken in time: a change either takes effect whole or not at all."""
 
     def __init__(self) -> None:
-        self.pending: Callable[[], None] | None = None
-        """What the loop's thread applies at its next sample boundary (None: nothing)."""
+        self.pending: list[tuple[int, Callable[[], None]]] = []
+        """What the loop's thread applies at its next sample boundary, in order (empty: nothing)."""
         self._lock = threading.Lock()
         self._taken = threading.Condition(self._lock)
         self._offered = self._applied = 0
@@ -127,24 +128,28 @@ class Handover:
         """When the latest change took effect, in words (the sample it took effect at)."""
 
     def offer(self, apply: Callable[[], None], timeout_s: float) -> bool:
-        """Queue ``apply`` after what is pending; whether the loop took it within ``timeout_s``."""
+        """Queue ``apply`` after what is pending; whether the loop took it within ``timeout_s``
+        (if not, it is withdrawn: it will never be applied)."""
         with self._lock:
-            earlier = self.pending
-            self.pending = apply if earlier is None else lambda: (earlier(), apply())
             self._offered += 1
             mine = self._offered
-            return self._taken.wait_for(lambda: self._applied >= mine, timeout_s)
+            self.pending = [*self.pending, (mine, apply)]
+            if self._taken.wait_for(lambda: self._applied >= mine, timeout_s):
+                return True
+            self.pending = [entry for entry in self.pending if entry[0] != mine]
+            return False
 
     def take(self, moment: str) -> None:
         """The loop's thread, between two samples (``moment``: which, in words)."""
-        if self.pending is None:
+        if not self.pending:
             return
         with self._lock:
-            apply, self.pending = self.pending, None
-            if apply is None:
+            pending, self.pending = self.pending, []
+            if not pending:
                 return
             try:
-                apply()
+                for _, apply in pending:
+                    apply()
             finally:
-                self.moment, self._applied = moment, self._offered
+                self.moment, self._applied = moment, pending[-1][0]
                 self._taken.notify_all()
