@@ -11,6 +11,7 @@ per set path each set's round trip and the node's verdict.
 """
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 import sys
@@ -19,6 +20,7 @@ import time
 from itertools import count
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from aofc_experiments import scenarios
@@ -41,6 +43,11 @@ at most 0.5 points lower, max latency at most twice, at most 10 more missed tick
 RIG = str(Path(sys.executable).parent / "rig")
 BRIDGE_POLL_S = 0.1
 """How often the bridge is asked again for parameters it does not list yet."""
+GAP_PERIODS = 1.5
+"""A step between two samples longer than this many periods is a gap: the timer skipped a tick."""
+SET_WINDOW_MARGIN_S = 0.005
+"""[s] A gap this soon after a set's answer still counts as during the set (the loop takes a
+change at its next sample, the node logs it after)."""
 
 
 VERDICT = re.compile(r"(?:Set|Setting) parameter(?: (?P<name>\S+))? (?P<verdict>successful|failed)(?:: .*)?$")
@@ -207,7 +214,31 @@ def _case(scenario, duration: float, layout: int, path: str, scheduling, observe
                         observer_priority=observer_priority,
                         complete=False, progress=None if tuner is None else tuner.recorded)
     figures = {**sim.loop_figures(run), "bag_messages_lost": int(sum(run.lost.values()))}
+    sets = [] if tuner is None else tuner.sets
+    figures["gaps"] = gaps(run.loop, run.trajectory.scenario.controller.dt, sets)
     return figures if tuner is None else {**figures, "sets": summary(tuner)}
+
+
+def gaps(loop, period_s: float, sets: list[dict[str, object]]) -> dict[str, object]:
+    """Where the loop skipped ticks: the gaps between two samples longer than GAP_PERIODS periods,
+    how many began while a set was in flight (from its sending to its answer, plus
+    SET_WINDOW_MARGIN_S) and the fraction of the run those windows cover (what chance would give),
+    and the longest gap: its length, when (from the loop's closing) and the set in flight then."""
+    stamps = loop.stamp_ns.astype(np.int64) / 1e9
+    steps = np.diff(stamps)
+    found = np.flatnonzero(steps > GAP_PERIODS * period_s)
+    windows = [(s["sent_at_s"], s["sent_at_s"] + s["round_trip_ms"] / 1e3 + SET_WINDOW_MARGIN_S, s) for s in sets]
+
+    def in_flight(t: float) -> dict[str, object] | None:
+        return next((s for start, end, s in windows if start <= t <= end), None)
+    span = float(stamps[-1] - stamps[0]) if len(stamps) > 1 else math.nan
+    longest = int(found[np.argmax(steps[found])]) if len(found) else None
+    during = None if longest is None else in_flight(float(stamps[longest]))
+    return {"count": len(found), "during_sets": sum(in_flight(float(stamps[k])) is not None for k in found),
+            "set_window_fraction": sum(end - start for start, end, _ in windows) / span,
+            "longest_ms": 0.0 if longest is None else 1e3 * float(steps[longest]),
+            "longest_at_s": None if longest is None else float(stamps[longest] - stamps[0]),
+            "longest_during": None if during is None else f"{during['node']} {during['name']}"}
 
 
 def summary(tuner: Tuner) -> dict[str, object]:
@@ -245,6 +276,13 @@ def text(result: dict[str, object]) -> str:
                     f"latency p99 {case['realtime_latency_p99_us']:5.0f} us  max {case['realtime_latency_max_us']:6.0f}"
                     f" us  missed ticks {case['realtime_missed_ticks']:4d}  samples {case['realtime_samples']}")
             lines.append(line)
+            found = case["gaps"]
+            lines.append(f"      gaps over {GAP_PERIODS:g} periods {found['count']}"
+                         + (f" ({found['during_sets']} while a set was in flight; the sets' windows cover "
+                            f"{100 * found['set_window_fraction']:.1f}% of the run)" if "sets" in case else "")
+                         + (f"; the longest {found['longest_ms']:.1f} ms at {found['longest_at_s']:.2f} s"
+                            + (f", during a set of {found['longest_during']}" if found["longest_during"] else "")
+                            if found["count"] else ""))
             if "sets" in case:
                 sets = case["sets"]
                 lines.append(f"      sets {sets['sets']} ({sets['parameters']} parameters): "
