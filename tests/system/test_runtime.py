@@ -1,5 +1,6 @@
 """How a node process is scheduled: SCHED_FIFO for its threads but Fast DDS's asynchronous
-writer thread, and synchronous publication unless the user chose otherwise."""
+writer thread, its side threads just below the loop's priority on any CPU, and synchronous
+publication unless the user chose otherwise."""
 import json
 import os
 import subprocess
@@ -8,19 +9,31 @@ import sys
 import pytest
 
 PROBE = """
-import json, os, rclpy
+import json, os, threading, rclpy
 from std_msgs.msg import String
-from rig_common.runtime import configure_dds, use_realtime_priority
+from rig_common.runtime import configure_dds, keep_off_the_loop, use_realtime_priority
 configure_dds()
 rclpy.init(args=[])
 node = rclpy.create_node("scheduling_probe")
 node.create_publisher(String, "probe", 10).publish(String(data="up"))
-granted = use_realtime_priority(1, node.get_name())
+side, release = {}, threading.Event()
+def side_thread(key):
+    keep_off_the_loop()
+    release.wait()
+    side[key] = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, sorted(os.sched_getaffinity(0)))
+os.sched_setaffinity(0, {0})
+early = threading.Thread(target=side_thread, args=("before",))
+early.start()
+granted = use_realtime_priority(2, node.get_name())
+late = threading.Thread(target=side_thread, args=("after",))
+late.start()
+release.set()
+early.join(), late.join()
 threads = {}
 for tid in os.listdir("/proc/self/task"):
     with open(f"/proc/self/task/{tid}/comm") as comm:
         threads[comm.read().strip() + ":" + tid] = os.sched_getscheduler(int(tid))
-print(json.dumps({"granted": granted, "main": os.sched_getscheduler(0), "threads": threads,
+print(json.dumps({"granted": granted, "main": os.sched_getscheduler(0), "threads": threads, "side": side,
                   "mode": os.environ["RMW_FASTRTPS_PUBLICATION_MODE"]}))
 node.destroy_node()
 rclpy.shutdown()
@@ -44,6 +57,15 @@ def test_the_loop_threads_run_fifo_but_the_dds_writer_thread_stays_normal():
     receivers = [policy for name, policy in policies.items() if name.startswith(("dds.shm.", "dds.udp."))]
     assert receivers and all(policy == os.SCHED_FIFO for policy in receivers)
     assert seen["mode"] == "SYNCHRONOUS"
+
+
+def test_side_threads_run_just_below_the_loop_on_any_cpu():
+    """Made before the process turned real-time or after, from a thread pinned to one CPU."""
+    seen = _probe()
+    if not seen["granted"]:
+        pytest.skip("this host refuses SCHED_FIFO")
+    every_cpu = sorted(os.sched_getaffinity(0))
+    assert seen["side"] == {"before": [os.SCHED_FIFO, 1, every_cpu], "after": [os.SCHED_FIFO, 1, every_cpu]}
 
 
 def test_a_users_publication_mode_is_kept():

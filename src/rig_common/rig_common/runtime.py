@@ -92,18 +92,33 @@ SWITCH_INTERVAL_S = 0.0002
 5 ms): how long the loop's thread can wait for the interpreter's lock while its side thread
 (rig_common.side) computes, a redesign say. Measured: docs/performance.md, "Parameter changes"."""
 _OFF_LOOP: set[int] = set()
-"""Native ids of this process's threads that keep normal scheduling on any CPU (side threads)."""
+"""Native ids of this process's threads that run on any CPU below the loop's priority (side threads)."""
+SIDE_PRIORITY_BELOW = 1
+"""A real-time process's side threads run at SCHED_FIFO this far below its loop's priority. At
+normal scheduling, a side thread that held the interpreter's lock when another process took its
+CPU kept the loop's thread waiting for that lock until the scheduler came back to it: the loop
+slept through ticks while nothing of its own process ran (docs/performance.md, "Missed ticks")."""
+_side_priority = 0
+"""SCHED_FIFO priority of this process's side threads (0: normal scheduling, the process is not real-time)."""
 
 
 def keep_off_the_loop() -> None:
-    """The calling thread runs at normal scheduling on any CPU, now and when the process is
-    scheduled later (:func:`schedule_process`): it would otherwise inherit the loop's real-time
-    priority and CPU from the thread that started it."""
+    """The calling thread runs on any CPU, below the loop's real-time priority (normal scheduling
+    in a process that is not real-time), now and when the process is scheduled later
+    (:func:`schedule_process`): it would otherwise inherit the loop's priority and CPU from the
+    thread that started it."""
     _OFF_LOOP.add(threading.get_native_id())
+    _schedule_off_the_loop(0)
+
+
+def _schedule_off_the_loop(tid: int) -> None:
     try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        os.sched_setaffinity(0, range(os.cpu_count() or 1))
-    except (OSError, AttributeError):  # not Linux, or refused: it keeps what it inherited
+        if _side_priority:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(_side_priority))
+        else:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        os.sched_setaffinity(tid, range(os.cpu_count() or 1))
+    except (OSError, AttributeError):  # not Linux, refused, or the thread has ended: it keeps what it has
         pass
 
 
@@ -128,7 +143,8 @@ def loop_process(blas_threads: int) -> None:
 def use_realtime_priority(priority: int, name: str, writer_priority: int = 0) -> bool:
     """SCHED_FIFO at ``priority`` for every thread of this process (the executor's and the DDS
     middleware's receive and event threads) except Fast DDS's asynchronous writer thread, which
-    gets ``writer_priority`` (0: normal scheduling); when the OS refuses, one line on stderr and
+    gets ``writer_priority`` (0: normal scheduling), and its side threads, SIDE_PRIORITY_BELOW
+    below ``priority`` (:func:`keep_off_the_loop`); when the OS refuses, one line on stderr and
     normal scheduling.
 
     The writer thread never runs at the loop's priority because its send loop retries a writer's
@@ -136,6 +152,7 @@ def use_realtime_priority(priority: int, name: str, writer_priority: int = 0) ->
     spin on a CPU that the holder then never gets. Seen here as two such threads taking both
     cores for good beside a loaded machine, the loop's threads starved. Below the holders' priority
     they preempt it."""
+    global _side_priority
     try:
         for tid in _loop_threads():
             if not _thread_name(tid).startswith(ASYNC_WRITER_THREAD):
@@ -145,6 +162,9 @@ def use_realtime_priority(priority: int, name: str, writer_priority: int = 0) ->
     except (OSError, AttributeError) as error:
         _refused(name, f"real-time priority {priority}", error, "running with normal scheduling")
         return False
+    _side_priority = max(1, priority - SIDE_PRIORITY_BELOW)
+    for tid in _OFF_LOOP & {int(t) for t in os.listdir("/proc/self/task")}:
+        _schedule_off_the_loop(tid)
     return True
 
 
