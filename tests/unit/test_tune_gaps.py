@@ -35,3 +35,9 @@ def test_gaps_are_counted_placed_and_laid_beside_the_sets_in_flight():
 def test_a_loop_that_kept_every_tick_has_no_gap():
     found = gaps(record({}), PERIOD_S, [a_set(1.0, 5.0)])
     assert (found["count"], found["during_sets"], found["longest_ms"], found["longest_during"]) == (0, 0, 0.0, None)
+
+
+def test_the_sets_windows_are_counted_once_where_they_overlap():
+    sets = [a_set(1.0, 800.0), a_set(1.5, 200.0)]  # the second sent while the first was in flight
+    found = gaps(record({}), PERIOD_S, sets)
+    assert found["set_window_fraction"] == pytest.approx((1.805 - 1.0) / ((10_000 - 1) * PERIOD_S))

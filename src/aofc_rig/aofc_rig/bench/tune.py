@@ -235,10 +235,20 @@ def gaps(loop, period_s: float, sets: list[dict[str, object]]) -> dict[str, obje
     longest = int(found[np.argmax(steps[found])]) if len(found) else None
     during = None if longest is None else in_flight(float(stamps[longest]))
     return {"count": len(found), "during_sets": sum(in_flight(float(stamps[k])) is not None for k in found),
-            "set_window_fraction": sum(end - start for start, end, _ in windows) / span,
+            "set_window_fraction": _covered([(start, end) for start, end, _ in windows]) / span,
             "longest_ms": 0.0 if longest is None else 1e3 * float(steps[longest]),
             "longest_at_s": None if longest is None else float(stamps[longest] - stamps[0]),
             "longest_during": None if during is None else f"{during['node']} {during['name']}"}
+
+
+def _covered(windows: list[tuple[float, float]]) -> float:
+    """The time the union of the windows covers (a set that took longer than SET_PERIOD_S
+    overlaps the next one's)."""
+    covered, reach = 0.0, -math.inf
+    for start, end in sorted(windows):
+        covered += max(0.0, end - max(start, reach))
+        reach = max(reach, end)
+    return covered
 
 
 def summary(tuner: Tuner) -> dict[str, object]:
