@@ -28,20 +28,51 @@ TRAJECTORY_FILE = "trajectory"
 """The trajectory's file name under the output folder (and the format's suffix)."""
 
 
+class TableFile:
+    """One table's file of ``fmt``, "csv" or "parquet", written a record batch at a time (its folder
+    made at the first): the types are the first batch's."""
+
+    def __init__(self, path: Path, fmt: str) -> None:
+        self.path, self._fmt = path, fmt
+        self._writer = None
+
+    def write(self, columns: Columns) -> None:
+        import pyarrow as pa
+
+        table = pa.table({name: pa.array(values) for name, values in columns.items()})
+        if self._writer is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            if self._fmt == "csv":
+                from pyarrow import csv
+
+                self._writer = csv.CSVWriter(self.path, table.schema)
+            else:
+                from pyarrow import parquet
+
+                self._writer = parquet.ParquetWriter(self.path, table.schema)
+            self._schema = table.schema
+        elif not table.num_rows:
+            return
+        self._writer.write_table(table.cast(self._schema) if table.schema != self._schema else table)
+
+    def discard(self) -> None:
+        """Forget what was written: the table is written again from its start."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+            self.path.unlink()
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+
 def write(columns: Columns, path: Path, fmt: str) -> Path:
     """One table as a file of ``fmt``, "csv" or "parquet" (its folder made)."""
-    import pyarrow as pa
-
-    table = pa.table({name: pa.array(values) for name, values in columns.items()})
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if fmt == "csv":
-        from pyarrow import csv
-
-        csv.write_csv(table, path)
-    else:
-        from pyarrow import parquet
-
-        parquet.write_table(table, path)
+    table = TableFile(path, fmt)
+    table.write(columns)
+    table.close()
     return path
 
 
@@ -51,14 +82,12 @@ def _empty_folder(out: Path) -> None:
 
 
 def export_tables(info: BagInfo, out: Path, names: list[str], fmt: str) -> dict[str, tuple[Path, int]]:
-    """Every chosen topic's table under ``out``: {topic: (file, rows)}."""
+    """Every chosen topic's table under ``out``: {topic: (file, rows)}, streamed (rig_bag.tables)."""
     chosen = [t.name for t in select(info, names)]
     _empty_folder(out)
-    written = {}
-    for name, columns in tables(info, chosen).items():
-        path = write(columns, out / f"{name.lstrip('/')}.{fmt}", fmt)
-        written[name] = (path, len(next(iter(columns.values()))))
-    return written
+    paths = {name: out / f"{name.lstrip('/')}.{fmt}" for name in chosen}
+    rows = tables(info, chosen, lambda name: TableFile(paths[name], fmt))
+    return {name: (paths[name], rows[name]) for name in chosen}
 
 
 def recorded_scenario(info: BagInfo) -> tuple[scenarios.Scenario, list[str]]:

@@ -21,7 +21,8 @@ def _parameters(info: BagInfo) -> dict:
 
 def as_dict(info: BagInfo) -> dict:
     """The summary; each topic's ``rate_hz`` is over its own span (rig_bag.reader.TopicSummary)."""
-    return {"path": str(info.path), "file": str(info.mcap), "duration_s": info.duration_s,
+    return {"path": str(info.path), "file": str(info.mcap), "files": [str(f) for f in info.files],
+            "missing": [str(f) for f in info.missing], "duration_s": info.duration_s,
             "start_ns": info.start_ns, "end_ns": info.end_ns, "messages": info.message_count,
             "topics": [{"name": t.name, "type": t.type_name, "count": t.count, "rate_hz": t.rate_hz,
                         "first_ns": t.first_ns, "last_ns": t.last_ns, "qos": t.qos_profiles,
@@ -30,7 +31,11 @@ def as_dict(info: BagInfo) -> dict:
 
 
 def text(info: BagInfo) -> str:
-    lines = [f"bag:       {info.path}", f"file:      {info.mcap.name}",
+    lines = [f"bag:       {info.path}",
+             f"file:      {info.mcap.name}" if len(info.files) == 1 else
+             f"files:     {len(info.files)} ({', '.join(f.name for f in info.files)})",
+             *([f"missing:   {', '.join(f.name for f in info.missing)} (listed in metadata.yaml; the rest read)"]
+               if info.missing else []),
              f"duration:  {info.duration_s:.3f} s (log time {info.start_ns} .. {info.end_ns} ns)",
              f"messages:  {info.message_count}", "topics:"]
     summary = as_dict(info)

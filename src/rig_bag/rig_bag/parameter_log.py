@@ -6,7 +6,8 @@ after them all (a node already running) or after some of them (a node declaring 
 completes: a bag lacked aofc_node's first 16 declarations, gamma_m among them, beside two CPU
 hogs). So every node is asked for its parameters once, through its parameter services, and
 those of the answer it was not heard declaring are written as one such declaration event:
-every bag starts with every parameter of every node it saw. Hidden nodes (a leading underscore:
+every bag starts with every parameter of every node it saw, and so does every file of a split
+bag (:meth:`ParameterSnapshots.current`), so that a file read alone knows them. Hidden nodes (a leading underscore:
 the terminal tools' own, `_rig_cli_<pid>`) are left out of both, as `ros2 node list` leaves them
 out: they are not the rig's. :func:`parameters_in` reads them back."""
 from __future__ import annotations
@@ -42,6 +43,8 @@ class ParameterSnapshots:
         self._complete: set[str] = set()
         self.left_out = 0
         """Events of hidden nodes not written."""
+        self._values: dict[str, dict[str, Parameter]] = {}
+        """Each node's parameters as the bag holds them now, by the node's full name."""
 
     def record_event(self, data: bytes) -> None:
         """An event as it arrived: written unless its node is hidden."""
@@ -51,6 +54,17 @@ class ParameterSnapshots:
             return
         self._write(data)
         self._heard.setdefault(event.node, set()).update(p.name for p in event.new_parameters)
+        values = self._values.setdefault(event.node, {})
+        values.update({p.name: p for p in (*event.new_parameters, *event.changed_parameters)})
+        for gone in event.deleted_parameters:
+            values.pop(gone.name, None)
+
+    def current(self) -> list[bytes]:
+        """Every node's parameters as the bag holds them now, one declaration event a node, stamped
+        now: what a new file of a split bag starts with."""
+        stamp = self._node.get_clock().now().to_msg()
+        return [encode_parameter_event(ParameterEvent(stamp=stamp, node=node, new_parameters=list(values.values())))
+                for node, values in self._values.items() if values]
 
     def recorded(self, full_name: str) -> bool:
         """Whether the bag holds every parameter ``full_name`` had when it answered."""
@@ -90,6 +104,7 @@ class ParameterSnapshots:
         self._complete.add(full)
         if event.new_parameters:
             self._heard.setdefault(full, set()).update(p.name for p in event.new_parameters)
+            self._values.setdefault(full, {}).update({p.name: p for p in event.new_parameters})
             self._write(encode_parameter_event(event))
 
 
@@ -100,6 +115,14 @@ class NodeParameters:
 
     initial: dict[str, object] = field(default_factory=dict)
     changes: list[tuple[int, str, object]] = field(default_factory=list)
+
+    def declare(self, log_time_ns: int, name: str, value: object) -> None:
+        """A declaration: the parameter's initial value, or, for one already known (restated at the
+        start of a split bag's file), a change if its value differs from the one in force."""
+        if name not in self.initial:
+            self.initial[name] = value
+        elif self.at(log_time_ns).get(name) != value:
+            self.changes.append((log_time_ns, name, value))
 
     def at(self, log_time_ns: int) -> dict[str, object]:
         """The values in force at ``log_time_ns``: the initial ones and the changes up to then."""
@@ -118,6 +141,7 @@ def parameters_in(info: BagInfo) -> dict[str, NodeParameters]:
     for _, _, message in iter_messages(info, topics=[name]):
         event = deserialize_message(message.data, ParameterEvent)
         record = nodes.setdefault(event.node, NodeParameters())
-        record.initial.update({p.name: python_value(p.value) for p in event.new_parameters})
+        for p in event.new_parameters:
+            record.declare(message.log_time, p.name, python_value(p.value))
         record.changes += [(message.log_time, p.name, python_value(p.value)) for p in event.changed_parameters]
     return nodes

@@ -5,7 +5,7 @@ an unfinished or damaged MCAP, a profile other than ros2, a foreign encoding.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator
 
@@ -17,6 +17,9 @@ from mcap.stream_reader import StreamReader
 from .bag import METADATA_FILE, BagError, BagWriter, TopicInfo
 
 MAGIC = b"\x89MCAP0\r\n"
+CHUNK_COMPRESSIONS = {"": "none", "lz4": "lz4", "zstd": "zstd"}
+"""The chunk compressions the mcap reader decompresses: a chunk record's name for each."""
+READS = ", ".join(CHUNK_COMPRESSIONS.values())
 
 
 @dataclass(frozen=True)
@@ -44,10 +47,18 @@ class TopicSummary:
 @dataclass(frozen=True)
 class BagInfo:
     path: Path
-    mcap: Path
+    files: tuple[Path, ...]
+    """The bag's MCAP files that are there, in order (a split bag has several)."""
     start_ns: int
     end_ns: int
     topics: list[TopicSummary]
+    missing: tuple[Path, ...] = ()
+    """Files metadata.yaml lists that are not there: the bag is read without them."""
+
+    @property
+    def mcap(self) -> Path:
+        """The first file."""
+        return self.files[0]
 
     @property
     def duration_s(self) -> float:
@@ -58,25 +69,47 @@ class BagInfo:
         return sum(t.count for t in self.topics)
 
 
-def _mcap_path(path: Path) -> Path:
-    """The .mcap of a bag directory (from its metadata.yaml), or the file itself."""
+def _metadata(meta: Path) -> dict:
+    try:
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        files = list(info["relative_file_paths"])
+    except (yaml.YAMLError, KeyError, TypeError) as error:
+        raise BagError(f"{meta}: not a rosbag2 metadata file ({type(error).__name__})") from None
+    if not files:
+        raise BagError(f"{meta}: lists no files")
+    compression = (info.get("compression_format") or "", info.get("compression_mode") or "")
+    if any(c.lower() not in ("", "none") for c in compression):
+        raise BagError(f"{meta}: compression_format {compression[0]!r}, compression_mode {compression[1]!r}: "
+                       "rosbag2's file or message compression, which rig does not read (it reads MCAP chunks "
+                       f"compressed with {READS})")
+    return info
+
+
+def _index(mcap: Path) -> tuple[int, str]:
+    """A split file's place in its bag: the number after the last underscore (rosbag2's names)."""
+    number = mcap.stem.rpartition("_")[2]
+    return (int(number), mcap.name) if number.isdigit() else (-1, mcap.name)
+
+
+def bag_files(path: Path) -> tuple[list[Path], list[Path]]:
+    """The MCAP files of a bag directory in order (those metadata.yaml lists; without one, every
+    .mcap in it, by index), or the file itself; and the listed ones that are missing."""
     if path.is_file():
-        return path
+        return [path], []
     if not path.is_dir():
         raise BagError(f"{path}: no such bag (neither a bag directory nor an .mcap file)")
     meta = path / METADATA_FILE
     if meta.is_file():
-        try:
-            files = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]["relative_file_paths"]
-        except (yaml.YAMLError, KeyError, TypeError) as error:
-            raise BagError(f"{meta}: not a rosbag2 metadata file ({type(error).__name__})") from None
-        if not files:
-            raise BagError(f"{meta}: lists no files")
-        return path / files[0]
-    found = sorted(path.glob("*.mcap"))
+        listed = [path / Path(name).name for name in _metadata(meta)["relative_file_paths"]]
+        present = [f for f in listed if f.is_file()]
+        missing = [f for f in listed if not f.is_file()]
+        if not present:
+            raise BagError(f"{meta}: lists {', '.join(f.name for f in listed)}, and none of them is there")
+        return present, missing
+    found = sorted(path.glob("*.mcap"), key=_index)
     if not found:
         raise BagError(f"{path}: no metadata.yaml and no .mcap file")
-    return found[0]
+    return found, []
 
 
 def _check_header(mcap: Path) -> None:
@@ -86,57 +119,102 @@ def _check_header(mcap: Path) -> None:
         raise BagError(f"{mcap}: not an MCAP file (bad magic bytes)")
 
 
-def read_info(path: Path, verify: bool = True) -> BagInfo:
-    """The bag's topics, counts and time span, from the MCAP summary; BagError if it is not a
-    complete ros2 MCAP bag. ``verify`` also reads every chunk once, so that its CRC catches
-    damage before anything acts on the bag, and notes each topic's first and last log time."""
-    path = Path(path)
-    mcap = _mcap_path(path)
-    if not mcap.is_file():
-        raise BagError(f"{mcap}: listed in metadata.yaml but missing")
+def _damaged(mcap: Path, error: Exception) -> BagError:
+    return BagError(f"{mcap}: damaged MCAP ({type(error).__name__}); try `rig bag recover`")
+
+
+def _qos_of(mcap: Path, channel: Channel) -> list:
+    try:
+        return yaml.safe_load(channel.metadata.get("offered_qos_profiles", "[]")) or []
+    except yaml.YAMLError:
+        raise BagError(f"{mcap}: channel {channel.topic} has unreadable offered_qos_profiles") from None
+
+
+def _ros2_channel(mcap: Path, channel: Channel, schema: Schema | None) -> None:
+    if channel.message_encoding != "cdr" or schema is None or schema.encoding != "ros2msg":
+        raise BagError(f"{mcap}: channel {channel.topic} is not ROS 2 CDR with a ros2msg schema")
+
+
+def _file_info(mcap: Path, verify: bool) -> tuple[int, int, list[TopicSummary]]:
+    """One file's log-time span and topics (counts, and with ``verify`` their spans)."""
     _check_header(mcap)
     try:
         with open(mcap, "rb") as f:
             reader = make_reader(f, validate_crcs=True)
             header = reader.get_header()
             summary = reader.get_summary()
-            spans: dict[int, tuple[int, int]] = {}
-            if verify and header.profile == "ros2" and summary is not None:
-                for _, channel, message in reader.iter_messages():
-                    first, last = spans.get(channel.id, (message.log_time, message.log_time))
-                    spans[channel.id] = (min(first, message.log_time), max(last, message.log_time))
     except Exception as error:  # a damaged file can fail the parser anywhere
-        raise BagError(f"{mcap}: damaged MCAP ({type(error).__name__}); try `rig bag recover`") from None
+        raise _damaged(mcap, error) from None
     if header.profile != "ros2":
         raise BagError(f"{mcap}: MCAP profile {header.profile!r}, not a ROS 2 bag (profile 'ros2')")
     if summary is None or summary.statistics is None:
-        raise BagError(f"{mcap}: unfinished MCAP (no summary); run `rig bag recover {path} NEW_BAG`")
+        raise BagError(f"{mcap}: unfinished MCAP (no summary); run `rig bag recover {mcap.parent} NEW_BAG`")
+    unknown = sorted({c.compression for c in summary.chunk_indexes} - set(CHUNK_COMPRESSIONS))
+    if unknown:
+        raise BagError(f"{mcap}: chunks compressed with {', '.join(map(repr, unknown))}, which this reader "
+                       f"does not decompress (it reads {READS})")
+    spans: dict[int, tuple[int, int]] = {}
+    if verify:
+        try:
+            with open(mcap, "rb") as f:
+                for _, channel, message in make_reader(f, validate_crcs=True).iter_messages():
+                    first, last = spans.get(channel.id, (message.log_time, message.log_time))
+                    spans[channel.id] = (min(first, message.log_time), max(last, message.log_time))
+        except Exception as error:
+            raise _damaged(mcap, error) from None
     topics = []
     for channel in summary.channels.values():
         schema = summary.schemas.get(channel.schema_id)
-        if channel.message_encoding != "cdr" or schema is None or schema.encoding != "ros2msg":
-            raise BagError(f"{mcap}: channel {channel.topic} is not ROS 2 CDR with a ros2msg schema")
-        try:
-            qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", "[]")) or []
-        except yaml.YAMLError:
-            raise BagError(f"{mcap}: channel {channel.topic} has unreadable offered_qos_profiles") from None
+        _ros2_channel(mcap, channel, schema)
         topics.append(TopicSummary(channel.topic, schema.name,
-                                   summary.statistics.channel_message_counts.get(channel.id, 0), qos,
+                                   summary.statistics.channel_message_counts.get(channel.id, 0), _qos_of(mcap, channel),
                                    channel.metadata.get("topic_type_hash", ""), *spans.get(channel.id, (None, None))))
     stats = summary.statistics
-    return BagInfo(path, mcap, stats.message_start_time, stats.message_end_time, topics)
+    return stats.message_start_time, stats.message_end_time, topics
+
+
+def _merged(a: TopicSummary, b: TopicSummary) -> TopicSummary:
+    """One topic over two files."""
+    firsts = [t for t in (a.first_ns, b.first_ns) if t is not None]
+    lasts = [t for t in (a.last_ns, b.last_ns) if t is not None]
+    return replace(a, count=a.count + b.count, first_ns=min(firsts, default=None), last_ns=max(lasts, default=None))
+
+
+def read_info(path: Path, verify: bool = True) -> BagInfo:
+    """The bag's topics, counts and time span over all its files, from their MCAP summaries;
+    BagError if a file is not a complete ros2 MCAP bag. ``verify`` also reads every chunk once, so
+    that its CRC catches damage before anything acts on the bag, and notes each topic's first and
+    last log time. A file that metadata.yaml lists and that is missing is left out (``missing``)."""
+    path = Path(path)
+    files, missing = bag_files(path)
+    topics: dict[str, TopicSummary] = {}
+    starts, ends = [], []
+    for mcap in files:
+        start, end, found = _file_info(mcap, verify)
+        if any(t.count for t in found):
+            starts.append(start)
+            ends.append(end)
+        for topic in found:
+            known = topics.get(topic.name)
+            if known is not None and known.type_name != topic.type_name:
+                raise BagError(f"{mcap}: {topic.name} is {topic.type_name} here, {known.type_name} in {files[0].name}")
+            topics[topic.name] = topic if known is None else _merged(known, topic)
+    return BagInfo(path, tuple(files), min(starts, default=0), max(ends, default=0), list(topics.values()),
+                   tuple(missing))
 
 
 def iter_messages(info: BagInfo, topics: list[str] | None = None) -> Iterator[tuple[Channel, Schema, Message]]:
-    """(channel, schema, message) in log-time order from a bag :func:`read_info` has checked;
-    each chunk's CRC is checked as it is read."""
-    with open(info.mcap, "rb") as f:
-        try:
-            reader = make_reader(f, validate_crcs=True)
-            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
-                yield channel, schema, message
-        except Exception as error:  # a damaged file can fail the parser anywhere
-            raise BagError(f"{info.mcap}: damaged MCAP ({type(error).__name__}); try `rig bag recover`") from None
+    """(channel, schema, message) in log-time order from a bag :func:`read_info` has checked, file
+    after file (a split bag's files follow each other in time); each chunk's CRC is checked as it
+    is read, one chunk at a time."""
+    for mcap in info.files:
+        with open(mcap, "rb") as f:
+            try:
+                reader = make_reader(f, validate_crcs=True)
+                for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
+                    yield channel, schema, message
+            except Exception as error:  # a damaged file can fail the parser anywhere
+                raise _damaged(mcap, error) from None
 
 
 def select(info: BagInfo, topics) -> list[TopicSummary]:
@@ -149,50 +227,57 @@ def select(info: BagInfo, topics) -> list[TopicSummary]:
     return [t for t in info.topics if not names or t.name in names]
 
 
-def recover(source: Path, target: Path) -> BagInfo:
-    """Rebuild a complete, indexed bag at ``target`` from what an interrupted recording left:
-    every whole record up to the first damaged or missing byte."""
-    source, target = Path(source), Path(target)
-    mcap = _mcap_path(source)
-    if not mcap.is_file():
-        raise BagError(f"{mcap}: missing")
-    if target.resolve() == source.resolve() or target.resolve() == mcap.resolve():
-        raise BagError("recover writes a new bag: OUT must differ from IN")
-    _check_header(mcap)
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    messages: list[Message] = []
+def _surviving(mcap: Path) -> Iterator[Schema | Channel | Message]:
+    """The schema, channel and message records of one file up to its first damaged or missing
+    byte: every whole chunk before a truncated or damaged one."""
     with open(mcap, "rb") as f:
         try:
             for record in StreamReader(f, skip_magic=False, validate_crcs=True).records:
                 if isinstance(record, Header) and record.profile != "ros2":
                     raise BagError(f"{mcap}: MCAP profile {record.profile!r}, not a ROS 2 bag (profile 'ros2')")
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    messages.append(record)
+                if isinstance(record, (Schema, Channel, Message)):
+                    yield record
         except BagError:
             raise
         except Exception:  # the first damaged or missing byte: the end of what survived
-            pass
-    if not channels:
-        raise BagError(f"{mcap}: nothing recoverable (no channel records)")
-    infos = {}
-    for cid, channel in channels.items():
-        schema = schemas.get(channel.schema_id)
-        if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
-            raise BagError(f"{mcap}: channel {channel.topic} is not ROS 2 CDR with a ros2msg schema")
-        try:
-            qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", "[]")) or []
-        except yaml.YAMLError:
-            raise BagError(f"{mcap}: channel {channel.topic} has unreadable offered_qos_profiles") from None
-        infos[cid] = TopicInfo(channel.topic, schema.name, schema.data.decode(), tuple(qos),
-                               channel.metadata.get("topic_type_hash", ""))
-    writer = BagWriter(target, list(infos.values()))
-    for message in sorted(messages, key=lambda m: m.log_time):
-        if message.channel_id in infos:
-            writer.write(infos[message.channel_id].name, message.data, message.log_time, message.publish_time)
+            return
+
+
+def _topic_info(mcap: Path, channel: Channel, schema: Schema | None) -> TopicInfo:
+    _ros2_channel(mcap, channel, schema)
+    return TopicInfo(channel.topic, schema.name, schema.data.decode(), tuple(_qos_of(mcap, channel)),
+                     channel.metadata.get("topic_type_hash", ""))
+
+
+def recover(source: Path, target: Path) -> BagInfo:
+    """Rebuild a complete, indexed bag at ``target`` from what an interrupted recording left: of
+    each of its files, every whole record up to the first damaged or missing byte, one file of
+    ``target`` for each (a split bag stays split as it was), streamed, each message written as read."""
+    source, target = Path(source), Path(target)
+    files, _ = bag_files(source)
+    if target.resolve() == source.resolve() or any(target.resolve() == f.resolve() for f in files):
+        raise BagError("recover writes a new bag: OUT must differ from IN")
+    for mcap in files:
+        _check_header(mcap)
+    writer: BagWriter | None = None
+    for mcap in files:
+        schemas: dict[int, Schema] = {}
+        names: dict[int, str] = {}
+        if writer is not None:
+            writer.split()
+        for record in _surviving(mcap):
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                info = _topic_info(mcap, record, schemas.get(record.schema_id))
+                if writer is None:
+                    writer = BagWriter(target, [info])
+                elif info.name not in writer.counts():
+                    raise BagError(f"{mcap}: topic {info.name} is not in the bag's first file")
+                names[record.id] = info.name
+            elif record.channel_id in names:
+                writer.write(names[record.channel_id], record.data, record.log_time, record.publish_time)
+    if writer is None:
+        raise BagError(f"{source}: nothing recoverable (no channel records)")
     writer.close()
     return read_info(target)

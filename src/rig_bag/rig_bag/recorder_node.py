@@ -25,6 +25,7 @@ from rig_common.schema import param, parameter_set
 
 from .bag import BagError, BagWriter, TopicInfo
 from .parameter_log import ParameterSnapshots
+from .storage import DEFAULT_PRESET, PRESETS
 
 SNAPSHOT_PERIOD_S = 1.0
 """Wall time between two looks for nodes whose parameters the bag does not hold yet."""
@@ -56,6 +57,13 @@ class RecorderOptions:
     reliability: str = param("reliable", "how it subscribes: reliable (the loop's writers repair what it missed) "
                              "or best_effort (they never do: what it misses is lost)",
                              choices=("reliable", "best_effort"), read_only=True)
+    storage_preset_profile: str = param(DEFAULT_PRESET, "chunk compression, named as rosbag2's MCAP storage presets "
+                                        "(lz4: rosbag2's storage config compression Lz4)",
+                                        choices=tuple(PRESETS), read_only=True)
+    max_bag_size: int = param(0, "split the bag into a new file once the open one holds this many bytes "
+                              "(0: never), as ros2 bag record --max-bag-size", "B", ge=0, read_only=True)
+    max_bag_duration: int = param(0, "split the bag into a new file once the open one spans this many seconds "
+                                  "(0: never), as ros2 bag record --max-bag-duration", "s", ge=0, read_only=True)
 
     def __post_init__(self) -> None:
         topics.chosen(self.topics)  # refuses a name that is not a rig topic
@@ -72,8 +80,10 @@ class RecorderNode(RigNode):
             raise ParameterError("bag: name the directory to record into, e.g. -p bag:=bags/run1")
         chosen = topics.chosen(self._options.topics)
         infos = [TopicInfo.of(self.resolve_topic_name(t.name), t.type_name, t.qos) for t in chosen]
+        options = self._options
         try:
-            self._bag = BagWriter(Path(self._options.bag), infos)
+            self._bag = BagWriter(Path(options.bag), infos, options.storage_preset_profile, options.max_bag_size,
+                                  options.max_bag_duration, on_new_file=self._restate_parameters)
         except (BagError, OSError) as error:
             raise ParameterError(f"bag: {error}") from None
         self.snapshots: ParameterSnapshots | None = None
@@ -140,6 +150,14 @@ class RecorderNode(RigNode):
         self.drain()  # before the summary, which counts them; what comes after it is not written
         self._stopped = True
         super().stopped()
+
+    def _restate_parameters(self, log_time_ns: int) -> None:
+        """A new file of a split bag starts with every node's parameters as they are, so that the file
+        read alone knows them (rig_bag.parameter_log.parameters_in reads a restated value as no change)."""
+        if self.snapshots is not None:
+            name = self.resolve_topic_name(topics.PARAMETER_EVENTS.name)
+            for data in self.snapshots.current():
+                self._bag.write(name, data, log_time_ns, source_time_ns(data))
 
     def _parameter_recorder(self, record):
         """Record /parameter_events, and ask every node for the parameters it was not heard declaring."""

@@ -9,7 +9,7 @@ table starts with RECEIVE_TIME and STAMP.
 from __future__ import annotations
 
 import array
-from typing import Iterator
+from typing import Callable, Iterator, Protocol
 
 import numpy as np
 from rclpy.serialization import deserialize_message
@@ -27,15 +27,33 @@ STAMP = "stamp_ns"
 """The message's own stamp [ns]: its header's, a Log's or a Clock's time; empty where it has none."""
 
 Columns = dict[str, list]
+BATCH_ROWS = 50_000
+"""Rows a table holds before it hands them to its sink as one batch (an Arrow record batch)."""
+
+
+class Sink(Protocol):
+    """Where one topic's table goes, batch by batch (aofc_rig.export writes a file)."""
+
+    def write(self, columns: Columns) -> None: ...
+
+    def discard(self) -> None: ...
+
+    def close(self) -> None: ...
 
 
 class _Samples:
     """A loop topic read by its fixed layout (rig_common.cdr), 30 times faster than rclpy's
-    conversion; ``add`` is False for a message that does not have the topic's layout."""
+    conversion; ``add`` is False for a message that does not have the topic's layout. Its columns
+    are the same in every row, so it is written a batch at a time."""
+
+    streams = True
 
     def __init__(self, topic: topics.Topic) -> None:
         self._read, self._names = messages.layout(topic).read, topic.names
         self._rows: list[tuple] = []
+
+    def __len__(self) -> int:
+        return len(self._rows)
 
     def add(self, log_time: int, raw: bytes) -> bool:
         message = self._read(raw)
@@ -44,32 +62,53 @@ class _Samples:
         self._rows.append((log_time, message[0], *message[1]))
         return True
 
-    def columns(self) -> Columns:
+    def take(self) -> Columns:
+        """The rows so far as columns; they are forgotten."""
         names = (RECEIVE_TIME, STAMP, *self._names)
-        return {name: [row[i] for row in self._rows] for i, name in enumerate(names)}
+        rows, self._rows = self._rows, []
+        return {name: [row[i] for row in rows] for i, name in enumerate(names)}
+
+
+def fixed_shape(message_type: type) -> bool:
+    """Whether every message of the type has the same fields (no sequence at any depth): then every
+    row of its table has the same columns."""
+    for kind in message_type.get_fields_and_field_types().values():
+        if kind.startswith("sequence<") or kind.endswith("[]"):
+            return False
+        base = kind.split("[")[0]
+        if "/" in base and not fixed_shape(message_class(base)):
+            return False
+    return True
 
 
 class _Fields:
     """Any message: deserialized by rclpy and flattened to its message paths; a column is empty
-    in the rows of messages that lack its path (a shorter array)."""
+    in the rows of messages that lack its path (a shorter array). A type of a fixed shape is
+    written a batch at a time; the others' columns are known only once every message is read, so
+    their rows are held to the end (/diagnostics and /parameter_events: a few a second)."""
 
     def __init__(self, type_name: str) -> None:
         try:
             self._type = message_class(type_name)
         except UnknownType as error:
             raise BagError(str(error)) from None
+        self.streams = fixed_shape(self._type)
         self._rows: list[dict[str, object]] = []
+
+    def __len__(self) -> int:
+        return len(self._rows)
 
     def add(self, log_time: int, raw: bytes) -> bool:
         message = deserialize_message(raw, self._type)
         self._rows.append({RECEIVE_TIME: log_time, STAMP: stamp_ns(message), **dict(flatten(message))})
         return True
 
-    def columns(self) -> Columns:
+    def take(self) -> Columns:
         names = dict.fromkeys([RECEIVE_TIME, STAMP])
         for row in self._rows:
             names.update(dict.fromkeys(row))
-        return {name: [row.get(name) for row in self._rows] for name in names}
+        rows, self._rows = self._rows, []
+        return {name: [row.get(name) for row in rows] for name in names}
 
 
 def stamp_ns(message) -> int | None:
@@ -113,17 +152,42 @@ def _builder(name: str, type_name: str, by_layout: bool):
     return _Samples(loop) if by_layout and loop is not None and type_name == loop.type_name else _Fields(type_name)
 
 
-def tables(info: BagInfo, names: list[str]) -> dict[str, Columns]:
-    """The table of each topic named (full names, all in the bag), read in one pass; a loop topic
-    with a message of another layout (another publisher's) is read again, field by field."""
+def _pass(info: BagInfo, builders: dict, sinks: dict[str, Sink], rows: dict[str, int]) -> set[str]:
+    """Every message of the builders' topics into their tables, a batch at a time where the
+    builder streams; the topics whose layout a message broke (their sinks discarded)."""
+    broken: set[str] = set()
+    for channel, _, message in iter_messages(info, topics=list(builders)):
+        name = channel.topic
+        if name in broken:
+            continue
+        builder = builders[name]
+        if not builder.add(message.log_time, message.data):
+            broken.add(name)
+            sinks[name].discard()
+            rows[name] = 0
+            continue
+        rows[name] += 1
+        if builder.streams and len(builder) >= BATCH_ROWS:
+            sinks[name].write(builder.take())
+    for name, builder in builders.items():
+        if name not in broken:
+            sinks[name].write(builder.take())
+    return broken
+
+
+def tables(info: BagInfo, names: list[str], sink: Callable[[str], Sink]) -> dict[str, int]:
+    """The table of each topic named (full names, all in the bag), read in one pass and handed to
+    ``sink(topic)`` batch by batch; a loop topic with a message of another layout (another
+    publisher's) is read again, field by field. Returns each table's rows."""
     kinds = {t.name: t.type_name for t in info.topics}
     builders = {name: _builder(name, kinds[name], True) for name in names}
-    again = set()
-    for channel, _, message in iter_messages(info, topics=names):
-        if channel.topic not in again and not builders[channel.topic].add(message.log_time, message.data):
-            again.add(channel.topic)
-    for name in again:
-        builders[name] = _builder(name, kinds[name], False)
-    for channel, _, message in iter_messages(info, topics=sorted(again)) if again else ():
-        builders[channel.topic].add(message.log_time, message.data)
-    return {name: builder.columns() for name, builder in builders.items()}
+    sinks = {name: sink(name) for name in names}
+    rows = dict.fromkeys(names, 0)
+    try:
+        again = _pass(info, builders, sinks, rows)
+        if again:
+            _pass(info, {name: _builder(name, kinds[name], False) for name in sorted(again)}, sinks, rows)
+    finally:
+        for s in sinks.values():
+            s.close()
+    return rows

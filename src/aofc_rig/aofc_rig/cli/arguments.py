@@ -6,6 +6,7 @@ from pathlib import Path
 
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, LAYOUTS, OBSERVER_PRIORITY
 from aofc_rig.operate.daemon import IDLE_S
+from rig_bag.storage import DEFAULT_PRESET, PRESETS
 
 EXIT_USAGE = 2
 LIVE_PORT = 8765
@@ -70,6 +71,17 @@ def _setting(text: str) -> tuple[str, object]:
     if not sep or not key:
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
     return key, yaml.safe_load(value) if value else ""
+
+
+def _storage(parser: argparse.ArgumentParser) -> None:
+    """How the recorder stores the bag, with `ros2 bag record`'s flags (rig_bag.storage)."""
+    group = parser.add_argument_group("bag storage (as ros2 bag record's)")
+    group.add_argument("--storage-preset-profile", choices=PRESETS, default=DEFAULT_PRESET,
+                       help=f"chunk compression of the bag's MCAP files (default {DEFAULT_PRESET})")
+    group.add_argument("--max-bag-size", type=_count(0, 2**63 - 1), default=0, metavar="BYTES",
+                       help="split the bag into a new file once the open one holds BYTES (default 0: never)")
+    group.add_argument("--max-bag-duration", type=_count(0, 2**31 - 1), default=0, metavar="S",
+                       help="split the bag into a new file once the open one spans S seconds (default 0: never)")
 
 
 def _live(parser: argparse.ArgumentParser) -> None:
@@ -252,6 +264,7 @@ def parser() -> argparse.ArgumentParser:
                           "time, in lockstep as headless")
     sim.add_argument("--record", type=Path, default=None, metavar="DIR",
                      help="record every topic of the graph run into this new bag directory (MCAP)")
+    _storage(sim)
     sim.add_argument("--plot", type=Path, default=None, metavar="PNG",
                      help="also write a plot of y_d, y and y_m to this file")
     _live(sim)
@@ -309,6 +322,17 @@ def parser() -> argparse.ArgumentParser:
     info = bag_sub.add_parser("info", help="topics, types, counts, duration, rates and QoS of a bag")
     info.add_argument("bag", type=Path, metavar="BAG", help="bag directory (or its .mcap file)")
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
+    record = bag_sub.add_parser("record", parents=[reach],
+                                help="record a running graph's topics into a new bag until Ctrl-C (ros2 bag record)")
+    record.add_argument("topics", nargs="*", metavar="TOPIC", help="rig topics to record (a leading / optional)")
+    record.add_argument("-a", "--all", action="store_true", help="record every rig topic")
+    record.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="new bag directory")
+    record.add_argument("--use-sim-time", action="store_true",
+                        help="log times from /clock (a lockstep graph's simulated time), not the wall clock")
+    record.add_argument("--priority", type=_priority, default=OBSERVER_PRIORITY, metavar="P",
+                        help=f"the recorder's SCHED_FIFO priority (0: normal scheduling; default {OBSERVER_PRIORITY}, "
+                             "below a realtime loop's)")
+    _storage(record)
     recover = bag_sub.add_parser("recover", help="rebuild a valid, indexed bag from an interrupted recording")
     recover.add_argument("source", type=Path, metavar="IN")
     recover.add_argument("target", type=Path, metavar="OUT", help="new bag directory")

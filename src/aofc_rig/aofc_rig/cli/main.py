@@ -86,7 +86,7 @@ def _sim(args: argparse.Namespace) -> int:
         traj, report = sim.evaluate(scenario, args.duration, mode, args.processes, args.record, fault=fault,
                                            scheduling=scheduling,
                                            layout=args.layout or DEFAULT_LAYOUT,
-                                           observer_priority=args.observer_priority)
+                                           observer_priority=args.observer_priority, storage=_storage(args))
     from aofc_experiments.report import json_safe, text as report_text
 
     if args.json:
@@ -155,9 +155,26 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _storage(args: argparse.Namespace) -> dict[str, object]:
+    """The recorder's storage parameters from the storage flags (arguments._storage)."""
+    return {"storage_preset_profile": args.storage_preset_profile, "max_bag_size": args.max_bag_size,
+            "max_bag_duration": args.max_bag_duration}
+
+
 def _bag(args: argparse.Namespace) -> int:
     from rig_bag import baginfo, reader
 
+    if getattr(args, "bag", None) is not None:
+        present, missing = reader.bag_files(args.bag)
+        if missing:
+            print(f"rig bag: {', '.join(str(f) for f in missing)} listed in metadata.yaml but missing: "
+                  f"reading the other {len(present)} file(s)", file=sys.stderr)
+    if args.bag_command == "record":
+        from aofc_rig import bag_record
+
+        names = bag_record.topic_names(args.topics, args.all)
+        reach(args)
+        return bag_record.record(args.output, names, _storage(args), args.priority, args.use_sim_time)
     if args.bag_command == "info":
         info = reader.read_info(args.bag)
         print(json.dumps(baginfo.as_dict(info)) if args.json else baginfo.text(info))

@@ -96,7 +96,8 @@ def observers(plan: GraphPlan) -> Iterator[Observers]:
         from rig_bag.recorder_node import RecorderNode
 
         observed.recorders.append(RecorderNode(parameter_overrides=[
-            Parameter("bag", value=str(plan.record)), Parameter("use_sim_time", value=plan.lockstep)]))
+            Parameter("bag", value=str(plan.record)), Parameter("use_sim_time", value=plan.lockstep),
+            *(Parameter(name, value=value) for name, value in plan.storage.items())]))
     nodes = [node for node in (observed.probe, observed.watch, *observed.recorders) if node is not None]
     for node in nodes:
         observed.executor.add_node(node)
@@ -286,7 +287,7 @@ def _ask_bag(plan: GraphPlan, folder: Path) -> Path | None:
     if not plan.recorded_apart:
         return None
     bag = plan.record if plan.record is not None else folder / "record"
-    plan.parameters[RECORDER]["bag"] = str(bag)
+    plan.parameters[RECORDER].update(bag=str(bag), **plan.storage)
     return bag
 
 

@@ -165,13 +165,16 @@ class GraphPlan:
     """Called now and then with the samples done so far."""
     layout: int = DEFAULT_LAYOUT
     """Process runs: the loop's nodes in this many processes (LAYOUTS)."""
+    storage: dict[str, object] = field(default_factory=dict)
+    """The recorder's storage parameters (rig_bag.recorder_node.RecorderOptions: the storage preset,
+    max_bag_size, max_bag_duration); none given: its defaults."""
 
     @classmethod
     def make(cls, scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,
              record: Path | None = None, with_reference: bool = True,
              progress: Callable[[int], None] | None = None, fault: Fault | None = None,
              scheduling: SchedulingOptions | None = None, layout: int = DEFAULT_LAYOUT,
-             observer_priority: int = OBSERVER_PRIORITY) -> "GraphPlan":
+             observer_priority: int = OBSERVER_PRIORITY, storage: dict[str, object] | None = None) -> "GraphPlan":
         """``scheduling``: of the loop's node processes (:func:`loop_scheduling`), ``layout`` their
         number and ``observer_priority`` the recorder's SCHED_FIFO priority in realtime (process
         runs only)."""
@@ -198,7 +201,7 @@ class GraphPlan:
         if fault is not None:
             parameters["fault_node"] = _fields(fault.link)
             remaps = fault.remaps()
-        return cls(scenario, mode, steps, parameters, remaps, processes, record, progress, layout)
+        return cls(scenario, mode, steps, parameters, remaps, processes, record, progress, layout, dict(storage or {}))
 
     @property
     def lockstep(self) -> bool:

@@ -65,7 +65,8 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
         record: Path | None = None, with_reference: bool = True,
         progress: Callable[[int], None] | None = None, fault: Fault | None = None,
         scheduling: SchedulingOptions | None = None, layout: int = DEFAULT_LAYOUT,
-        observer_priority: int = OBSERVER_PRIORITY, complete: bool = True, log_dir: Path | None = None) -> GraphRun:
+        observer_priority: int = OBSERVER_PRIORITY, complete: bool = True, log_dir: Path | None = None,
+        storage: dict[str, object] | None = None) -> GraphRun:
     """Run the scenario through the node graph, recording every topic into the bag directory
     ``record`` if given. ``with_reference=False`` leaves the reference to someone else (a bag
     being played, say). ``progress`` is called now and then with the samples done so far.
@@ -74,9 +75,10 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     GraphError if the run cannot complete, and, with ``complete``, if its record lacks a message
     the plant's record says it published (realtime; without, GraphRun.lost says what). ``log_dir``:
     the nodes of this process log to a file there instead of the console (rcl's file log,
-    ROS_LOG_DIR), when this run is the first to start ROS in the process."""
+    ROS_LOG_DIR), when this run is the first to start ROS in the process. ``storage``: the recorder's
+    storage parameters (GraphPlan.storage)."""
     plan = GraphPlan.make(scenario, mode, duration, processes, record, with_reference, progress, fault, scheduling,
-                          layout, observer_priority)
+                          layout, observer_priority, storage)
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
         configure_dds()
