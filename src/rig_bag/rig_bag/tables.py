@@ -27,7 +27,7 @@ STAMP = "stamp_ns"
 """The message's own stamp [ns]: its header's, a Log's or a Clock's time; empty where it has none."""
 
 Columns = dict[str, list]
-BATCH_ROWS = 50_000
+BATCH_ROWS = 10_000
 """Rows a table holds before it hands them to its sink as one batch (an Arrow record batch)."""
 
 

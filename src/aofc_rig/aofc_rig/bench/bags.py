@@ -1,0 +1,97 @@
+"""`make bench-bags`: every `rig bag` tool's time, messages per second and peak RSS on long
+synthetic bags written directly (no graph runs), at two lengths, so that what grows with a bag's
+length shows. The loop's seven topics every step, as a lockstep run records them, and a
+/diagnostics message every simulated second; split into files of SPLIT_BYTES, zstd_fast.
+
+    python -m aofc_rig.bench.bags [MESSAGES ...]     (default: 200000 2000000)
+"""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.serialization import serialize_message
+
+from rig_bag.bag import BagWriter, TopicInfo
+from rig_common import cdr, messages, topics
+
+MS = 1_000_000
+SPLIT_BYTES = 20_000_000
+"""[B] The synthetic bags' split size."""
+PER_STEP = len(topics.SAMPLES) + 1
+"""Messages a step: the six loop topics and /clock."""
+
+
+def synthetic_bag(path: Path, messages_wanted: int) -> int:
+    """A lockstep-like bag of about ``messages_wanted`` messages at ``path``; returns its count."""
+    loop = topics.SAMPLES
+    layouts = {t.name: messages.layout(t) for t in loop}
+    status = DiagnosticStatus(name="pendulum_node: plant", values=[KeyValue(key="samples", value="0")])
+    names = ["/" + t.name for t in loop] + [topics.CLOCK.name, topics.DIAGNOSTICS.name]
+    writer = BagWriter(path, [TopicInfo.of(name, t.type_name, t.qos)
+                              for name, t in zip(names, (*loop, topics.CLOCK, topics.DIAGNOSTICS), strict=True)],
+                       max_bag_size=SPLIT_BYTES)
+    written = 0
+    for k in range(messages_wanted // PER_STEP):
+        t = k * MS
+        y = 0.8 * math.sin(k / 550)
+        y_d = math.sin(k / 400)
+        inner = (0.0 if k == 0 else y,) * (len(topics.INTERNALS) - 1)  # all 0 at the controller's initial state
+        values = {topics.ENCODERS.name: (0.0, 0.0, y), topics.REFERENCE.name: (y_d,),
+                  topics.INTERNALS_TOPIC.name: (*inner, y_d)}
+        for topic in loop:
+            row = values.get(topic.name) or (y,) * len(topic.names)
+            writer.write("/" + topic.name, layouts[topic.name].encode(t, row), t + 10_000, t)
+        writer.write(topics.CLOCK.name, cdr.encode_clock(t), t + 10_000, t)
+        written += PER_STEP
+        if k % 1000 == 999:
+            array = DiagnosticArray(status=[status])
+            array.header.stamp.sec = k // 1000
+            writer.write(topics.DIAGNOSTICS.name, serialize_message(array), t + 20_000, t)
+            written += 1
+    writer.close()
+    return written
+
+
+def measured(args: list[str]) -> tuple[float, float, int]:
+    """(wall s, peak RSS MB, exit status) of one command."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    return time.perf_counter() - start, usage.ru_maxrss / 1024, os.waitstatus_to_exitcode(status)
+
+
+def tools(bag: Path, out: Path) -> dict[str, list[str]]:
+    rig = str(Path(sys.executable).parent / "rig")
+    return {"info": [rig, "bag", "info", str(bag)],
+            "export (csv)": [rig, "bag", "export", str(bag), "--out", str(out / "csv")],
+            "export (parquet)": [rig, "bag", "export", str(bag), "--out", str(out / "parquet"), "--format", "parquet"],
+            "export --trajectory": [rig, "bag", "export", str(bag), "--out", str(out / "trajectory"), "--trajectory"],
+            "replay-controller": [rig, "bag", "replay-controller", str(bag), "--json"]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    lengths = [int(a) for a in (sys.argv[1:] if argv is None else argv)] or [200_000, 2_000_000]
+    print("| messages | bag MB (files) | tool | wall s | messages/s | peak RSS MB |")
+    print("|---|---|---|---|---|---|")
+    for wanted in lengths:
+        with tempfile.TemporaryDirectory(prefix="rig-bench-bags-") as folder:
+            bag = Path(folder) / "synthetic"
+            count = synthetic_bag(bag, wanted)
+            files = sorted(bag.glob("*.mcap"))
+            size = sum(f.stat().st_size for f in files) / 1e6
+            for name, command in tools(bag, Path(folder) / "out").items():
+                wall, rss, code = measured(command)
+                print(f"| {count} | {size:.0f} ({len(files)}) | {name} | {wall:.1f} | {count / wall:,.0f} | "
+                      f"{rss:.0f}{'' if code in (0, 1) else f' (exit {code})'} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
