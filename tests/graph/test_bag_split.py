@@ -21,9 +21,11 @@ RUN_S = 3.0
 
 @pytest.fixture(scope="module")
 def split_bags(tmp_path_factory):
-    """{preset: bag} of two 3-s lockstep runs: zstd_fast split every second, lz4 split at 300 kB."""
+    """{preset: bag} of two 3-s lockstep runs: zstd_fast split every second (three files), lz4 split
+    at 200 kB (at least two: the size is looked at as chunks reach the file, every 0.5 s of wall
+    time or 1 MB, about 350 kB in lz4)."""
     where = tmp_path_factory.mktemp("split")
-    storages = {"zstd_fast": {"max_bag_duration": 1}, "lz4": {"storage_preset_profile": "lz4", "max_bag_size": 300_000}}
+    storages = {"zstd_fast": {"max_bag_duration": 1}, "lz4": {"storage_preset_profile": "lz4", "max_bag_size": 200_000}}
     bags = {}
     for preset, storage in storages.items():
         bags[preset] = where / preset
@@ -35,7 +37,7 @@ def split_bags(tmp_path_factory):
 def test_a_split_compressed_bag_decodes_record_by_record_with_rig_bag_infos_counts(split_bags, preset, capsys):
     bag = split_bags[preset]
     files = sorted(bag.glob("*.mcap"))
-    assert len(files) >= 3, files
+    assert len(files) == 3 if preset == "zstd_fast" else len(files) >= 2, files
     for mcap in files:
         with open(mcap, "rb") as f:
             assert {c.compression for c in make_reader(f).get_summary().chunk_indexes} == {preset[:4]}

@@ -4,7 +4,7 @@ Each topic becomes one table (rig_bag.tables), one file per topic under the outp
 after the topic (``/motor/command`` → ``motor/command.csv``). With ``--trajectory``, the run
 instead becomes the one table that `rig sim` computes its metrics from
 (aofc_experiments.trajectory.COLUMNS, TRAJECTORY_FILE): rebuilt from the loop's topics as a graph
-run's probe rebuilds it (graph.run.trajectory), with Φ of (37) from the plant's and the
+run's probe rebuilds it (graph.run.trajectory_rows), with Φ of (37) from the plant's and the
 controller's parameters that the bag recorded. pyarrow writes both formats (CSV with every
 float in its shortest exact form, Parquet with the types kept).
 """
@@ -16,12 +16,12 @@ from pathlib import Path
 from aofc_experiments import scenarios
 from aofc_experiments.trajectory import Trajectory
 from aofc_rig.graph.plan import SCENARIO_PARAMETERS, GraphError, scenario_of
-from aofc_rig.graph.run import trajectory as loop_trajectory
+from aofc_rig.graph.run import trajectory_rows
 from aofc_rig.replay import first_sample_ns
 from rig_bag.bag import BagError
 from rig_bag.parameter_log import parameters_in
-from rig_bag.reader import BagInfo, select
-from rig_bag.tables import Columns, loop_rows, tables
+from rig_bag.reader import BagInfo, iter_messages, select
+from rig_bag.tables import BATCH_ROWS, Columns, by_stamp, tables
 from rig_common import messages, topics
 
 TRAJECTORY_FILE = "trajectory"
@@ -106,32 +106,55 @@ def recorded_scenario(info: BagInfo) -> tuple[scenarios.Scenario, list[str]]:
         [node for node in SCENARIO_PARAMETERS if node not in values]
 
 
-def bag_trajectory(info: BagInfo) -> tuple[Trajectory, list[str]]:
-    """The bag's run as `rig sim` sees it (graph.run.trajectory; lockstep if its stamps are
-    simulated time), and the loop nodes whose parameters it assumed."""
+def _first_stamp(info: BagInfo, topic: topics.Topic) -> int | None:
+    """The stamp of the topic's first message with this rig's entries (None: it has none)."""
+    read = messages.layout(topic).read
+    for _, _, message in iter_messages(info, topics=["/" + topic.name]):
+        found = read(message.data)
+        if found is not None:
+            return found[0]
+    return None
+
+
+def _foreign(info: BagInfo) -> BagError | None:
+    foreign = ["/" + t.name for t in topics.SAMPLES if _first_stamp(info, t) is None]
+    return BagError(f"--trajectory: no message on {foreign} has the entries this rig's loop topics have "
+                    "(docs/operating.md, \"Topics\"): a bag of another version of the rig?") if foreign else None
+
+
+def export_trajectory(info: BagInfo, out: Path, fmt: str) -> tuple[Path, int, list[str]]:
+    """The bag's run as `rig sim` sees it (graph.run.trajectory_rows; lockstep if its stamps are
+    simulated time), streamed into the trajectory's file under ``out`` a batch of rows at a time;
+    the file, its rows, and the loop nodes whose parameters it assumed."""
     present = {t.name for t in info.topics}
     missing = ["/" + t.name for t in topics.SAMPLES if "/" + t.name not in present]
     if missing:
         raise BagError(f"--trajectory: the bag lacks {missing}; record every loop topic")
     scenario, assumed = recorded_scenario(info)
-    rows = loop_rows(info, topics.SAMPLES)
-    foreign = ["/" + t.name for t in topics.SAMPLES if not rows[t.name]]
-    if foreign:
-        raise BagError(f"--trajectory: no message on {foreign} has the entries this rig's loop topics have "
-                       "(docs/operating.md, \"Topics\"): a bag of another version of the rig?")
-    lockstep = min(rows[topics.ENCODERS.name]) < messages.WALL_CLOCK_NS
-    try:
-        traj = loop_trajectory(scenario, rows, lockstep)
-    except GraphError as error:
-        raise BagError(f"--trajectory: {error}") from None
-    if not len(traj):
-        raise BagError("--trajectory: no sample of the bag was answered on every loop topic")
-    return traj, assumed
-
-
-def export_trajectory(info: BagInfo, out: Path, fmt: str) -> tuple[Path, int, list[str]]:
-    """The trajectory's file under ``out``, its rows, and the loop nodes whose parameters it assumed."""
-    traj, assumed = bag_trajectory(info)
     _empty_folder(out)
-    path = write({name: values.tolist() for name, values in traj.data.items()}, out / f"{TRAJECTORY_FILE}.{fmt}", fmt)
-    return path, len(traj), assumed
+    first = _first_stamp(info, topics.ENCODERS)
+    if first is None:
+        raise _foreign(info)
+    table = TableFile(out / f"{TRAJECTORY_FILE}.{fmt}", fmt)
+    rows, batch = 0, []
+    try:
+        for row in trajectory_rows(scenario, by_stamp(info, topics.SAMPLES), first < messages.WALL_CLOCK_NS):
+            batch.append(row)
+            if len(batch) == BATCH_ROWS:
+                table.write(_columns(scenario, batch))
+                rows, batch = rows + len(batch), []
+        if batch:
+            table.write(_columns(scenario, batch))
+            rows += len(batch)
+        if not rows:
+            raise _foreign(info) or BagError("--trajectory: no sample of the bag was answered on every loop topic")
+    except GraphError as error:
+        table.discard()
+        raise _foreign(info) or BagError(f"--trajectory: {error}") from None
+    finally:
+        table.close()
+    return table.path, rows, assumed
+
+
+def _columns(scenario, batch: list) -> Columns:
+    return {name: values.tolist() for name, values in Trajectory.from_rows(scenario, batch).data.items()}

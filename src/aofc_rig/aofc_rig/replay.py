@@ -22,10 +22,9 @@ Times are given after the bag's first replayed sample (its stamp is the origin);
 themselves are the run's ROS time: simulated in lockstep, the epoch in realtime."""
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from aofc_controller import controller as ctl
@@ -33,7 +32,7 @@ from aofc_controller.params import ControllerParams
 from rig_bag.bag import BagError
 from rig_bag.parameter_log import parameters_in
 from rig_bag.reader import BagInfo, iter_messages
-from rig_bag.tables import loop_rows
+from rig_bag.tables import by_stamp
 from rig_common import params_file, topics
 
 CONTROLLER_NODE = "aofc_node"
@@ -94,97 +93,97 @@ def replay_params(info: BagInfo, path: Path | None) -> ReplayParams:
                         sum(t > first for t, _, _ in record.changes))
 
 
-@dataclass(frozen=True)
-class Recorded:
-    """A bag's loop records, each topic's values by stamp (a sample's, or the one it answers)."""
-
-    samples: dict[int, tuple]
-    references: dict[int, tuple]
-    commands: dict[int, tuple]
-    internals: dict[int, tuple]
-    """Optional: empty when the bag has no controller/internals (or older ones, without y_d)."""
-
-    def answered(self) -> list[int]:
-        """The stamps the live controller answered, in order: it publishes its command and its
-        internals together, so either shows an answer (the bag may have lost the other)."""
-        return sorted(self.commands.keys() | self.internals.keys())
-
-
-def _records(info: BagInfo) -> Recorded:
-    loop = (topics.ENCODERS, topics.REFERENCE, topics.COMMAND, topics.INTERNALS_TOPIC)
-    rows = loop_rows(info, loop)
-    missing = ["/" + t.name for t in loop[:3] if not rows[t.name]]
-    if missing:
-        raise BagError(f"{info.path}: no messages on {missing}; record the encoders, reference and command topics")
-    return Recorded(*(rows[t.name] for t in loop))
-
-
+LOOP = (topics.ENCODERS, topics.REFERENCE, topics.COMMAND, topics.INTERNALS_TOPIC)
 Y_D = topics.INTERNALS.index("y_d")
 
 
-def _reference(recorded: Recorded, stamps: list[int], ns: int) -> float | None:
-    """The reference the live controller answered the sample at ``ns`` with: the y_d its internals
-    record; in a bag without it (recorded before the internals held y_d), the latest reference
-    stamped at or before the sample, exact in lockstep, and in realtime wrong only if a reference
-    stamped just after a switch reached the controller first. None if the bag holds neither."""
-    internals = recorded.internals.get(ns)
-    if internals is not None:
-        return internals[Y_D]
-    latest = bisect.bisect_right(stamps, ns) - 1
-    return None if latest < 0 else recorded.references[stamps[latest]][0]
+@dataclass
+class Tally:
+    """The comparison so far, answer by answer (nothing kept per answer: a bag of any length)."""
+
+    compared: int = 0
+    differing: int = 0
+    max_abs_du: float = 0.0
+    sum_du2: float = 0.0
+    first_difference: int | None = None
+    start: int | None = None
+    """The stamp of the first answer replayed."""
+    state_at_start: dict[str, float] | None = None
+    skipped: int = 0
+    unpaired: int = 0
+    seen: dict[str, int] = field(default_factory=lambda: dict.fromkeys((t.name for t in LOOP), 0))
+
+    def add(self, ns: int, du: float | None) -> None:
+        if du is None:
+            return
+        self.compared += 1
+        if du != 0.0:
+            self.differing += 1
+            self.max_abs_du = max(self.max_abs_du, abs(du))
+            self.sum_du2 += du * du
+            if self.first_difference is None:
+                self.first_difference = ns
 
 
-def _state_at(internals: dict[int, tuple], stamp: int | None) -> dict[str, float] | None:
-    """The recorded internals of ZERO_AT_START at ``stamp``, None if not recorded."""
-    values = None if stamp is None else internals.get(stamp)
-    return None if values is None else {name: values[topics.INTERNALS.index(name)] for name in ZERO_AT_START}
+def _state_at(internals: tuple | None) -> dict[str, float] | None:
+    """The recorded internals of ZERO_AT_START in ``internals``, None if not recorded."""
+    return None if internals is None else {name: internals[topics.INTERNALS.index(name)] for name in ZERO_AT_START}
 
 
-def _answers(recorded: Recorded, params: ControllerParams) -> tuple[list[tuple[int, float | None]], int]:
+def _answers(info: BagInfo, params: ControllerParams) -> Tally:
     """A fresh controller answers the samples the live one answered, in order of their stamps,
-    each once: ([(stamp, its command minus the recorded one, None where the bag lost the
-    command)], the answers it cannot make: their sample or every reference before them missing)."""
+    each once (it publishes its command and its internals together, so either shows an answer:
+    the bag may have lost the other). The reference of an answer is the y_d its internals record;
+    in a bag without it (recorded before the internals held y_d), the latest reference stamped at
+    or before the sample, exact in lockstep, and in realtime wrong only if a reference stamped just
+    after a switch reached the controller first. An answer whose sample, or every reference
+    before it, the bag lacks cannot be made (``unpaired``)."""
     controller = ctl.Controller(params)
     state = controller.initial_state()
-    stamps = sorted(recorded.references)
-    replayed, unpaired = [], 0
-    for ns in recorded.answered():
-        sample = recorded.samples.get(ns)
-        y_d = None if sample is None else _reference(recorded, stamps, ns)
-        if y_d is None:
-            unpaired += 1
+    tally, latest = Tally(), None
+    encoders, reference, command, internals_topic = (t.name for t in LOOP)
+    for ns, group in by_stamp(info, LOOP):
+        for name in group:
+            tally.seen[name] += 1
+        latest = group[reference][0] if reference in group else latest
+        sample, recorded, internals = group.get(encoders), group.get(command), group.get(internals_topic)
+        if recorded is None and internals is None:
+            tally.skipped += sample is not None
             continue
+        y_d = None if sample is None else internals[Y_D] if internals is not None else latest
+        if y_d is None:
+            tally.unpaired += 1
+            continue
+        if tally.start is None:
+            tally.start, tally.state_at_start = ns, _state_at(internals)
         state, out = ctl.step(controller, state, sample[2], y_d)
-        command = recorded.commands.get(ns)
-        replayed.append((ns, None if command is None else out.u - command[0]))
-    return replayed, unpaired
+        tally.add(ns, None if recorded is None else out.u - recorded[0])
+    missing = ["/" + name for name in (encoders, reference, command) if not tally.seen[name]]
+    if missing:
+        raise BagError(f"{info.path}: no messages on {missing}; record the encoders, reference and command topics")
+    return tally
 
 
 def replay(info: BagInfo, chosen: ReplayParams) -> dict[str, object]:
-    """The comparison. Keys: compared, differing, identical, max_abs_du, rms_du; first_difference_s
-    (its stamp [s]), start_stamp_s (the first replayed sample's), first_difference_after_start_s;
-    state_at_start (the recorded ZERO_AT_START there, or None) and starts_at_initial_state (True,
-    False, or None when unknown); params_source and later_parameter_changes (ReplayParams);
-    skipped (recorded samples the live controller never answered) and unpaired (its answers
-    whose sample or reference the bag lacks, which the replay cannot make)."""
-    recorded = _records(info)
-    replayed, unpaired = _answers(recorded, chosen.params)
-    compared = [(ns, du) for ns, du in replayed if du is not None]
-    differing = [(ns, du) for ns, du in compared if du != 0.0]
-    start = replayed[0][0] if replayed else None
-    first = differing[0][0] if differing else None
-    state = _state_at(recorded.internals, start)
-    return {"compared": len(compared), "differing": len(differing), "identical": bool(compared) and not differing,
-            "max_abs_du": max((abs(du) for _, du in differing), default=0.0),
-            "rms_du": math.sqrt(sum(du * du for _, du in differing) / len(compared)) if compared else 0.0,
+    """The comparison, streamed through the bag once (rig_bag.tables.by_stamp). Keys: compared,
+    differing, identical, max_abs_du, rms_du; first_difference_s (its stamp [s]), start_stamp_s
+    (the first replayed sample's), first_difference_after_start_s; state_at_start (the recorded
+    ZERO_AT_START there, or None) and starts_at_initial_state (True, False, or None when unknown);
+    params_source and later_parameter_changes (ReplayParams); skipped (recorded samples the live
+    controller never answered) and unpaired (its answers whose sample or reference the bag lacks,
+    which the replay cannot make)."""
+    tally = _answers(info, chosen.params)
+    start, first, state = tally.start, tally.first_difference, tally.state_at_start
+    return {"compared": tally.compared, "differing": tally.differing,
+            "identical": bool(tally.compared) and not tally.differing, "max_abs_du": tally.max_abs_du,
+            "rms_du": math.sqrt(tally.sum_du2 / tally.compared) if tally.compared else 0.0,
             "first_difference_s": None if first is None else first / 1e9,
             "start_stamp_s": None if start is None else start / 1e9,
             "first_difference_after_start_s": None if first is None else (first - start) / 1e9,
             "state_at_start": state,
             "starts_at_initial_state": None if state is None else all(v == 0.0 for v in state.values()),
             "params_source": chosen.source, "later_parameter_changes": chosen.later_changes,
-            "skipped": len(recorded.samples.keys() - recorded.commands.keys() - recorded.internals.keys()),
-            "unpaired": unpaired}
+            "skipped": tally.skipped, "unpaired": tally.unpaired}
 
 
 def _pairing(result: dict[str, object]) -> str:

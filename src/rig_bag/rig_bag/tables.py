@@ -9,6 +9,7 @@ table starts with RECEIVE_TIME and STAMP.
 from __future__ import annotations
 
 import array
+import heapq
 from typing import Callable, Iterator, Protocol
 
 import numpy as np
@@ -135,16 +136,37 @@ def _values(path: str, value) -> Iterator[tuple[str, object]]:
         yield path, value.item() if isinstance(value, np.generic) else value
 
 
-def loop_rows(info: BagInfo, loop: tuple[topics.Topic, ...]) -> dict[str, dict[int, tuple]]:
-    """Each loop topic's values by stamp, by topic name (as rig_common.topics names it), read by its
-    fixed layout; a message of another layout is left out."""
-    layouts = {"/" + t.name: messages.layout(t) for t in loop}
-    rows: dict[str, dict[int, tuple]] = {t.name: {} for t in loop}
-    for channel, _, message in iter_messages(info, topics=list(layouts)):
-        read = layouts[channel.topic].read(message.data)
-        if read is not None:
-            rows[channel.topic[1:]][read[0]] = read[1]
-    return rows
+def by_stamp(info: BagInfo, loop: tuple[topics.Topic, ...]) -> Iterator[tuple[int, dict[str, tuple]]]:
+    """(stamp, {topic name: values}) for every stamp any of the loop topics has, in stamp order,
+    each stamp once with every message the bag has at it (the last, if one came twice), read by the
+    topics' fixed layouts (a message of another layout is left out), streamed: each topic's messages
+    arrive in stamp order (one writer each, delivered in order), so a stamp is complete once every
+    topic the bag holds messages of has gone past it; only the stamps in between are held."""
+    layouts = {"/" + t.name: (t.name, messages.layout(t).read) for t in loop}
+    counts = {t.name: t.count for t in info.topics}
+    present = [name for name in layouts if counts.get(name, 0)]
+    newest = dict.fromkeys(present, -1)
+    pending: dict[int, dict[str, tuple]] = {}
+    order: list[int] = []
+    for channel, _, message in iter_messages(info, topics=present):
+        name, read = layouts[channel.topic]
+        found = read(message.data)
+        if found is None:
+            continue
+        stamp, values = found
+        if stamp not in pending:
+            pending[stamp] = {}
+            heapq.heappush(order, stamp)
+        pending[stamp][name] = values
+        if stamp > newest[channel.topic]:
+            newest[channel.topic] = stamp
+            complete_before = min(newest.values())
+            while order and order[0] < complete_before:
+                first = heapq.heappop(order)
+                yield first, pending.pop(first)
+    while order:
+        first = heapq.heappop(order)
+        yield first, pending.pop(first)
 
 
 def _builder(name: str, type_name: str, by_layout: bool):
