@@ -4,7 +4,8 @@ It starts recorder_node (rig_bag.recorder_node) as a process of its own at the r
 SCHED_FIFO priority (aofc_rig.graph.layouts.OBSERVER_PRIORITY, as a realtime process run starts
 it), with the bag directory, the topics and the storage (preset, splits) as its parameters, and
 waits for it. Ctrl-C or SIGTERM reach the recorder once, as SIGINT: it finishes the open file and
-metadata.yaml and says what it wrote; its exit status is `rig bag record`'s."""
+metadata.yaml and says what it wrote; its exit status is `rig bag record`'s. Should `rig` die
+otherwise, SIGKILL included, the recorder gets SIGTERM (rig_common.lifeline) and finishes the bag."""
 from __future__ import annotations
 
 import signal
@@ -12,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from rig_common import topics
+from rig_common import lifeline, topics
 
 EXECUTABLE = "recorder_node"
 
@@ -33,12 +34,18 @@ def command(out: Path, names: str, storage: dict[str, object], priority: int, si
     return [str(Path(sys.executable).parent / EXECUTABLE), "--ros-args", *(a for arg in args for a in ("-p", arg))]
 
 
-def record(out: Path, names: str, storage: dict[str, object], priority: int, sim_time: bool) -> int:
-    """Run the recorder until it stops (Ctrl-C or SIGTERM, passed on once); its exit status."""
+def new_folder(out: Path) -> Path:
+    """``out``, or ValueError if it exists and is not an empty folder."""
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ValueError(f"-o {out}: exists and is not an empty folder (a bag goes into a new one)")
-    recorder = subprocess.Popen(command(out, names, storage, priority, sim_time), stdin=subprocess.DEVNULL,
-                                start_new_session=True)  # the terminal's Ctrl-C reaches it through us, once
+    return out
+
+
+def record(out: Path, names: str, storage: dict[str, object], priority: int, sim_time: bool) -> int:
+    """Run the recorder until it stops (Ctrl-C or SIGTERM, passed on once); its exit status."""
+    # a session of its own: the terminal's Ctrl-C reaches it through us, once; and it ends with us
+    recorder = lifeline.start(command(out, names, storage, priority, sim_time), stdin=subprocess.DEVNULL,
+                              start_new_session=True)
     passed: list[int] = []
 
     def pass_on(signum, frame) -> None:

@@ -172,9 +172,9 @@ def _bag(args: argparse.Namespace) -> int:
     if args.bag_command == "record":
         from aofc_rig import bag_record
 
-        names = bag_record.topic_names(args.topics, args.all)
+        names, out = bag_record.topic_names(args.topics, args.all), bag_record.new_folder(args.output)
         reach(args)
-        return bag_record.record(args.output, names, _storage(args), args.priority, args.use_sim_time)
+        return bag_record.record(out, names, _storage(args), args.priority, args.use_sim_time)
     if args.bag_command == "info":
         info = reader.read_info(args.bag)
         print(json.dumps(baginfo.as_dict(info)) if args.json else baginfo.text(info))

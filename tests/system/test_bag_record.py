@@ -1,0 +1,81 @@
+"""`rig bag record` on a running realtime graph, split every second, stopped by Ctrl-C; and `rig bag
+play` of a split bag, file after file (the bags' format: tests/unit/test_bag_storage.py and
+tests/graph/test_bag_split.py)."""
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from aofc_experiments import scenarios
+from aofc_rig.graph import run as graph
+from rig_bag import parameter_log, reader
+from rig_common import topics
+from support import assert_strictly_readable, wait_for
+
+BIN = Path(sys.executable).parent
+
+
+@pytest.mark.realtime
+def test_rig_bag_record_records_a_running_graph_into_split_files_and_stops_on_ctrl_c(processes, tmp_path):
+    bag = tmp_path / "by_hand"
+    rig = processes.start([str(BIN / "rig"), "sim", "--mode", "realtime", "--duration", "30"],
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    recorder = processes.start([str(BIN / "rig"), "bag", "record", "-o", str(bag), "--all", "--max-bag-duration", "1"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: (bag / "by_hand_2.mcap").exists(), "the bag's third file", 60.0)
+    code = processes.end(recorder, signal.SIGINT, timeout=30)  # SIGKILL after 30 s: exit -9
+    err = recorder.stderr.read()
+    assert code == 0, f"rig bag record exit {code}: {err}"
+    processes.end(rig, timeout=30)
+    info = reader.read_info(bag)
+    assert len(info.files) >= 3 and f"stopped: wrote {info.message_count} messages to {bag} (" in err, err
+    assert assert_strictly_readable(bag)["/encoders"] > 1000
+    loop_nodes = {"/pendulum_node", "/actuator_node", "/aofc_node", "/reference_node"}
+    for mcap in info.files[1:]:  # the first file has them as the recorder heard or asked them
+        assert loop_nodes <= set(parameter_log.parameters_in(reader.read_info(mcap))), mcap.name
+
+
+def test_rig_bag_record_refuses_a_topic_that_is_not_the_rigs_and_a_used_folder(tmp_path, capsys):
+    from aofc_rig.cli import main as cli
+
+    assert cli.main(["bag", "record", "-o", str(tmp_path / "b"), "/chatter"]) == 2
+    assert "chatter" in capsys.readouterr().err
+    assert cli.main(["bag", "record", "-o", str(tmp_path / "b")]) == 2  # neither topics nor --all
+    assert "--all" in capsys.readouterr().err
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "x").write_text("")
+    assert cli.main(["bag", "record", "-o", str(tmp_path / "used"), "--all"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "not an empty folder" in err
+
+
+def test_play_of_a_split_bag_publishes_every_message_file_after_file(ros, processes, tmp_path):
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from rig_common import messages, runtime
+
+    bag = tmp_path / "split"
+    graph.run(scenarios.get("proposed"), "lockstep", 2.0, record=bag, storage={"max_bag_duration": 1})
+    assert len(reader.read_info(bag).files) == 2
+    read = messages.layout(topics.APPLIED).read
+    node = Node("split_play_listener")
+    got = []
+    node.create_subscription(JointState, "/replayed", lambda raw: got.append(read(raw)[0]), topics.RECORDER_QOS,
+                             raw=True)
+    executor = runtime.make_executor()
+    executor.add_node(node)
+    player = processes.start([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/motor/applied",
+                              "--remap", "/motor/applied:=/replayed", "--rate", "4", "--wait-subscribers", "1"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert runtime.spin_until(executor, lambda: len(got) == 2000, 60.0), len(got)
+        out, _ = player.communicate(timeout=30)
+        assert player.returncode == 0 and "published 2000 messages" in out
+        assert got == [k * 1_000_000 for k in range(2000)]  # both files, in order, the boundary included
+    finally:  # the player is ended by the fixture
+        executor.remove_node(node)
+        node.destroy_node()
+        executor.shutdown()
