@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_experiments src/rig_foxglove src/aofc_rig
 
-.PHONY: demo test test-fast lint bench sweep study clean
+.PHONY: demo test test-fast lint bench bench-bags soak-hour sweep study clean
 
 $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -38,6 +38,14 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/rig bench
+
+# every rig bag tool's time, messages/s and peak RSS on synthetic bags of 0.2 M and 2 M messages (docs/bags.md)
+bench-bags: $(STAMP)
+	$(BIN)/python -m aofc_rig.bench.bags
+
+# an hour of the realtime loop recorded (zstd_fast, 1-GB files), then every rig bag tool on the bag; not part of the suite
+soak-hour: $(STAMP)
+	$(BIN)/rig bench --soak --duration 3600 --record out/soak-hour/bag
 
 sweep: $(STAMP)
 	$(BIN)/rig sweep --runs 100

@@ -18,6 +18,7 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import serialize_message
 
+from rig_bag import reader
 from rig_bag.bag import BagWriter, TopicInfo
 from rig_common import cdr, messages, topics
 
@@ -76,6 +77,20 @@ def tools(bag: Path, out: Path) -> dict[str, list[str]]:
             "replay-controller": [rig, "bag", "replay-controller", str(bag), "--json"]}
 
 
+def on_bag(bag: Path, out: Path) -> dict[str, object]:
+    """The bag's size and files, and every tool's wall time, messages per second and peak RSS on it
+    (their outputs under ``out``, a new folder)."""
+    info = reader.read_info(bag, verify=False)
+    files = [f.stat().st_size for f in info.files]
+    result = {"path": str(bag), "messages": info.message_count, "mb": sum(files) / 1e6, "files": len(files),
+              "tools": {}}
+    for name, command in tools(bag, out).items():
+        wall, rss, code = measured(command)
+        result["tools"][name] = {"wall_s": wall, "messages_per_s": info.message_count / wall, "peak_rss_mb": rss,
+                                 "exit": code}
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     lengths = [int(a) for a in (sys.argv[1:] if argv is None else argv)] or [200_000, 2_000_000]
     print("| messages | bag MB (files) | tool | wall s | messages/s | peak RSS MB |")
@@ -83,13 +98,12 @@ def main(argv: list[str] | None = None) -> int:
     for wanted in lengths:
         with tempfile.TemporaryDirectory(prefix="rig-bench-bags-") as folder:
             bag = Path(folder) / "synthetic"
-            count = synthetic_bag(bag, wanted)
-            files = sorted(bag.glob("*.mcap"))
-            size = sum(f.stat().st_size for f in files) / 1e6
-            for name, command in tools(bag, Path(folder) / "out").items():
-                wall, rss, code = measured(command)
-                print(f"| {count} | {size:.0f} ({len(files)}) | {name} | {wall:.1f} | {count / wall:,.0f} | "
-                      f"{rss:.0f}{'' if code in (0, 1) else f' (exit {code})'} |", flush=True)
+            synthetic_bag(bag, wanted)
+            result = on_bag(bag, Path(folder) / "out")
+            for name, t in result["tools"].items():
+                print(f"| {result['messages']} | {result['mb']:.0f} ({result['files']}) | {name} | {t['wall_s']:.1f} | "
+                      f"{t['messages_per_s']:,.0f} | {t['peak_rss_mb']:.0f}"
+                      f"{'' if t['exit'] in (0, 1) else ' (exit ' + str(t['exit']) + ')'} |", flush=True)
     return 0
 
 

@@ -6,11 +6,13 @@ Every timing figure is the plant's own record of its loop (rig_common.health.Loo
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from aofc_experiments import scenarios
 from aofc_experiments.report import text_cell
-from aofc_rig.graph.layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY
+from aofc_rig.graph.layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY, RECORDER
 from aofc_rig.graph.plan import loop_scheduling
 from rig_common.health import LoopRecord, percentiles
 from rig_common.machine import cpu_load, keep_awake
@@ -94,14 +96,22 @@ MISS_GROWTH_LIMIT = 0.01
 most one percentage point: more is a loop that degrades with time."""
 
 
+SOAK_SPLIT_BYTES = 1_000_000_000
+"""`rig bench --soak --record`'s bag is split at 1 GB, with the default compression."""
+
+
 def soak(scenario_name: str = "proposed", duration: float = 600.0, scheduling: SchedulingOptions | None = None,
-         layout: int = DEFAULT_LAYOUT) -> dict[str, object]:
+         layout: int = DEFAULT_LAYOUT, record: Path | None = None) -> dict[str, object]:
     """`rig bench --soak`: the realtime graph (its processes and the recorder's) for ``duration``:
-    memory growth per process, late samples (at the plant) over time, and the bag's completeness."""
+    memory growth per process, late samples (at the plant) over time, and the bag's completeness.
+    With ``record``, the recorder's bag goes there (split at SOAK_SPLIT_BYTES), and the result has
+    its size, the recorder's CPU, and every `rig bag` tool's time and peak RSS on it
+    (aofc_rig.bench.bags)."""
     from aofc_rig.graph import run as graph
 
     run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True, scheduling=scheduling,
-                    layout=layout, complete=False)
+                    layout=layout, complete=False, record=record,
+                    storage=None if record is None else {"max_bag_size": SOAK_SPLIT_BYTES})
     growth = {}
     for name, series in run.rss_mb.items():
         t0 = series[0][0]
@@ -114,6 +124,11 @@ def soak(scenario_name: str = "proposed", duration: float = 600.0, scheduling: S
               "late_fraction_by_third": late_by_third, "bag_messages_lost": lost}
     result["passed"] = bool(all(g <= RSS_GROWTH_LIMIT for name, g in growth.items() if name != "rig")
                             and late_by_third[-1] <= late_by_third[0] + MISS_GROWTH_LIMIT and not lost)
+    if record is not None:
+        from aofc_rig.bench import bags
+
+        result["bag"] = bags.on_bag(record, record.parent / f"{record.name}_tools")
+        result["recorder_cpu_pct"] = run.usage.get(RECORDER, {}).get("cpu_pct")
     return result
 
 
@@ -121,9 +136,16 @@ def soak_text(result: dict[str, object]) -> str:
     """`rig bench --soak`'s verdict as one line."""
     growth = ", ".join(f"{k} {100 * v:+.1f}%" for k, v in result["rss_growth"].items())
     late = " / ".join(f"{100 * v:.2f}%" for v in result["late_fraction_by_third"])
-    return (f"soak {result['soak_duration_s']:g} s, {result['samples']} samples: rss growth {growth}; "
+    line = (f"soak {result['soak_duration_s']:g} s, {result['samples']} samples: rss growth {growth}; "
             f"late fraction by third {late}; bag messages lost {result['bag_messages_lost']}: "
             f"{'PASSED' if result['passed'] else 'FAILED'}")
+    if "bag" not in result:
+        return line
+    bag = result["bag"]
+    tools = "; ".join(f"{name} {t['wall_s']:.1f} s, {t['messages_per_s']:,.0f} msg/s, {t['peak_rss_mb']:.0f} MB"
+                      for name, t in bag["tools"].items())
+    return (f"{line}\nbag {bag['path']}: {bag['messages']} messages, {bag['mb']:.0f} MB in {bag['files']} files; "
+            f"recorder CPU {text_cell(result['recorder_cpu_pct'])}% of a core\n{tools}")
 
 
 def text(result: dict[str, object]) -> list[str]:

@@ -402,6 +402,9 @@ def parser() -> argparse.ArgumentParser:
                             "received, to this file")
     bench.add_argument("--soak", action="store_true",
                        help="only the soak test: realtime with recording; memory and lateness over time")
+    bench.add_argument("--record", type=Path, default=None, metavar="DIR",
+                       help="with --soak: keep the recorder's bag in this new directory (split at 1 GB) and measure "
+                            "every rig bag tool on it")
     bench.add_argument("--tune", action="store_true",
                        help="only what tuning a running rig costs: per --layout, a realtime run without parameter "
                             "sets, one with a set every 0.5 s through `rig param set` and one through the Foxglove "

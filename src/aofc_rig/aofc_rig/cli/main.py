@@ -244,6 +244,8 @@ def _bench(args: argparse.Namespace) -> int:
         raise ValueError("--plot draws the live view's plots: it needs --live")
     if args.live + args.soak + args.tune > 1:
         raise ValueError("--live, --soak and --tune each run the bench's one part: give one of them")
+    if args.record is not None and not args.soak:
+        raise ValueError("--record keeps the soak's bag: it needs --soak")
     scheduling = _scheduling(args)
     reach(args)
     if args.live:
@@ -262,7 +264,7 @@ def _bench(args: argparse.Namespace) -> int:
     if args.soak:
         from aofc_rig.bench import realtime as bench_realtime
 
-        result = bench_realtime.soak(args.scenario, args.duration or 600.0, scheduling, args.layout[0])
+        result = bench_realtime.soak(args.scenario, args.duration or 600.0, scheduling, args.layout[0], args.record)
         print(json.dumps(json_safe(result)) if args.json else bench_realtime.soak_text(result))
         return 0 if result["passed"] else 1
     result = bench.run(args.scenario, args.duration or BENCH_REALTIME_S, args.lockstep_duration, args.graph,
