@@ -134,6 +134,22 @@ def test_recover_rebuilds_a_split_bag_with_one_damaged_file_among_several(tmp_pa
     assert_strictly_readable(tmp_path / "rebuilt")
 
 
+def test_a_killed_split_recording_is_refused_until_recover_rebuilds_its_open_file_too(tmp_path, capsys):
+    bag = tmp_path / "killed"
+    writer = BagWriter(bag, [TopicInfo.of("/encoders", topics.ENCODERS.type_name, topics.ENCODERS.qos)],
+                       max_bag_duration_s=1)
+    for k in range(2500):  # then killed: the open file (the third) has no summary, metadata.yaml lists two
+        writer.write("/encoders", ENCODERS.encode(k * MS, (0.0, 0.0, float(k))), k * MS, k * MS)
+    writer.flush()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["relative_file_paths"] == ["killed_0.mcap", "killed_1.mcap"]
+    assert cli.main(["bag", "info", str(bag)]) == 2
+    err = capsys.readouterr().err
+    assert "killed_2.mcap" in err and "recover" in err and len(err.strip().splitlines()) == 1
+    recovered = reader.recover(bag, tmp_path / "rebuilt")
+    assert [message.log_time for _, _, message in reader.iter_messages(recovered)] == [k * MS for k in range(2500)]
+
+
 def test_a_compression_rig_does_not_read_is_one_line_and_exit_2(tmp_path, capsys):
     bag = tmp_path / "foreign"
     encoders_bag(bag, 100)

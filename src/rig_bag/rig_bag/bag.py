@@ -120,6 +120,7 @@ class BagWriter:
         self.files: list[FileStats] = []
         """The finished files."""
         self._duration_ns = int(self.max_bag_duration_s * 1e9)
+        self._splits = bool(self._duration_ns or self.max_bag_size)
         self._closed = False
         self._open_file()
 
@@ -147,7 +148,7 @@ class BagWriter:
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         if self._file_start is None:
             self._file_start = log_time_ns
-        elif self._split_due(log_time_ns):
+        elif self._splits and self._split_due(log_time_ns):
             self.split()
             self._file_start = log_time_ns
             if self.on_new_file is not None:

@@ -92,24 +92,24 @@ def _index(mcap: Path) -> tuple[int, str]:
 
 
 def bag_files(path: Path) -> tuple[list[Path], list[Path]]:
-    """The MCAP files of a bag directory in order (those metadata.yaml lists; without one, every
-    .mcap in it, by index), or the file itself; and the listed ones that are missing."""
+    """The MCAP files of a bag directory in order of their index: those metadata.yaml lists and any
+    other .mcap in it (the open file of a split recording that was killed: metadata.yaml lists the
+    files finished before it), or the file itself; and the listed ones that are missing."""
     if path.is_file():
         return [path], []
     if not path.is_dir():
         raise BagError(f"{path}: no such bag (neither a bag directory nor an .mcap file)")
     meta = path / METADATA_FILE
+    found = set(path.glob("*.mcap"))
     if meta.is_file():
         listed = [path / Path(name).name for name in _metadata(meta)["relative_file_paths"]]
-        present = [f for f in listed if f.is_file()]
         missing = [f for f in listed if not f.is_file()]
-        if not present:
+        if not found:
             raise BagError(f"{meta}: lists {', '.join(f.name for f in listed)}, and none of them is there")
-        return present, missing
-    found = sorted(path.glob("*.mcap"), key=_index)
+        return sorted(found, key=_index), missing
     if not found:
         raise BagError(f"{path}: no metadata.yaml and no .mcap file")
-    return found, []
+    return sorted(found, key=_index), []
 
 
 def _check_header(mcap: Path) -> None:
