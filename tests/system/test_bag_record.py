@@ -51,30 +51,39 @@ def test_rig_bag_record_refuses_a_topic_that_is_not_the_rigs_and_a_used_folder(t
     assert len(err.strip().splitlines()) == 1 and "not an empty folder" in err
 
 
-def test_play_of_a_split_bag_publishes_every_message_file_after_file(ros, processes, tmp_path):
+def test_play_of_a_split_bag_publishes_every_message_and_the_clock_file_after_file(ros, processes, tmp_path):
     from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
     from rig_common import messages, runtime
+    from rig_common.cdr import read_clock
 
     bag = tmp_path / "split"
     graph.run(scenarios.get("proposed"), "lockstep", 2.0, record=bag, storage={"max_bag_duration": 1})
     assert len(reader.read_info(bag).files) == 2
     read = messages.layout(topics.APPLIED).read
     node = Node("split_play_listener")
-    got = []
+    got, clocks = [], []
     node.create_subscription(JointState, "/replayed", lambda raw: got.append(read(raw)[0]), topics.RECORDER_QOS,
+                             raw=True)
+    node.create_subscription(Clock, "/clock", lambda raw: clocks.append(read_clock(raw)), topics.RECORDER_QOS,
                              raw=True)
     executor = runtime.make_executor()
     executor.add_node(node)
-    player = processes.start([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/motor/applied",
-                              "--remap", "/motor/applied:=/replayed", "--rate", "4", "--wait-subscribers", "1"],
+    player = processes.start([str(BIN / "rig"), "bag", "play", str(bag), "--topics", "/motor/applied", "--remap",
+                              "/motor/applied:=/replayed", "--clock", "--rate", "4", "--wait-subscribers", "1"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        assert runtime.spin_until(executor, lambda: len(got) == 2000, 60.0), len(got)
+        last_ns = 1999 * 1_000_000  # the bag's last log time (2 s at 1 kHz in simulated time, from 0)
+        assert runtime.spin_until(executor, lambda: len(got) == 2000 and clocks and clocks[-1] == last_ns, 60.0), \
+            (len(got), clocks[-1:])
         out, _ = player.communicate(timeout=30)
         assert player.returncode == 0 and "published 2000 messages" in out
         assert got == [k * 1_000_000 for k in range(2000)]  # both files, in order, the boundary included
+        # /clock from the log times across both files: never back (it keeps the newest tick only: a
+        # reader may miss some, as in tests/system/test_bag_processes.py)
+        assert clocks == sorted(set(clocks)) and any(c >= 1000 * 1_000_000 for c in clocks)
     finally:  # the player is ended by the fixture
         executor.remove_node(node)
         node.destroy_node()

@@ -162,3 +162,16 @@ def test_a_compression_rig_does_not_read_is_one_line_and_exit_2(tmp_path, capsys
         assert cli.main(args) == 2, args
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and "'bz2'" in err and "Traceback" not in err, err
+
+
+def test_a_parameter_restated_at_a_files_start_is_no_change_unless_its_value_differs():
+    from rig_bag.parameter_log import NodeParameters
+
+    record = NodeParameters()
+    record.declare(0, "gamma_m", 1.0)
+    record.changes.append((5, "gamma_m", 2.0))  # set while the first file was open
+    record.declare(10, "gamma_m", 2.0)  # the second file's start: the value in force, restated
+    record.declare(20, "gamma_m", 3.0)  # a third file's: a change the bag lacks the event of
+    assert record.initial == {"gamma_m": 1.0}
+    assert record.changes == [(5, "gamma_m", 2.0), (20, "gamma_m", 3.0)]
+    assert record.at(15) == {"gamma_m": 2.0}
