@@ -145,7 +145,7 @@ def soak_text(result: dict[str, object]) -> str:
     tools = "; ".join(f"{name} {t['wall_s']:.1f} s, {t['messages_per_s']:,.0f} msg/s, {t['peak_rss_mb']:.0f} MB"
                       for name, t in bag["tools"].items())
     return (f"{line}\nbag {bag['path']}: {bag['messages']} messages, {bag['mb']:.0f} MB in {bag['files']} files; "
-            f"recorder CPU {text_cell(result['recorder_cpu_pct'])}% of a core\n{tools}")
+            f"recorder CPU {result['recorder_cpu_pct']:.1f}% of a core\n{tools}")
 
 
 def text(result: dict[str, object]) -> list[str]:
