@@ -128,7 +128,7 @@ def soak(scenario_name: str = "proposed", duration: float = 600.0, scheduling: S
         from aofc_rig.bench import bags
 
         result["bag"] = bags.on_bag(record, record.parent / f"{record.name}_tools")
-        result["recorder_cpu_pct"] = run.usage.get(RECORDER, {}).get("cpu_pct")
+        result["recorder_cpu_pct"] = run.usage.get(RECORDER, {}).get("cpu_pct", float("nan"))
     return result
 
 
