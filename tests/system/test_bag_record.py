@@ -24,7 +24,7 @@ def test_rig_bag_record_records_a_running_graph_into_split_files_and_stops_on_ct
                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     recorder = processes.start([str(BIN / "rig"), "bag", "record", "-o", str(bag), "--all", "--max-bag-duration", "1"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: (bag / "by_hand_2.mcap").exists(), "the bag's third file", 60.0)
+    wait_for(lambda: (bag / "by_hand_4.mcap").exists() or recorder.poll() is not None, "the bag's fifth file", 60.0)
     code = processes.end(recorder, signal.SIGINT, timeout=30)  # SIGKILL after 30 s: exit -9
     err = recorder.stderr.read()
     assert code == 0, f"rig bag record exit {code}: {err}"
@@ -32,9 +32,11 @@ def test_rig_bag_record_records_a_running_graph_into_split_files_and_stops_on_ct
     info = reader.read_info(bag)
     assert len(info.files) >= 3 and f"stopped: wrote {info.message_count} messages to {bag} (" in err, err
     assert assert_strictly_readable(bag)["/encoders"] > 1000
+    # the recorder may start before the nodes, and asks them for their parameters within a second of
+    # seeing them: every file after the one it first wrote them into starts with them all
     loop_nodes = {"/pendulum_node", "/actuator_node", "/aofc_node", "/reference_node"}
-    for mcap in info.files[1:]:  # the first file has them as the recorder heard or asked them
-        assert loop_nodes <= set(parameter_log.parameters_in(reader.read_info(mcap))), mcap.name
+    known = [loop_nodes <= set(parameter_log.parameters_in(reader.read_info(mcap))) for mcap in info.files]
+    assert True in known and all(known[known.index(True):]), known
 
 
 def test_rig_bag_record_refuses_a_topic_that_is_not_the_rigs_and_a_used_folder(tmp_path, capsys):

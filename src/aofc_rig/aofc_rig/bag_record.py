@@ -29,7 +29,8 @@ def topic_names(names: list[str], every: bool) -> str:
 
 
 def command(out: Path, names: str, storage: dict[str, object], priority: int, sim_time: bool) -> list[str]:
-    parameters = {"bag": str(out), "topics": names, "rt_priority": priority, "use_sim_time": sim_time, **storage}
+    chosen = {"topics": names} if names else {}  # rcl refuses an empty -p value; none: every rig topic
+    parameters = {"bag": str(out), **chosen, "rt_priority": priority, "use_sim_time": sim_time, **storage}
     args = [f"{name}:={str(value).lower() if isinstance(value, bool) else value}" for name, value in parameters.items()]
     return [str(Path(sys.executable).parent / EXECUTABLE), "--ros-args", *(a for arg in args for a in ("-p", arg))]
 

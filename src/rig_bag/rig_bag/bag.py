@@ -129,21 +129,28 @@ class BagWriter:
         self._stream = open(self.directory / self.file_name, "wb")
         self._writer = Writer(self._stream, chunk_size=CHUNK_SIZE, compression=self._compression)
         self._writer.start(profile="ros2", library=LIBRARY)
-        schemas: dict[str, int] = {}
-        totals = self._channels
+        self._schemas: dict[str, int] = {}
         self._file_channels: dict[str, _Channel] = {}
         for info in self.topics:
-            if info.type_name not in schemas:
-                schemas[info.type_name] = self._writer.register_schema(
-                    name=info.type_name, encoding="ros2msg", data=info.definition.encode())
-            channel_id = self._writer.register_channel(
-                topic=info.name, message_encoding="cdr", schema_id=schemas[info.type_name],
-                metadata={"offered_qos_profiles": qos_yaml(list(info.qos_profiles)),
-                          "topic_type_hash": info.type_hash})
-            self._file_channels[info.name] = _Channel(info, channel_id)
-            totals.setdefault(info.name, _Channel(info, channel_id))
+            self._register(info)
         self._file_start: int | None = None
         self._unchecked = 0
+
+    def _register(self, info: TopicInfo) -> None:
+        """The topic's schema (once a type) and channel in the open file."""
+        if info.type_name not in self._schemas:
+            self._schemas[info.type_name] = self._writer.register_schema(
+                name=info.type_name, encoding="ros2msg", data=info.definition.encode())
+        channel_id = self._writer.register_channel(
+            topic=info.name, message_encoding="cdr", schema_id=self._schemas[info.type_name],
+            metadata={"offered_qos_profiles": qos_yaml(list(info.qos_profiles)), "topic_type_hash": info.type_hash})
+        self._file_channels[info.name] = _Channel(info, channel_id)
+        self._channels.setdefault(info.name, _Channel(info, channel_id))
+
+    def add_topic(self, info: TopicInfo) -> None:
+        """One more topic, from the open file on (`rig bag recover` meets them as it reads)."""
+        self.topics.append(info)
+        self._register(info)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         if self._file_start is None:

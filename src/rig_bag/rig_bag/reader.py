@@ -270,10 +270,9 @@ def recover(source: Path, target: Path) -> BagInfo:
                 schemas[record.id] = record
             elif isinstance(record, Channel):
                 info = _topic_info(mcap, record, schemas.get(record.schema_id))
-                if writer is None:
-                    writer = BagWriter(target, [info])
-                elif info.name not in writer.counts():
-                    raise BagError(f"{mcap}: topic {info.name} is not in the bag's first file")
+                writer = BagWriter(target, []) if writer is None else writer
+                if info.name not in writer.counts():
+                    writer.add_topic(info)
                 names[record.id] = info.name
             elif record.channel_id in names:
                 writer.write(names[record.channel_id], record.data, record.log_time, record.publish_time)
