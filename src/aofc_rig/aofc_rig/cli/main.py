@@ -86,7 +86,7 @@ def _sim(args: argparse.Namespace) -> int:
         traj, report = sim.evaluate(scenario, args.duration, mode, args.processes, args.record, fault=fault,
                                            scheduling=scheduling,
                                            layout=args.layout or DEFAULT_LAYOUT,
-                                           observer_priority=args.observer_priority)
+                                           observer_priority=args.observer_priority, storage=_storage(args))
     from aofc_experiments.report import json_safe, text as report_text
 
     if args.json:
@@ -155,9 +155,26 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _storage(args: argparse.Namespace) -> dict[str, object]:
+    """The recorder's storage parameters from the storage flags (arguments._storage)."""
+    return {"storage_preset_profile": args.storage_preset_profile, "max_bag_size": args.max_bag_size,
+            "max_bag_duration": args.max_bag_duration}
+
+
 def _bag(args: argparse.Namespace) -> int:
     from rig_bag import baginfo, reader
 
+    if getattr(args, "bag", None) is not None:
+        present, missing = reader.bag_files(args.bag)
+        if missing:
+            print(f"rig bag: {', '.join(str(f) for f in missing)} listed in metadata.yaml but missing: "
+                  f"reading the other {len(present)} file(s)", file=sys.stderr)
+    if args.bag_command == "record":
+        from aofc_rig import bag_record
+
+        names, out = bag_record.topic_names(args.topics, args.all), bag_record.new_folder(args.output)
+        reach(args)
+        return bag_record.record(out, names, _storage(args), args.priority, args.use_sim_time)
     if args.bag_command == "info":
         info = reader.read_info(args.bag)
         print(json.dumps(baginfo.as_dict(info)) if args.json else baginfo.text(info))
@@ -227,6 +244,8 @@ def _bench(args: argparse.Namespace) -> int:
         raise ValueError("--plot draws the live view's plots: it needs --live")
     if args.live + args.soak + args.tune > 1:
         raise ValueError("--live, --soak and --tune each run the bench's one part: give one of them")
+    if args.record is not None and not args.soak:
+        raise ValueError("--record keeps the soak's bag: it needs --soak")
     scheduling = _scheduling(args)
     reach(args)
     if args.live:
@@ -245,7 +264,7 @@ def _bench(args: argparse.Namespace) -> int:
     if args.soak:
         from aofc_rig.bench import realtime as bench_realtime
 
-        result = bench_realtime.soak(args.scenario, args.duration or 600.0, scheduling, args.layout[0])
+        result = bench_realtime.soak(args.scenario, args.duration or 600.0, scheduling, args.layout[0], args.record)
         print(json.dumps(json_safe(result)) if args.json else bench_realtime.soak_text(result))
         return 0 if result["passed"] else 1
     result = bench.run(args.scenario, args.duration or BENCH_REALTIME_S, args.lockstep_duration, args.graph,
