@@ -1,6 +1,5 @@
 """The node graph in lockstep and real time in this process, composed without launch (as `rig sim`
 does). As processes: tests/system/test_graph_processes.py; its plan and records: tests/unit/test_graph_plan.py."""
-import time
 
 import numpy as np
 import pytest
@@ -85,10 +84,11 @@ def test_a_lost_answer_is_a_clear_error_not_a_hang(ros):
         assert runtime.spin_until(executor, lambda: plant.steps >= 100, 30.0)
         executor.remove_node(nodes[2])
         nodes[2].destroy_node()  # the amplifier goes away
-        started = time.monotonic()
         assert runtime.spin_until(executor, plant.finished, 10.0)
-        assert time.monotonic() - started >= 0.5
-        assert "no applied voltage answered sample" in plant.error and plant.exit_code() == 1
+        # the sample went out before the amplifier left: how long the plant waited is its own
+        # clock's business (tests/unit/test_lockstep.py), not a wall-clock bound taken from here
+        assert "no applied voltage answered sample" in plant.error and "within 0.5 s" in plant.error
+        assert plant.exit_code() == 1
     finally:
         for node in nodes[:2] + [plant]:
             executor.remove_node(node)
