@@ -40,7 +40,8 @@ def test_watchdog_drops_to_zero_volts_and_recovers(harness):
     assert node.tripped
     assert h.until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses))
     tripped = next(s for s in statuses if s.level == DiagnosticStatus.ERROR)
-    assert {v.key: v.value for v in tripped.values}["watchdog_trips"] == "1" and "watchdog" in tripped.message
+    assert {v.key: v.value for v in tripped.values}["watchdog"] == "tripped" and "watchdog" in tripped.message
+    # counted once judged: when commands come back (or 1.5 s on, if the loop did not end upstream)
 
     stamp = time.time_ns()
     command.publish(stamp, [0.5])
@@ -50,6 +51,14 @@ def test_watchdog_drops_to_zero_volts_and_recovers(harness):
     # and the first one's latency, which a loaded host takes past the 1-ms WARN threshold)
     assert h.until(lambda: {v.key: v.value for v in statuses[-1].values}["watchdog"] == "ok")
     assert "watchdog" not in statuses[-1].message
+    assert {v.key: v.value for v in statuses[-1].values}["watchdog_trips"] == "1" and node.trips == 1
+    assert node.summary().endswith("watchdog trips 1")
+
+    # the loop ends upstream (no publisher of the commands left): that drop to 0 V is not a trip
+    h.peer.destroy_publisher(command._pub)
+    assert h.until(lambda: node.tripped)
+    assert h.until(lambda: not node.trip_unreported), "the drop was not judged"
+    assert node.trips == 1 and {v.key: v.value for v in statuses[-1].values}["watchdog_trips"] == "1"
 
 
 def test_non_finite_commands_give_zero_volts_and_are_counted(harness):

@@ -93,13 +93,39 @@ def test_bench_reports_its_figures(rig_exe):
     assert result["floor_ring_steps_per_s"] > 0 and result["lockstep_processes_vs_ring"] > 0
 
 
+def last_statuses(bag) -> dict[str, dict[str, str]]:
+    """Each node's last /diagnostics status in a bag, as its key/value pairs."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from rig_bag import reader
+
+    last = {}
+    for _, _, message in reader.iter_messages(reader.read_info(bag), topics=["/diagnostics"]):
+        for status in deserialize_message(message.data, DiagnosticArray).status:
+            last[status.name] = {kv.key: kv.value for kv in status.values}
+    return last
+
+
 @pytest.mark.realtime
-def test_a_realtime_process_run_says_how_its_loop_kept_time(rig_exe):
+@pytest.mark.parametrize("layout", ["one process", "4"])
+def test_a_realtime_run_says_how_its_loop_kept_time(rig_exe, tmp_path, layout):
     """Its figures are the plant's own record, its metrics from the recorder's complete bag, its
-    duration counted from the loop's closing: what was asked, however long the processes took."""
-    out = rig(rig_exe, "sim", "--mode", "realtime", "--processes", "--duration", "2", "--json", timeout=180)
+    duration counted from the loop's closing: what was asked, however long the processes took.
+    Deadline misses and watchdog trips: one count each, the same in the report, in the nodes'
+    summary lines and in the bag's last statuses (the plant's, the amplifier's)."""
+    processes = [] if layout == "one process" else ["--processes", "--layout", layout]
+    out = rig(rig_exe, "sim", "--mode", "realtime", *processes, "--duration", "2", "--json",
+              "--record", str(tmp_path / "bag"), timeout=180)
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
+    last = last_statuses(tmp_path / "bag")
+    assert int(last["pendulum_node: plant"]["deadline_misses"]) == report["realtime_deadline_misses"]
+    assert int(last["actuator_node: amplifier"]["watchdog_trips"]) == report["realtime_watchdog_trips"]
+    if not processes:  # the nodes' summary lines are on rig's stderr
+        assert f"deadline misses {report['realtime_deadline_misses']}," in next(
+            line for line in out.stderr.splitlines() if "[pendulum_node]: finished:" in line)
+        assert out.stderr.count(f"watchdog trips {report['realtime_watchdog_trips']}") == 1
     assert report["duration_s"] == 2.0 and report["realtime_samples"] == 2000
     assert 0 < report["realtime_answered"] <= 2000 and 0.0 <= report["realtime_on_time_fraction"] <= 1.0
     assert report["realtime_deadline_misses"] == round(2000 * (1 - report["realtime_on_time_fraction"]))

@@ -144,14 +144,11 @@ def test_bad_thresholds_name_the_field(kwargs, words):
 def test_the_plant_s_record_of_its_loop_has_every_sample_and_its_first_answer(tmp_path):
     from rig_common.health import AnswerTimes, LoopRecord
 
-    record = AnswerTimes(keep=True)
-    assert record.last_answered()  # nothing sampled yet: nothing missed
+    record = AnswerTimes(MS, keep=True)
     for k in range(5):
         record.sample(stamp=1000 + k, now=k * MS)
         if k == 1:
             assert record.answer(1001, 1 * MS + 300_000) == 300_000
-            assert record.last_answered()
-    assert not record.last_answered()
     assert record.answer(1001, 1 * MS + 400_000) is None  # a repeat: the first arrival counts
     assert record.answer(1003, 5 * MS) == 2 * MS  # late, past the next sample: recorded, and late
     assert record.answer(999, 6 * MS) is None and record.answer(2000, 6 * MS) is None  # not sampled here
@@ -176,10 +173,39 @@ def test_the_loop_s_figures_count_late_answers_and_skipped_ticks():
     assert figures["latency_max_us"] == 1200.0
 
 
+def test_the_plant_counts_deadline_misses_as_the_run_s_figures_do():
+    """One definition: the plant's live count (its status, its summary) equals the count of the
+    record it saves, LoopRecord.figures; samples before the loop closed are not counted, a sample
+    judged missed and answered later is counted once, and a late answer is a miss."""
+    from rig_common.health import AnswerTimes, LoopRecord
+
+    rng = np.random.default_rng(7)
+    record, now, answers = AnswerTimes(MS, keep=True), 0, []
+    for k in range(3000):
+        late = int(rng.choice([MS, MS, MS, 3 * MS // 2, 3 * MS]))  # a timer that fires late now and then
+        now += MS if k == 41 else late
+        for arrival, stamp in sorted(a for a in answers if a[0] <= now):  # the answers that came meanwhile
+            record.answer(stamp, arrival)
+        answers = [(a, s) for a, s in answers if a > now]
+        record.sample(stamp=k, now=now)
+        if k >= 40:  # the loop closes at sample 40, answered after 41: the 40 before are not counted
+            drawn = int(rng.choice([300_000, 800_000, 1_200_000, 2_500_000, -1]))
+            latency = {40: 2_500_000, 41: 300_000}.get(k, drawn)
+            if latency >= 0:
+                answers.append((now + latency, k))
+    now += 10 * MS
+    for arrival, stamp in sorted(answers):
+        record.answer(stamp, arrival)
+    record.judge(now)
+    figures = LoopRecord(np.array(record.stamps), np.array(record.latency_us)).figures(period_us=1000.0)
+    assert figures["samples"] == 3000 - 40
+    assert 0 < record.deadline_misses == figures["deadline_misses"] < figures["samples"]
+
+
 def test_without_keep_the_record_holds_only_the_recent_samples():
     from rig_common.health import AnswerTimes
 
-    record = AnswerTimes()
+    record = AnswerTimes(MS)
     for k in range(3 * AnswerTimes.RECENT):
         record.sample(stamp=k, now=k * MS)
     assert len(record.latency_us) == 0 and record.samples == 3 * AnswerTimes.RECENT

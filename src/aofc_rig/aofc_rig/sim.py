@@ -15,9 +15,11 @@ REALTIME_PREFIX = "realtime_"
 
 def loop_figures(run) -> dict[str, float]:
     """A realtime graph run's timing at the plant (its own record: rig_common.health.LoopRecord),
-    under `rig bench`'s names: realtime_ + each key of LoopRecord.figures."""
+    under `rig bench`'s names: realtime_ + each key of LoopRecord.figures, and the amplifier's
+    ``watchdog_trips`` (None when its count could not be read)."""
     period_us = run.trajectory.scenario.controller.dt * 1e6
-    return {REALTIME_PREFIX + key: value for key, value in run.loop.figures(period_us).items()}
+    figures = {**run.loop.figures(period_us), "watchdog_trips": run.watchdog_trips}
+    return {REALTIME_PREFIX + key: value for key, value in figures.items()}
 
 
 def nominal_for(traj: Trajectory) -> Trajectory:

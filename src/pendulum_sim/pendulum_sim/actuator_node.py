@@ -10,6 +10,7 @@ stepping the memory twice.
 """
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass
 
@@ -30,6 +31,8 @@ TRIP_JUDGED_AFTER_NS = round((ACK_TIMEOUT_S + 0.5) * 1e9)
 readers before it leaves the graph, so a stream that has ended upstream by then was a clean stop
 (INFO), and one still there, or commands that came back, a fault (ERROR). The output drops to
 0 V, and /diagnostics says so, at the trip itself."""
+TRIPS = "watchdog trips"
+"""The label of the trip count in the node's summary line (:func:`trips_in_log` reads it back)."""
 LOG_PERIOD_NS = 5 * 10**9
 """At most one trip line and one "commands resumed" line per 5 s, each with the count of trips it
 stands for: a loop that stalls again and again is one line every few seconds, not two a stall."""
@@ -56,6 +59,9 @@ class ActuatorNode(RigNode):
         self._trip: tuple[int, str] | None = None
         """(when, how long it had been silent) of a trip not logged yet."""
         self._trip_lines, self._resume_lines = Throttle(LOG_PERIOD_NS), Throttle(LOG_PERIOD_NS)
+        self.trips = 0
+        """Watchdog trips while the loop ran, the one count of them (its status, its summary, `rig
+        sim`): counted when judged (:meth:`_log_trip`), so the drop at a loop's clean end is not one."""
         self.counts.update(commands=0, non_finite=0)
 
         self._applied = self.writer(topics.APPLIED)
@@ -129,11 +135,13 @@ class ActuatorNode(RigNode):
             self.diagnostics.publish_soon()
         if self._trip is not None and now - self._trip[0] >= TRIP_JUDGED_AFTER_NS:
             self._log_trip()
+            self.diagnostics.publish_soon()  # the count, judged: in a status at once, as at a trip and a resume
         if self._watchdog.tripped:
             self._applied.publish(self.get_clock().now().nanoseconds, [0.0])
 
     def _log_trip(self) -> None:
-        """The trip not logged yet, if any: INFO when the loop ended upstream, ERROR otherwise."""
+        """The trip not judged yet, if any: the loop's clean end (INFO) when the loop ended
+        upstream, a trip counted (ERROR) otherwise."""
         if self._trip is None:
             return
         (when, silent), self._trip = self._trip, None
@@ -142,16 +150,25 @@ class ActuatorNode(RigNode):
             self.log_soon("info", f"watchdog: {silent}, output 0 V: the loop ended upstream ({ended} has "
                           "no publisher left)")
             return
+        self.trips += 1
         trips = self._trip_lines.due(when)
         if trips:
             self.log_soon("error", f"watchdog: {silent} (timeout {self.params(WatchdogOptions).timeout_ms:g} "
                           "ms): output 0 V" + _times(trips))
 
+    def finish(self, error: str | None = None) -> None:
+        """The run is over for this process's nodes, the loop upstream still there: a trip not
+        judged yet was one. (Stopped from outside instead, with a trip of the last 1.5 s not judged
+        yet, that trip is taken as the loop's end: the plant's run ended, `rig` stops the rest.)"""
+        if not self.done.done():
+            self._log_trip()
+        super().finish(error)
+
     def summary(self) -> str:
-        return f"{super().summary()}, watchdog trips {self._watchdog.trips}"
+        return f"{super().summary()}, {TRIPS} {self.trips}"
 
     def status(self, now: int) -> Status:
-        values = {"watchdog": "tripped" if self.tripped else "ok", "watchdog_trips": str(self._watchdog.trips),
+        values = {"watchdog": "tripped" if self.tripped else "ok", "watchdog_trips": str(self.trips),
                   "non_finite_commands": str(self.counts["non_finite"])}
         if self.tripped:
             return ERROR, ["watchdog tripped: no commands, output 0 V"], values
@@ -163,6 +180,12 @@ class ActuatorNode(RigNode):
 def _times(events: int) -> str:
     """What a throttled line adds when it stands for more than its own event."""
     return "" if events == 1 else f" ({events} times since the last such line)"
+
+
+def trips_in_log(text: str) -> int | None:
+    """The trip count of the amplifier's last summary line in a process's log, None if it has none."""
+    counts = re.findall(rf"\[actuator_node(?:\.stop)?\]: (?:finished|stopped): .*, {TRIPS} (\d+)", text)
+    return int(counts[-1]) if counts else None
 
 
 def main(args: list[str] | None = None) -> int:

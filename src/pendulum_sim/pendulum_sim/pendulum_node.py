@@ -8,7 +8,8 @@ then on (the amplifier is gone; a real one outputs nothing then). lockstep: samp
 published with stamp k·dt on /clock and `encoders`, and the plant integrates once
 `motor/applied` answers that stamp (rig_common.lockstep.Sender: resend, timeout).
 Its /diagnostics status (1 Hz) has the rig_common.health timing figures: a deadline miss is a
-sample whose applied voltage had not come back by the next sample.
+sample, from the loop's closing on, whose applied voltage was not back within a period of its
+being taken (rig_common.health.AnswerTimes: the same count as the run's figures).
 """
 from __future__ import annotations
 
@@ -70,7 +71,7 @@ class PendulumNode(RigNode):
         self._started = False
         self._applied_at: int | None = None
         """Realtime: monotonic time [ns] the latest applied voltage arrived."""
-        self.answer_times = AnswerTimes(keep=bool(run.timing_file))
+        self.answer_times = AnswerTimes(self._period_ns, keep=bool(run.timing_file))
         """Realtime: when each sample's voltage came back: the loop's timing, measured where the
         plant sees it."""
         self._t0_ns: int | None = None
@@ -189,18 +190,26 @@ class PendulumNode(RigNode):
         latency = self.answer_times.answer(ns, now)
         if latency is not None:
             self.health.note_latency(latency)
+            self._count_misses()
+
+    def _count_misses(self) -> None:
+        """The misses the plant's record has judged since the last call, into its health."""
+        new = self.answer_times.deadline_misses - self.health.counts["deadline_misses"]
+        if new > 0:
+            self.health.note_miss(new)
 
     def _realtime_tick(self) -> None:
-        if self.finished():
-            return
         now = time.monotonic_ns()
+        if self.finished():  # the run is over once its last sample is judged (answered, or a period old)
+            if not self.done.done() and self.answer_times.judge(now):
+                self._count_misses()
+                self.finish()
+            return
         if not self._started:
             self._started = self._graph_is_up()
             if not self._started:
                 return
             self._t0_ns = now
-        if not self.answer_times.last_answered():
-            self.health.note_miss()  # the previous sample's voltage has not come back
         if self._input_timed_out(now):
             self.rig.apply_at(self._plant_time(self._applied_at + self._input_timeout_ns()), 0.0)
         self.rig.advance_to(self._plant_time(now))
@@ -208,9 +217,8 @@ class PendulumNode(RigNode):
         self.sample_starts(ns)
         self._publish_sample(ns)
         self.answer_times.sample(ns, now)
+        self._count_misses()
         self.health.note_sample(now)
-        if self.finished():
-            self.finish()
 
     def _plant_time(self, now: int) -> float:
         """Realtime: the plant's time [s] at monotonic time ``now`` [ns] (0 at the first sample)."""

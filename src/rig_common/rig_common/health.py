@@ -161,8 +161,8 @@ class Health:
         if latency_ns > self.period_ns:
             self.note_miss()
 
-    def note_miss(self) -> None:
-        self.counts["deadline_misses"] += 1
+    def note_miss(self, misses: int = 1) -> None:
+        self.counts["deadline_misses"] += misses
         self._miss_now = 1
 
     def note_rejected(self) -> None:
@@ -269,14 +269,24 @@ class AnswerTimes:
     Only the latest RECENT samples are held to match answers against; with ``keep`` the whole
     run's stamps and latencies are kept too, as 8-byte integers [ns] and 4-byte floats [µs] (-1:
     none arrived), 43 MB an hour: the record every realtime figure, and the check that a
-    recording of the run is complete, are taken from."""
+    recording of the run is complete, are taken from.
+
+    A deadline miss (the run's one definition: LoopRecord.figures counts the same from the saved
+    record) is a sample from the loop's closing on whose voltage was not back within
+    ``period_ns`` of its being taken, or never came: counted in :attr:`deadline_misses` as soon as
+    it is known, when a late answer arrives or when :meth:`judge` finds a sample unanswered for
+    longer than a period. Samples before the loop's closing (its first answered sample) are not
+    counted."""
 
     RECENT = 1000
     """How many of the latest samples an answer is looked for among (a second at 1 kHz)."""
 
-    def __init__(self, keep: bool = False) -> None:
+    def __init__(self, period_ns: int, keep: bool = False) -> None:
+        self.period_ns = period_ns
         self._recent: deque[list[int]] = deque(maxlen=self.RECENT)
-        """[stamp, time taken, latency (-1: not yet), index] of the latest samples."""
+        """[stamp, time taken, latency (-1: not yet), index, missed (0/1)] of the latest samples."""
+        self._unjudged: deque[list[int]] = deque()
+        """The entries of samples neither answered nor judged missed yet, oldest first."""
         self.stamps = array("q")
         """With ``keep``: every sample's stamp [ns]."""
         self.latency_us = array("f")
@@ -285,14 +295,34 @@ class AnswerTimes:
         self.samples = 0
         self.first_answered: int | None = None
         """The index of the first sample whose voltage came back: where the loop closed."""
+        self.deadline_misses = 0
+        """Samples from the loop's closing on that missed their deadline (known so far)."""
 
     def sample(self, stamp: int, now: int) -> None:
-        """Sample ``stamp`` was taken at ``now``."""
-        self._recent.append([stamp, now, -1, self.samples])
+        """Sample ``stamp`` was taken at ``now`` (the samples before it are judged at ``now`` first)."""
+        self.judge(now)
+        entry = [stamp, now, -1, self.samples, 0]
+        self._recent.append(entry)
+        self._unjudged.append(entry)
         self.samples += 1
         if self._keep:
             self.stamps.append(stamp)
             self.latency_us.append(-1.0)
+
+    def judge(self, now: int) -> bool:
+        """Every sample still unanswered more than a period after it was taken missed its deadline.
+        True when every sample so far is judged (answered, or missed)."""
+        unjudged = self._unjudged
+        while unjudged and (unjudged[0][2] >= 0 or now - unjudged[0][1] > self.period_ns):
+            entry = unjudged.popleft()
+            if entry[2] < 0:
+                self._missed(entry)
+        return not unjudged
+
+    def _missed(self, entry: list[int]) -> None:
+        entry[4] = 1
+        if self.first_answered is not None and entry[3] >= self.first_answered:
+            self.deadline_misses += 1
 
     def answer(self, stamp: int, now: int) -> int | None:
         """A voltage answering ``stamp`` arrived at ``now``: its latency [ns] if it is the first
@@ -302,18 +332,18 @@ class AnswerTimes:
                 if entry[2] >= 0:
                     return None
                 entry[2] = now - entry[1]
-                if self.first_answered is None:
+                if self.first_answered is None or entry[3] < self.first_answered:
+                    # the loop closed at this sample (LoopRecord.closed): the misses judged from it on count
                     self.first_answered = entry[3]
+                    self.deadline_misses = sum(e[4] for e in self._recent if e[3] >= entry[3])
+                if entry[2] > self.period_ns and not entry[4]:
+                    self._missed(entry)
                 if self._keep:
                     self.latency_us[entry[3]] = entry[2] / 1e3
                 return entry[2]
             if entry[0] < stamp:
                 return None
         return None
-
-    def last_answered(self) -> bool:
-        """The latest sample has had its answer (True before the first sample)."""
-        return not self._recent or self._recent[-1][2] >= 0
 
     def save(self, path: str) -> None:
         """Write the kept record as one .npz file (:func:`load_record` reads it)."""

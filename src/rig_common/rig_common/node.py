@@ -262,12 +262,15 @@ class RigNode(ParameterChanges, Node):
                 f"{health['rejected']} (malformed {self.counts['malformed']})" + (f", {own}" if own else ""))
 
     def finish(self, error: str | None = None) -> None:
-        """End the run: complete ``done`` (False with ``error``, logged after the summary)."""
+        """End the run: complete ``done`` (False with ``error``, logged after the summary); in
+        realtime, a last status with the summary's counts."""
         if self.done.done():
             return
         if self.peers is not None:
             self.peers.flush()
         self.get_logger().info(("failed: " if error is not None else "finished: ") + self.summary())
+        if self.health.realtime:  # a realtime run's record (a bag, `rig diag`) ends with the summary's figures
+            self.diagnostics.publish()
         if error is not None:
             self.error = error
             self.get_logger().error(error)

@@ -47,6 +47,8 @@ MODES = ("chain", "ring")
 PING = 0
 """The stamp the source sends until an answer shows the ring is up (sample stamps: wall time,
 or the ring's 1, 2, ...)."""
+PERIOD_S = 0.001
+"""The loop's period, as the plant samples."""
 PING_PERIOD_S = 0.1
 SETTLE_S = 0.2
 """Chain: wall time after the last sample for the last answers to come back."""
@@ -70,7 +72,7 @@ class FloorNode(Node):
         super().__init__(f"floor_{role}")
         self.chain, self.steps = mode == "chain", steps
         self.done = Future()
-        self.answer_times = AnswerTimes(keep=True)
+        self.answer_times = AnswerTimes(round(PERIOD_S * 1e9), keep=True)
         """Chain: each sample's answer latency, as the plant records it."""
         self.answers = 0
         self.wall_s = 0.0
@@ -86,11 +88,11 @@ class FloorNode(Node):
         """Monotonic time [ns] the latest ping or chain sample went out."""
         if role == "reference":
             if self.chain:
-                self.create_timer(0.001, lambda: self._out.publish(self.get_clock().now().nanoseconds, values))
+                self.create_timer(PERIOD_S, lambda: self._out.publish(self.get_clock().now().nanoseconds, values))
             return
         if role == "source":
             callback = self._on_answer
-            self.create_timer(0.001, self._on_tick)
+            self.create_timer(PERIOD_S, self._on_tick)
         else:
             publish = self._out.publish
 

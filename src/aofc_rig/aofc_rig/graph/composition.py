@@ -27,6 +27,7 @@ from aofc_rig.graph.layouts import RECORDER
 from aofc_rig.graph.plan import GraphError, GraphPlan
 from aofc_rig.graph.probe import OBSERVED, Probe, ProbeNode, sampling_wall_s
 from aofc_rig.graph.record import RecorderWatch
+from pendulum_sim.actuator_node import ActuatorNode, trips_in_log
 from rig_common import lifeline, procstats, runtime, topics
 from rig_common.health import LoopRecord
 from rig_common.node import SchedulingOptions
@@ -73,8 +74,8 @@ class Observers:
 class Finished:
     """How a run ended: the sampling's wall time, the samples the plant published (None: count
     them in the record), per-topic publisher counts (one-process runs), the process monitor
-    (process runs), the plant's record of its loop (realtime), and the run's record when a
-    recorder process made it (None: the probe's)."""
+    (process runs), the plant's record of its loop (realtime), the run's record when a
+    recorder process made it (None: the probe's), and the amplifier's watchdog trips (realtime)."""
 
     wall_s: float
     samples: int | None = None
@@ -82,6 +83,7 @@ class Finished:
     monitor: procstats.Monitor | None = None
     loop: LoopRecord | None = None
     data: Probe | None = None
+    watchdog_trips: int | None = None
 
 
 @contextmanager
@@ -195,6 +197,7 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
             # another process: what they have not received goes with the writers, as the nodes go
             published = {topic: n for node in nodes for topic, n in node.published().items()}
             finished = Finished(observed.probe.sampling_wall_s(), plant.counts["samples"], published)
+            finished.watchdog_trips = next((node.trips for node in nodes if isinstance(node, ActuatorNode)), None)
         finally:
             for node in nodes:
                 executor.remove_node(node)
@@ -262,7 +265,9 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             stop(procs.values())
             wall = (observed.probe.sampling_wall_s() if observed.probe is not None
                     else sampling_wall_s(loop.closed.stamp_ns))
-            return Finished(wall, monitor=monitor, loop=loop, data=None if bag is None else record.from_bag(bag))
+            trips = [trips_in_log(log.read_text()) for log in logs.values()]
+            return Finished(wall, monitor=monitor, loop=loop, data=None if bag is None else record.from_bag(bag),
+                            watchdog_trips=next((n for n in trips if n is not None), None))
         finally:
             stop(procs.values())
 

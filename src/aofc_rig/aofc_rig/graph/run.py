@@ -54,6 +54,8 @@ class GraphRun:
     ``cpu_pct`` of one core and peak ``rss_mb`` (rig_common.procstats.Monitor)."""
     rss_mb: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
     """Process runs: per process, (monotonic time [s], resident set size [MB]) every 0.5 s."""
+    watchdog_trips: int | None = None
+    """Realtime: the amplifier's watchdog trips while the loop ran (its summary's count)."""
 
     @property
     def stamps(self) -> dict[str, int]:
@@ -109,7 +111,7 @@ def _result(plan: GraphPlan, data: Probe, finished: composition.Finished) -> Gra
         samples = len(data.rows[topics.ENCODERS.name])
     run = GraphRun(trajectory(plan.scenario, data.rows, plan.lockstep), data.counts, data.repeated, finished.wall_s,
                    samples, {name: np.array(sorted(rows)) for name, rows in data.rows.items()}, loop,
-                   published=finished.published)
+                   published=finished.published, watchdog_trips=None if plan.lockstep else finished.watchdog_trips)
     if finished.loop is not None:
         run.lost = record_check.missing(data, finished.loop)
     if finished.monitor is not None:

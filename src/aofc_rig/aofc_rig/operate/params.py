@@ -119,6 +119,8 @@ def diag_row(seen: Seen, now: float, in_graph: bool) -> dict[str, str]:
     if "deadline_miss_fraction" in values and misses != "-":
         misses += f" ({number('deadline_miss_fraction', 100.0, '{:.2f}')}%)"
     message = seen.status.message if level not in ("GONE", "STALE") else f"last status {age:.0f} s ago"
+    if values.get("watchdog_trips", "0") != "0":  # the amplifier's, also once it has cleared
+        message += f"; watchdog trips {values['watchdog_trips']}"
     return {"node": seen.status.name, "level": level, "rate_hz": number("rate_hz"),
             "latency_p99_ms": number("latency_p99_us", 1e-3, "{:.2f}"), "misses": misses, "message": message}
 
