@@ -58,7 +58,17 @@ def test_lockstep_tracking_as_claimed(lockstep_in_process):
 
 @pytest.mark.realtime
 def test_realtime_smoke_run_closes_the_loop():
-    run = graph.run(scenarios.get("proposed"), "realtime", 2.0)
+    """The loop runs at the loop's priority and CPU, as a node process of its own would (while the
+    plant samples, seen from the progress calls of the spinning thread); normal scheduling after."""
+    import os
+
+    from aofc_rig.graph.layouts import LOOP_PRIORITY
+
+    before, during = (os.sched_getscheduler(0), os.sched_getaffinity(0)), []
+    run = graph.run(scenarios.get("proposed"), "realtime", 2.0, progress=lambda samples: during.append(
+        (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0))))
+    assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before
+    assert during and all(entry == (os.SCHED_FIFO, LOOP_PRIORITY, {max(before[1])}) for entry in during)
     assert run.samples == 2000
     answered = len(run.trajectory)
     print(f"\nrealtime, one executor, 2 s: {run.counts}; {answered} samples answered")

@@ -101,3 +101,13 @@ def test_a_nominal_loop_starts_where_the_run_s_first_sample_is():
     slipped = Trajectory(traj.scenario, {**traj.data, "t": traj["t"] * 1.1 + 3.5})
     spanned = sim.nominal_for(slipped)
     assert spanned["t"][0] == 3.5 and spanned["t"][-1] == pytest.approx(slipped["t"][-1], abs=1e-3)
+
+
+def test_a_realtime_run_that_fell_behind_says_so_in_one_line_with_its_figures():
+    report = {"duration_s": 20.0, "realtime_samples": 20000, "realtime_span_s": 22.178, "realtime_missed_ticks": 2178,
+              "realtime_on_time_fraction": 0.912, "realtime_deadline_misses": 1760, "realtime_watchdog_trips": 3}
+    assert sim.fell_behind(report) == ("the loop fell behind real time: 20000 samples (20 s) took 22.2 s, 2178 "
+                                       "missed ticks; 91.20% answered on time, 1760 deadline misses, 3 watchdog trips")
+    kept_up = {**report, "realtime_missed_ticks": 100, "realtime_span_s": 20.1}  # 0.5%: the on-time target
+    assert sim.fell_behind(kept_up) is None
+    assert sim.fell_behind({"duration_s": 20.0, "ss_error": 0.03}) is None  # lockstep, headless: no clock to keep

@@ -22,6 +22,25 @@ def loop_figures(run) -> dict[str, float]:
     return {REALTIME_PREFIX + key: value for key, value in figures.items()}
 
 
+BEHIND = 0.005
+"""A realtime run fell behind when its loop missed more ticks than this fraction of its samples
+(its samples took 0.5% longer than their periods): the 99.5% on-time target of the statuses'
+``diagnostics.miss_warn``."""
+
+
+def fell_behind(report: dict[str, object]) -> str | None:
+    """One line when a realtime run's loop fell behind real time, with its figures; else None."""
+    samples, missed = report.get(REALTIME_PREFIX + "samples"), report.get(REALTIME_PREFIX + "missed_ticks")
+    if not samples or missed is None or missed <= BEHIND * samples:
+        return None
+    figure = {key: report[REALTIME_PREFIX + key] for key in
+              ("span_s", "on_time_fraction", "deadline_misses", "watchdog_trips")}
+    trips = "" if figure["watchdog_trips"] is None else f", {figure['watchdog_trips']} watchdog trips"
+    return (f"the loop fell behind real time: {samples} samples ({report['duration_s']:g} s) "
+            f"took {figure['span_s']:.1f} s, {missed} missed ticks; {100 * figure['on_time_fraction']:.2f}% "
+            f"answered on time, {figure['deadline_misses']} deadline misses{trips}")
+
+
 def nominal_for(traj: Trajectory) -> Trajectory:
     """The nominal loop under the run's reference, over the run's span: started from rest at the
     run's first sample (a realtime plant starts after the reference has run for a while) and as

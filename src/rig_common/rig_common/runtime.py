@@ -193,6 +193,17 @@ def schedule_process(name: str, priority: int, writer_priority: int = 0, cpus: s
         use_realtime_priority(priority, name, writer_priority)
 
 
+def leave_loop_scheduling(cpus: set[int]) -> None:
+    """Undo :func:`schedule_process` in a process that goes on after its loop has run (`rig`, whose
+    nodes ran in its own executor): every thread back to normal scheduling on ``cpus``."""
+    for tid in _loop_threads():
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+            os.sched_setaffinity(int(tid), cpus)
+        except OSError:  # the thread has ended, or the OS refuses: nothing to undo
+            pass
+
+
 def _loop_threads() -> list[str]:
     """This process's threads but those kept off the loop (:func:`keep_off_the_loop`)."""
     return [tid for tid in os.listdir("/proc/self/task") if int(tid) not in _OFF_LOOP]

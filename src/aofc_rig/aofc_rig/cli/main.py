@@ -93,6 +93,9 @@ def _sim(args: argparse.Namespace) -> int:
         print(json.dumps(json_safe(report)))
     else:
         print(report_text(report))
+    behind = sim.fell_behind(report)
+    if behind is not None:
+        print(f"rig sim: warning: {behind}", file=sys.stderr)
     if args.plot is not None:
         from aofc_experiments import plots
 

@@ -30,8 +30,8 @@ from aofc_rig.graph.record import RecorderWatch
 from pendulum_sim.actuator_node import ActuatorNode, trips_in_log
 from rig_common import lifeline, procstats, runtime, topics
 from rig_common.health import LoopRecord
-from rig_common.node import SchedulingOptions
-from rig_common.nodes import RIG_NODES
+from rig_common.node import SchedulingOptions, settle_process
+from rig_common.nodes import LOOP_NODES, RIG_NODES
 from rig_common.params_file import PARAMETERS_KEY
 from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until, wait_for_readers
 
@@ -181,15 +181,15 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
             for node in nodes:
                 node.announce_start()
                 executor.add_node(node)
-            freeze_start_up_objects()
             plant = nodes[-1]
-            if plan.progress is None:
-                executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
-            else:  # the same, PROGRESS_PERIOD_S at a time
-                deadline = time.monotonic() + _budget(plan)
-                while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
-                    executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
-                    plan.progress(plant.counts["samples"])
+            with loop_scheduled(nodes):
+                if plan.progress is None:
+                    executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
+                else:  # the same, PROGRESS_PERIOD_S at a time
+                    deadline = time.monotonic() + _budget(plan)
+                    while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
+                        executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
+                        plan.progress(plant.counts["samples"])
             for node in nodes[:-1]:  # the run is over for every node: summaries, no watchdog trip
                 node.finish()
             _wait(plan, observed, plant.finished, lambda: plant.error)
@@ -204,6 +204,20 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
                 node.destroy_node()  # the plant's writes its timing record
         finished.loop = _load(timing)
         return finished
+
+
+@contextmanager
+def loop_scheduled(nodes: list[Node]) -> Iterator[None]:
+    """This process scheduled as the loop's nodes ask (their SchedulingOptions, as a node process
+    of theirs would be: a realtime run's SCHED_FIFO priority and CPU, GraphPlan.make) while the
+    block runs their loop, its start-up objects frozen; back to normal scheduling after it. The
+    side threads stay off the loop (runtime.keep_off_the_loop)."""
+    cpus = os.sched_getaffinity(0)
+    settle_process([node for node in nodes if node.get_name() in LOOP_NODES])()
+    try:
+        yield
+    finally:
+        runtime.leave_loop_scheduling(cpus)
 
 
 def run_processes(plan: GraphPlan, observed: Observers) -> Finished:

@@ -172,15 +172,15 @@ class GraphPlan:
              progress: Callable[[int], None] | None = None, fault: Fault | None = None,
              scheduling: SchedulingOptions | None = None, layout: int = DEFAULT_LAYOUT,
              observer_priority: int = OBSERVER_PRIORITY) -> "GraphPlan":
-        """``scheduling``: of the loop's node processes (:func:`loop_scheduling`), ``layout`` their
-        number and ``observer_priority`` the recorder's SCHED_FIFO priority in realtime (process
-        runs only)."""
+        """``scheduling``: of the loop's node processes (:func:`loop_scheduling`; a realtime run in
+        this process: of this process while the loop runs), ``layout`` their number and
+        ``observer_priority`` the recorder's SCHED_FIFO priority in realtime (process runs only)."""
         if layout not in LAYOUTS:
             raise ValueError(f"layout must be one of {', '.join(map(str, LAYOUTS))} (processes), got {layout}")
         steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
         parameters = node_parameters(scenario, mode, steps)
-        if processes:
-            scheduling = loop_scheduling(mode, layout, scheduling)
+        if processes or mode == "realtime":  # a realtime loop in rig's process: scheduled as layout 1's
+            scheduling = loop_scheduling(mode, layout if processes else 1, scheduling)
             for name in LOOP_NODES:
                 parameters[name].update(_fields(scheduling))
         recorded_apart = processes and mode == "realtime"
