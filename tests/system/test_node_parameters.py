@@ -72,6 +72,18 @@ def test_strict_refuses_what_the_node_would_ignore(tmp_path, content, words):
     lines = out.stderr.strip().splitlines()
     assert out.returncode == 2 and len(lines) == 1, out.stderr
     assert lines[0].startswith(f"pendulum_node: error: params file {path}: ") and words in lines[0]
+    assert "(ignored)" not in lines[0] and "(strict:=true)" in lines[0]
+
+
+def test_a_typo_in_a_command_line_parameter_is_a_warning_and_under_strict_an_error():
+    typo = "command line: -p max_step:=... is not a parameter of pendulum_node"
+    out = run_process([str(BIN / "pendulum_node"), "--ros-args", "-p", "max_step:=2000", "-p", "strict:=true"], 60)
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2 and lines == [f"pendulum_node: error: {typo} (strict:=true)"], out.stderr
+    # without strict: one warning, and the node runs on (here until its start-up times out, alone)
+    out = run_process([str(BIN / "pendulum_node"), "--ros-args", "-p", "max_step:=2000",
+                       "-p", "startup_timeout_s:=0.5"], 60)
+    assert out.returncode == 1 and f"{typo} (ignored)" in out.stderr + out.stdout
 
 
 @pytest.mark.parametrize("values, words", [

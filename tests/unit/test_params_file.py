@@ -35,3 +35,20 @@ def test_what_a_node_would_ignore_is_named_with_its_file():
         "params file rig.yaml: node key 'pendulum' matches no rig node (ignored); the nodes are "
         + ", ".join(nodes.KNOWN_NODES)]
     assert params_file.problems("rig.yaml", data, "aofc_node", "/", lambda name: True) == found[-1:]
+
+
+def test_a_command_line_parameter_a_node_would_ignore_is_named():
+    argv = ["--ros-args", "-p", "max_step:=2000", "--param", "J1:=0.02", "-p", "aofc_node:gamma_m:=1",
+            "-p", "aofc:gamma_m:=1", "-r", "encoders:=/lab/enc", "--", "-p", "outside:=1"]
+    overrides = params_file.command_line_parameters(argv)
+    assert overrides == [("", "max_step"), ("", "J1"), ("aofc_node", "gamma_m"), ("aofc", "gamma_m")]
+    plant = ("pendulum_node", "/", {"max_steps", "J1"}.__contains__)
+    controller = ("aofc_node", "/", {"gamma_m"}.__contains__)
+    assert params_file.command_line_problems(overrides, [plant, controller]) == [
+        "command line: -p max_step:=... is not a parameter of pendulum_node or aofc_node (ignored)",
+        "command line: -p aofc:gamma_m:=... names no node of this process (ignored); its nodes are pendulum_node, "
+        "aofc_node"]
+    # one node of the process declares J1, the one gamma_m is for declares it: nothing ignored
+    strict = params_file.command_line_problems(overrides[:1], [plant], params_file.REFUSED)
+    assert strict == ["command line: -p max_step:=... is not a parameter of pendulum_node (strict:=true)"]
+    assert "ignored" not in strict[0]

@@ -39,8 +39,8 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
 
     A parameter a node cannot start with, a params file that cannot be read, ROS arguments rcl
     refuses, nodes of one process asking for different scheduling (node.settle_process), and with
-    ``strict`` what a params file gives that a node does not take (params_file.report; a warning
-    each without it) print one line and exit with status 2; a node that finishes with an error
+    ``strict`` what a params file or a ``-p`` gives that a node does not take (params_file.report; a
+    warning each without it) print one line and exit with status 2; a node that finishes with an error
     (node.exit_code() != 0) makes the process exit with that status.
 
     Ctrl-C and SIGTERM stop it through rclpy's signal handler (context shutdown), never as a
@@ -70,8 +70,7 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
         try:
             for factory in factories:
                 nodes.append(factory())
-            for node in nodes:
-                params_file.report(node, files)
+            params_file.report(nodes, files, argv)
             settle = settle_process(nodes)
         except (ParameterError, params_file.ParamsFileError) as error:
             return _refuse(name, error)

@@ -1,6 +1,7 @@
-"""The params files a node executable is given (``--ros-args --params-file FILE``), read the way
-rcl reads them, so that what rcl would silently ignore is reported: a parameter the node does not
-declare (a misspelt key), a node key that names no rig node (``pendulum:`` for ``pendulum_node:``).
+"""The params files a node executable is given (``--ros-args --params-file FILE``), and its
+command line's parameters (``-p [node:]name:=value``), read the way rcl reads them, so that what
+rcl would silently ignore is reported: a parameter the node does not declare (a misspelt key, a
+typo in ``-p``), a node key that names no rig node (``pendulum:`` for ``pendulum_node:``).
 
 rcl applies to a node the ``ros__parameters`` of every top-level key that matches its fully
 qualified name: ``pendulum_node``, ``/rig2/pendulum_node``, or a wildcard (``/**`` every node,
@@ -19,6 +20,9 @@ from .nodes import KNOWN_NODES
 from .schema import param, parameter_set
 
 ROS_ARGS, END_OF_ROS_ARGS, PARAMS_FILE = "--ros-args", "--", "--params-file"
+PARAM_FLAGS = ("-p", "--param")
+IGNORED, REFUSED = "ignored", "strict:=true"
+"""What a problem's line ends with: a warning's (rcl goes on without it), strict's error's."""
 PARAMETERS_KEY = "ros__parameters"
 
 
@@ -27,8 +31,9 @@ PARAMETERS_KEY = "ros__parameters"
 class ParamsFileOptions:
     """How a node executable treats its params files (rig_common.executable.main)."""
 
-    strict: bool = param(False, "a params-file key that this node does not declare, or a node key that names no "
-                         "rig node, is an error (exit 2) instead of a warning", read_only=True)
+    strict: bool = param(False, "a params-file key or a command-line -p that this node does not declare, or a "
+                         "params-file node key that names no rig node, is an error (exit 2) instead of a "
+                         "warning", read_only=True)
 
 
 def full_name(name: str, namespace: str = "/") -> str:
@@ -58,6 +63,24 @@ def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
         elif not in_ros:
             user.append(token)
     return user, files
+
+
+def command_line_parameters(argv: list[str]) -> list[tuple[str, str]]:
+    """(node, name) of each ``-p``/``--param [node:]name:=value`` within the command line's
+    ``--ros-args`` sections (node: "" when the parameter is for every node of the process)."""
+    found: list[tuple[str, str]] = []
+    in_ros = False
+    tokens = iter(argv)
+    for token in tokens:
+        if token == ROS_ARGS:
+            in_ros = True
+        elif in_ros and token == END_OF_ROS_ARGS:
+            in_ros = False
+        elif in_ros and token in PARAM_FLAGS:
+            target, _, _ = next(tokens, "").partition(":=")
+            node, _, name = target.rpartition(":")
+            found.append((node, name))
+    return found
 
 
 def load(path: str) -> dict[str, Any]:
@@ -99,30 +122,55 @@ def _flatten(values: Any, prefix: str = "") -> list[str]:
 
 
 def problems(path: str, data: dict[str, Any], node_name: str, namespace: str,
-             declares: Callable[[str], bool]) -> list[str]:
+             declares: Callable[[str], bool], verdict: str = IGNORED) -> list[str]:
     """What rcl ignores in one params file for the node ``node_name`` in ``namespace``: the keys of
     its sections that the node does not declare (``declares(name)`` False), and node keys that
-    match no rig node (in any namespace) and are no wildcard for every node."""
+    match no rig node (in any namespace) and are no wildcard for every node; each line ends with
+    ``verdict`` (IGNORED, REFUSED)."""
     fqn = full_name(node_name, namespace)
     found = []
     for key, section in data.items():
         pattern = node_pattern(str(key))
         if pattern.fullmatch(fqn):
             parameters = section.get(PARAMETERS_KEY) if isinstance(section, dict) else None
-            found += [f"params file {path}: {name!r} under {key!r} is not a parameter of {node_name} (ignored)"
+            found += [f"params file {path}: {name!r} under {key!r} is not a parameter of {node_name} ({verdict})"
                       for name in _flatten(parameters) if not declares(name)]
         elif not any(node_pattern(f"/**/{str(key).rsplit('/', 1)[-1]}").fullmatch("/" + rig) for rig in KNOWN_NODES):
-            found.append(f"params file {path}: node key {key!r} matches no rig node (ignored); the nodes are "
+            found.append(f"params file {path}: node key {key!r} matches no rig node ({verdict}); the nodes are "
                          + ", ".join(KNOWN_NODES))
     return found
 
 
-def report(node: Any, files: dict[str, dict[str, Any]]) -> None:
-    """Warn (one line on the node's log each) of what ``files`` ({path: loaded}) give ``node`` (a
-    rig_common.node.RigNode) that it ignores; with its ``strict`` parameter, ParamsFileError instead."""
-    found = [line for path, data in files.items()
-             for line in problems(path, data, node.get_name(), node.get_namespace(), node.has_parameter)]
-    if found and node.params(ParamsFileOptions).strict:
-        raise ParamsFileError("; ".join(found) + " (strict:=true)")
-    for line in found:
+def command_line_problems(overrides: list[tuple[str, str]], nodes: list[tuple[str, str, Callable[[str], bool]]],
+                          verdict: str = IGNORED) -> list[str]:
+    """What rcl ignores of the command line's ``-p`` (``overrides``: command_line_parameters) for
+    the ``nodes`` of one process ((name, namespace, declares) each): a parameter for every node
+    that none of them declares, one for a node that it does not declare, or one for a node that
+    is not in the process."""
+    found = []
+    for target, name in overrides:
+        meant = [(node, declares) for node, namespace, declares in nodes
+                 if target in ("", node, full_name(node, namespace))]
+        given = f"-p {f'{target}:' if target else ''}{name}:=..."
+        if not meant:
+            found.append(f"command line: {given} names no node of this process ({verdict}); its nodes are "
+                         + ", ".join(node for node, _, _ in nodes))
+        elif not any(declares(name) for _, declares in meant):
+            found.append(f"command line: {given} is not a parameter of {' or '.join(n for n, _ in meant)} ({verdict})")
+    return found
+
+
+def report(nodes: list[Any], files: dict[str, dict[str, Any]], argv: list[str]) -> None:
+    """Warn (one line on the node's log each) of what ``files`` ({path: loaded}) and the command
+    line ``argv`` give the ``nodes`` of one process (rig_common.node.RigNode) that they ignore;
+    when one of them has its ``strict`` parameter, ParamsFileError instead."""
+    strict = any(node.params(ParamsFileOptions).strict for node in nodes)
+    verdict = REFUSED if strict else IGNORED
+    found = [(node, line) for node in nodes for path, data in files.items()
+             for line in problems(path, data, node.get_name(), node.get_namespace(), node.has_parameter, verdict)]
+    named = [(node.get_name(), node.get_namespace(), node.has_parameter) for node in nodes]
+    found += [(nodes[0], line) for line in command_line_problems(command_line_parameters(argv), named, verdict)]
+    if found and strict:
+        raise ParamsFileError("; ".join(line for _, line in found))
+    for node, line in found:
         node.get_logger().warning(line)

@@ -15,7 +15,7 @@ foxglove_node:
     writer_priority: 0  # SCHED_FIFO priority of Fast DDS's asynchronous writer thread, below rt_priority (0: normal scheduling); >= 0 and <= 99, read-only
     blas_threads: 1  # threads of the process's numerical thread pools (BLAS, OpenMP): 1 keeps a redesign on the thread that asks for it (docs/performance.md, "Thread pools"); >= 1 and <= 256, read-only
     # rig_common.params_file.ParamsFileOptions
-    strict: false  # a params-file key that this node does not declare, or a node key that names no rig node, is an error (exit 2) instead of a warning; read-only
+    strict: false  # a params-file key or a command-line -p that this node does not declare, or a params-file node key that names no rig node, is an error (exit 2) instead of a warning; read-only
     # rig_common.health.HealthThresholds
     diagnostics.period_warn_us: 1500.0  # realtime: WARN when the p99 interval between samples exceeds this [us]; > 0
     diagnostics.period_error_us: 5000.0  # realtime: ERROR when the p99 interval between samples exceeds this [us]; > 0
