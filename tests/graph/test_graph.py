@@ -46,6 +46,18 @@ def test_lockstep_with_other_structures_equals_the_headless_loop(changes):
     assert all(np.array_equal(run.trajectory[c], headless[c]) for c in closed_loop.COLUMNS)
 
 
+def test_a_run_reports_its_progress_as_it_goes_counted_in_samples():
+    """`rig paper`'s per-run bar: progress every PROGRESS_SAMPLES samples while the run goes, not
+    once at its end (the EventsExecutor's timed spin returned only when the run was over)."""
+    from aofc_rig.graph.composition import PROGRESS_SAMPLES
+
+    calls = []
+    run = graph.run(scenarios.get("proposed"), "lockstep", 1.0, progress=calls.append)
+    assert run.samples == 1000
+    # a resent sample counts again: the counts are the probe's arrivals, in steps of PROGRESS_SAMPLES
+    assert calls[:3] == [PROGRESS_SAMPLES, 2 * PROGRESS_SAMPLES, 3 * PROGRESS_SAMPLES]
+
+
 def test_lockstep_tracking_as_claimed(lockstep_in_process):
     report = metrics.compute(lockstep_in_process.trajectory,
                                         closed_loop.run(scenarios.get("nominal"), 5.0))

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-import rclpy
 import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -39,10 +38,12 @@ STARTUP_TIMEOUT_S = 30.0
 """Wall time for the graph to answer its first sample (processes starting, discovery)."""
 DRAIN_TIMEOUT_S = 5.0
 """Wall time for the last messages to reach the observers once the plant has stopped."""
-PROGRESS_PERIOD_S = 0.25
-"""Wall time between progress reports of a one-process run. Only runs that ask for progress
-split the executor's spin into such slices: one unbroken spin_until_future_complete is the
-path with the long record (this rclpy's EventsExecutor has known stalls, FACTS.md)."""
+PROGRESS_SAMPLES = 250
+"""Samples between progress reports of a run the probe observes: a quarter of a simulated second,
+several a wall second at any speed the graph runs at here (0.5-2× real time). Counted from the
+probe's arrivals, not from slices of the executor's spin: this rclpy's EventsExecutor returns
+from spin_until_future_complete(timeout) only once the future is done while events keep coming
+(a 5-s lockstep run reported progress once, at its end: `rig paper`'s bar stood at 0)."""
 SLOWEST = 0.1
 """A run slower than this fraction of real time (after start-up) is reported as failed."""
 STOP_TIMEOUT_S = 5.0
@@ -182,14 +183,10 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
                 node.announce_start()
                 executor.add_node(node)
             plant = nodes[-1]
+            if plan.progress is not None:
+                observed.probe.report_every(PROGRESS_SAMPLES, plan.progress)
             with loop_scheduled(nodes):
-                if plan.progress is None:
-                    executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
-                else:  # the same, PROGRESS_PERIOD_S at a time
-                    deadline = time.monotonic() + _budget(plan)
-                    while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
-                        executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
-                        plan.progress(plant.counts["samples"])
+                executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
             for node in nodes[:-1]:  # the run is over for every node: summaries, no watchdog trip
                 node.finish()
             _wait(plan, observed, plant.finished, lambda: plant.error)

@@ -34,6 +34,8 @@ class ProbeNode(Node):
         self._sampled = array("q")
         """The system time [ns] of each sample's arrival (the run's wall time). An array of
         integers: no object per message for the cyclic GC to scan."""
+        self._progress: tuple[int, Callable[[int], None]] | None = None
+        """(every how many samples, the callback) of :meth:`report_every`."""
         self._subs = {}
         for topic in OBSERVED:
             self._raw[topic.name] = []
@@ -44,12 +46,19 @@ class ProbeNode(Node):
         store = self._raw[name].append
         if name != topics.ENCODERS.name:
             return store
-        times, now = self._sampled.append, time.time_ns
+        times, now, held = self._sampled.append, time.time_ns, self._raw[name]
 
         def sampled(raw: bytes) -> None:
             times(now())
             store(raw)
+            if self._progress is not None and len(held) % self._progress[0] == 0:
+                self._progress[1](len(held))
         return sampled
+
+    def report_every(self, samples: int, progress: Callable[[int], None]) -> None:
+        """Call ``progress`` with the count of samples received at every ``samples``-th of them:
+        progress counted in the run's own steps, at any speed of the machine."""
+        self._progress = (samples, progress)
 
     def connected(self, topic_names) -> bool:
         """Every listed subscription has met its publisher."""
