@@ -52,3 +52,26 @@ def test_scenarios_with_different_controllers_and_references_batch_as_if_alone()
         alone = closed_loop.run(scenario, 1.5)
         worst = max(float(np.max(np.abs(alone[c] - traj[c]))) for c in closed_loop.COLUMNS)
         assert worst <= 1e-9, f"{scenario.name} {scenario.controller}: {worst}"
+
+
+def test_a_batch_reports_its_progress_in_its_own_steps():
+    """Progress counted in simulated steps: every ADVANCE_EVERY steps of each group of a batch (a
+    group per NN shape), the rest at its end, batch_steps in all."""
+    plain = scenarios.get("proposed")
+    batch = [plain, replace(plain, controller=replace(plain.controller, n_hidden=7)), plain]  # two groups
+    advanced: list[int] = []
+    closed_loop.run_batch(batch, 0.45, advance=advanced.append)
+    assert closed_loop.batch_steps(batch, 0.45) == 2 * 450 == sum(advanced)
+    assert advanced == [closed_loop.ADVANCE_EVERY, closed_loop.ADVANCE_EVERY, 50] * 2
+
+
+def test_a_local_sweep_counts_the_steps_its_processes_have_done():
+    """The bar of `rig sweep` and `rig study` on local processes: the steps the pool's processes
+    report (tasks.advance), so that it moves within a task, and ends at the jobs' steps in all."""
+    from aofc_experiments import tasks
+
+    jobs = [(scheme, sweep.variations(2, 0), 0.3) for scheme in sweep.SCHEMES]
+    total = sum(closed_loop.batch_steps([v.scenario(s) for v in b], d) for s, b, d in jobs)
+    seen: list[int] = []
+    rows = tasks.Local(2).map(sweep._run_batch, jobs, "test", total, progress=seen.append)
+    assert len(rows) == 2 and seen[-1] == total == 2 * 300 and seen == sorted(seen)

@@ -91,28 +91,47 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer 
     return rows
 
 
-def run_batch(batch: list[Scenario], duration: float | None = None) -> list[Trajectory]:
+ADVANCE_EVERY = 200
+"""Steps of a batch between two calls of run_batch's ``advance``."""
+
+
+def _groups(batch: list[Scenario]) -> list[list[int]]:
+    """The indices of ``batch`` by BatchController's SHARED (the NN's shape): one batch each."""
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(batch):
+        groups.setdefault(tuple(getattr(s.controller, name) for name in SHARED), []).append(i)
+    return list(groups.values())
+
+
+def batch_steps(batch: list[Scenario], duration: float | None = None) -> int:
+    """The steps :func:`run_batch` takes for ``batch``: each group's samples, one group after another."""
+    n = steps_for(batch[0].duration if duration is None else duration, batch[0].controller.dt)
+    return n * len(_groups(batch))
+
+
+def run_batch(batch: list[Scenario], duration: float | None = None,
+              advance: Callable[[int], None] | None = None) -> list[Trajectory]:
     """Simulate scenarios that may differ in their plant, their controller's parameters, their
     reference and the dead zone and limit of their memoryless amplifier, on arrays (BatchPlant,
     BatchController): the same step order and equations as :func:`run`, many times faster per
     run for a sweep or a study. Scenarios that differ in BatchController's SHARED (the NN's shape)
-    run as separate batches, one after another; the trajectories come back in ``batch``'s order."""
+    run as separate batches, one after another; the trajectories come back in ``batch``'s order.
+    ``advance(steps)`` is called every ADVANCE_EVERY steps of a batch, and with the rest at its
+    end: :func:`batch_steps` in all (a progress bar's, counted in the run's own steps)."""
     if any(s.nominal or not s.encoder.ideal or s.actuator.has_memory or s.changes for s in batch):
         raise ValueError("run_batch: the scenarios must be rigs with an ideal encoder, amplifiers without memory "
                          "and no parameter changes")
     if duration is None and len({s.duration for s in batch}) > 1:
         raise ValueError("run_batch: scenarios of different durations need a duration for all of them")
-    groups: dict[tuple, list[int]] = {}
-    for i, s in enumerate(batch):
-        groups.setdefault(tuple(getattr(s.controller, name) for name in SHARED), []).append(i)
     out: list[Trajectory | None] = [None] * len(batch)
-    for members in groups.values():
-        for i, traj in zip(members, _run_group([batch[i] for i in members], duration), strict=True):
+    for members in _groups(batch):
+        for i, traj in zip(members, _run_group([batch[i] for i in members], duration, advance), strict=True):
             out[i] = traj
     return out
 
 
-def _run_group(batch: list[Scenario], duration: float | None) -> list[Trajectory]:
+def _run_group(batch: list[Scenario], duration: float | None,
+               advance: Callable[[int], None] | None) -> list[Trajectory]:
     """:func:`run_batch` for scenarios that share BatchController's SHARED."""
     dt = batch[0].controller.dt
     n = steps_for(batch[0].duration if duration is None else duration, dt)
@@ -137,6 +156,10 @@ def _run_group(batch: list[Scenario], duration: float | None) -> list[Trajectory
             for column, value in enumerate(row):
                 rows[k, column] = value
             x = rig.step(x, g)
+            if advance is not None and (k + 1) % ADVANCE_EVERY == 0:
+                advance(ADVANCE_EVERY)
+    if advance is not None and n % ADVANCE_EVERY:
+        advance(n % ADVANCE_EVERY)
     return [Trajectory(s, dict(zip(COLUMNS, rows[:, :, i].T.copy(), strict=True))) for i, s in enumerate(batch)]
 
 

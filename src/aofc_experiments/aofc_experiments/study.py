@@ -47,17 +47,33 @@ def _report(traj: Trajectory) -> dict[str, object]:
     return {**report, "max_abs_y": float(np.max(np.abs(traj["y"])))}
 
 
-def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]:
-    """One task: per reading, its params, its metrics per scenario of RUNS and its claims;
-    ``job`` is (readings, long, short), the durations [s] of LONG_RUNS and SHORT_RUNS."""
+def _batches(job: tuple[list[Reading], float, float]) -> list[tuple[list[tuple[int, str]], list[str], list]]:
+    """The two batches of a task: per batch, the (reading, scenario) of its first runs, the
+    discretizations of the baselines after them, and the scenarios (LONG_RUNS with the
+    baselines, SHORT_RUNS)."""
     readings, long, short = job
     baselines = list(dict.fromkeys(r.discretization for r in readings))
-    reports: list[Reports] = [{} for _ in readings]
-    shared: dict[str, dict[str, object]] = {}
+    batches = []
     for names, duration, extra in ((LONG_RUNS, long, baselines), (SHORT_RUNS, short, [])):
         keys = [(i, name) for i in range(len(readings)) for name in names]
         batch = [readings[i].scenario(name, duration) for i, name in keys]
-        trajs = closed_loop.run_batch(batch + [Reading(discretization=d).scenario("baseline", duration) for d in extra])
+        batches.append((keys, extra, batch + [Reading(discretization=d).scenario("baseline", duration) for d in extra]))
+    return batches
+
+
+def task_steps(job: tuple[list[Reading], float, float]) -> int:
+    """The steps :func:`evaluate` takes for ``job`` (its progress, counted in them)."""
+    return sum(closed_loop.batch_steps(batch) for _, _, batch in _batches(job))
+
+
+def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]:
+    """One task: per reading, its params, its metrics per scenario of RUNS and its claims;
+    ``job`` is (readings, long, short), the durations [s] of LONG_RUNS and SHORT_RUNS."""
+    readings = job[0]
+    reports: list[Reports] = [{} for _ in readings]
+    shared: dict[str, dict[str, object]] = {}
+    for keys, extra, batch in _batches(job):
+        trajs = closed_loop.run_batch(batch, advance=tasks.advance)
         for (i, name), traj in zip(keys, trajs[:len(keys)], strict=True):
             reports[i][name] = _report(traj)
         shared.update({d: _report(traj) for d, traj in zip(extra, trajs[len(keys):], strict=True)})
@@ -89,7 +105,8 @@ def _evaluate(where, readings: list[Reading], durations: tuple[float, float], pe
     size, so that each task's runs share one batch's arrays."""
     order = sorted(range(len(readings)), key=lambda i: readings[i].n_hidden)
     jobs = [([readings[i] for i in order[j:j + per_task]], *durations) for j in range(0, len(order), per_task)]
-    rows = [row for chunk in where.map(evaluate, jobs, f"{what} on {where.description}") for row in chunk]
+    rows = [row for chunk in where.map(evaluate, jobs, f"{what} on {where.description}",
+                                       sum(task_steps(job) for job in jobs)) for row in chunk]
     results = [row for _, row in sorted(zip(order, rows, strict=True), key=lambda pair: pair[0])]
     for row in results:
         row["departure"] = departure(Reading(**row["params"]))

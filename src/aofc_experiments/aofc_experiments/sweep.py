@@ -79,7 +79,7 @@ def _run_batch(job: tuple[str, list[Variation], float]) -> list[dict[str, object
     scheme, batch, duration = job
     nominal = closed_loop.run(scenarios.get(scheme).nominal_counterpart(), duration)
     rows = []
-    runs = closed_loop.run_batch([v.scenario(scheme) for v in batch], duration)
+    runs = closed_loop.run_batch([v.scenario(scheme) for v in batch], duration, advance=tasks.advance)
     for variation, traj in zip(batch, runs, strict=True):
         report = metrics.compute(traj, nominal)
         amplitude = traj.scenario.reference.amplitude
@@ -98,7 +98,8 @@ def run(runs: int, seed: int = 0, duration: float = scenarios.DEFAULT_DURATION,
     with tasks.runner(scheduler, workers) as where:
         size = math.ceil(runs * len(SCHEMES) / (workers or where.slots))
         jobs = [(scheme, drawn[i:i + size], duration) for scheme in reversed(SCHEMES) for i in range(0, runs, size)]
-        batches = where.map(_run_batch, jobs, f"sweep on {where.description}")
+        batches = where.map(_run_batch, jobs, f"sweep on {where.description}",
+                            sum(closed_loop.batch_steps([v.scenario(s) for v in b], d) for s, b, d in jobs))
     results = [row for batch in batches for row in batch]
     return sorted(results, key=lambda r: (r["index"], SCHEMES.index(r["scheme"])))
 

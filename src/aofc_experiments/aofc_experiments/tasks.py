@@ -32,6 +32,26 @@ def _default_signals() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+POLL_S = 0.2
+"""[s] How often a local map's bar reads the steps its processes have done."""
+_done = None
+"""In a local pool's process: the pool's shared count of steps done (:func:`advance`)."""
+
+
+def advance(steps: int) -> None:
+    """A task has done ``steps`` more steps (closed_loop.run_batch's ``advance``): counted into the
+    bar of the local map that runs it; nothing elsewhere (on a cluster the bar counts tasks)."""
+    if _done is not None:
+        with _done.get_lock():
+            _done.value += steps
+
+
+def _start_process(done) -> None:
+    global _done
+    _done = done
+    _default_signals()
+
+
 class Local:
     """``slots`` local processes (fork: they inherit the imported modules, no ROS here, and start
     in milliseconds)."""
@@ -39,9 +59,25 @@ class Local:
     def __init__(self, slots: int) -> None:
         self.slots, self.description = slots, f"{slots} local processes"
 
-    def map(self, fn: Callable[[J], R], jobs: Sequence[J], desc: str) -> list[R]:
-        with multiprocessing.get_context("fork").Pool(min(self.slots, len(jobs)), _default_signals) as pool:
-            return list(tqdm(pool.imap(fn, jobs), total=len(jobs), desc=desc, unit="batch", disable=None))
+    def map(self, fn: Callable[[J], R], jobs: Sequence[J], desc: str, steps: int | None = None,
+            progress: Callable[[int], None] | None = None) -> list[R]:
+        """``fn`` of every job, in job order. With ``steps``, the jobs' steps in all (each
+        counting its own with :func:`advance`), the bar counts steps, read every POLL_S, and
+        ``progress(steps done)`` is called as often; else it counts jobs done."""
+        context = multiprocessing.get_context("fork")
+        done = context.Value("q", 0)
+        with context.Pool(min(self.slots, len(jobs)), _start_process, (done,)) as pool:
+            if steps is None:
+                return list(tqdm(pool.imap(fn, jobs), total=len(jobs), desc=desc, unit="batch", disable=None))
+            result = pool.map_async(fn, jobs)
+            with tqdm(total=steps, desc=desc, unit="step", unit_scale=True, disable=None) as bar:
+                while True:
+                    result.wait(POLL_S)
+                    bar.update(done.value - bar.n)
+                    if progress is not None:
+                        progress(done.value)
+                    if result.ready():
+                        return result.get()
 
 
 class Cluster:
@@ -52,7 +88,10 @@ class Cluster:
         self.slots = max(1, sum(client.nthreads().values()))
         self.description = f"the Dask cluster at {address} ({len(client.nthreads())} workers, {self.slots} threads)"
 
-    def map(self, fn: Callable[[J], R], jobs: Sequence[J], desc: str) -> list[R]:
+    def map(self, fn: Callable[[J], R], jobs: Sequence[J], desc: str, steps: int | None = None,
+            progress: Callable[[int], None] | None = None) -> list[R]:
+        """``fn`` of every job, in job order; the bar counts tasks done (``steps`` and
+        ``progress``, for a local map's bar, are not reported from a cluster's workers)."""
         from distributed import as_completed
 
         futures = self.client.map(fn, list(jobs), pure=False)
