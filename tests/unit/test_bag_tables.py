@@ -38,3 +38,17 @@ def test_a_topic_has_the_columns_of_its_later_messages(tmp_path, fmt):
     assert table["status[0].level"] == [None, 1]
     assert table["status[0].values[0].key"] == [None, "samples"]
     assert table["status[0].values[0].value"] == [None, 1000 if fmt == "csv" else "1000"]  # CSV has no types
+
+
+def test_a_pass_over_a_bag_reports_its_progress_in_messages(tmp_path, monkeypatch):
+    """`rig bag info` and `rig bag export` on a big bag: every PROGRESS_EVERY messages of each
+    pass, and at its end, counted in messages, not wall time."""
+    monkeypatch.setattr(reader, "PROGRESS_EVERY", 1)
+    seen = []
+    with reader.reporting(lambda done, total: seen.append((done, total))):
+        info = reader.read_info(diagnostics_bag(tmp_path / "bag"))  # its check reads every message
+        export_tables(info, tmp_path / "out", ["/diagnostics"], "csv")
+    assert seen[:3] == [(1, 2), (2, 2), (2, 2)] and seen[-1] == (2, 2) and len(seen) >= 6
+    seen.clear()
+    reader.read_info(tmp_path / "bag")  # outside the block: nothing reported
+    assert seen == []

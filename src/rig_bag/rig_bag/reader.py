@@ -5,9 +5,11 @@ an unfinished or damaged MCAP, a profile other than ros2, a foreign encoding.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterable, Iterator, TypeVar
 
 import yaml
 from mcap.reader import make_reader
@@ -15,6 +17,8 @@ from mcap.records import Channel, Header, Message, Schema
 from mcap.stream_reader import StreamReader
 
 from .bag import METADATA_FILE, BagError, BagWriter, TopicInfo
+
+T = TypeVar("T")
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -86,6 +90,38 @@ def _check_header(mcap: Path) -> None:
         raise BagError(f"{mcap}: not an MCAP file (bad magic bytes)")
 
 
+PROGRESS_EVERY = 10_000
+"""Messages read between two calls of the progress callback (:func:`reporting`)."""
+_progress: ContextVar[Callable[[int, int], None] | None] = ContextVar("bag_progress", default=None)
+
+
+@contextmanager
+def reporting(progress: Callable[[int, int], None]) -> Iterator[None]:
+    """Within the block, every pass over a bag's messages (:func:`read_info`'s check,
+    :func:`iter_messages`) calls ``progress(messages read, messages of the pass)`` every
+    PROGRESS_EVERY messages and at its end: a big bag's progress, counted in messages."""
+    token = _progress.set(progress)
+    try:
+        yield
+    finally:
+        _progress.reset(token)
+
+
+def _counted(messages: Iterable[T], total: int) -> Iterator[T]:
+    """``messages``, reporting their count to the block's progress callback, if any."""
+    progress = _progress.get()
+    if progress is None:
+        yield from messages
+        return
+    done = 0
+    for message in messages:
+        yield message
+        done += 1
+        if done % PROGRESS_EVERY == 0:
+            progress(done, total)
+    progress(done, total)
+
+
 def read_info(path: Path, verify: bool = True) -> BagInfo:
     """The bag's topics, counts and time span, from the MCAP summary; BagError if it is not a
     complete ros2 MCAP bag. ``verify`` also reads every chunk once, so that its CRC catches
@@ -102,7 +138,7 @@ def read_info(path: Path, verify: bool = True) -> BagInfo:
             summary = reader.get_summary()
             spans: dict[int, tuple[int, int]] = {}
             if verify and header.profile == "ros2" and summary is not None:
-                for _, channel, message in reader.iter_messages():
+                for _, channel, message in _counted(reader.iter_messages(), summary.statistics.message_count):
                     first, last = spans.get(channel.id, (message.log_time, message.log_time))
                     spans[channel.id] = (min(first, message.log_time), max(last, message.log_time))
     except Exception as error:  # a damaged file can fail the parser anywhere
@@ -133,7 +169,8 @@ def iter_messages(info: BagInfo, topics: list[str] | None = None) -> Iterator[tu
     with open(info.mcap, "rb") as f:
         try:
             reader = make_reader(f, validate_crcs=True)
-            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
+            total = sum(t.count for t in info.topics if topics is None or t.name in topics)
+            for schema, channel, message in _counted(reader.iter_messages(topics=topics, log_time_order=True), total):
                 yield channel, schema, message
         except Exception as error:  # a damaged file can fail the parser anywhere
             raise BagError(f"{info.mcap}: damaged MCAP ({type(error).__name__}); try `rig bag recover`") from None

@@ -158,7 +158,30 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextmanager
+def _bag_progress():
+    """A bar over each pass through a bag's messages (on a terminal): `rig bag info`'s check, export's."""
+    from tqdm import tqdm
+
+    from rig_bag import reader
+
+    with tqdm(unit="msg", unit_scale=True, leave=False, disable=None) as bar:
+        def show(done: int, total: int) -> None:
+            if done < bar.n or bar.total != total:  # the next pass
+                bar.reset(total=total)
+            bar.update(done - bar.n)
+        with reader.reporting(show):
+            yield
+
+
 def _bag(args: argparse.Namespace) -> int:
+    if args.bag_command in ("info", "export"):
+        with _bag_progress():
+            return _bag_command(args)
+    return _bag_command(args)
+
+
+def _bag_command(args: argparse.Namespace) -> int:
     from rig_bag import baginfo, reader
 
     if args.bag_command == "info":
