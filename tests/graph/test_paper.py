@@ -48,7 +48,8 @@ def test_headless_gives_the_same_metrics(graph_paper, tmp_path):
 
 def test_metrics_table_has_a_row_per_scenario(graph_paper):
     shown = [key for key, _ in paper.COLUMNS + paper.PHI_COLUMNS]
-    assert sorted(shown) == sorted(metrics.KEYS)  # a column per metric, none twice
+    assert sorted(shown + ["bounded"]) == sorted(metrics.KEYS)  # a column per metric, none twice (finite's
+    # column says bounded, diverged or NO)
     text = (graph_paper.out / "metrics.md").read_text()
     main, phi = (t.strip().splitlines() for t in text.split("Where Φ is tracked:")[:2])
     for rows, columns in ((main, paper.COLUMNS), (phi, paper.PHI_COLUMNS)):

@@ -33,3 +33,18 @@ def test_a_sweep_table_of_runs_none_bounded_has_no_nan():
     table = sweep.table(sweep.summary(rows))
     assert "nan" not in table.lower().replace("n/a", "")
     assert table.count("n/a / n/a / n/a") == 2 * len(sweep.SCHEMES)
+
+
+def test_a_finite_run_that_diverged_says_it_diverged():
+    """`rig paper`'s line and table: not "finite yes" beside a run at 6.1e9 rad."""
+    from aofc_experiments import closed_loop, metrics, scenarios
+    from aofc_rig import paper
+
+    proposed = closed_loop.run(scenarios.get("proposed"), 1.0)
+    report = metrics.compute(proposed, None)
+    assert report["bounded"] is True and paper.outcome(report) == "bounded"
+    proposed["y"][-1] = 6.1e9  # finite, far beyond BOUND × the 1-rad amplitude
+    report = {**metrics.compute(proposed, None), "scenario": "no_dc", "mode": "headless", "wall_s": 1.0}
+    assert report["finite"] is True and report["bounded"] is False and paper.outcome(report) == "diverged"
+    assert " diverged " in paper._summary(report) and "finite" not in paper._summary(report)
+    assert paper.table({"no_dc": {**report, "firm": True}}).splitlines()[-1].endswith("| diverged |")

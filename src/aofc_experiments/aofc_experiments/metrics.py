@@ -15,7 +15,8 @@ PHI_TRACKING_KEYS = ("phi_ratio_low", "phi_ratio_high", "phi_ratio_off_edges",
                      "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges", "comp_ratio")
 """The ratios of :func:`phi_tracking`, in the order it gives them."""
 KEYS = ("rms_track", "rms_vs_nominal", "rms_model", "ss_error", "overshoot_pct", "extrema_per_half_period",
-        "rms_phi", "rms_phi_err", *PHI_TRACKING_KEYS, "sat_fraction", "deadzone_fraction", "max_abs_u", "finite")
+        "rms_phi", "rms_phi_err", *PHI_TRACKING_KEYS, "sat_fraction", "deadzone_fraction", "max_abs_u", "finite",
+        "bounded")
 STEADY_FRACTION = 0.1
 """The last 10% of each half-period counts as steady state."""
 EXTREMUM_SWING = 0.01
@@ -193,6 +194,19 @@ def phi_tracking(traj: Trajectory) -> dict[str, float]:
     return {**values, "comp_ratio": ratio(phi, compensation)}
 
 
+BOUND = 10.0
+"""A run stays bounded when max |y| ≤ BOUND × the reference amplitude (10 rad for the 1-rad
+square wave: ten times the command, far beyond any overshoot of a loop that still works); one
+that is finite and not bounded diverged."""
+
+
+def bounded(traj: Trajectory) -> bool:
+    """The run is finite and max |y| ≤ BOUND × its reference's amplitude."""
+    y = traj["y"]
+    limit = BOUND * traj.scenario.reference.amplitude
+    return bool(np.all(np.isfinite(y)) and np.max(np.abs(y), initial=0.0) <= limit)
+
+
 def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | bool]:
     """All metrics of a run; ``nominal`` is the nominal loop under the same reference."""
     y, u = traj["y"], traj["u"]
@@ -212,6 +226,7 @@ def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | b
         "deadzone_fraction": float(np.mean(np.abs(u) <= act.dead_zone)),
         "max_abs_u": float(np.max(np.abs(u))),
         "finite": finite,
+        "bounded": finite and bounded(traj),
     }
     return {key: Undefined("a signal of the run is not finite") if _unexplained(value) else value
             for key, value in values.items()}

@@ -17,9 +17,7 @@ from . import closed_loop, metrics, scenarios, tasks
 from .report import json_safe, markdown_cell
 
 SCHEMES = ("baseline", "proposed")
-BOUND = 10.0
-"""A run stays bounded when max |y| ≤ BOUND × the reference amplitude (10 rad for the 1-rad
-square wave: ten times the command, far beyond any overshoot of a loop that still works)."""
+BOUND = metrics.BOUND
 
 
 @dataclass(frozen=True)
@@ -82,8 +80,6 @@ def _run_batch(job: tuple[str, list[Variation], float]) -> list[dict[str, object
     runs = closed_loop.run_batch([v.scenario(scheme) for v in batch], duration, advance=tasks.advance)
     for variation, traj in zip(batch, runs, strict=True):
         report = metrics.compute(traj, nominal)
-        amplitude = traj.scenario.reference.amplitude
-        report["bounded"] = bool(report["finite"] and np.max(np.abs(traj["y"])) <= BOUND * amplitude)
         rows.append({"scheme": scheme, **asdict(variation), **report})
     return rows
 

@@ -21,8 +21,9 @@ COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("rms_phi", "rms_phi [V]"), ("rms_phi_err", "rms_phi_err [V]"),
            ("sat_fraction", "sat_fraction"), ("deadzone_fraction", "deadzone_fraction"),
            ("max_abs_u", "max_abs_u [V]"), ("finite", "finite"))
-"""The table's columns: every metric key but PHI_COLUMNS', with its unit (tests/graph/test_paper.py keeps
-the two complete)."""
+"""The table's columns: every metric key but PHI_COLUMNS' and ``bounded``, with its unit
+(tests/graph/test_paper.py keeps the two complete); the finite column says when a finite run
+diverged (:func:`outcome`)."""
 PHI_COLUMNS = tuple((key, key) for key in metrics.PHI_TRACKING_KEYS)
 """The second table's: where Φ is tracked (ratios, docs/results.md "Metrics")."""
 
@@ -44,6 +45,11 @@ def _cell(value: object) -> str:
     return markdown_cell(value, ".4g")
 
 
+def _table_cell(report: dict[str, object], key: str) -> str:
+    return {"bounded": "yes", "diverged": "diverged", "not finite": "NO"}[outcome(report)] if key == "finite" \
+        else _cell(report[key])
+
+
 ROUNDING_MARK = " ‡"
 """After a scenario's name in the table: its numbers depend on rounding (aofc_experiments.firmness)."""
 
@@ -55,7 +61,7 @@ def table(reports: dict[str, dict[str, object]], columns: tuple[tuple[str, str],
              "|---|---|" + "---:|" * len(columns)]
     for name, r in reports.items():
         mark = "" if r.get("firm", True) else ROUNDING_MARK
-        lines.append(f"| {name}{mark} | {r['mode']} | " + " | ".join(_cell(r[key]) for key, _ in columns) + " |")
+        lines.append(f"| {name}{mark} | {r['mode']} | " + " | ".join(_table_cell(r, key) for key, _ in columns) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -77,9 +83,14 @@ def spread_table(reports: dict[str, dict[str, object]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def outcome(report: dict[str, object]) -> str:
+    """How the run ended, in a word: bounded, diverged (finite, beyond metrics.BOUND), or not finite."""
+    return "bounded" if report["bounded"] else "diverged" if report["finite"] else "not finite"
+
+
 def _summary(report: dict[str, object]) -> str:
     return (f"{report['scenario']:22s} {report['mode']:9s} ss_error {_cell(report['ss_error']):>8s} rad  "
-            f"rms_model {_cell(report['rms_model']):>8s} rad  finite {_cell(report['finite']):3s}  "
+            f"rms_model {_cell(report['rms_model']):>8s} rad  {outcome(report):10s}  "
             f"{report['wall_s']:.1f} s")
 
 
