@@ -100,12 +100,16 @@ def test_rig_study_writes_its_files(rig_exe, tmp_path):
     assert len(document["readings"]) == 1 and document["seed"] == 5
     default = document["default"]["metrics"]
     assert default["proposed"]["ss_error"] == pytest.approx(0.0262, abs=5e-4)  # docs/study.md: Q = I at 40 s
-    assert (tmp_path / "study.md").read_text() in out.stdout
+    # the terminal gets the claims' summary and the paths; the readings' table is in study.md only
+    assert [line.split()[0] for line in out.stdout.splitlines()[:len(claims.NAMES)]] == list(claims.NAMES)
+    assert str((tmp_path / "study.md").resolve()) in out.stdout and "| reading" not in out.stdout
+    assert len(out.stdout.splitlines()) == len(claims.NAMES) + 1
     assert (tmp_path / "study.png").stat().st_size > 50_000 and (tmp_path / "findings.png").stat().st_size > 50_000
     found = json.loads((tmp_path / "findings.json").read_text())
     assert found["condition"][0]["holds_18"] is False
     assert found["claims"]["default"]["claims"] == document["default"]["claims"]  # finding 5, judged as the study does
-    assert set(found["claims"]) == set(readings.PRESETS) and "5. Where each of Section V's seven claims" in out.stdout
+    assert set(found["claims"]) == set(readings.PRESETS)
+    assert "5. Where each of Section V's seven claims" in (tmp_path / "study.md").read_text()
     assert "2 readings (the default and 1 drawn)" in out.stdout
 
 

@@ -240,6 +240,21 @@ def tally(document: dict[str, object]) -> tuple[int, int, int]:
     return len(rows) - scanned - refined, scanned, refined
 
 
+def _claims(document: dict[str, object], readings: list[dict[str, object]]):
+    """Per claim: the claim, the share of ``readings`` where it holds, and whether the default holds it."""
+    for c in CLAIMS:
+        yield c, sum(r["claims"][c.name] for r in readings) / len(readings), document["default"]["claims"][c.name]
+
+
+def claims_summary(document: dict[str, object]) -> str:
+    """The claims in a line each, as `rig study` prints them (study.md has the readings' table)."""
+    where, readings = standing(document), study_figure.drawn(document)
+    width = max(len(c.name) for c in CLAIMS)
+    return "\n".join(f"{c.name:{width}s} {c.figure:9s} {'✓' if held else '✗'} printed values; holds in "
+                     f"{100 * share:3.0f}% of the drawn readings; {where[c.name]}"
+                     for c, share, held in _claims(document, readings))
+
+
 def markdown(document: dict[str, object], top: int = 25) -> str:
     """study.md: how often each claim holds and where (printed values, open choices, a departure),
     then the readings ranked (the default among them; ``departure``: readings.departure)."""
@@ -251,10 +266,9 @@ def markdown(document: dict[str, object], top: int = 25) -> str:
              + (f", and {refined} refined from the best of them" if refined else ""), "",
              "| claim | figure | rule | holds in (drawn readings) | default | where it holds |",
              "|---|---|---|---:|:---:|---|"]
-    for c in CLAIMS:
-        share = sum(r["claims"][c.name] for r in readings) / len(readings)
+    for c, share, held in _claims(document, readings):
         lines.append(f"| `{c.name}` | {c.figure} | {cell(c.rule)} | {100 * share:.0f}% | "
-                     f"{'✓' if document['default']['claims'][c.name] else '✗'} | {where[c.name]} |")
+                     f"{'✓' if held else '✗'} | {where[c.name]} |")
     counts = [sum(r["claims"].values()) for r in readings]
     lines += ["", "Readings by claims reproduced: " + ", ".join(
         f"{n}: {counts.count(n)}" for n in range(len(NAMES), -1, -1) if counts.count(n)), "",

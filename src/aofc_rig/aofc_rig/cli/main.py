@@ -146,8 +146,8 @@ def _study(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     document = study.run(args.budget, args.seed, args.workers, args.scheduler, space=args.space)
     wall = time.perf_counter() - start
-    text, figures = study.write(document, args.out)
-    print(text)
+    _, figures = study.write(document, args.out)
+    print(study.claims_summary(document))
     readings = len(document["readings"]) + 1
     drawn, scanned, refined = study.tally(document)
     print(f"{readings} readings (the default and {drawn} drawn"
