@@ -52,3 +52,28 @@ def test_a_pass_over_a_bag_reports_its_progress_in_messages(tmp_path, monkeypatc
     seen.clear()
     reader.read_info(tmp_path / "bag")  # outside the block: nothing reported
     assert seen == []
+
+
+def test_bag_play_s_clock_ticks_at_its_rate_with_the_playback_s_time():
+    """`rig bag play --clock [HZ]` (40 Hz by default, as `ros2 bag play --clock`): tick k at k/HZ
+    of wall time carries the first log time plus k·rate/HZ, never past the message waited for;
+    a tick found late is published once, those it overtook skipped."""
+    from aofc_rig.cli.arguments import CLOCK_HZ, parser
+    from rig_bag.player import Ticks
+    from rig_common.cdr import read_clock
+
+    assert parser().parse_args(["bag", "play", "b", "--clock"]).clock == CLOCK_HZ == 40.0
+    assert parser().parse_args(["bag", "play", "b", "--clock", "100"]).clock == 100.0
+    assert parser().parse_args(["bag", "play", "b"]).clock == 0.0
+    published = []
+
+    class Publisher:
+        def publish(self, raw):
+            published.append(read_clock(raw))
+
+    ticks = Ticks(Publisher(), 40.0, 4.0, start_wall=100.0, first_ns=5 * 10**9)
+    for now in (100.0, 100.01, 100.025, 100.05):  # the wall clock as the playback loop sees it
+        ticks.publish_due(now, upcoming_ns=9 * 10**9)
+    assert published == [5 * 10**9, 5 * 10**9 + 10**8, 5 * 10**9 + 2 * 10**8]  # 0.1 s of the bag a tick
+    ticks.publish_due(100.2, upcoming_ns=55 * 10**8)  # tick 8, late: 3-7 overtaken; held at the next message
+    assert published[3:] == [55 * 10**8] and ticks.next_at() == pytest.approx(100.0 + 9 / 40.0)

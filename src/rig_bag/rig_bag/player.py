@@ -63,7 +63,8 @@ def parse_remaps(remaps: list[str]) -> dict[str, str]:
 class PlayOptions:
     rate: float = 1.0
     topics: tuple[str, ...] = ()
-    clock: bool = False
+    clock: float = 0.0
+    """/clock's rate [Hz] (0: none)."""
     loop: bool = False
     remaps: tuple[str, ...] = ()
     wait_subscribers: int = 0
@@ -71,13 +72,16 @@ class PlayOptions:
     def __post_init__(self) -> None:
         if not (self.rate > 0.0 and self.rate < float("inf")):
             raise BagError(f"--rate must be a finite number > 0, got {self.rate!r}")
+        if not (self.clock >= 0.0 and self.clock < float("inf")):
+            raise BagError(f"--clock must be a finite rate > 0 [Hz], got {self.clock!r}")
         if self.wait_subscribers < 0:
             raise BagError(f"--wait-subscribers must be >= 0, got {self.wait_subscribers!r}")
 
 
 def play(bag: Path, options: PlayOptions, on_start: Callable[[], None] = lambda: None) -> int:
     """Play the bag once (or until interrupted with --loop); returns the messages published.
-    With ``clock``, /clock is published from the log times (and a recorded /clock is not played).
+    With ``clock`` [Hz], /clock is published at that rate with the playback's time (the log times;
+    a recorded /clock is not played), and once more at the end of each pass with the last log time.
     ``on_start`` runs once the bag and the options are found good, before ROS starts."""
     info = read_info(bag)
     wanted = [t for t in select(info, options.topics) if not (options.clock and t.name == "/clock")]
@@ -93,7 +97,7 @@ def play(bag: Path, options: PlayOptions, on_start: Callable[[], None] = lambda:
         _wait_for({**publishers, "/clock": clock} if clock else publishers, options.wait_subscribers)
         published = 0
         while True:
-            published += _play_once(info, publishers, clock, options.rate)
+            published += _play_once(info, publishers, clock, options)
             if not options.loop:
                 wait_for_readers(publishers.values())  # the last messages reach their readers before we go
                 return published
@@ -111,21 +115,50 @@ def _wait_for(publishers: dict, count: int) -> None:
         time.sleep(0.01)
 
 
-def _play_once(info: BagInfo, publishers: dict, clock, rate: float) -> int:
+class Ticks:
+    """/clock at ``hz`` of wall time during a pass: tick k carries the playback's time at it, the
+    first log time plus k·rate/hz, but never past the message the playback waits to publish (a
+    replay held back by a reader runs late); a tick found late is published late, those it
+    overtook skipped."""
+
+    def __init__(self, publisher, hz: float, rate: float, start_wall: float, first_ns: int) -> None:
+        self._publisher, self._period, self._rate = publisher, 1.0 / hz, rate
+        self._start, self._first, self._k = start_wall, first_ns, 0
+
+    def next_at(self) -> float:
+        """The wall time [s, monotonic] of the next tick."""
+        return self._start + self._k * self._period
+
+    def publish_due(self, now: float, upcoming_ns: int) -> None:
+        """The tick due at ``now`` [s, monotonic], if one is, the next message's log time ``upcoming_ns``."""
+        if now >= self.next_at():
+            self._k = max(self._k, int((now - self._start) / self._period))  # its own tick at the least
+            playback = self._first + round(self._k * self._period * self._rate * 1e9)
+            self._publisher.publish(encode_clock(min(playback, upcoming_ns)))
+            self._k += 1
+
+
+def _play_once(info: BagInfo, publishers: dict, clock, options: PlayOptions) -> int:
     start_wall = time.monotonic()
-    first = None
+    first = last = None
+    ticks = None
     published = 0
     for channel, _, message in iter_messages(info, topics=list(publishers)):
         if first is None:
             first = message.log_time
-        due = start_wall + (message.log_time - first) / 1e9 / rate
-        delay = due - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        if clock is not None:
-            clock.publish(encode_clock(message.log_time))
+            ticks = Ticks(clock, options.clock, options.rate, start_wall, first) if clock is not None else None
+        due = start_wall + (message.log_time - first) / 1e9 / options.rate
+        while (now := time.monotonic()) < due or ticks is not None and now >= ticks.next_at():
+            if ticks is not None:
+                ticks.publish_due(now, message.log_time)
+            wake = due if ticks is None else min(due, ticks.next_at())
+            if wake > now:
+                time.sleep(wake - now)
         _publish(publishers[channel.topic], channel.topic, message.data)
+        last = message.log_time
         published += 1
+    if clock is not None and last is not None:
+        clock.publish(encode_clock(last))  # the pass's end: the time of its last message
     return published
 
 

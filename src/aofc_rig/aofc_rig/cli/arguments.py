@@ -24,6 +24,11 @@ MANY = 1_000_000
 """The largest count a flag accepts (runs, readings, messages, workers, repeats)."""
 SEED_MAX = 2**32 - 1
 """numpy's seeds are 32-bit."""
+CLOCK_HZ = 40.0
+"""`rig bag play --clock` without a rate publishes /clock at 40 Hz, as `ros2 bag play --clock` does
+(ros2/rosbag2, ros2bag/verb/play.py: nargs='?', const=40)."""
+CLOCK_MAX_HZ = 10_000.0
+"""The fastest /clock `--clock` takes: ten ticks a recorded millisecond."""
 EXPORT_FORMATS = ("csv", "parquet")
 """The file formats `rig bag export` writes (aofc_rig.export)."""
 
@@ -52,6 +57,17 @@ def _count(low: int, high: int, what: str = "an integer"):
             raise argparse.ArgumentTypeError(f"must be {what} from {low} to {high}, got {text!r}")
         return value
     return parse
+
+
+def _rate(text: str) -> float:
+    """An argument type: a rate [Hz] > 0 and at most CLOCK_MAX_HZ."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 < value <= CLOCK_MAX_HZ:
+        raise argparse.ArgumentTypeError(f"must be a rate in Hz > 0 and at most {CLOCK_MAX_HZ:g}, got {text!r}")
+    return value
 
 
 _priority = _count(0, 99)
@@ -317,7 +333,9 @@ def parser() -> argparse.ArgumentParser:
     play.add_argument("bag", type=Path, metavar="BAG")
     play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     play.add_argument("--topics", nargs="+", default=[], metavar="T", help="play only these topics")
-    play.add_argument("--clock", action="store_true", help="publish /clock from the recorded log times")
+    play.add_argument("--clock", type=_rate, nargs="?", const=CLOCK_HZ, default=0.0, metavar="HZ",
+                      help=f"publish /clock at HZ (default {CLOCK_HZ:g}, as ros2 bag play) with the playback's "
+                           "time (the recorded log times)")
     play.add_argument("--loop", action="store_true", help="play again and again until interrupted")
     play.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO", help="publish a topic under another name")
     play.add_argument("--wait-subscribers", type=_count(0, 1000), default=0, metavar="N",
