@@ -25,6 +25,12 @@ def test_an_integer_is_a_float_parameter_s_value_from_a_file_and_at_run_time(ros
         assert node.get_parameter("c_gain").type_ == Parameter.Type.DOUBLE
         assert node.set_parameters([Parameter("c_gain", value=2)])[0].successful
         assert node.get_parameter("c_gain").value == 2.0 and node.controller.params.c_gain == 2.0
+        # a number spelt as a string, as `ros2 param set /aofc_node c_gain 3e0` sends it (YAML 1.1 reads a
+        # float only with a dot): that double; words and nan stay refused
+        assert node.set_parameters([Parameter("c_gain", value="3e0")])[0].successful
+        assert node.get_parameter("c_gain").value == 3.0 and node.controller.params.c_gain == 3.0
+        assert not node.set_parameters([Parameter("c_gain", value="nan")])[0].successful
+        assert not node.set_parameters([Parameter("c_gain", value="big")])[0].successful
         assert not node.set_parameters([Parameter("n_hidden", value=3.5)])[0].successful  # no float for an int
         assert not node.set_parameters([Parameter("use_nn", value=1)])[0].successful      # nor an int for a bool
     finally:

@@ -95,3 +95,20 @@ def test_an_operator_command_starts_without_numpy():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert done.stdout.strip() == "[]", done.stdout
 
+
+
+def test_rig_param_set_takes_a_number_in_e_notation_for_a_double():
+    """`rig param set NODE x 1e9`: YAML 1.1, which `ros2 param set` reads values with
+    (rclpy.parameter.get_parameter_value), reads 1e9 as a string; for a DOUBLE it is that double."""
+    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+    from rig_common.param_client import parse_value
+
+    double = ParameterDescriptor(type=ParameterType.PARAMETER_DOUBLE)
+    assert (parse_value("1e9", double).type, parse_value("1e9", double).double_value) == (
+        ParameterType.PARAMETER_DOUBLE, 1e9)
+    assert parse_value("-2.5E-3", double).double_value == -2.5e-3 and parse_value("2", double).double_value == 2.0
+    for text in ("nan", "fast"):  # no number: left a string, which the node refuses for a double
+        assert parse_value(text, double).type == ParameterType.PARAMETER_STRING
+    text = ParameterDescriptor(type=ParameterType.PARAMETER_STRING)
+    assert parse_value("1e9", text).string_value == "1e9"  # a string parameter keeps its string

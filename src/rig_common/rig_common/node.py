@@ -22,7 +22,7 @@ from . import messages, runtime, side, topics
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
 from .parameter_changes import ParameterChanges, ScheduledSets
-from .parameters import DataclassParameters, ParameterError, accept_integers_for_doubles
+from .parameters import DataclassParameters, ParameterError, accept_numbers_for_doubles
 from .params_file import ParamsFileOptions
 from .peers import PUBLISHER, SUBSCRIBER, PeerWatch, StartupOptions
 from .schema import param, parameter_set
@@ -135,7 +135,7 @@ class RigNode(ParameterChanges, Node):
         self.done = Future()
         """Completes when the node's run is over (True) or has failed (False)."""
         self.error: str | None = None
-        accept_integers_for_doubles(self)
+        accept_numbers_for_doubles(self)
         self._groups = {g.cls: DataclassParameters(self, g.cls(), g.prefix, prepare=self.prepare_parameters)
                         for g in self.parameter_groups()}
         self._log_due: dict[tuple, int] = {}

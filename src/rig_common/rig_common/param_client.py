@@ -13,6 +13,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter, get_parameter_value, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
+from .parameters import number
 from .params_file import full_name
 from .runtime import spin_until
 
@@ -55,8 +56,13 @@ class SetResult:
 
 def parse_value(text: str, descriptor: ParameterDescriptor | None = None) -> ParameterValue:
     """A command-line value as `ros2 param set` reads it (YAML: 1 is an integer, 1.0 a double,
-    true a bool); an integer for a double parameter is taken as that double."""
-    return _as_declared(get_parameter_value(text), descriptor)
+    true a bool); an integer, or a string that is a finite number (``1e9``, which YAML 1.1 reads
+    as a string), for a double parameter is taken as that double, as the rig's nodes take it."""
+    value = get_parameter_value(text)
+    if (descriptor is not None and descriptor.type == ParameterType.PARAMETER_DOUBLE
+            and value.type == ParameterType.PARAMETER_STRING and number(text) is not None):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=number(text))
+    return _as_declared(value, descriptor)
 
 
 def to_value(python: Any, descriptor: ParameterDescriptor | None = None) -> ParameterValue:

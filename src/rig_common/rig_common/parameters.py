@@ -47,19 +47,32 @@ def descriptor(name: str, default: Any, spec: schema.Param) -> ParameterDescript
     return d
 
 
-def accept_integers_for_doubles(node: Node) -> None:
-    """Run-time sets (set_parameters, the parameter services) of an integer to a DOUBLE parameter
-    become that float before rclpy checks the type. One per node: rclpy concatenates what each
-    pre-set callback returns."""
+def accept_numbers_for_doubles(node: Node) -> None:
+    """Run-time sets (set_parameters, the parameter services) of an integer, or of a string that
+    is a finite number (``1e9``, which `ros2 param set` sends as a string: its YAML 1.1 reads a
+    float only with a dot, ``1.0e+9``), to a DOUBLE parameter become that float before rclpy
+    checks the type. One per node: rclpy concatenates what each pre-set callback returns."""
     def to_double(parameters: list[Parameter]) -> list[Parameter]:
-        return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value)) if _double_given_integer(node, p) else p
+        return [p if (number := _number_for_double(node, p)) is None else Parameter(p.name, Parameter.Type.DOUBLE,
+                                                                                    number)
                 for p in parameters]
     node.add_pre_set_parameters_callback(to_double)
 
 
-def _double_given_integer(node: Node, p: Parameter) -> bool:
-    return (p.type_ == Parameter.Type.INTEGER and node.has_parameter(p.name)
-            and node.describe_parameter(p.name).type == ParameterType.PARAMETER_DOUBLE)
+def number(text: str) -> float | None:
+    """The finite float a string spells (``1e9``, ``-2.5E-3``), else None (``nan``, ``inf``, words)."""
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
+
+
+def _number_for_double(node: Node, p: Parameter) -> float | None:
+    if p.type_ not in (Parameter.Type.INTEGER, Parameter.Type.STRING) or not node.has_parameter(p.name) \
+            or node.describe_parameter(p.name).type != ParameterType.PARAMETER_DOUBLE:
+        return None
+    return float(p.value) if p.type_ == Parameter.Type.INTEGER else number(p.value)
 
 
 def _declare(node: Node, name: str, default: Any, d: ParameterDescriptor) -> Any:
