@@ -143,8 +143,14 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
 
         heard = len(got[topics.APPLIED.name])
         assert processes.stop("recorder_node") == 0
-        recorded = {t.name: t.count for t in reader.read_info(bag).topics}
+        info = reader.read_info(bag)
+        recorded = {t.name: t.count for t in info.topics}
         assert recorded["/motor/applied"] >= 0.99 * heard  # it kept recording through the kill and the restart
+        # `rig bag info` says which nodes restarted: the controller once, the plant once
+        from rig_bag import baginfo
+
+        assert {node: len(times) for node, times in baginfo.as_dict(info)["restarts"].items()} == {
+            "aofc_node": 1, "pendulum_node": 1}
     finally:
         executor.remove_node(listener)
         listener.destroy_node()

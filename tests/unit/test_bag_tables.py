@@ -77,3 +77,45 @@ def test_bag_play_s_clock_ticks_at_its_rate_with_the_playback_s_time():
     assert published == [5 * 10**9, 5 * 10**9 + 10**8, 5 * 10**9 + 2 * 10**8]  # 0.1 s of the bag a tick
     ticks.publish_due(100.2, upcoming_ns=55 * 10**8)  # tick 8, late: 3-7 overtaken; held at the next message
     assert published[3:] == [55 * 10**8] and ticks.next_at() == pytest.approx(100.0 + 9 / 40.0)
+
+
+def test_a_node_that_restarted_during_the_bag_is_named_by_info_and_replay(tmp_path):
+    """A node whose status counts fewer samples than its previous one is a new process of it (a
+    controller killed and started again): `rig bag info` and `rig bag replay-controller` say so;
+    and a node declaring again a parameter it had declared is one too, whose parameters in force
+    after it are those it declared then."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterEvent, ParameterType, ParameterValue
+
+    from aofc_rig import replay
+    from rig_bag import baginfo
+    from rig_bag.parameter_log import parameters_in
+
+    def value(x: float) -> ParameterValue:
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=x)
+
+    events = [(0, "new", "gamma_m", 0.5), (1_000_000, "new", "gamma_n", 0.5), (10**9, "changed", "gamma_m", 1.0),
+              (2 * 10**9, "new", "gamma_m", 0.5), (2 * 10**9 + 1_000_000, "new", "gamma_n", 0.5),
+              (3 * 10**9, "changed", "gamma_m", 0.7)]
+    writer = BagWriter(tmp_path / "bag", [
+        TopicInfo.of("/parameter_events", "rcl_interfaces/msg/ParameterEvent", QoSProfile(depth=1000)),
+        TopicInfo.of("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QoSProfile(depth=10))])
+    for t, kind, name, x in events:
+        event = ParameterEvent(node="/aofc_node", **{f"{kind}_parameters": [ParameterMsg(name=name, value=value(x))]})
+        writer.write("/parameter_events", serialize_message(event), t, t)
+    for second, samples in enumerate([1000, 2000, 500, 1500]):  # the process started again at 2 s
+        status = DiagnosticStatus(name="aofc_node: controller", values=[KeyValue(key="samples", value=str(samples))])
+        t = second * 10**9 + 10**8
+        writer.write("/diagnostics", serialize_message(DiagnosticArray(status=[status])), t, t)
+    info = reader.read_info(writer.close())
+    record = parameters_in(info)["/aofc_node"]
+    assert [t for t, _ in record.restarts] == [2 * 10**9] and record.restarts[0][1] == {"gamma_m": 0.5, "gamma_n": 0.5}
+    assert [record.at(t)["gamma_m"] for t in (5 * 10**8, 15 * 10**8, 25 * 10**8, 35 * 10**8)] == [0.5, 1.0, 0.5, 0.7]
+    assert "restarted during the bag: aofc_node at t = 2.100 s" in baginfo.text(info)
+    assert baginfo.as_dict(info)["restarts"] == {"aofc_node": [2.1]}
+    chosen = replay.replay_params(info, None)
+    assert chosen.restarts_t_s == (2.1,)
+    said = replay.text({"starts_at_initial_state": True, "skipped": 0, "unpaired": 0, "params_source": "bag",
+                        "later_parameter_changes": 0, "controller_restarts_t_s": [2.1], "identical": False,
+                        "differing": 5, "compared": 10, "max_abs_du": 0.1, "rms_du": 0.05,
+                        "first_difference_after_start_s": 2.0})
+    assert "the controller restarted during the bag (t = 2.100 s of it)" in said

@@ -33,6 +33,7 @@ from aofc_controller.params import ControllerParams
 from rig_bag.bag import BagError
 from rig_bag.parameter_log import parameters_in
 from rig_bag.reader import BagInfo, iter_messages
+from rig_bag.restarts import restarts as restarted
 from rig_bag.tables import loop_rows
 from rig_common import params_file, topics
 
@@ -73,6 +74,8 @@ class ReplayParams:
     params: ControllerParams
     source: str
     later_changes: int = 0
+    restarts_t_s: tuple[float, ...] = ()
+    """When the controller restarted during the bag [s from its start] (rig_bag.restarts)."""
 
 
 def first_sample_ns(info: BagInfo) -> int | None:
@@ -83,15 +86,16 @@ def first_sample_ns(info: BagInfo) -> int | None:
 
 
 def replay_params(info: BagInfo, path: Path | None) -> ReplayParams:
-    if path is not None:
-        return ReplayParams(params_from_file(path), "file")
     recorded = [r for node, r in parameters_in(info).items() if node.rpartition("/")[2] == CONTROLLER_NODE]
+    restarts = tuple(restarted(info).get(CONTROLLER_NODE, []))
+    if path is not None:
+        return ReplayParams(params_from_file(path), "file", restarts_t_s=restarts)
     first = first_sample_ns(info)
     if not recorded or first is None:
-        return ReplayParams(ControllerParams(), "defaults")
+        return ReplayParams(ControllerParams(), "defaults", restarts_t_s=restarts)
     record = recorded[0]
     return ReplayParams(_params(record.at(first), f"{info.path}: the recorded {CONTROLLER_NODE} parameters"), "bag",
-                        sum(t > first for t, _, _ in record.changes))
+                        sum(t > first for t, _, _ in record.changes), restarts)
 
 
 @dataclass(frozen=True)
@@ -166,7 +170,8 @@ def replay(info: BagInfo, chosen: ReplayParams) -> dict[str, object]:
     state_at_start (the recorded ZERO_AT_START there, or None) and starts_at_initial_state (True,
     False, or None when unknown); params_source and later_parameter_changes (ReplayParams);
     skipped (recorded samples the live controller never answered) and unpaired (its answers
-    whose sample or reference the bag lacks, which the replay cannot make)."""
+    whose sample or reference the bag lacks, which the replay cannot make); controller_restarts_t_s
+    (ReplayParams.restarts_t_s)."""
     recorded = _records(info)
     replayed, unpaired = _answers(recorded, chosen.params)
     compared = [(ns, du) for ns, du in replayed if du is not None]
@@ -183,6 +188,7 @@ def replay(info: BagInfo, chosen: ReplayParams) -> dict[str, object]:
             "state_at_start": state,
             "starts_at_initial_state": None if state is None else all(v == 0.0 for v in state.values()),
             "params_source": chosen.source, "later_parameter_changes": chosen.later_changes,
+            "controller_restarts_t_s": list(chosen.restarts_t_s),
             "skipped": len(recorded.samples.keys() - recorded.commands.keys() - recorded.internals.keys()),
             "unpaired": unpaired}
 
@@ -205,6 +211,10 @@ def text(result: dict[str, object]) -> str:
     if result["later_parameter_changes"]:
         with_params += (f"; the bag records {result['later_parameter_changes']} change(s) of the controller's "
                         "parameters after its first sample, which the replay does not make")
+    if result["controller_restarts_t_s"]:
+        at = ", ".join(f"{t:.3f}" for t in result["controller_restarts_t_s"])
+        with_params += (f"; the controller restarted during the bag (t = {at} s of it): the commands after that "
+                        "came from a fresh controller, which the replay's one controller is not")
     if result["identical"]:
         return f"identical: {result['compared']} commands{with_params}"
     unknown = ("; no controller/internals at the bag's first sample: whether it starts at the controller's "

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from .parameter_log import parameters_in
 from .reader import BagInfo
+from .restarts import line, restarts
 
 
 def _qos(profiles: list) -> str:
@@ -26,7 +27,8 @@ def as_dict(info: BagInfo) -> dict:
             "topics": [{"name": t.name, "type": t.type_name, "count": t.count, "rate_hz": t.rate_hz,
                         "first_ns": t.first_ns, "last_ns": t.last_ns, "qos": t.qos_profiles,
                         "type_hash": t.type_hash} for t in info.topics],
-            "parameters": _parameters(info)}
+            "parameters": _parameters(info),
+            "restarts": restarts(info)}
 
 
 def text(info: BagInfo) -> str:
@@ -38,6 +40,9 @@ def text(info: BagInfo) -> str:
         rate = f"{t['rate_hz']:.1f} Hz" if t["rate_hz"] else "-"
         lines.append(f"  {t['name']:24s} {t['type']:32s} {t['count']:8d} msgs  {rate:>10s}  "
                      f"QoS {_qos(t['qos'])}")
+    restarted = line(summary["restarts"])
+    if restarted is not None:
+        lines.append(restarted)
     lines.append("parameters:" if summary["parameters"] else "parameters: none recorded (no /parameter_events)")
     for node, record in summary["parameters"].items():
         lines.append(f"  {node}: {len(record['initial'])} at start, {len(record['changes'])} changed during the bag")

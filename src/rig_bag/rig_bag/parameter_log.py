@@ -95,16 +95,24 @@ class ParameterSnapshots:
 
 @dataclass
 class NodeParameters:
-    """One node's parameters in a bag: the values it declared (or was found with), and each
-    accepted change after that, with its log time [ns]."""
+    """One node's parameters in a bag: the values it declared (or was found with), each accepted
+    change after that, with its log time [ns], and each restart: the node declaring again a
+    parameter it had declared, which only a new process of it does, with its log time and the
+    values it declared then."""
 
     initial: dict[str, object] = field(default_factory=dict)
     changes: list[tuple[int, str, object]] = field(default_factory=list)
+    restarts: list[tuple[int, dict[str, object]]] = field(default_factory=list)
 
     def at(self, log_time_ns: int) -> dict[str, object]:
-        """The values in force at ``log_time_ns``: the initial ones and the changes up to then."""
-        values = dict(self.initial)
-        values.update({name: value for t, name, value in self.changes if t <= log_time_ns})
+        """The values in force at ``log_time_ns``: those of the node's latest start by then (the
+        first, or a restart) and its changes since."""
+        since, values = None, dict(self.initial)
+        for t, declared in self.restarts:
+            if t <= log_time_ns:
+                since, values = t, {**self.initial, **declared}
+        values.update({name: value for t, name, value in self.changes
+                       if t <= log_time_ns and (since is None or t >= since)})
         return values
 
 
@@ -118,6 +126,11 @@ def parameters_in(info: BagInfo) -> dict[str, NodeParameters]:
     for _, _, message in iter_messages(info, topics=[name]):
         event = deserialize_message(message.data, ParameterEvent)
         record = nodes.setdefault(event.node, NodeParameters())
-        record.initial.update({p.name: python_value(p.value) for p in event.new_parameters})
+        declared = {p.name: python_value(p.value) for p in event.new_parameters}
+        life = record.restarts[-1][1] if record.restarts else record.initial  # what this process declared
+        if life.keys().isdisjoint(declared):
+            life.update(declared)
+        else:  # a parameter its process had declared, declared again: a new process of the node
+            record.restarts.append((message.log_time, declared))
         record.changes += [(message.log_time, p.name, python_value(p.value)) for p in event.changed_parameters]
     return nodes
