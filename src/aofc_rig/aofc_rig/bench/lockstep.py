@@ -15,7 +15,7 @@ import numpy as np
 from aofc_controller import controller as ctl
 from aofc_experiments import closed_loop, metrics, scenarios
 from aofc_experiments.report import text_cell
-from aofc_rig.bench import realtime as bench_realtime
+from aofc_rig.bench import progress, realtime as bench_realtime
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY
 from pendulum_sim import plant
 from rig_common.health import percentiles
@@ -32,7 +32,7 @@ def headless(scenario_name: str = "proposed", duration: float = 20.0, repeats: i
     scenario = scenarios.get(scenario_name)
     walls = []
     traj = None
-    for _ in range(repeats):
+    for _ in progress.runs(f"headless {scenario_name}, {duration:g} s", repeats):
         start = time.perf_counter()
         traj = closed_loop.run(scenario, duration)
         walls.append(time.perf_counter() - start)
@@ -74,9 +74,13 @@ def lockstep(scenario_name: str, duration: float) -> dict[str, float]:
     from aofc_rig.graph import run as graph
 
     scenario = scenarios.get(scenario_name)
-    graph.run(scenario, "lockstep", WARM_UP_S)
-    one = graph.run(scenario, "lockstep", duration)
-    four = graph.run(scenario, "lockstep", duration, processes=True, layout=4)
+    dt = scenario.controller.dt
+    with progress.samples("lockstep warm-up", WARM_UP_S, dt) as bar:
+        graph.run(scenario, "lockstep", WARM_UP_S, progress=bar)
+    with progress.samples("lockstep, one executor", duration, dt) as bar:
+        one = graph.run(scenario, "lockstep", duration, progress=bar)
+    with progress.samples("lockstep, four processes", duration, dt) as bar:
+        four = graph.run(scenario, "lockstep", duration, processes=True, layout=4, progress=bar)
     ring = floor.measure("ring", round(duration / scenario.controller.dt))
     ring_steps_per_s = ring["steps"] / ring["wall_s"]
     four_steps_per_s = duration / scenario.controller.dt / four.wall_s

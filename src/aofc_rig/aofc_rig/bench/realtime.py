@@ -10,6 +10,7 @@ import numpy as np
 
 from aofc_experiments import scenarios
 from aofc_experiments.report import text_cell
+from aofc_rig.bench import progress
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY
 from aofc_rig.graph.plan import loop_scheduling
 from rig_common.health import LoopRecord, percentiles
@@ -42,9 +43,11 @@ def realtime(scenario_name: str, duration: float, scheduling: SchedulingOptions 
     from aofc_rig.graph import run as graph
 
     scheduling = loop_scheduling("realtime", layout, scheduling)
+    scenario = scenarios.get(scenario_name)
     with cpu_load(load), keep_awake(awake):
-        run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True, scheduling=scheduling,
-                        layout=layout, observer_priority=observer_priority, complete=False)
+        with progress.samples(f"realtime, layout {layout}", duration, scenario.controller.dt) as bar:
+            run = graph.run(scenario, "realtime", duration, processes=True, scheduling=scheduling,
+                            layout=layout, observer_priority=observer_priority, complete=False, progress=bar)
         floor = floor_chain(duration, scheduling, layout)
     quality = metrics.compute(run.trajectory, sim.nominal_for(run.trajectory))
     period = percentiles(np.diff(run.loop.stamp_ns) / 1e3)
