@@ -49,8 +49,21 @@ class ParamsFileError(ValueError):
 def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
     """(the user's arguments, the params files) of a command line: the files named by
     ``--params-file`` within ``--ros-args`` ... [``--``] sections, the rest outside them."""
+    user, files, _ = _scan(argv)
+    return user, files
+
+
+def command_line_parameters(argv: list[str]) -> list[tuple[str, str]]:
+    """(node, name) of each ``-p``/``--param [node:]name:=value`` within the command line's
+    ``--ros-args`` sections (node: "" when the parameter is for every node of the process)."""
+    return _scan(argv)[2]
+
+
+def _scan(argv: list[str]) -> tuple[list[str], list[str], list[tuple[str, str]]]:
+    """(the user's arguments, the params files, the parameters) of a command line."""
     user: list[str] = []
     files: list[str] = []
+    parameters: list[tuple[str, str]] = []
     in_ros = False
     tokens = iter(argv)
     for token in tokens:
@@ -60,27 +73,12 @@ def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
             in_ros = False
         elif in_ros and token == PARAMS_FILE:
             files.append(next(tokens, ""))
+        elif in_ros and token in PARAM_FLAGS:
+            node, _, name = next(tokens, "").partition(":=")[0].rpartition(":")
+            parameters.append((node, name))
         elif not in_ros:
             user.append(token)
-    return user, files
-
-
-def command_line_parameters(argv: list[str]) -> list[tuple[str, str]]:
-    """(node, name) of each ``-p``/``--param [node:]name:=value`` within the command line's
-    ``--ros-args`` sections (node: "" when the parameter is for every node of the process)."""
-    found: list[tuple[str, str]] = []
-    in_ros = False
-    tokens = iter(argv)
-    for token in tokens:
-        if token == ROS_ARGS:
-            in_ros = True
-        elif in_ros and token == END_OF_ROS_ARGS:
-            in_ros = False
-        elif in_ros and token in PARAM_FLAGS:
-            target, _, _ = next(tokens, "").partition(":=")
-            node, _, name = target.rpartition(":")
-            found.append((node, name))
-    return found
+    return user, files, parameters
 
 
 def load(path: str) -> dict[str, Any]:

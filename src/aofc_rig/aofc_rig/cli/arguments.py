@@ -33,17 +33,22 @@ EXPORT_FORMATS = ("csv", "parquet")
 """The file formats `rig bag export` writes (aofc_rig.export)."""
 
 
-def _seconds(high: float):
-    """An argument type: a finite number of seconds > 0 and at most ``high``."""
+def _positive(high: float, what: str):
+    """An argument type: a finite number (``what``) > 0 and at most ``high``."""
     def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
         if not 0.0 < value <= high:
-            raise argparse.ArgumentTypeError(f"must be a number of seconds > 0 and at most {high:g}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be {what} > 0 and at most {high:g}, got {text!r}")
         return value
     return parse
+
+
+def _seconds(high: float):
+    """An argument type: a finite number of seconds > 0 and at most ``high``."""
+    return _positive(high, "a number of seconds")
 
 
 def _count(low: int, high: int, what: str = "an integer"):
@@ -59,17 +64,7 @@ def _count(low: int, high: int, what: str = "an integer"):
     return parse
 
 
-def _rate(text: str) -> float:
-    """An argument type: a rate [Hz] > 0 and at most CLOCK_MAX_HZ."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0.0 < value <= CLOCK_MAX_HZ:
-        raise argparse.ArgumentTypeError(f"must be a rate in Hz > 0 and at most {CLOCK_MAX_HZ:g}, got {text!r}")
-    return value
-
-
+_rate = _positive(CLOCK_MAX_HZ, "a rate in Hz")
 _priority = _count(0, 99)
 _port = _count(0, 65535, "a TCP port")
 _run_seconds = _seconds(RUN_S)
