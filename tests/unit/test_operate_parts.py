@@ -112,3 +112,13 @@ def test_rig_param_set_takes_a_number_in_e_notation_for_a_double():
         assert parse_value(text, double).type == ParameterType.PARAMETER_STRING
     text = ParameterDescriptor(type=ParameterType.PARAMETER_STRING)
     assert parse_value("1e9", text).string_value == "1e9"  # a string parameter keeps its string
+
+
+def test_a_diag_row_shows_the_amplifier_s_watchdog_trips_once_it_has_cleared():
+    from diagnostic_msgs.msg import KeyValue
+
+    values = [KeyValue(key="watchdog", value="ok"), KeyValue(key="watchdog_trips", value="2")]
+    amplifier = DiagnosticStatus(level=DiagnosticStatus.OK, name="actuator_node: amplifier", message="running",
+                                 values=values)
+    assert diag_row(Seen(amplifier, at=100.0), 100.5, in_graph=True)["message"] == "running; watchdog trips 2"
+    assert diag_row(Seen(status(DiagnosticStatus.OK), at=100.0), 100.5, in_graph=True)["message"] == "running"
