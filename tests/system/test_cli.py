@@ -108,7 +108,7 @@ def last_statuses(bag) -> dict[str, dict[str, str]]:
 
 
 @pytest.mark.realtime
-@pytest.mark.parametrize("layout", ["one process", "4"])
+@pytest.mark.parametrize("layout", ["one process", "1", "4"])
 def test_a_realtime_run_says_how_its_loop_kept_time(rig_exe, tmp_path, layout):
     """Its figures are the plant's own record, its metrics from the recorder's complete bag, its
     duration counted from the loop's closing: what was asked, however long the processes took.
