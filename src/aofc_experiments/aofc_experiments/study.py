@@ -294,7 +294,8 @@ def write(document: dict[str, object], out: Path) -> tuple[str, list[Path]]:
     safe = json_safe(document)
     (out / "study.json").write_text(json.dumps(safe, indent=1) + "\n")
     decay = findings.nn_decay()
-    judged = evaluate((list(PRESETS.values()), *document["durations_s"]))
+    job = (list(PRESETS.values()), *document["durations_s"])  # ~27 s here: a bar of its own, counted in steps
+    judged = tasks.Local(1).map(evaluate, [job], "the presets, for the findings", task_steps(job))[0]
     numbers = findings.summary(decay, PRESETS, dict(zip(PRESETS, judged, strict=True)))
     (out / "findings.json").write_text(json.dumps(numbers, indent=1) + "\n")
     text = markdown(safe) + findings.markdown(numbers)
