@@ -27,3 +27,15 @@ def test_the_nominal_loop_is_measured_against_itself():
     nominal = scenarios.get("nominal")
     traj = run(nominal, 3.0)
     assert firmness.probe(nominal, metrics.compute(traj, traj), 3.0).firm
+
+
+def test_the_probe_reports_its_progress_in_its_runs_steps():
+    """`rig paper`'s bar while a scenario's firmness is probed: every 200 steps of its nudged runs."""
+    from aofc_experiments import closed_loop, firmness, metrics, scenarios
+
+    scenario = scenarios.get("proposed")
+    run, nominal = closed_loop.run(scenario, 0.45), closed_loop.run(scenario.nominal_counterpart(), 0.45)
+    seen: list[int] = []
+    found = firmness.probe(scenario, metrics.compute(run, nominal), 0.45, progress=seen.append)
+    runs = 1 if found.firm else firmness.NUDGES
+    assert seen == list(range(closed_loop.ADVANCE_EVERY, runs * 450 + 1, closed_loop.ADVANCE_EVERY))

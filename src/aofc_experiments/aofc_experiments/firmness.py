@@ -9,6 +9,7 @@ Section V scenario); a chaotic one by O(1) (no_dc: 0.84). FIRM_REL sits between 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 
@@ -37,14 +38,22 @@ def _nudged(scenario: Scenario, k: int) -> Scenario:
     return replace(scenario, reference=replace(ref, offset=ref.offset + k * NUDGE_RAD))
 
 
-def probe(scenario: Scenario, report: dict[str, object], duration: float | None = None) -> Firmness:
+def probe(scenario: Scenario, report: dict[str, object], duration: float | None = None,
+          progress: Callable[[int], None] | None = None) -> Firmness:
     """Whether ``scenario``, whose run of ``duration`` [s] (default: the scenario's) gave ``report``
-    (NaN as NaN or None), is firm, from headless runs of its nudged copies."""
+    (NaN as NaN or None), is firm, from headless runs of its nudged copies; ``progress(steps)``
+    is called every closed_loop.ADVANCE_EVERY steps of them with the steps done so far."""
     nominal = None if scenario.nominal else closed_loop.run(scenario.nominal_counterpart(), duration)
+    done = [0]
+
+    def step(*_) -> None:
+        done[0] += 1
+        if done[0] % closed_loop.ADVANCE_EVERY == 0:
+            progress(done[0])
 
     def measure(k: int) -> dict[str, float]:
         with np.errstate(over="ignore", invalid="ignore"):
-            traj = closed_loop.run(_nudged(scenario, k), duration)
+            traj = closed_loop.run(_nudged(scenario, k), duration, observe=None if progress is None else step)
             return metrics.compute(traj, traj if nominal is None else nominal)
 
     def value(r: dict[str, object], key: str) -> float:

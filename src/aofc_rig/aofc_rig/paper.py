@@ -122,7 +122,8 @@ def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: 
     with tqdm(chosen, desc="scenarios", unit="scenario", disable=None) as bar:
         for s in bar:
             traj, report = _evaluate(s, duration, not (headless or s.nominal), bags / s.name, out / LOGS)
-            firm = firmness.probe(s, report, duration)
+            with tqdm(desc=f"{s.name}: is it firm", unit="sample", unit_scale=True, leave=False, disable=None) as check:
+                firm = firmness.probe(s, report, duration, progress=lambda steps: check.update(steps - check.n))
             report.update(firm=firm.firm, spread={k: list(v) for k, v in firm.spread.items()})
             runs[s.name], reports[s.name] = traj, json_safe(report)
             bar.write(_summary(report))
