@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Callable
 
 import matplotlib
 
@@ -187,13 +188,18 @@ def q_filter(out: Path) -> Path:
     return _save(fig, out / "fig10_q_filter.png")
 
 
-def paper_figures(runs: dict[str, Trajectory], out: Path, note: str = "") -> list[Path]:
+def paper_figures(runs: dict[str, Trajectory], out: Path, note: str = "",
+                  drawn: Callable[[Path], None] = lambda path: None) -> list[Path]:
     """Every figure whose runs are in ``runs`` (Figs. 9 and 10 always; ``note`` after the titles of
-    the runs' figures)."""
-    paths = [bode(out), q_filter(out)]
-    paths += [panel(spec, runs, out, note) for spec in PANELS if spec.scenarios <= set(runs)]
+    the runs' figures); ``drawn(path)`` after each (a progress bar's)."""
+    figures = [lambda: bode(out), lambda: q_filter(out)]
+    figures += [lambda spec=spec: panel(spec, runs, out, note) for spec in PANELS if spec.scenarios <= set(runs)]
     if all(name in runs and f"{name}_baseline" in runs for name in EXTRAS):
-        paths.append(extra_nonlinearities(runs, out))
+        figures.append(lambda: extra_nonlinearities(runs, out))
+    paths = []
+    for draw in figures:
+        paths.append(draw())
+        drawn(paths[-1])
     return paths
 
 

@@ -132,4 +132,5 @@ def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: 
                                                             table(reports, PHI_COLUMNS), spread_table(reports)))))
     changed = describe(reading)
     note = f" [{changed}]" if changed else ""
-    return PaperRun(out, reports, plots.paper_figures(runs, out, note))
+    with tqdm(desc="figures", unit="figure", leave=False, disable=None) as bar:
+        return PaperRun(out, reports, plots.paper_figures(runs, out, note, drawn=lambda _: bar.update()))
