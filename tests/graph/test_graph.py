@@ -45,6 +45,18 @@ def test_lockstep_with_other_structures_equals_the_headless_loop(changes):
     assert all(np.array_equal(run.trajectory[c], headless[c]) for c in closed_loop.COLUMNS)
 
 
+def test_a_run_reports_its_progress_as_it_goes_counted_in_samples():
+    """`rig paper`'s per-run bar: progress every PROGRESS_SAMPLES samples while the run goes, not
+    once at its end (the EventsExecutor's timed spin returned only when the run was over)."""
+    from aofc_rig.graph.composition import PROGRESS_SAMPLES
+
+    calls = []
+    run = graph.run(scenarios.get("proposed"), "lockstep", 1.0, progress=calls.append)
+    assert run.samples == 1000
+    # a resent sample counts again: the counts are the probe's arrivals, in steps of PROGRESS_SAMPLES
+    assert calls[:3] == [PROGRESS_SAMPLES, 2 * PROGRESS_SAMPLES, 3 * PROGRESS_SAMPLES]
+
+
 def test_lockstep_tracking_as_claimed(lockstep_in_process):
     report = metrics.compute(lockstep_in_process.trajectory,
                                         closed_loop.run(scenarios.get("nominal"), 5.0))
@@ -57,7 +69,35 @@ def test_lockstep_tracking_as_claimed(lockstep_in_process):
 
 @pytest.mark.realtime
 def test_realtime_smoke_run_closes_the_loop():
-    run = graph.run(scenarios.get("proposed"), "realtime", 2.0)
+    """The loop runs at the loop's priority and CPU, as a node process of its own would, its side
+    thread just below on any CPU (while the plant samples, seen from the progress calls of the
+    spinning thread); normal scheduling after."""
+    import os
+    import threading
+
+    from aofc_rig.graph.layouts import LOOP_PRIORITY
+    from rig_common import side
+
+    def side_threads() -> set[tuple[int, int]]:
+        found = set()
+        for thread in threading.enumerate():
+            if thread.name == side.THREAD_NAME and thread.is_alive():
+                try:
+                    found.add((os.sched_getscheduler(thread.native_id),
+                               os.sched_getparam(thread.native_id).sched_priority))
+                except OSError:  # it ended meanwhile
+                    pass
+        return found
+
+    before, during, beside = (os.sched_getscheduler(0), os.sched_getaffinity(0)), [], set()
+
+    def progress(samples: int) -> None:
+        during.append((os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0)))
+        beside.update(side_threads())
+    run = graph.run(scenarios.get("proposed"), "realtime", 2.0, progress=progress)
+    assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before
+    assert during and all(entry == (os.SCHED_FIFO, LOOP_PRIORITY, {max(before[1])}) for entry in during)
+    assert beside == {(os.SCHED_FIFO, LOOP_PRIORITY - 1)} and side_threads() <= {(os.SCHED_OTHER, 0)}
     assert run.samples == 2000
     answered = len(run.trajectory)
     print(f"\nrealtime, one executor, 2 s: {run.counts}; {answered} samples answered")

@@ -168,10 +168,12 @@ def test_a_parameter_restated_at_a_files_start_is_no_change_unless_its_value_dif
     from rig_bag.parameter_log import NodeParameters
 
     record = NodeParameters()
-    record.declare(0, "gamma_m", 1.0)
+    record.declare(0, {"gamma_m": 1.0})
     record.changes.append((5, "gamma_m", 2.0))  # set while the first file was open
-    record.declare(10, "gamma_m", 2.0)  # the second file's start: the value in force, restated
-    record.declare(20, "gamma_m", 3.0)  # a third file's: a change the bag lacks the event of
-    assert record.initial == {"gamma_m": 1.0}
+    record.restate(10, {"gamma_m": 2.0})  # the second file's start: the value in force, restated
+    record.restate(20, {"gamma_m": 3.0})  # a third file's: a change the bag lacks the event of
+    assert record.initial == {"gamma_m": 1.0} and record.restarts == []
     assert record.changes == [(5, "gamma_m", 2.0), (20, "gamma_m", 3.0)]
     assert record.at(15) == {"gamma_m": 2.0}
+    record.declare(30, {"gamma_m": 0.5})  # declared again within a file: a new process of the node
+    assert record.restarts == [(30, {"gamma_m": 0.5})] and record.at(30) == {"gamma_m": 0.5}

@@ -47,17 +47,33 @@ def _report(traj: Trajectory) -> dict[str, object]:
     return {**report, "max_abs_y": float(np.max(np.abs(traj["y"])))}
 
 
-def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]:
-    """One task: per reading, its params, its metrics per scenario of RUNS and its claims;
-    ``job`` is (readings, long, short), the durations [s] of LONG_RUNS and SHORT_RUNS."""
+def _batches(job: tuple[list[Reading], float, float]) -> list[tuple[list[tuple[int, str]], list[str], list]]:
+    """The two batches of a task: per batch, the (reading, scenario) of its first runs, the
+    discretizations of the baselines after them, and the scenarios (LONG_RUNS with the
+    baselines, SHORT_RUNS)."""
     readings, long, short = job
     baselines = list(dict.fromkeys(r.discretization for r in readings))
-    reports: list[Reports] = [{} for _ in readings]
-    shared: dict[str, dict[str, object]] = {}
+    batches = []
     for names, duration, extra in ((LONG_RUNS, long, baselines), (SHORT_RUNS, short, [])):
         keys = [(i, name) for i in range(len(readings)) for name in names]
         batch = [readings[i].scenario(name, duration) for i, name in keys]
-        trajs = closed_loop.run_batch(batch + [Reading(discretization=d).scenario("baseline", duration) for d in extra])
+        batches.append((keys, extra, batch + [Reading(discretization=d).scenario("baseline", duration) for d in extra]))
+    return batches
+
+
+def task_steps(job: tuple[list[Reading], float, float]) -> int:
+    """The steps :func:`evaluate` takes for ``job`` (its progress, counted in them)."""
+    return sum(closed_loop.batch_steps(batch) for _, _, batch in _batches(job))
+
+
+def evaluate(job: tuple[list[Reading], float, float]) -> list[dict[str, object]]:
+    """One task: per reading, its params, its metrics per scenario of RUNS and its claims;
+    ``job`` is (readings, long, short), the durations [s] of LONG_RUNS and SHORT_RUNS."""
+    readings = job[0]
+    reports: list[Reports] = [{} for _ in readings]
+    shared: dict[str, dict[str, object]] = {}
+    for keys, extra, batch in _batches(job):
+        trajs = closed_loop.run_batch(batch, advance=tasks.advance)
         for (i, name), traj in zip(keys, trajs[:len(keys)], strict=True):
             reports[i][name] = _report(traj)
         shared.update({d: _report(traj) for d, traj in zip(extra, trajs[len(keys):], strict=True)})
@@ -89,7 +105,8 @@ def _evaluate(where, readings: list[Reading], durations: tuple[float, float], pe
     size, so that each task's runs share one batch's arrays."""
     order = sorted(range(len(readings)), key=lambda i: readings[i].n_hidden)
     jobs = [([readings[i] for i in order[j:j + per_task]], *durations) for j in range(0, len(order), per_task)]
-    rows = [row for chunk in where.map(evaluate, jobs, f"{what} on {where.description}") for row in chunk]
+    rows = [row for chunk in where.map(evaluate, jobs, f"{what} on {where.description}",
+                                       sum(task_steps(job) for job in jobs)) for row in chunk]
     results = [row for _, row in sorted(zip(order, rows, strict=True), key=lambda pair: pair[0])]
     for row in results:
         row["departure"] = departure(Reading(**row["params"]))
@@ -223,6 +240,21 @@ def tally(document: dict[str, object]) -> tuple[int, int, int]:
     return len(rows) - scanned - refined, scanned, refined
 
 
+def _claims(document: dict[str, object], readings: list[dict[str, object]]):
+    """Per claim: the claim, the share of ``readings`` where it holds, and whether the default holds it."""
+    for c in CLAIMS:
+        yield c, sum(r["claims"][c.name] for r in readings) / len(readings), document["default"]["claims"][c.name]
+
+
+def claims_summary(document: dict[str, object]) -> str:
+    """The claims in a line each, as `rig study` prints them (study.md has the readings' table)."""
+    where, readings = standing(document), study_figure.drawn(document)
+    width = max(len(c.name) for c in CLAIMS)
+    return "\n".join(f"{c.name:{width}s} {c.figure:9s} {'✓' if held else '✗'} printed values; holds in "
+                     f"{100 * share:3.0f}% of the drawn readings; {where[c.name]}"
+                     for c, share, held in _claims(document, readings))
+
+
 def markdown(document: dict[str, object], top: int = 25) -> str:
     """study.md: how often each claim holds and where (printed values, open choices, a departure),
     then the readings ranked (the default among them; ``departure``: readings.departure)."""
@@ -234,10 +266,9 @@ def markdown(document: dict[str, object], top: int = 25) -> str:
              + (f", and {refined} refined from the best of them" if refined else ""), "",
              "| claim | figure | rule | holds in (drawn readings) | default | where it holds |",
              "|---|---|---|---:|:---:|---|"]
-    for c in CLAIMS:
-        share = sum(r["claims"][c.name] for r in readings) / len(readings)
+    for c, share, held in _claims(document, readings):
         lines.append(f"| `{c.name}` | {c.figure} | {cell(c.rule)} | {100 * share:.0f}% | "
-                     f"{'✓' if document['default']['claims'][c.name] else '✗'} | {where[c.name]} |")
+                     f"{'✓' if held else '✗'} | {where[c.name]} |")
     counts = [sum(r["claims"].values()) for r in readings]
     lines += ["", "Readings by claims reproduced: " + ", ".join(
         f"{n}: {counts.count(n)}" for n in range(len(NAMES), -1, -1) if counts.count(n)), "",
@@ -263,7 +294,8 @@ def write(document: dict[str, object], out: Path) -> tuple[str, list[Path]]:
     safe = json_safe(document)
     (out / "study.json").write_text(json.dumps(safe, indent=1) + "\n")
     decay = findings.nn_decay()
-    judged = evaluate((list(PRESETS.values()), *document["durations_s"]))
+    job = (list(PRESETS.values()), *document["durations_s"])  # ~27 s here: a bar of its own, counted in steps
+    judged = tasks.Local(1).map(evaluate, [job], "the presets, for the findings", task_steps(job))[0]
     numbers = findings.summary(decay, PRESETS, dict(zip(PRESETS, judged, strict=True)))
     (out / "findings.json").write_text(json.dumps(numbers, indent=1) + "\n")
     text = markdown(safe) + findings.markdown(numbers)

@@ -17,9 +17,7 @@ from . import closed_loop, metrics, scenarios, tasks
 from .report import json_safe, markdown_cell
 
 SCHEMES = ("baseline", "proposed")
-BOUND = 10.0
-"""A run stays bounded when max |y| ≤ BOUND × the reference amplitude (10 rad for the 1-rad
-square wave: ten times the command, far beyond any overshoot of a loop that still works)."""
+BOUND = metrics.BOUND
 
 
 @dataclass(frozen=True)
@@ -79,11 +77,9 @@ def _run_batch(job: tuple[str, list[Variation], float]) -> list[dict[str, object
     scheme, batch, duration = job
     nominal = closed_loop.run(scenarios.get(scheme).nominal_counterpart(), duration)
     rows = []
-    runs = closed_loop.run_batch([v.scenario(scheme) for v in batch], duration)
+    runs = closed_loop.run_batch([v.scenario(scheme) for v in batch], duration, advance=tasks.advance)
     for variation, traj in zip(batch, runs, strict=True):
         report = metrics.compute(traj, nominal)
-        amplitude = traj.scenario.reference.amplitude
-        report["bounded"] = bool(report["finite"] and np.max(np.abs(traj["y"])) <= BOUND * amplitude)
         rows.append({"scheme": scheme, **asdict(variation), **report})
     return rows
 
@@ -98,7 +94,8 @@ def run(runs: int, seed: int = 0, duration: float = scenarios.DEFAULT_DURATION,
     with tasks.runner(scheduler, workers) as where:
         size = math.ceil(runs * len(SCHEMES) / (workers or where.slots))
         jobs = [(scheme, drawn[i:i + size], duration) for scheme in reversed(SCHEMES) for i in range(0, runs, size)]
-        batches = where.map(_run_batch, jobs, f"sweep on {where.description}")
+        batches = where.map(_run_batch, jobs, f"sweep on {where.description}",
+                            sum(closed_loop.batch_steps([v.scenario(s) for v in b], d) for s, b, d in jobs))
     results = [row for batch in batches for row in batch]
     return sorted(results, key=lambda r: (r["index"], SCHEMES.index(r["scheme"])))
 

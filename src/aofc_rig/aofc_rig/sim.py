@@ -15,9 +15,30 @@ REALTIME_PREFIX = "realtime_"
 
 def loop_figures(run) -> dict[str, float]:
     """A realtime graph run's timing at the plant (its own record: rig_common.health.LoopRecord),
-    under `rig bench`'s names: realtime_ + each key of LoopRecord.figures."""
+    under `rig bench`'s names: realtime_ + each key of LoopRecord.figures, and the amplifier's
+    ``watchdog_trips`` (None when its count could not be read)."""
     period_us = run.trajectory.scenario.controller.dt * 1e6
-    return {REALTIME_PREFIX + key: value for key, value in run.loop.figures(period_us).items()}
+    figures = {**run.loop.figures(period_us), "watchdog_trips": run.watchdog_trips}
+    return {REALTIME_PREFIX + key: value for key, value in figures.items()}
+
+
+BEHIND = 0.005
+"""A realtime run fell behind when its loop missed more ticks than this fraction of its samples
+(its samples took 0.5% longer than their periods): the 99.5% on-time target of the statuses'
+``diagnostics.miss_warn``."""
+
+
+def fell_behind(report: dict[str, object]) -> str | None:
+    """One line when a realtime run's loop fell behind real time, with its figures; else None."""
+    samples, missed = report.get(REALTIME_PREFIX + "samples"), report.get(REALTIME_PREFIX + "missed_ticks")
+    if not samples or missed is None or missed <= BEHIND * samples:
+        return None
+    figure = {key: report[REALTIME_PREFIX + key] for key in
+              ("span_s", "on_time_fraction", "deadline_misses", "watchdog_trips")}
+    trips = "" if figure["watchdog_trips"] is None else f", {figure['watchdog_trips']} watchdog trips"
+    return (f"the loop fell behind real time: {samples} samples ({report['duration_s']:g} s) "
+            f"took {figure['span_s']:.1f} s, {missed} missed ticks; {100 * figure['on_time_fraction']:.2f}% "
+            f"answered on time, {figure['deadline_misses']} deadline misses{trips}")
 
 
 def nominal_for(traj: Trajectory) -> Trajectory:

@@ -12,7 +12,7 @@ the terminal tools' own, `_rig_cli_<pid>`) are left out of both, as `ros2 node l
 out: they are not the rig's. :func:`parameters_in` reads them back."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 from rcl_interfaces.msg import Parameter, ParameterEvent
@@ -110,24 +110,41 @@ class ParameterSnapshots:
 
 @dataclass
 class NodeParameters:
-    """One node's parameters in a bag: the values it declared (or was found with), and each
-    accepted change after that, with its log time [ns]."""
+    """One node's parameters in a bag: the values it declared (or was found with), each accepted
+    change after that, with its log time [ns], and each restart: the node declaring again a
+    parameter it had declared, which only a new process of it does, with its log time and the
+    values it declared then."""
 
     initial: dict[str, object] = field(default_factory=dict)
     changes: list[tuple[int, str, object]] = field(default_factory=list)
+    restarts: list[tuple[int, dict[str, object]]] = field(default_factory=list)
 
-    def declare(self, log_time_ns: int, name: str, value: object) -> None:
-        """A declaration: the parameter's initial value, or, for one already known (restated at the
-        start of a split bag's file), a change if its value differs from the one in force."""
-        if name not in self.initial:
-            self.initial[name] = value
-        elif self.at(log_time_ns).get(name) != value:
-            self.changes.append((log_time_ns, name, value))
+    def declare(self, log_time_ns: int, declared: dict[str, object]) -> None:
+        """A declaration event of the node: its first values, or, naming a parameter its process
+        had declared already, a restart."""
+        life = self.restarts[-1][1] if self.restarts else self.initial  # what this process declared
+        if life.keys().isdisjoint(declared):
+            life.update(declared)
+        else:
+            self.restarts.append((log_time_ns, declared))
+
+    def restate(self, log_time_ns: int, declared: dict[str, object]) -> None:
+        """The recorder's restatement of the node's parameters at the start of a split bag's next
+        file: a value that differs from the one in force is a change (whose event the bag lacks)."""
+        in_force = self.at(log_time_ns)
+        self.declare(log_time_ns, {name: value for name, value in declared.items() if name not in in_force})
+        self.changes += [(log_time_ns, name, value) for name, value in declared.items()
+                         if name in in_force and in_force[name] != value]
 
     def at(self, log_time_ns: int) -> dict[str, object]:
-        """The values in force at ``log_time_ns``: the initial ones and the changes up to then."""
-        values = dict(self.initial)
-        values.update({name: value for t, name, value in self.changes if t <= log_time_ns})
+        """The values in force at ``log_time_ns``: those of the node's latest start by then (the
+        first, or a restart) and its changes since."""
+        since, values = None, dict(self.initial)
+        for t, declared in self.restarts:
+            if t <= log_time_ns:
+                since, values = t, {**self.initial, **declared}
+        values.update({name: value for t, name, value in self.changes
+                       if t <= log_time_ns and (since is None or t >= since)})
         return values
 
 
@@ -138,10 +155,16 @@ def parameters_in(info: BagInfo) -> dict[str, NodeParameters]:
     if name not in {t.name for t in info.topics}:
         return {}
     nodes: dict[str, NodeParameters] = {}
-    for _, _, message in iter_messages(info, topics=[name]):
-        event = deserialize_message(message.data, ParameterEvent)
-        record = nodes.setdefault(event.node, NodeParameters())
-        for p in event.new_parameters:
-            record.declare(message.log_time, p.name, python_value(p.value))
-        record.changes += [(message.log_time, p.name, python_value(p.value)) for p in event.changed_parameters]
+    for index, mcap in enumerate(info.files):
+        restating = set(nodes) if index else set()  # a later file starts with the recorder's restatement
+        for _, _, message in iter_messages(replace(info, files=(mcap,)), topics=[name]):
+            event = deserialize_message(message.data, ParameterEvent)
+            record = nodes.setdefault(event.node, NodeParameters())
+            declared = {p.name: python_value(p.value) for p in event.new_parameters}
+            if event.node in restating:
+                restating.discard(event.node)
+                record.restate(message.log_time, declared)
+            elif declared:
+                record.declare(message.log_time, declared)
+            record.changes += [(message.log_time, p.name, python_value(p.value)) for p in event.changed_parameters]
     return nodes

@@ -5,9 +5,11 @@ an unfinished or damaged MCAP, a profile other than ros2, a foreign encoding.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterable, Iterator, TypeVar
 
 import yaml
 from mcap.reader import make_reader
@@ -20,6 +22,37 @@ MAGIC = b"\x89MCAP0\r\n"
 CHUNK_COMPRESSIONS = {"": "none", "lz4": "lz4", "zstd": "zstd"}
 """The chunk compressions the mcap reader decompresses: a chunk record's name for each."""
 READS = ", ".join(CHUNK_COMPRESSIONS.values())
+PROGRESS_EVERY = 10_000
+"""Messages read between two calls of the progress callback (:func:`reporting`)."""
+_progress: ContextVar[Callable[[int, int], None] | None] = ContextVar("bag_progress", default=None)
+T = TypeVar("T")
+
+
+@contextmanager
+def reporting(progress: Callable[[int, int], None]) -> Iterator[None]:
+    """Within the block, every pass over a bag's messages (:func:`read_info`'s check of each
+    file, :func:`iter_messages`) calls ``progress(messages read, messages of the pass)`` every
+    PROGRESS_EVERY messages and at its end: a big bag's progress, counted in messages."""
+    token = _progress.set(progress)
+    try:
+        yield
+    finally:
+        _progress.reset(token)
+
+
+def _counted(messages: Iterable[T], total: int) -> Iterator[T]:
+    """``messages``, reporting their count to the block's progress callback, if any."""
+    progress = _progress.get()
+    if progress is None:
+        yield from messages
+        return
+    done = 0
+    for message in messages:
+        yield message
+        done += 1
+        if done % PROGRESS_EVERY == 0:
+            progress(done, total)
+    progress(done, total)
 
 
 @dataclass(frozen=True)
@@ -157,7 +190,8 @@ def _file_info(mcap: Path, verify: bool) -> tuple[int, int, list[TopicSummary]]:
     if verify:
         try:
             with open(mcap, "rb") as f:
-                for _, channel, message in make_reader(f, validate_crcs=True).iter_messages():
+                messages = make_reader(f, validate_crcs=True).iter_messages()
+                for _, channel, message in _counted(messages, summary.statistics.message_count):
                     first, last = spans.get(channel.id, (message.log_time, message.log_time))
                     spans[channel.id] = (min(first, message.log_time), max(last, message.log_time))
         except Exception as error:
@@ -207,6 +241,11 @@ def iter_messages(info: BagInfo, topics: list[str] | None = None) -> Iterator[tu
     """(channel, schema, message) in log-time order from a bag :func:`read_info` has checked, file
     after file (a split bag's files follow each other in time); each chunk's CRC is checked as it
     is read, one chunk at a time."""
+    total = sum(t.count for t in info.topics if topics is None or t.name in topics)
+    yield from _counted(_messages(info, topics), total)
+
+
+def _messages(info: BagInfo, topics: list[str] | None) -> Iterator[tuple[Channel, Schema, Message]]:
     for mcap in info.files:
         with open(mcap, "rb") as f:
             try:

@@ -163,9 +163,13 @@ def use_realtime_priority(priority: int, name: str, writer_priority: int = 0) ->
         _refused(name, f"real-time priority {priority}", error, "running with normal scheduling")
         return False
     _side_priority = max(1, priority - SIDE_PRIORITY_BELOW)
+    _reschedule_side_threads()
+    return True
+
+
+def _reschedule_side_threads() -> None:
     for tid in _OFF_LOOP & {int(t) for t in os.listdir("/proc/self/task")}:
         _schedule_off_the_loop(tid)
-    return True
 
 
 def _refused(name: str, lever: str, error: BaseException, instead: str) -> None:
@@ -211,6 +215,21 @@ def schedule_process(name: str, priority: int, writer_priority: int = 0, cpus: s
                      "memory not locked")
     if priority:
         use_realtime_priority(priority, name, writer_priority)
+
+
+def leave_loop_scheduling(cpus: set[int]) -> None:
+    """Undo :func:`schedule_process` in a process that goes on after its loop has run (`rig`, whose
+    nodes ran in its own executor): every thread back to normal scheduling on ``cpus``, its side
+    threads on any CPU."""
+    global _side_priority
+    for tid in _loop_threads():
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+            os.sched_setaffinity(int(tid), cpus)
+        except OSError:  # the thread has ended, or the OS refuses: nothing to undo
+            pass
+    _side_priority = 0
+    _reschedule_side_threads()
 
 
 def _loop_threads() -> list[str]:

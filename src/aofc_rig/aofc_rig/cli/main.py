@@ -93,6 +93,9 @@ def _sim(args: argparse.Namespace) -> int:
         print(json.dumps(json_safe(report)))
     else:
         print(report_text(report))
+    behind = sim.fell_behind(report)
+    if behind is not None:
+        print(f"rig sim: warning: {behind}", file=sys.stderr)
     if args.plot is not None:
         from aofc_experiments import plots
 
@@ -143,8 +146,8 @@ def _study(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     document = study.run(args.budget, args.seed, args.workers, args.scheduler, space=args.space)
     wall = time.perf_counter() - start
-    text, figures = study.write(document, args.out)
-    print(text)
+    _, figures = study.write(document, args.out)
+    print(study.claims_summary(document))
     readings = len(document["readings"]) + 1
     drawn, scanned, refined = study.tally(document)
     print(f"{readings} readings (the default and {drawn} drawn"
@@ -161,7 +164,30 @@ def _storage(args: argparse.Namespace) -> dict[str, object]:
             "max_bag_duration": args.max_bag_duration}
 
 
+@contextmanager
+def _bag_progress():
+    """A bar over each pass through a bag's messages (on a terminal): `rig bag info`'s check, export's."""
+    from tqdm import tqdm
+
+    from rig_bag import reader
+
+    with tqdm(unit="msg", unit_scale=True, leave=False, disable=None) as bar:
+        def show(done: int, total: int) -> None:
+            if done < bar.n or bar.total != total:  # the next pass
+                bar.reset(total=total)
+            bar.update(done - bar.n)
+        with reader.reporting(show):
+            yield
+
+
 def _bag(args: argparse.Namespace) -> int:
+    if args.bag_command in ("info", "export"):
+        with _bag_progress():
+            return _bag_command(args)
+    return _bag_command(args)
+
+
+def _bag_command(args: argparse.Namespace) -> int:
     from rig_bag import baginfo, reader
 
     if getattr(args, "bag", None) is not None:

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-import rclpy
 import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -27,10 +26,11 @@ from aofc_rig.graph.layouts import RECORDER
 from aofc_rig.graph.plan import GraphError, GraphPlan
 from aofc_rig.graph.probe import OBSERVED, Probe, ProbeNode, sampling_wall_s
 from aofc_rig.graph.record import RecorderWatch
+from pendulum_sim.actuator_node import ActuatorNode, trips_in_log
 from rig_common import lifeline, procstats, runtime, topics
 from rig_common.health import LoopRecord
-from rig_common.node import SchedulingOptions
-from rig_common.nodes import RIG_NODES
+from rig_common.node import SchedulingOptions, settle_process
+from rig_common.nodes import LOOP_NODES, RIG_NODES
 from rig_common.params_file import PARAMETERS_KEY
 from rig_common.runtime import freeze_start_up_objects, make_executor, spin_until, wait_for_readers
 
@@ -38,10 +38,12 @@ STARTUP_TIMEOUT_S = 30.0
 """Wall time for the graph to answer its first sample (processes starting, discovery)."""
 DRAIN_TIMEOUT_S = 5.0
 """Wall time for the last messages to reach the observers once the plant has stopped."""
-PROGRESS_PERIOD_S = 0.25
-"""Wall time between progress reports of a one-process run. Only runs that ask for progress
-split the executor's spin into such slices: one unbroken spin_until_future_complete is the
-path with the long record (this rclpy's EventsExecutor has known stalls, FACTS.md)."""
+PROGRESS_SAMPLES = 250
+"""Samples between progress reports of a run the probe observes: a quarter of a simulated second,
+several a wall second at any speed the graph runs at here (0.5-2× real time). Counted from the
+probe's arrivals, not from slices of the executor's spin: this rclpy's EventsExecutor returns
+from spin_until_future_complete(timeout) only once the future is done while events keep coming
+(a 5-s lockstep run reported progress once, at its end: `rig paper`'s bar stood at 0)."""
 SLOWEST = 0.1
 """A run slower than this fraction of real time (after start-up) is reported as failed."""
 STOP_TIMEOUT_S = 5.0
@@ -73,8 +75,8 @@ class Observers:
 class Finished:
     """How a run ended: the sampling's wall time, the samples the plant published (None: count
     them in the record), per-topic publisher counts (one-process runs), the process monitor
-    (process runs), the plant's record of its loop (realtime), and the run's record when a
-    recorder process made it (None: the probe's)."""
+    (process runs), the plant's record of its loop (realtime), the run's record when a
+    recorder process made it (None: the probe's), and the amplifier's watchdog trips (realtime)."""
 
     wall_s: float
     samples: int | None = None
@@ -82,6 +84,7 @@ class Finished:
     monitor: procstats.Monitor | None = None
     loop: LoopRecord | None = None
     data: Probe | None = None
+    watchdog_trips: int | None = None
 
 
 @contextmanager
@@ -180,15 +183,11 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
             for node in nodes:
                 node.announce_start()
                 executor.add_node(node)
-            freeze_start_up_objects()
             plant = nodes[-1]
-            if plan.progress is None:
+            if plan.progress is not None:
+                observed.probe.report_every(PROGRESS_SAMPLES, plan.progress)
+            with loop_scheduled(nodes):
                 executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
-            else:  # the same, PROGRESS_PERIOD_S at a time
-                deadline = time.monotonic() + _budget(plan)
-                while not plant.done.done() and rclpy.ok() and time.monotonic() < deadline:
-                    executor.spin_until_future_complete(plant.done, PROGRESS_PERIOD_S)
-                    plan.progress(plant.counts["samples"])
             for node in nodes[:-1]:  # the run is over for every node: summaries, no watchdog trip
                 node.finish()
             _wait(plan, observed, plant.finished, lambda: plant.error)
@@ -196,12 +195,27 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
             # another process: what they have not received goes with the writers, as the nodes go
             published = {topic: n for node in nodes for topic, n in node.published().items()}
             finished = Finished(observed.probe.sampling_wall_s(), plant.counts["samples"], published)
+            finished.watchdog_trips = next((node.trips for node in nodes if isinstance(node, ActuatorNode)), None)
         finally:
             for node in nodes:
                 executor.remove_node(node)
                 node.destroy_node()  # the plant's writes its timing record
         finished.loop = _load(timing)
         return finished
+
+
+@contextmanager
+def loop_scheduled(nodes: list[Node]) -> Iterator[None]:
+    """This process scheduled as the loop's nodes ask (their SchedulingOptions, as a node process
+    of theirs would be: a realtime run's SCHED_FIFO priority and CPU, GraphPlan.make) while the
+    block runs their loop, its start-up objects frozen; back to normal scheduling after it. The
+    side threads stay off the loop (runtime.keep_off_the_loop)."""
+    cpus = os.sched_getaffinity(0)
+    settle_process([node for node in nodes if node.get_name() in LOOP_NODES])()
+    try:
+        yield
+    finally:
+        runtime.leave_loop_scheduling(cpus)
 
 
 def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
@@ -263,7 +277,9 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             stop(procs.values())
             wall = (observed.probe.sampling_wall_s() if observed.probe is not None
                     else sampling_wall_s(loop.closed.stamp_ns))
-            return Finished(wall, monitor=monitor, loop=loop, data=None if bag is None else record.from_bag(bag))
+            trips = [trips_in_log(log.read_text()) for log in logs.values()]
+            return Finished(wall, monitor=monitor, loop=loop, data=None if bag is None else record.from_bag(bag),
+                            watchdog_trips=next((n for n in trips if n is not None), None))
         finally:
             stop(procs.values())
 
