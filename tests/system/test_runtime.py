@@ -31,8 +31,11 @@ release.set()
 early.join(), late.join()
 threads = {}
 for tid in os.listdir("/proc/self/task"):
-    with open(f"/proc/self/task/{tid}/comm") as comm:
-        threads[comm.read().strip() + ":" + tid] = os.sched_getscheduler(int(tid))
+    try:
+        with open(f"/proc/self/task/{tid}/comm") as comm:
+            threads[comm.read().strip() + ":" + tid] = os.sched_getscheduler(int(tid))
+    except (FileNotFoundError, ProcessLookupError):  # a thread that has just ended (the side threads)
+        pass
 print(json.dumps({"granted": granted, "main": os.sched_getscheduler(0), "threads": threads, "side": side,
                   "mode": os.environ["RMW_FASTRTPS_PUBLICATION_MODE"]}))
 node.destroy_node()
