@@ -306,6 +306,47 @@ def test_rosout_and_a_topic_from_outside_the_rig_are_channels_that_decode(ros, b
         node.destroy_node()
 
 
+def test_every_client_gets_the_last_rosout_lines_once_whenever_it_subscribes(ros, bridge):
+    """/rosout (transient local) as a late-joining reader of it gets it: a client that subscribes
+    after the lines were written gets them, and so does a third while the second still reads; none
+    gets a line twice (each replay goes to the new client alone: its sink, rig_foxglove.foxglove_node).
+    On 1dcdaf9 only the first subscriber got them (the viewer tier's Log-panel test showed it)."""
+    import rclpy
+
+    node = rclpy.create_node("early_talker")
+    try:
+        node.get_logger().info("an early line")
+        lines = ["an early line", *(f"line {k}" for k in range(3))]
+        for line in lines[1:]:
+            node.get_logger().info(line)
+        with Client(bridge.url, timeout_s=WAIT_S) as first:
+            first.subscribe("/rosout")
+            wait_for(lambda: "early_talker" in {i.node_name for i in node.get_publishers_info_by_topic("/rosout")}
+                     and any(i.node_name == "foxglove_node" for i in node.get_subscriptions_info_by_topic("/rosout")),
+                     "the bridge reading /rosout")
+            first.start_reading()
+            logs = decoder(first.channels["/rosout"])
+
+            def mine(client: Client) -> list[str]:
+                return [m for p in next(iter(client.received.payloads.values()), [])
+                        if (m := logs(p).msg) in lines]
+
+            wait_for(lambda: mine(first) == lines, lambda: f"the first client's lines: {mine(first)}")
+            with Client(bridge.url, timeout_s=WAIT_S) as second, Client(bridge.url, timeout_s=WAIT_S) as third:
+                second.subscribe("/rosout")
+                second.start_reading()
+                wait_for(lambda: mine(second) == lines, lambda: f"the second client's lines: {mine(second)}")
+                third.subscribe("/rosout")
+                third.start_reading()
+                wait_for(lambda: mine(third) == lines, lambda: f"the third client's lines: {mine(third)}")
+                node.get_logger().info("a late line")
+                lines.append("a late line")
+                for client in (first, second, third):
+                    wait_for(lambda c=client: mine(c) == lines, lambda c=client: f"every line once: {mine(c)}")
+    finally:
+        node.destroy_node()
+
+
 def test_bad_clients_get_a_line_each_and_the_others_are_served(ros, bridge):
     import rclpy
 

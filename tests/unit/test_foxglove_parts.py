@@ -42,6 +42,24 @@ def test_max_rate_hz_forwards_that_many_a_second_whatever_the_jitter():
     assert relay.forwarded == 511
 
 
+def test_a_relay_that_keeps_a_history_forwards_every_message_and_keeps_the_last():
+    """/rosout's relay (transient local): every line, whatever max_rate_hz, and the last
+    DISCOVERED_DEPTH of them with their log times, for a client that subscribes later."""
+    from rig_foxglove.channels import DISCOVERED_DEPTH, Relay, channel
+
+    now = [0]
+    relay = Relay(channel("/history_test", "rcl_interfaces/msg/Log"), "/history_test", object, topics.ENCODERS.qos,
+                  50.0, clock=lambda: now[0], decimate=False, history=DISCOVERED_DEPTH)
+    for k in range(DISCOVERED_DEPTH + 5):  # a burst: 1,005 lines within 1 us
+        now[0] = k
+        relay.forward(bytes([k % 256]))
+    assert relay.forwarded == DISCOVERED_DEPTH + 5 and relay.skipped == 0
+    assert [t for _, t in relay.history] == list(range(5, DISCOVERED_DEPTH + 5))
+    relay.set_rate(1.0)
+    relay.forward(b"x")
+    assert relay.skipped == 0
+
+
 def test_a_discovered_topic_is_read_as_all_its_publishers_offer():
     from rclpy.qos import DurabilityPolicy as D, QoSProfile, ReliabilityPolicy as R
     from rclpy.topic_endpoint_info import TopicEndpointInfo

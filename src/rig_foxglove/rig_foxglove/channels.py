@@ -9,6 +9,7 @@ publisher of it (:func:`reader_qos`), as foxglove_bridge offers every topic of a
 from __future__ import annotations
 
 import time
+from collections import deque
 from typing import Callable
 
 import foxglove
@@ -20,8 +21,8 @@ from rig_bag.definitions import message_class, message_definition
 MESSAGE_ENCODING = "cdr"
 SCHEMA_ENCODING = "ros2msg"
 DISCOVERED_DEPTH = 1000
-"""The history the bridge reads a discovered topic with: what rcl's /rosout publishers keep, so
-that a Log panel opened late still shows the last thousand lines of each node."""
+"""The history the bridge reads a discovered topic with, and keeps of a transient-local one for
+each client that subscribes later: what rcl's /rosout publishers keep."""
 
 
 def channel(full_name: str, type_name: str) -> foxglove.Channel:
@@ -43,18 +44,26 @@ def reader_qos(publishers: list[TopicEndpointInfo]) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
 
 
+def transient_local(qos: QoSProfile) -> bool:
+    return qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+
+
 class Relay:
     """One topic's way to its channel: ``forward(raw)`` logs a message's bytes at most
-    ``max_rate_hz`` messages a second of wall time (0: every one), with the log time
-    ``log_time(raw)`` [ns] (None: its receipt, wall clock). The ROS subscription feeding it (to
-    ``name``, a ``msg_type`` read with ``qos``) exists only while some client subscribes to the
-    channel."""
+    ``max_rate_hz`` messages a second of wall time (0: every one; a relay that does not
+    ``decimate`` forwards every one whatever the rate), with the log time ``log_time(raw)`` [ns]
+    (None: its receipt, wall clock). The ROS subscription feeding it (to ``name``, a ``msg_type``
+    read with ``qos``) exists only while some client subscribes to the channel, or for as long as
+    the relay keeps a ``history`` (the last that many messages, each replayed to a client that
+    subscribes later, as a transient-local reader joining late gets them)."""
 
     def __init__(self, channel: foxglove.Channel, name: str, msg_type: type, qos: QoSProfile,
                  max_rate_hz: float = 0.0, clock: Callable[[], int] = time.time_ns,
-                 log_time: Callable[[bytes], int] | None = None) -> None:
+                 log_time: Callable[[bytes], int] | None = None, decimate: bool = True, history: int = 0) -> None:
         self.channel, self.name, self.msg_type, self.qos = channel, name, msg_type, qos
-        self._clock, self._log_time = clock, log_time
+        self._clock, self._log_time, self._decimate = clock, log_time, decimate
+        self.history: deque[tuple[bytes, int]] | None = deque(maxlen=history) if history else None
+        """The last messages and their log times (None: the relay keeps none)."""
         self.clients = 0
         """Client subscriptions to the channel (the SDK's subscribes less its unsubscribes)."""
         self.subscription = None
@@ -68,12 +77,21 @@ class Relay:
     @classmethod
     def discovered(cls, full_name: str, type_name: str, publishers: list[TopicEndpointInfo],
                    **kwargs) -> Relay:
-        """The relay of a topic outside the rig; UnknownType where its type is not installed."""
+        """The relay of a topic outside the rig; UnknownType where its type is not installed. A
+        transient-local topic (/rosout) keeps a history and forwards every message."""
         msg_type = message_class(type_name)  # before the channel, which would be left open otherwise
-        return cls(channel(full_name, type_name), full_name, msg_type, reader_qos(publishers), **kwargs)
+        qos = reader_qos(publishers)
+        latched = transient_local(qos)
+        return cls(channel(full_name, type_name), full_name, msg_type, qos, decimate=not latched,
+                   history=DISCOVERED_DEPTH if latched else 0, **kwargs)
 
     def set_rate(self, max_rate_hz: float) -> None:
-        self._period_ns = round(1e9 / max_rate_hz) if max_rate_hz > 0 else 0
+        self._period_ns = round(1e9 / max_rate_hz) if max_rate_hz > 0 and self._decimate else 0
+
+    def replay(self, sink_id: int) -> None:
+        """The history, in order, to one sink (a client of the server) only."""
+        for raw, log_time in self.history or ():
+            self.channel.log(raw, log_time=log_time, sink_id=sink_id)
 
     def forward(self, raw: bytes) -> None:
         now = self._clock()
@@ -84,5 +102,8 @@ class Relay:
             # one period after this slot, so that jitter does not lower the rate; after a pause, from now
             late = now - self._next_ns >= self._period_ns
             self._next_ns = (now if late else self._next_ns) + self._period_ns
-        self.channel.log(raw, log_time=now if self._log_time is None else self._log_time(raw))
+        log_time = now if self._log_time is None else self._log_time(raw)
+        self.channel.log(raw, log_time=log_time)
+        if self.history is not None:
+            self.history.append((raw, log_time))
         self.forwarded += 1

@@ -54,6 +54,9 @@ STORM_CHANGES = 100
 TIME_PERIOD_NS = 10_000_000
 """Simulated time between two time messages to the viewers (100 a simulated second: a smooth
 clock, a tenth of /clock's rate)."""
+DECIMATED = (*topics.SAMPLES, topics.CLOCK)
+"""The rig's topics that ``max_rate_hz`` thins: the 1-kHz ones. /diagnostics and /parameter_events
+go whole (every message an event; the nodes' diagnostics come in a burst, within one period)."""
 BACKLOG = 8192
 """Messages the SDK queues per client (its default is 1024): 1.4 s of six 1-kHz channels, so that
 a client held up for a moment (a parameter call on its connection) loses nothing."""
@@ -111,7 +114,8 @@ class FoxgloveNode(RigNode):
         for topic in options.rig_topics():
             full_name = self.resolve_topic_name(topic.name)
             self._add(channels.Relay(channels.channel(full_name, topic.type_name), topic.name, topic.msg_type,
-                                     topic.qos, options.max_rate_hz, log_time=self._log_time(topic)))
+                                     topic.qos, options.max_rate_hz, log_time=self._log_time(topic),
+                                     decimate=topic in DECIMATED))
         self._rig_names = {relay.channel.topic() for relay in self._relays.values()}
         self._others = ({self.resolve_topic_name(name) for name in options.others()}
                         if options.topics.strip() else None)
@@ -155,6 +159,11 @@ class FoxgloveNode(RigNode):
 
     def _add(self, relay: channels.Relay) -> None:
         self._relays[relay.channel.id()] = relay
+        if relay.history is not None:  # read from the start, for the clients that come later
+            self._subscribe(relay)
+
+    def _subscribe(self, relay: channels.Relay) -> None:
+        relay.subscription = self.create_subscription(relay.msg_type, relay.name, relay.forward, relay.qos, raw=True)
 
     def _discover(self) -> None:
         """Offer every topic with a publisher that is not yet a channel (and not hidden, nor left out
@@ -244,6 +253,7 @@ class FoxgloveNode(RigNode):
     def _follow_clients(self) -> None:
         """Apply the net change of the clients' subscriptions since the last look."""
         by_client: dict[int, int] = {}
+        joined: dict[tuple[int, int], int] = {}
         while True:
             try:
                 channel_id, change, client_id = self._changes.get_nowait()
@@ -251,19 +261,24 @@ class FoxgloveNode(RigNode):
                 break
             if channel_id in self._relays:
                 self._relays[channel_id].clients += change
+                joined[channel_id, client_id] = joined.get((channel_id, client_id), 0) + change
             by_client[client_id] = by_client.get(client_id, 0) + 1
         if not by_client:
             return
+        for (channel_id, client_id), change in joined.items():
+            if change > 0:
+                # the SDK's Python Client names no sink id; with the server the process's only sink,
+                # each client's sink id is its client id (both counted from 1; tests/system/test_foxglove.py)
+                self._relays[channel_id].replay(sink_id=client_id)
         for client_id, count in by_client.items():
             if count >= STORM_CHANGES:
                 self.get_logger().warning(f"client {client_id}: {count} subscription changes within "
                                           f"{1000 * FOLLOW_PERIOD_S:.0f} ms (a subscribe storm); the bridge "
                                           "follows their net change", throttle_duration_sec=1.0)
         for relay in self._relays.values():
-            wanted = relay.clients > 0
+            wanted = relay.clients > 0 or relay.history is not None
             if wanted and relay.subscription is None:
-                relay.subscription = self.create_subscription(relay.msg_type, relay.name, relay.forward, relay.qos,
-                                                              raw=True)
+                self._subscribe(relay)
             elif not wanted and relay.subscription is not None:
                 self.destroy_subscription(relay.subscription)
                 relay.subscription = None

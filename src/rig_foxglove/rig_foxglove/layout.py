@@ -71,8 +71,8 @@ def plots(layout_json: dict) -> list[dict]:
 def _plot(title: str, unit: str, series: list[tuple[topics.Topic, str, str]], namespace: str) -> fl.PlotPanel:
     return fl.PlotPanel(title=title, config=fl.PlotConfig(
         paths=[fl.PlotSeries(value=path(topic, entry, namespace), label=label) for topic, entry, label in series],
-        y_axis_label=unit, show_legend=True, legend_display="top", time_window_mode="sliding",
-        following_view_width=10.0))
+        y_axis_label=unit, show_legend=True, legend_display="top", show_plot_values_in_legend=True,
+        time_window_mode="sliding", following_view_width=10.0))
 
 
 def _row(*contents, proportions=None) -> fl.SplitContainer:

@@ -39,7 +39,7 @@ def _live(args: argparse.Namespace, sim_time: bool):
         return
     from aofc_rig.graph import bridge as live
 
-    with live.bridge(args.live, {"use_sim_time": "true"} if sim_time else None) as bridge:
+    with live.bridge(args.live, live.viewer_parameters(sim_time)) as bridge:
         print(live.connect_text(bridge.url), file=sys.stderr, flush=True)
         yield
 

@@ -15,6 +15,13 @@ from rig_common import lifeline
 
 READY_TIMEOUT_S = 20.0
 """Wall time for the bridge to listen (a first start imports the SDK and rclpy)."""
+VIEWER_RATE_HZ = 50.0
+"""The bridge's max_rate_hz under `--live`: each 1-kHz channel at 50 messages a second of wall
+time, below the 60 Hz over which Lichtblick raises "High frequency topics detected", and what the
+app keeps up with on 2 cores (at 1 kHz it fell behind: docs/live-view.md, "Which viewers, and what
+was checked").
+/diagnostics, /parameter_events and /rosout go whole; a client wanting every sample sets
+/foxglove_node.max_rate_hz to 0 from its Parameters panel."""
 SERVING = re.compile(r"(?<=serving )ws://\S+:\d+")
 """The URL in the bridge's log line that it listens (rig_foxglove.foxglove_node)."""
 
@@ -74,6 +81,12 @@ def bridge(port: int, parameters: dict[str, object] | None = None,
         yield running
     finally:
         composition.stop([running.process])
+
+
+def viewer_parameters(sim_time: bool) -> dict[str, object]:
+    """The bridge's parameters under `--live`: the viewer's rate, and the graph's simulated time
+    when ``sim_time``."""
+    return {"max_rate_hz": VIEWER_RATE_HZ, **({"use_sim_time": "true"} if sim_time else {})}
 
 
 def connect_text(url: str) -> str:
