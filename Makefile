@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_experiments src/rig_foxglove src/aofc_rig
 
-.PHONY: demo test test-fast lint bench sweep study clean
+.PHONY: demo test test-fast lint bench sweep study clean browser live-figures
 
 $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,12 +26,22 @@ demo: $(STAMP)
 	@echo "figures and metrics: $(OUT)"
 	@echo "watch the rig live in Foxglove: $(BIN)/rig sim --mode realtime --duration 120 --live (docs/live-view.md)"
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/python -m pytest
+
+# tests/viewer drives Lichtblick's web builds in Debian's Chromium (through Playwright, which
+# downloads no browser of its own): installed here if missing, as root.
+browser:
+	@command -v chromium >/dev/null || { [ "$$(id -u)" = 0 ] || { echo "tests/viewer needs Debian's chromium: run make as root, or apt-get install chromium" >&2; exit 1; }; \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium || { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium; }; }
 
 # The unit tier alone (no rclpy context, no executables): under a minute.
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests/unit
+
+# docs/figures/live_lichtblick.png: the layout in Lichtblick 1.28.1 on a lockstep run (tests/live_figures.py).
+live-figures: $(STAMP) browser
+	$(BIN)/python tests/live_figures.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

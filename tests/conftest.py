@@ -1,5 +1,5 @@
 """Fixtures for every tier, the DDS isolation of the session, and each test's tier marker from
-its folder: tests/unit, tests/graph or tests/system (pytest.ini says what each holds). The
+its folder: tests/unit, tests/graph, tests/system or tests/viewer (pytest.ini says what each holds). The
 helpers the tests import are in support.py."""
 import os
 import shutil
@@ -11,7 +11,7 @@ import pytest
 from support import PAPER_SHORT, STUDY_SHORT_DURATIONS, Harness, Processes, end_daemons
 
 TESTS = Path(__file__).resolve().parent
-TIERS = ("unit", "graph", "system")
+TIERS = ("unit", "graph", "system", "viewer")
 """The folders under tests/, each a marker of the same name; collected in this order, the fastest first."""
 
 # DDS isolation for the whole session, before anything imports rclpy: a domain of our own

@@ -1,0 +1,96 @@
+"""Both Lichtblick builds on a lockstep `rig sim --live PORT --record` run, opened before the run
+starts (the app retries its connection): the app's clock is the simulation's (the bridge's time
+capability) from 0, and the Diagnostics panel shows the four loop nodes OK. Then the run's bag,
+served with HTTP range requests and opened as a remote file, played: its plots draw."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import viewers
+from viewers import LOOP_ROWS, PLOTS, WAIT_S, wait_for_values
+
+from support import Processes, wait_for
+
+BIN = Path(sys.executable).parent
+DURATION_S = 30
+
+
+class Watched:
+    """What each tab showed during the run: its clock readings [s], and whether it saw every loop
+    node OK at once."""
+
+    def __init__(self) -> None:
+        self.clocks: list[float] = []
+        self.loop_ok = False
+        self.rows: dict = {}
+
+
+@pytest.fixture(scope="module")
+def lockstep(tmp_path_factory, sites, browser):
+    """(run's JSON, bag folder, {Viewer: Watched})."""
+    folder = tmp_path_factory.mktemp("lockstep")
+    port = viewers.free_port()
+    apps = {viewer: viewers.open_app(browser, sites[viewer].live(f"ws://127.0.0.1:{port}"))
+            for viewer in viewers.VIEWERS}
+    procs = Processes()
+    try:
+        for app in apps.values():  # the layout is up (the app has no connection yet)
+            app.panel("Plot!1").wait_for(timeout=viewers.LOAD_TIMEOUT_MS)
+        proc = procs.start([str(BIN / "rig"), "sim", "--duration", str(DURATION_S), "--live", str(port),
+                            "--record", str(folder / "bag"), "--json"],
+                           stdout=subprocess.PIPE, stderr=(folder / "sim.log").open("w"), text=True)
+        watched = {viewer: Watched() for viewer in apps}
+        while proc.poll() is None:
+            for viewer, app in apps.items():
+                seen = watched[viewer]
+                if (clock := app.clock_s()) is not None:
+                    seen.clocks.append(clock)
+                if not seen.loop_ok:
+                    shown = app.diagnostics()
+                    seen.rows = {row: shown.get(row) for row in LOOP_ROWS.values()}
+                    seen.loop_ok = all(level and level[0] == "OK" for level in seen.rows.values())
+        out, _ = proc.communicate(timeout=60)
+        assert proc.returncode == 0, (folder / "sim.log").read_text()[-2000:]
+        yield json.loads(out), folder / "bag", watched
+    finally:
+        for app in apps.values():
+            app.close()
+        procs.end_all()
+
+
+@pytest.mark.parametrize("viewer", viewers.VIEWERS, ids=lambda v: v.label)
+def test_the_apps_clock_is_the_simulations_from_0(lockstep, viewer):
+    _, _, watched = lockstep
+    clocks = watched[viewer].clocks
+    assert clocks, f"{viewer.label}: no clock in the title during the run"
+    assert all(0 <= c <= DURATION_S for c in clocks), (viewer.label, clocks[:5], clocks[-5:])  # not the wall clock
+    assert clocks == sorted(clocks), viewer.label
+    assert min(clocks) < 1.0 and max(clocks) > DURATION_S - 1.0, (viewer.label, min(clocks), max(clocks))
+
+
+@pytest.mark.parametrize("viewer", viewers.VIEWERS, ids=lambda v: v.label)
+def test_the_diagnostics_panel_shows_the_four_loop_nodes_ok(lockstep, viewer):
+    _, _, watched = lockstep
+    assert watched[viewer].loop_ok, (viewer.label, watched[viewer].rows)
+
+
+@pytest.mark.parametrize("viewer", viewers.VIEWERS, ids=lambda v: v.label)
+def test_a_recorded_bag_opened_as_a_remote_file_plays_and_its_plots_draw(lockstep, sites, browser, viewer):
+    _, bag, _ = lockstep
+    (mcap,) = bag.glob("*.mcap")
+    site = sites[viewer]
+    site.files["/bag.mcap"] = mcap
+    ranges = site.ranges
+    app = viewers.open_app(browser, site.remote_file("/bag.mcap"))
+    try:
+        play = app.page.get_by_title("Play", exact=True)
+        play.click(timeout=viewers.LOAD_TIMEOUT_MS)
+        for panel, labels in PLOTS:
+            wait_for_values(app, viewer, panel, labels)
+        assert site.ranges > ranges, f"{viewer.label}: no range request for the bag"
+        clock = wait_for(app.clock_s, f"{viewer.label}: the app's clock", WAIT_S)
+        assert 0 <= clock <= DURATION_S, (viewer.label, clock)  # the bag's own (simulated) time
+    finally:
+        app.close()
