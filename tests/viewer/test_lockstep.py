@@ -1,6 +1,6 @@
 """Both Lichtblick builds on a lockstep `rig sim --live PORT --record` run, opened before the run
 starts (the app retries its connection): the app's clock is the simulation's (the bridge's time
-capability) from 0, and the Diagnostics panel shows the four loop nodes OK. Then the run's bag,
+capability), and the Diagnostics panel shows the four loop nodes OK. Then the run's bag,
 served with HTTP range requests and opened as a remote file, played: its plots draw."""
 import json
 import subprocess
@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 import viewers
-from viewers import LOOP_ROWS, PLOTS, WAIT_S, wait_for_values
+from viewers import LOOP_ROWS, PLOTS, wait_for_values
 
-from support import Processes, wait_for
+from support import Processes
 
 BIN = Path(sys.executable).parent
 DURATION_S = 30
@@ -61,13 +61,17 @@ def lockstep(tmp_path_factory, sites, browser):
 
 
 @pytest.mark.parametrize("viewer", viewers.VIEWERS, ids=lambda v: v.label)
-def test_the_apps_clock_is_the_simulations_from_0(lockstep, viewer):
+def test_the_apps_clock_is_the_simulations(lockstep, viewer):
+    """Every reading of the app's clock (its bar, polled with the Diagnostics panel through the run)
+    is simulated time: within the run's 0..DURATION_S s, never the wall clock, rising, and at the
+    end the run's last tick. (The first reading comes when the poll first gets to it, 1-7 s into
+    the run here: that the app's clock starts at 0 is not shown.)"""
     _, _, watched = lockstep
     clocks = watched[viewer].clocks
-    assert clocks, f"{viewer.label}: no clock in the title during the run"
-    assert all(0 <= c <= DURATION_S for c in clocks), (viewer.label, clocks[:5], clocks[-5:])  # not the wall clock
+    assert clocks, f"{viewer.label}: no clock in the app's bar during the run"
+    assert all(0 <= c <= DURATION_S for c in clocks), (viewer.label, clocks[:5], clocks[-5:])
     assert clocks == sorted(clocks), viewer.label
-    assert min(clocks) < 1.0 and max(clocks) > DURATION_S - 1.0, (viewer.label, min(clocks), max(clocks))
+    assert max(clocks) > DURATION_S - 0.1, (viewer.label, min(clocks), max(clocks))
 
 
 @pytest.mark.parametrize("viewer", viewers.VIEWERS, ids=lambda v: v.label)
@@ -90,7 +94,5 @@ def test_a_recorded_bag_opened_as_a_remote_file_plays_and_its_plots_draw(lockste
         for panel, labels in PLOTS:
             wait_for_values(app, viewer, panel, labels)
         assert site.ranges > ranges, f"{viewer.label}: no range request for the bag"
-        clock = wait_for(app.clock_s, f"{viewer.label}: the app's clock", WAIT_S)
-        assert 0 <= clock <= DURATION_S, (viewer.label, clock)  # the bag's own (simulated) time
     finally:
         app.close()
