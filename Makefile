@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_experiments src/rig_foxglove src/aofc_rig
 
-.PHONY: demo test test-fast lint bench sweep study clean browser live-figures
+.PHONY: demo test test-fast lint bench sweep study clean browser
 
 $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -38,10 +38,6 @@ browser:
 # The unit tier alone (no rclpy context, no executables): under a minute.
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests/unit
-
-# docs/figures/live_lichtblick.png: the layout in Lichtblick 1.28.1 on a lockstep run (tests/live_figures.py).
-live-figures: $(STAMP) browser
-	$(BIN)/python tests/live_figures.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
