@@ -100,7 +100,7 @@ def loop_rows(app: viewers.App) -> dict[str, tuple[str, str]]:
 def test_the_diagnostics_panel_shows_the_loop_nodes_reporting(tab, viewer):
     """Each loop node's row, fresh (not stale). Its level is the node's own verdict on its timing,
     which on 2 shared cores is sometimes WARN or ERROR (latency p99 over its limit): no level is
-    asserted here; the lockstep run's rows are OK (test_lockstep.py)."""
+    asserted here; the lockstep run's rows are OK (test_lockstep_view.py)."""
     wait_for(lambda: all(level in LIVE for level, _ in loop_rows(tab).values()),
              lambda: f"{viewer.label}: the loop nodes' rows; the panel shows {loop_rows(tab)}", WAIT_S)
     assert set(tab.diagnostics()) >= {"rig_foxglove: foxglove_node: foxglove bridge", "rig_bag: recorder_node: bag"}
