@@ -54,10 +54,14 @@ def test_every_file_starts_with_every_nodes_parameters(split_bags):
     whole = parameter_log.parameters_in(reader.read_info(bag))
     assert {"/pendulum_node", "/actuator_node", "/aofc_node", "/reference_node"} <= set(whole)
     assert all(not record.changes for record in whole.values())  # a restatement is no change
+    known: set[str] = set()
     for mcap in reader.read_info(bag).files:
-        alone = reader.read_info(mcap)
-        assert {node: record.initial for node, record in parameter_log.parameters_in(alone).items()} == \
-            {node: record.initial for node, record in whole.items()}, mcap.name
+        alone = {node: record.initial for node, record in parameter_log.parameters_in(reader.read_info(mcap)).items()}
+        # the loop's nodes in every file; a later file restates every node an earlier one knew (an
+        # observer such as rig's probe may be discovered during a file, and first appear in it or after)
+        assert {"/pendulum_node", "/actuator_node", "/aofc_node", "/reference_node"} | known <= set(alone), mcap.name
+        assert all(values == whole[node].initial for node, values in alone.items()), mcap.name
+        known |= set(alone)
 
 
 def test_the_export_of_a_split_bag_is_the_one_file_bags_row_for_row(split_bags, tmp_path):

@@ -85,7 +85,8 @@ def test_play_of_a_split_bag_publishes_every_message_and_the_clock_file_after_fi
         assert got == [k * 1_000_000 for k in range(2000)]  # both files, in order, the boundary included
         # /clock from the log times across both files: never back (it keeps the newest tick only: a
         # reader may miss some, as in tests/system/test_bag_processes.py)
-        assert clocks == sorted(set(clocks)) and any(c >= 1000 * 1_000_000 for c in clocks)
+        # a tick repeats the time while the player waits for the next message, and at the pass's end
+        assert clocks == sorted(clocks) and any(c >= 1000 * 1_000_000 for c in clocks)
     finally:  # the player is ended by the fixture
         executor.remove_node(node)
         node.destroy_node()
