@@ -54,8 +54,10 @@ def test_a_realtime_process_run_comes_from_the_recorder_s_complete_bag(layout):
     run = graph.run(scenarios.get("proposed"), "realtime", 2.0, processes=True, layout=layout)
     assert run.samples == 2000 and len(run.loop) == 2000  # counted from the loop's closing
     assert run.lost == {}  # graph.run raises otherwise
-    # a row for every answered sample (and for one whose answer the plant had stopped for, the last)
-    assert int(np.sum(run.loop.latency_us >= 0)) <= len(run.trajectory) <= 2000
+    # a row for every answered sample; more than the loop's 2000 only for samples from before its closing
+    # that the amplifier answered before the plant heard it (the bag has their voltage, the plant's record not)
+    before_closing = int(np.sum(run.received[topics.APPLIED.name] < int(run.loop.stamp_ns[0])))
+    assert int(np.sum(run.loop.latency_us >= 0)) <= len(run.trajectory) <= 2000 + before_closing
     assert set(run.loop.answered) <= set(run.received[topics.COMMAND.name])
     assert "recorder_node" in run.usage and run.usage["rig"]["cpu_pct"] < 20  # no probe in this process
     assert_no_child_processes()
