@@ -12,8 +12,7 @@ from tqdm import tqdm
 from aofc_experiments import firmness, metrics, plots, scenarios
 from aofc_experiments.readings import Reading, describe
 from aofc_experiments.report import json_safe, markdown_cell
-from aofc_experiments.trajectory import steps_for
-from aofc_rig import sim
+from aofc_rig import progress, sim
 
 COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("rms_vs_nominal", "rms_vs_nominal [rad]"), ("rms_model", "rms_model [rad]"),
@@ -97,10 +96,9 @@ def _summary(report: dict[str, object]) -> str:
 def _evaluate(scenario: scenarios.Scenario, duration: float | None, graph: bool, bag: Path, logs: Path):
     if not graph:
         return sim.evaluate(scenario, duration)
-    steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
-    with tqdm(total=steps, desc=scenario.name, unit="sample", leave=False, disable=None) as bar:
-        return sim.evaluate(scenario, duration, "lockstep", record=bag, log_dir=logs,
-                            progress=lambda samples: bar.update(samples - bar.n))
+    with progress.samples(scenario.name, scenario.duration if duration is None else duration,
+                          scenario.controller.dt) as bar:
+        return sim.evaluate(scenario, duration, "lockstep", record=bag, log_dir=logs, progress=bar)
 
 
 def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: bool = False,

@@ -58,17 +58,13 @@ def parse_value(text: str, descriptor: ParameterDescriptor | None = None) -> Par
     """A command-line value as `ros2 param set` reads it (YAML: 1 is an integer, 1.0 a double,
     true a bool); an integer, or a string that is a finite number (``1e9``, which YAML 1.1 reads
     as a string), for a double parameter is taken as that double, as the rig's nodes take it."""
-    value = get_parameter_value(text)
-    if (descriptor is not None and descriptor.type == ParameterType.PARAMETER_DOUBLE
-            and value.type == ParameterType.PARAMETER_STRING and number(text) is not None):
-        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=number(text))
-    return _as_declared(value, descriptor)
+    return _as_declared(get_parameter_value(text), descriptor)
 
 
 def to_value(python: Any, descriptor: ParameterDescriptor | None = None) -> ParameterValue:
     """A Python value (bool, int, float, str, or a list of one of them) as a ParameterValue; an
-    integer for a double parameter is taken as that double. TypeError for any other value (None
-    too: setting a parameter to NOT_SET would undeclare it)."""
+    integer or a numeric string for a double parameter is taken as that double. TypeError for any
+    other value (None too: setting a parameter to NOT_SET would undeclare it)."""
     if python is None:
         raise TypeError("an unset value: a parameter can be changed, not undeclared")
     try:
@@ -79,9 +75,14 @@ def to_value(python: Any, descriptor: ParameterDescriptor | None = None) -> Para
 
 
 def _as_declared(value: ParameterValue, descriptor: ParameterDescriptor | None) -> ParameterValue:
-    if (descriptor is not None and descriptor.type == ParameterType.PARAMETER_DOUBLE
-            and value.type == ParameterType.PARAMETER_INTEGER):
+    """An integer, or a string that is a finite number, for a double parameter as that double
+    (as the rig's nodes take them: rig_common.parameters.accept_numbers_for_doubles)."""
+    if descriptor is None or descriptor.type != ParameterType.PARAMETER_DOUBLE:
+        return value
+    if value.type == ParameterType.PARAMETER_INTEGER:
         return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value.integer_value))
+    if value.type == ParameterType.PARAMETER_STRING and (found := number(value.string_value)) is not None:
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=found)
     return value
 
 

@@ -15,7 +15,8 @@ import numpy as np
 from aofc_controller import controller as ctl
 from aofc_experiments import closed_loop, metrics, scenarios
 from aofc_experiments.report import text_cell
-from aofc_rig.bench import progress, realtime as bench_realtime
+from aofc_rig import progress
+from aofc_rig.bench import realtime as bench_realtime
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY
 from pendulum_sim import plant
 from rig_common.health import percentiles

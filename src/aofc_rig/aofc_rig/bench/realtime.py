@@ -12,7 +12,7 @@ import numpy as np
 
 from aofc_experiments import scenarios
 from aofc_experiments.report import text_cell
-from aofc_rig.bench import progress
+from aofc_rig import progress
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY, RECORDER
 from aofc_rig.graph.plan import loop_scheduling
 from rig_common.health import LoopRecord, percentiles

@@ -1,5 +1,5 @@
-"""`rig bench`'s progress on a terminal (stderr, as tqdm decides): a bar per graph run, counted in
-its samples (graph.run's ``progress``), and one over the headless repeats."""
+"""Progress on a terminal (stderr, as tqdm decides) for `rig paper` and `rig bench`: a bar per
+graph run, counted in its samples (graph.run's ``progress``), and one over repeated runs."""
 from __future__ import annotations
 
 from contextlib import contextmanager
@@ -7,11 +7,13 @@ from typing import Callable, Iterator
 
 from tqdm import tqdm
 
+from aofc_experiments.trajectory import steps_for
+
 
 @contextmanager
 def samples(desc: str, duration: float, dt: float) -> Iterator[Callable[[int], None]]:
     """A bar over a run of ``duration`` [s] at ``dt``: what to give graph.run as its progress."""
-    total = round(duration / dt)
+    total = steps_for(duration, dt)
     with tqdm(total=total, desc=desc, unit="sample", unit_scale=True, leave=False, disable=None) as bar:
         yield lambda done: bar.update(min(done, total) - bar.n)
 
