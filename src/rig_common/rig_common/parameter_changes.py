@@ -52,9 +52,9 @@ class ParameterChanges:
 
     def watch_parameter_sets(self) -> None:
         """Judge and hand over every run-time set from now on (once the groups are declared)."""
-        self._judged: list[str] = []
-        """The accepted set's lines ('NAME: OLD -> NEW') from :meth:`_judge` to :meth:`_hand_over`."""
-        self._apply_judged: Callable[[], None] = lambda: None
+        self._judged: tuple[list[str], Callable[[], None] | None] = ([], None)
+        """The accepted set, from :meth:`_judge` to :meth:`_hand_over`: its lines ('NAME: OLD -> NEW')
+        and what applies it once stored (None: the loop has taken it already)."""
         self._handover = Handover()
         self._stamp_ns: int | None = None
         """The stamp of the latest sample the node started on (sample_starts)."""
@@ -136,7 +136,7 @@ class ParameterChanges:
         """A run-time set: each group's new value and what it needs, or the reason it is refused
         (nothing changes then). From the side thread (the parameter services) an accepted change
         is handed to the loop here, so that one the loop does not take in time is refused too."""
-        self._judged = []
+        self._judged = ([], None)
         try:
             judged = [(group, *change) for group in self._groups.values()
                       if (change := group.judge(parameters)) is not None]
@@ -155,9 +155,9 @@ class ParameterChanges:
                     self.health.thresholds = value
                 self.parameters_changed(value, prepared)
         if not side.on_side_thread():
-            self._judged, self._apply_judged = lines, apply  # a set on the node's own thread: applied once stored
+            self._judged = (lines, apply)  # a set on the node's own thread: applied once stored
         elif self._handover.offer(apply, HANDOVER_TIMEOUT_S):
-            self._judged = lines
+            self._judged = (lines, None)
         else:
             return SetParametersResult(successful=False, reason=f"the loop did not take the change within "
                                        f"{HANDOVER_TIMEOUT_S:g} s (it is stalled or stopped): nothing changed")
@@ -167,13 +167,13 @@ class ParameterChanges:
         """An accepted set, stored: applied now if made on the node's own thread (the side
         thread's was taken by the loop already); a line for each parameter, with the sample it
         takes effect from."""
-        lines, self._judged = self._judged, []
+        (lines, apply), self._judged = self._judged, ([], None)
         if not lines:
             return
-        if side.on_side_thread():
+        if apply is None:
             when = self._handover.moment
         else:
-            self._apply_judged()
+            apply()
             when = self._moment()
         for line in lines:
             self.get_logger().info(f"parameter {line} ({when})")
