@@ -22,8 +22,8 @@ RUN_S = 3.0
 @pytest.fixture(scope="module")
 def split_bags(tmp_path_factory):
     """{preset: bag} of two 3-s lockstep runs: zstd_fast split every second (three files), lz4 split
-    at 200 kB (at least two: the size is looked at as chunks reach the file, every 0.5 s of wall
-    time or 1 MB, about 350 kB in lz4)."""
+    at 200 kB (at least two at any machine speed: the open chunk's bytes count before a flush
+    writes them; about 350 kB in lz4 in all)."""
     where = tmp_path_factory.mktemp("split")
     storages = {"zstd_fast": {"max_bag_duration": 1}, "lz4": {"storage_preset_profile": "lz4", "max_bag_size": 200_000}}
     bags = {}

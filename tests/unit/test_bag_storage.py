@@ -177,3 +177,15 @@ def test_a_parameter_restated_at_a_files_start_is_no_change_unless_its_value_dif
     assert record.at(15) == {"gamma_m": 2.0}
     record.declare(30, {"gamma_m": 0.5})  # declared again within a file: a new process of the node
     assert record.restarts == [(30, {"gamma_m": 0.5})] and record.at(30) == {"gamma_m": 0.5}
+
+
+def test_a_split_by_size_counts_the_open_chunk_before_it_reaches_the_file(tmp_path):
+    """No flush, and less than a chunk in all: the split by size must not wait for a chunk to reach
+    the file (it did, for the recorder's wall-clock flushes: one file where the run was fast)."""
+    bag = tmp_path / "sized"
+    writer = BagWriter(bag, [TopicInfo.of("/encoders", topics.ENCODERS.type_name, topics.ENCODERS.qos)],
+                       max_bag_size=20_000)
+    for k in range(8 * SIZE_CHECK_EVERY):
+        writer.write("/encoders", ENCODERS.encode(k * MS, (0.0, 0.5 * k, float(k))), k * MS, k * MS)
+    writer.close()
+    assert len(reader.read_info(bag).files) >= 4

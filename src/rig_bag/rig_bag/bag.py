@@ -135,6 +135,10 @@ class BagWriter:
             self._register(info)
         self._file_start: int | None = None
         self._unchecked = 0
+        self._on_disk = self._open_chunk_bytes = 0
+        """The file's size when last looked at, and the message bytes added since it last grew
+        (what the open chunk holds, uncompressed): its size counts them before they reach the
+        file, so that a split by size does not wait for the recorder's wall-clock flushes."""
 
     def _register(self, info: TopicInfo) -> None:
         """The topic's schema (once a type) and channel in the open file."""
@@ -161,6 +165,7 @@ class BagWriter:
             if self.on_new_file is not None:
                 self.on_new_file(log_time_ns)
         channel, in_file = self._channels[topic], self._file_channels[topic]
+        self._open_chunk_bytes += len(data)
         self._writer.add_message(channel_id=in_file.channel_id, log_time=log_time_ns, data=data,
                                  publish_time=publish_time_ns, sequence=channel.count)
         channel.add(log_time_ns)
@@ -173,7 +178,9 @@ class BagWriter:
             self._unchecked += 1
             if self._unchecked >= SIZE_CHECK_EVERY:
                 self._unchecked = 0
-                return self._stream.tell() >= self.max_bag_size
+                if self._stream.tell() != self._on_disk:  # a chunk reached the file
+                    self._on_disk, self._open_chunk_bytes = self._stream.tell(), 0
+                return self._on_disk + self._open_chunk_bytes >= self.max_bag_size
         return False
 
     def split(self) -> None:
