@@ -26,6 +26,9 @@ def _scheduling(args: argparse.Namespace, realtime: bool = True):
     unknown = sorted(set(fields) - set(known))
     if unknown:
         raise ValueError(f"--scheduling: unknown keys {unknown}; the keys are {', '.join(known)}")
+    for key, value in fields.items():  # YAML reads cpus=1 as a number; a text field takes the text
+        if isinstance(SchedulingOptions.__dataclass_fields__[key].default, str) and not isinstance(value, str):
+            fields[key] = str(value)
     fields["rt_priority"] = args.rt_priority if args.rt_priority is not None else (LOOP_PRIORITY if realtime else 0)
     return SchedulingOptions(**fields)
 
