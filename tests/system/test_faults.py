@@ -101,8 +101,10 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         # readers miss what was sent before they matched)
         assert spin_until(executor, lambda: all(len(v) > 500 for v in got.values()), 60.0), "the loop did not start"
 
-        killed_ns = time.time_ns()  # realtime stamps are system time: later ones cannot answer a command
         processes.stop("aofc_node", signal.SIGKILL)
+        # once it has ended (realtime stamps are system time): a sample stamped later cannot have been
+        # answered by it (taken before the kill, a loaded machine let it answer a few more, seen)
+        killed_ns = time.time_ns()
         killed_at = len(got[topics.APPLIED.name])
         assert spin_until(executor, lambda: any(s.level == DiagnosticStatus.ERROR and "watchdog" in s.message
                                                 for s in listener.amplifier), 30.0), \

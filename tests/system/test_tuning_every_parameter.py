@@ -17,6 +17,10 @@ from support import WAIT_S, run_process, wait_for
 BIN = Path(sys.executable).parent
 START_S = 60.0
 """[s] For the run's processes to start and its loop to close, on a slow machine."""
+CALL_S = 60.0
+"""[s] For one call (`rig param dump`, a set): layout 4's four loop processes at SCHED_FIFO on 2
+cores leave normal work little CPU, and under other load a `rig param dump` took over the bench's
+10 s (tune.CALL_TIMEOUT_S) there. The test asks what a set does, not how fast it answers."""
 LONG_S = "3600"
 """The run's duration: longer than the test, which ends it."""
 PATHS = [pytest.param("realtime", 1, "rig param set", id="realtime-layout1-cli"),
@@ -38,7 +42,7 @@ def test_every_settable_parameter_changes_during_a_run(processes, harness, tmp_p
     closed = run_process([str(BIN / "rig"), "topic", "echo", "/motor/command", "--once", "--timeout", str(START_S)],
                          START_S + 10)
     assert closed.returncode == 0, log.read_text()[-2000:]
-    setter = tune.Bridge(bridge_url(log)) if path == "Foxglove bridge" else tune.CommandLine()
+    setter = tune.Bridge(bridge_url(log), CALL_S) if path == "Foxglove bridge" else tune.CommandLine(CALL_S)
     loop = Loop(harness())
     try:
         for node in tuning.LOOP_NODES:

@@ -79,6 +79,25 @@ def test_bag_play_s_clock_ticks_at_its_rate_with_the_playback_s_time():
     assert published[3:] == [55 * 10**8] and ticks.next_at() == pytest.approx(100.0 + 9 / 40.0)
 
 
+def test_a_restart_is_told_by_the_status_naming_another_process_even_when_its_count_is_higher(tmp_path):
+    """Under load the old process's last status heard may count fewer samples than the new one's
+    first: the process named in the status tells the restart (a count drop alone missed it)."""
+    from rig_bag import restarts
+    from rig_common.diagnostics import PROCESS_KEY
+
+    writer = BagWriter(tmp_path / "bag", [
+        TopicInfo.of("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QoSProfile(depth=10))])
+    heard = [("controller", "pid 7 started 1.000", 800), ("controller", "pid 9 started 5.000", 900),
+             ("controller", "pid 9 started 5.000", 1900), ("plant", "pid 8 started 1.000", 500),
+             ("plant", "pid 8 started 1.000", 1500)]
+    for second, (node, process, samples) in enumerate(heard):
+        status = DiagnosticStatus(name=f"{node}_node: {node}", values=[
+            KeyValue(key="samples", value=str(samples)), KeyValue(key=PROCESS_KEY, value=process)])
+        t = second * 10**9
+        writer.write("/diagnostics", serialize_message(DiagnosticArray(status=[status])), t, t)
+    assert restarts.restarts(reader.read_info(writer.close())) == {"controller_node": [1.0]}
+
+
 def test_a_node_that_restarted_during_the_bag_is_named_by_info_and_replay(tmp_path):
     """A node whose status counts fewer samples than its previous one is a new process of it (a
     controller killed and started again): `rig bag info` and `rig bag replay-controller` say so;

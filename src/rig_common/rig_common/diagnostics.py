@@ -6,6 +6,7 @@ view's bridge), so that a run's statuses are the same however fast the machine; 
 publishes at once on an event (a watchdog trip)."""
 from __future__ import annotations
 
+import os
 import time
 from typing import Callable
 
@@ -19,6 +20,10 @@ from .health import LEVEL_NAMES, Health
 from .peers import QUIET_S
 from .runtime import steady_clock
 
+PROCESS_KEY = "process"
+"""A status's value naming the node's process (its pid and its start, wall time): another value
+under the same status name is a new process of the node, a restart (rig_bag.restarts)."""
+PROCESS = f"pid {os.getpid()} started {time.time():.3f}"
 PERIOD_S = 1.0
 """[s] of the node's time between two statuses."""
 PERIOD_NS = round(PERIOD_S * 1e9)
@@ -78,7 +83,7 @@ class Diagnostics:
         if self._extra is not None:
             own_level, own_reasons, own_values = self._extra(now)
             level, reasons, values = max(level, own_level), own_reasons + reasons, {**values, **own_values}
-        values["level"] = LEVEL_NAMES[level]
+        values["level"], values[PROCESS_KEY] = LEVEL_NAMES[level], PROCESS
         return DiagnosticStatus(level=bytes([level]), name=self._name, hardware_id=self._hardware_id,
                                 message="; ".join(reasons) if reasons else "running",
                                 values=[KeyValue(key=k, value=v) for k, v in values.items()])

@@ -36,7 +36,7 @@ END_MARGIN_S = 2.0
 """The sets stop this long before the plant's last sample is due, so that a running loop answers
 each: the loop's closing is known from the recorder's 1-Hz status, up to a second late."""
 CALL_TIMEOUT_S = 10.0
-"""How long one set may take before it counts as unanswered."""
+"""How long one call (a set, a read of the values) may take before the bench counts it unanswered."""
 ON_TIME_POINTS, MAX_LATENCY_RATIO, MORE_MISSED_TICKS = -0.5, 2.0, 10
 """Issue 36's Done criterion for a run with sets, against the no-set run of the same layout: on time
 at most 0.5 points lower, max latency at most twice, at most 10 more missed ticks, and every sample."""
@@ -56,23 +56,24 @@ VERDICT = re.compile(r"(?:Set|Setting) parameter(?: (?P<name>\S+))? (?P<verdict>
 
 class CommandLine:
     """Parameters through the rig command as a user types it: `rig param dump`, and `rig param set`
-    with every NAME VALUE pair of one node in one command."""
+    with every NAME VALUE pair of one node in one command; a command not done in ``timeout_s`` fails."""
 
     name = "rig param set"
 
-    @staticmethod
-    def values(node: str, names: list[str]) -> dict[str, object]:
-        dumped = subprocess.run([RIG, "param", "dump", node], capture_output=True, text=True, timeout=CALL_TIMEOUT_S,
+    def __init__(self, timeout_s: float = CALL_TIMEOUT_S) -> None:
+        self.timeout_s = timeout_s
+
+    def values(self, node: str, names: list[str]) -> dict[str, object]:
+        dumped = subprocess.run([RIG, "param", "dump", node], capture_output=True, text=True, timeout=self.timeout_s,
                                 check=True).stdout
         every = next(iter(yaml.safe_load(dumped).values()))[PARAMETERS_KEY]
         return {name: every[name] for name in names}
 
-    @staticmethod
-    def set(node: str, values: dict[str, object]) -> dict[str, tuple[bool, str]]:
+    def set(self, node: str, values: dict[str, object]) -> dict[str, tuple[bool, str]]:
         """The node's verdict on each value: (accepted, the command's line about it)."""
         pairs = [word for name, value in values.items() for word in (name, tuning.as_text(value))]
         done = subprocess.run([RIG, "param", "set", node, *pairs], capture_output=True, text=True,
-                              timeout=CALL_TIMEOUT_S)
+                              timeout=self.timeout_s)
         verdicts = {}
         for line in (done.stdout + done.stderr).splitlines():
             if found := VERDICT.match(line):
@@ -83,20 +84,22 @@ class CommandLine:
 
 class Bridge:
     """Parameters through the Foxglove bridge on one connection, as a viewer's Parameters panel
-    sets them: ``getParameters``, and one ``setParameters`` request per node."""
+    sets them: ``getParameters``, and one ``setParameters`` request per node; an answer not come in
+    ``timeout_s`` fails."""
 
     name = "Foxglove bridge"
 
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, timeout_s: float = CALL_TIMEOUT_S) -> None:
         from rig_foxglove.client import Client
 
-        self.client = Client(url, timeout_s=CALL_TIMEOUT_S)
+        self.timeout_s = timeout_s
+        self.client = Client(url, timeout_s=timeout_s)
         self._ids = count()
 
     def values(self, node: str, names: list[str]) -> dict[str, object]:
         """The values, once the bridge has them all: it lists a node's parameters some time after
         it discovers the node (seen: one missing just after the loop closed, a KeyError)."""
-        deadline = time.monotonic() + CALL_TIMEOUT_S
+        deadline = time.monotonic() + self.timeout_s
         while True:
             got = {p["name"].partition(SEPARATOR)[2]: p["value"]
                    for p in self.client.get_parameters([node + SEPARATOR + name for name in names], self._id())}
