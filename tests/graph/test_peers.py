@@ -93,12 +93,29 @@ def test_a_node_waits_for_its_named_start_reader_whatever_else_reads(harness):
     assert h.until(lambda: len(ticks) >= 100)  # a hundred of the reference's periods
     assert got["bystanders"] == [] and reference.health.counts["samples"] == 0
     assert reference.start_readers_missing() == ["recorder_node on /reference"]
+    assert reference.outputs_unmatched() == []
 
     messages.subscribe(recorder, topics.REFERENCE, lambda ns, v: got["recorder"].append(ns), lambda r: None)
     h.executor.add_node(recorder)
     h.nodes.insert(0, recorder)
     assert h.until(lambda: len(got["recorder"]) >= 10)
     assert got["recorder"][0] == min(got["bystanders"])  # none of them missed the first
+
+
+@pytest.mark.realtime
+def test_a_node_says_how_many_of_its_start_subscribers_are_matched(harness):
+    from reference_gen.reference_node import ReferenceNode
+
+    reference = ReferenceNode(parameter_overrides=[Parameter("mode", value="realtime"),
+                                                   Parameter("start_subscribers", value=3),
+                                                   Parameter("startup_timeout_s", value=0.0)])
+    bystander = Node("bystander")
+    h = harness(reference, bystander)
+    for node in (h.peer, bystander):
+        messages.subscribe(node, topics.REFERENCE, lambda ns, v: None, lambda r: None)
+    assert h.until(lambda: reference._pub.subscribers() >= 2 and reference.count_subscribers("/reference") >= 2)
+    assert reference.outputs_unmatched() == ["/reference: 2 of 3 readers matched (start_subscribers)"]
+    assert reference.peers.waiting() == "/reference: 2 of 3 readers matched (start_subscribers)"
 
 
 def test_a_realtime_reference_in_a_lockstep_graph_is_reported(harness, capfd):

@@ -235,6 +235,21 @@ class RigNode(ParameterChanges, Node):
                 and not self.start_readers_missing()
         return self._outputs_ready
 
+    def outputs_unmatched(self) -> list[str]:
+        """Each loop topic the node writes whose writer has matched fewer readers than it waits for
+        (start_subscribers), and why, e.g. "/motor/command: 0 of 1 readers matched (the graph lists
+        1: not matched by the middleware yet)": the graph lists a reader before the middleware's
+        discovery has matched it to this writer."""
+        unmatched = []
+        for writer, wanted in self._outputs:
+            if (matched := writer.subscribers()) < wanted:
+                resolved = self.resolve_topic_name(writer.topic)
+                listed = self.count_subscribers(resolved)
+                why = f"the graph lists {listed}: not matched by the middleware yet" if listed >= wanted \
+                    else "start_subscribers"
+                unmatched.append(f"{resolved}: {matched} of {wanted} readers matched ({why})")
+        return unmatched
+
     def start_readers_missing(self) -> list[str]:
         """Each loop topic the node writes that a named start reader (StartupOptions.start_readers)
         does not read yet, or whose readers in the graph the writer has not all matched yet, e.g.

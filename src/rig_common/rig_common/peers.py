@@ -111,6 +111,9 @@ class PeerWatch:
         readers = self._node.start_readers_missing()
         if readers:
             return "no start reader " + "; ".join(readers) + " (start_readers)"
+        unmatched = self._node.outputs_unmatched()
+        if unmatched:
+            return "; ".join(unmatched)
         return "every topic has its peers, but nothing came to answer yet (is every node in the same mode?)"
 
     def _look(self) -> None:
