@@ -45,16 +45,50 @@ def test_a_parameter_set_mid_run_is_recorded_in_canonical_cdr(ros, tmp_path):
             node.destroy_node()
         executor.shutdown()
     counts = assert_strictly_readable(bag)
-    # every command the controller sent: one a sample, and a repeat for each sample the plant resent
-    # (unanswered after resend_period_s of wall time: seen once, 601 of 600, beside two CPU hogs)
-    sent = controller.published()[topics.COMMAND.name]
-    assert counts[f"/{topics.COMMAND.name}"] == sent == STEPS + plant.resends, (counts, sent, plant.resends)
+    # one command a sample: the controller also answered each sample the plant resent (unanswered
+    # after resend_period_s of wall time: seen once, 601 of 600, beside two CPU hogs) with its stored
+    # answer again, which the recorder does not write twice
+    sent, command = controller.published()[topics.COMMAND.name], f"/{topics.COMMAND.name}"
+    assert counts[command] == STEPS and sent == STEPS + plant.resends == STEPS + recorder.repeats.get(command, 0), \
+        (counts, sent, plant.resends, recorder.repeats)
     assert counts[topics.PARAMETER_EVENTS.name] >= 1
     found = parameters_in(reader.read_info(bag))["/aofc_node"]
     assert found.initial["gamma_m"] == 0.5
     assert [(name, value) for _, name, value in found.changes] == [("gamma_m", 1.0)]
     (changed_ns, _, _), = found.changes
     assert found.at(changed_ns - 1)["gamma_m"] == 0.5 and found.at(changed_ns)["gamma_m"] == 1.0
+
+
+def test_a_message_sent_again_unchanged_is_written_once(ros, tmp_path):
+    """A lockstep resend repeats a sample byte for byte (the plant's after resend_period_s of wall
+    time, and the answers to it): the bag holds it once, so that its content does not depend on the
+    machine's speed (a 2-s run at a quarter of this machine's speed held 2,004 encoder samples)."""
+    import rclpy
+
+    from rig_bag.recorder_node import RecorderNode
+    from rig_common.messages import JointStateWriter
+
+    bag = tmp_path / "resent"
+    recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(bag)),
+                                                 Parameter("topics", value=topics.ENCODERS.name)])
+    node = rclpy.create_node("encoders_resent")
+    executor = runtime.make_executor()
+    try:
+        encoders = JointStateWriter(node, topics.ENCODERS)
+        for n in (node, recorder):
+            executor.add_node(n)
+        assert runtime.spin_until(executor, lambda: encoders.subscribers() == 1, 30.0)
+        for k in (1, 1, 1, 2, 2, 3):  # sample 1 sent twice again, sample 2 once again
+            encoders.publish(k * 1_000_000, (0.0, 0.0, 0.001 * k))
+        assert runtime.spin_until(executor, lambda: sum(recorder.repeats.values()) == 3, 30.0), recorder.repeats
+        assert runtime.spin_until(executor, lambda: recorder.recorded() == {"/encoders": 3}, 30.0)
+        assert "left out 3 resent samples" in recorder.summary()
+        recorder.close()
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        recorder.destroy_node()
+    assert assert_strictly_readable(bag) == {"/encoders": 3}
 
 
 def test_what_the_readers_still_hold_at_the_stop_is_written(ros, tmp_path):

@@ -97,6 +97,10 @@ class RecorderNode(RigNode):
         self.lost: dict[str, int] = {}
         """Per topic, the samples DDS reports lost to this reader (its message-lost event): sent by a
         writer, never received, and gone from the writer's history before a repair could come."""
+        self.repeats: dict[str, int] = {}
+        """Per topic, messages not written because they repeat the one before them byte for byte:
+        the plant's lockstep resends of a sample whose answer was late (every rig topic is stamped,
+        so nothing else repeats), so that a lockstep bag is the same however fast the machine."""
         self.drained = 0
         """Messages still waiting in the readers when the recorder stopped, written then (:meth:`drain`)."""
         self._readers: list[tuple[object, object]] = []
@@ -113,14 +117,20 @@ class RecorderNode(RigNode):
     def status(self, now: int) -> Status:
         recorded = {f"recorded {k}": str(v) for k, v in self.recorded().items()}
         last = {f"{LAST_STAMP}{k}": str(v) for k, v in self.last_stamps.items()}
-        return OK, [], {"bag": str(self._bag.directory), **recorded, **last}
+        repeats = {f"repeats not written {k}": str(v) for k, v in self.repeats.items()}
+        return OK, [], {"bag": str(self._bag.directory), **recorded, **last, **repeats}
 
     def _writer(self, name: str):
-        write, clock, last = self._bag.write, self.get_clock(), self.last_stamps
+        write, clock, last, repeats = self._bag.write, self.get_clock(), self.last_stamps, self.repeats
         # without simulated time the ROS clock is the system clock: read it directly (~3 us less a message)
         now = (lambda: clock.now().nanoseconds) if self.get_parameter("use_sim_time").value else time.time_ns
+        previous = [b""]
 
         def record(data: bytes) -> None:
+            if data == previous[0]:  # a lockstep resend: the sample, and /clock with it, sent again unchanged
+                repeats[name] = repeats.get(name, 0) + 1
+                return
+            previous[0] = data
             stamp = last[name] = source_time_ns(data)
             write(name, data, now(), stamp)
         return record
@@ -172,7 +182,7 @@ class RecorderNode(RigNode):
     def summary(self) -> str:
         """What the bag holds and where, instead of the loop nodes' samples and deadlines, which a
         recorder has none of; and what it received and did not write (hidden nodes' parameter
-        events). Every message it received is written otherwise: what it never received it
+        events, lockstep resends). Every message it received is written otherwise: what it never received it
         cannot count (the run's record says what its bag lacks: aofc_rig.graph.record)."""
         counts = self.recorded()
         per_topic = ", ".join(f"{name} {count}" for name, count in counts.items())
@@ -181,6 +191,7 @@ class RecorderNode(RigNode):
         return (f"wrote {sum(counts.values())} messages to {self._bag.directory.absolute()} ({per_topic})"
                 + (f", {self.drained} of them still in the readers at the stop" if self.drained else "")
                 + (f", left out {left_out} parameter events of hidden nodes" if left_out else "")
+                + (f", left out {sum(self.repeats.values())} resent samples" if self.repeats else "")
                 + (f"; DDS reports samples lost: {lost}" if lost else ""))
 
     def close(self) -> Path:
