@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_experiments src/rig_foxglove src/aofc_rig
+PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/rig_controllers src/aofc_controller src/reference_gen src/aofc_experiments src/rig_foxglove src/aofc_rig
 
 .PHONY: demo test test-fast lint bench bench-bags soak-hour sweep study clean browser
 

@@ -24,5 +24,9 @@ setup(
         'console_scripts': [
             'aofc_node = aofc_controller.aofc_node:main',
         ],
+        'rig.controllers': [
+            'aofc = aofc_controller.hosted:Aofc',
+            'dob = aofc_controller.hosted:Dob',
+        ],
     },
 )

@@ -9,6 +9,7 @@
 
   <exec_depend>pendulum_sim</exec_depend>
   <exec_depend>aofc_controller</exec_depend>
+  <exec_depend>rig_controllers</exec_depend>
   <exec_depend>reference_gen</exec_depend>
   <exec_depend>rig_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -12,8 +12,8 @@ from aofc_rig import configs
 from rig_common import nodes
 from support import REPO
 
-PACKAGES = ("rig_common", "rig_bag", "pendulum_sim", "aofc_controller", "reference_gen", "aofc_experiments",
-            "rig_foxglove", "aofc_rig")
+PACKAGES = ("rig_common", "rig_bag", "pendulum_sim", "rig_controllers", "aofc_controller", "reference_gen",
+            "aofc_experiments", "rig_foxglove", "aofc_rig")
 
 
 @pytest.mark.parametrize("package", PACKAGES)

@@ -4,6 +4,8 @@ aofc_node:
   ros__parameters:
     # rig_common.node.ModeOptions
     mode: realtime  # lockstep (simulated time, /clock from pendulum_node) or realtime (wall clock) (lockstep | realtime); read-only
+    # rig_controllers.controller_node.ControllerChoice
+    controller: aofc  # the hosted controller: a name registered under the entry-point group rig.controllers (`rig controller list`) or module:Class; its parameters are the node's; read-only
     # aofc_controller.params.ControllerParams
     dt: 0.001  # control period (the paper's 1 kHz) [s]; >= 1e-05 and <= 1, read-only
     c_gain: 0.67  # K1 of the lead compensator C(s) = K1 (s + b1)/(s + a1) on e_d = y_d - y, eq. (4) [V/rad]; > 0

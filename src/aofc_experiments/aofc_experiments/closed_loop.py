@@ -14,16 +14,18 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
+from rig_controllers.interface import host_advance, host_output
 
 from aofc_controller import controller as ctl
 from aofc_controller.batch import SHARED, BatchController
 from aofc_controller.design import plant_model
 from pendulum_sim import actuator as act, encoder as enc, plant
 from reference_gen.reference import reference
+from rig_controllers import registry
 
 from .analysis import modelling_error
 from .scenarios import Change, Scenario, changed
-from .trajectory import COLUMNS, Row, Trajectory, sample_time, steps_for
+from .trajectory import COLUMNS, Row, Trajectory, paper_columns, sample_time, steps_for
 
 Observer = Callable[[ctl.ControllerState, ctl.ControllerOutput], None]
 """Called after each sample of a rig run with the controller's new state and its output: what
@@ -34,9 +36,11 @@ def run(scenario: Scenario, duration: float | None = None, observe: Observer | N
         start_s: float = 0.0) -> Trajectory:
     """Simulate the scenario headless for ``duration`` [s] (default: the scenario's), from rest at
     the reference's time ``start_s`` [s] (a realtime run's nominal loop starts where its plant did)."""
-    controller = ctl.Controller(scenario.controller)
     dt = scenario.controller.dt
     n = steps_for(scenario.duration if duration is None else duration, dt)
+    if scenario.hosted is not None and not scenario.nominal:
+        return Trajectory.from_rows(scenario, _run_hosted(scenario, n, start_s))
+    controller = ctl.Controller(scenario.controller)
     rows = (_run_nominal(scenario, controller, n, start_s) if scenario.nominal
             else _run_rig(scenario, controller, n, observe, start_s))
     return Trajectory.from_rows(scenario, rows)
@@ -88,6 +92,32 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer 
         append(Row(t, y_d, y, out.y_m, out.u, g, out.u_lc, out.u_dc, out.u_nn, *out.e_hat,
                    modelling_error(pp, cp, x, g, out.u), x.th1, x.th2, x.th3))
         x = step_plant(pp, x, g)
+    return rows
+
+
+def _run_hosted(s: Scenario, n: int, start_s: float) -> list[Row]:
+    """:func:`_run_rig` for a hosted controller (rig_controllers.interface, as the node hosts it):
+    the paper's columns of the trajectory from its internals of the same names, NaN for the others."""
+    if s.changes:
+        raise ValueError(f"parameter changes during a run are for the paper's controller, not {s.hosted.name!r}")
+    pp, ap, ep, rp, cp = s.plant, s.actuator, s.encoder, s.reference, s.controller
+    controller = registry.make(s.hosted.name, s.hosted.params)
+    columns = paper_columns(controller.INTERNALS)
+    noise = ep.noise(n)
+    x, a_state, c_state = plant.PendulumState(), act.ActuatorState(), controller.initial_state()
+    rows = []
+    for k in range(n):
+        t = start_s + sample_time(k, cp.dt)
+        y = x.th3 if ep.ideal else enc.measure(ep, x.th3, noise[k, 2])
+        y_d = reference(rp, t)
+        out, update = host_output(controller, c_state, y, y_d)
+        c_state = host_advance(controller, c_state, out, update)
+        a_state, applied = act.apply(ap, a_state, out.u)
+        g = applied.applied
+        y_m, u_lc, u_dc, u_nn, e_hat1, e_hat2 = columns(out.internals)
+        rows.append(Row(t, y_d, y, y_m, out.u, g, u_lc, u_dc, u_nn, e_hat1, e_hat2,
+                        modelling_error(pp, cp, x, g, out.u), x.th1, x.th2, x.th3))
+        x = plant.step(pp, x, g)
     return rows
 
 

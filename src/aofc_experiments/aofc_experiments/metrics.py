@@ -9,7 +9,9 @@ import math
 
 import numpy as np
 
-from .trajectory import COLUMNS, Trajectory
+from rig_controllers import registry
+
+from .trajectory import COLUMNS, PAPER_INTERNALS, Trajectory
 
 PHI_TRACKING_KEYS = ("phi_ratio_low", "phi_ratio_high", "phi_ratio_off_edges",
                      "comp_ratio_low", "comp_ratio_high", "comp_ratio_off_edges", "comp_ratio")
@@ -211,7 +213,8 @@ def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | b
     """All metrics of a run; ``nominal`` is the nominal loop under the same reference."""
     y, u = traj["y"], traj["u"]
     act = traj.scenario.actuator
-    finite = bool(all(np.all(np.isfinite(traj[c])) for c in COLUMNS))
+    missing = absent(traj)
+    finite = bool(all(np.all(np.isfinite(traj[c])) for c in COLUMNS if c not in missing))
     values = {
         "rms_track": rms(traj["y_d"] - y),
         "rms_vs_nominal": rms(y - _at(traj["t"], nominal)) if nominal is not None else Undefined("no nominal run"),
@@ -228,8 +231,23 @@ def compute(traj: Trajectory, nominal: Trajectory | None) -> dict[str, float | b
         "finite": finite,
         "bounded": finite and bounded(traj),
     }
+    for key, needs in NEEDS.items():
+        lacking = [c for c in needs if c in missing]
+        if lacking:
+            values[key] = Undefined(f"controller {traj.scenario.hosted.name} has no {', '.join(lacking)}")
     return {key: Undefined("a signal of the run is not finite") if _unexplained(value) else value
             for key, value in values.items()}
+
+
+NEEDS = {"rms_model": ("y_m",), "rms_phi_err": ("u_nn",),
+         **{key: ("u_nn",) if key.startswith("phi_") else ("u_nn", "u_dc") for key in PHI_TRACKING_KEYS}}
+"""The metrics that read internals of the paper's controller: undefined for a controller without them."""
+
+
+def absent(traj: Trajectory) -> set[str]:
+    """The columns of PAPER_INTERNALS the run's controller does not have (NaN by design)."""
+    hosted = traj.scenario.hosted
+    return set() if hosted is None else set(PAPER_INTERNALS) - set(registry.find(hosted.name).INTERNALS)
 
 
 def phi_ratio(report: dict[str, object]) -> float | None:

@@ -3,11 +3,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from rig_controllers.interface import Hosted
+
 from aofc_controller.params import ControllerParams
 from pendulum_sim.actuator import ActuatorParams
 from pendulum_sim.encoder import EncoderParams
 from pendulum_sim.plant import PendulumParams
 from reference_gen.reference import ReferenceParams
+from rig_controllers import registry
 
 DEFAULT_DURATION = 20.0
 """[s] of every scenario unless asked otherwise: four periods of the 0.2 Hz square wave."""
@@ -77,6 +80,9 @@ class Scenario:
     duration: float = DEFAULT_DURATION
     changes: tuple[Change, ...] = ()
     """Parameter changes during the run, in the order of their times."""
+    hosted: Hosted | None = None
+    """A controller other than the paper's, run instead of it (:func:`with_controller`); ``controller``
+    then gives the period and the model (36) that Φ of (37) is measured against."""
 
     def nominal_counterpart(self) -> "Scenario":
         """The nominal loop (36) + C(s) under the same reference, for ``rms_vs_nominal``."""
@@ -117,6 +123,18 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     *_with_and_without("sensor_noise", f"encoder quantization plus {SENSOR_NOISE:g} rad noise",
                        encoder=EncoderParams(quantize=True, noise_std=SENSOR_NOISE)),
 )}
+
+
+def with_controller(scenario: Scenario, name: str) -> Scenario:
+    """``scenario`` run by controller ``name`` (a registered name or module:Class) with its default
+    parameters at the scenario's period: the paper's (registry.PAPER) leaves the scenario as it is;
+    ValueError naming what is wrong (an unknown name, parameters the design refuses)."""
+    if name == registry.PAPER:
+        return scenario
+    cls = registry.find(name)
+    params = replace(cls.Params(), dt=scenario.controller.dt)
+    registry.make(name, params)
+    return replace(scenario, hosted=Hosted(name, params))
 
 
 def get(name: str) -> Scenario:

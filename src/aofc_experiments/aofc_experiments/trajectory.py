@@ -46,6 +46,17 @@ class Row(NamedTuple):
 
 
 COLUMNS = Row._fields
+PAPER_INTERNALS = ("y_m", "u_lc", "u_dc", "u_nn", "e_hat1", "e_hat2")
+"""The columns that are internals of the paper's controller: a hosted controller fills those it has
+of the same names, NaN the others (metrics.absent)."""
+
+
+def paper_columns(internals: tuple[str, ...]):
+    """A function from a controller's internals (values in the order of the names ``internals``) to
+    the PAPER_INTERNALS columns, NaN for those it does not have."""
+    where = [internals.index(name) if name in internals else None for name in PAPER_INTERNALS]
+    nan = float("nan")
+    return lambda values: tuple(nan if i is None else values[i] for i in where)
 
 
 @dataclass(frozen=True)

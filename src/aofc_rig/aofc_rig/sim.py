@@ -89,6 +89,8 @@ def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "hea
             extra["bag"] = str(Path(record).resolve())
     nominal = traj if scenario.nominal else nominal_for(traj)
     report: dict[str, object] = {"scenario": scenario.name, "mode": mode, "duration_s": duration_s, "wall_s": wall}
+    if scenario.hosted is not None:
+        report["controller"] = scenario.hosted.name
     report.update(metrics.compute(traj, nominal))
     report.update(extra)
     return traj, report

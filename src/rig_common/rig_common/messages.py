@@ -6,10 +6,11 @@ and a lockstep step moves seven of them.
 """
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 from .cdr import JointStateLayout, decode_joint_state
-from .topics import Topic
+from .topics import INTERNALS_TOPIC, Topic
 
 WALL_CLOCK_NS = 10**17
 """Stamps from here on [ns] are wall-clock epoch time (1973 on), stamps below it simulated time
@@ -17,8 +18,34 @@ from 0: a lockstep run would need three years of simulated time to reach it."""
 
 
 def layout(topic: Topic) -> JointStateLayout:
-    """The fixed layout of a loop topic's messages (its names and field)."""
-    return JointStateLayout(topic.names, topic.field)
+    """The fixed layout of a loop topic's messages (its names and field); for controller/internals,
+    whose names are the hosted controller's, read :class:`ByName`."""
+    return (ByName if topic.name == INTERNALS_TOPIC.name else JointStateLayout)(topic.names, topic.field)
+
+
+class ByName(JointStateLayout):
+    """The fixed layout's fast read, and else any JointState of its field whose names include the
+    layout's last (y_d for the internals), its values put in the layout's order by name, NaN for
+    the names it does not have: the internals of a controller other than the paper's
+    (rig_controllers.controller_node) read as the paper's columns."""
+
+    def __init__(self, names: tuple[str, ...], field: str) -> None:
+        super().__init__(names, field)
+        self._names, self._field = names, field
+
+    def read(self, raw: bytes) -> tuple[int, tuple[float, ...]] | None:
+        found = super().read(raw)
+        if found is not None:
+            return found
+        try:
+            message = decode_joint_state(raw)
+        except ValueError:
+            return None
+        values = getattr(message, self._field)
+        if len(values) != len(message.names) or self._names[-1] not in message.names:
+            return None
+        named = dict(zip(message.names, values, strict=True))
+        return message.stamp_ns, tuple(named.get(name, math.nan) for name in self._names)
 
 
 class JointStateWriter:

@@ -136,8 +136,11 @@ class RigNode(ParameterChanges, Node):
         """Completes when the node's run is over (True) or has failed (False)."""
         self.error: str | None = None
         accept_numbers_for_doubles(self)
-        self._groups = {g.cls: DataclassParameters(self, g.cls(), g.prefix, prepare=self.prepare_parameters)
-                        for g in self.parameter_groups()}
+        self._groups: dict[type, DataclassParameters] = {}
+        for group in self.parameter_groups():
+            group = self.hosted_group(group)
+            self._groups[group.cls] = DataclassParameters(self, group.cls(), group.prefix,
+                                                          prepare=self.prepare_parameters)
         self._log_due: dict[tuple, int] = {}
         """Per calling line of log_soon, when it may log again [monotonic ns]."""
         self.watch_parameter_sets()
@@ -159,6 +162,12 @@ class RigNode(ParameterChanges, Node):
         self.take_sets_between_callbacks()
 
     # -- parameters
+    def hosted_group(self, group: Group) -> Group:
+        """The group this node declares for one of ``parameter_groups()``, in their order, once the
+        groups before it are declared: the same (a node hosting a controller picks its controller's
+        parameters by a parameter declared before them: rig_controllers.controller_node)."""
+        return group
+
     def params(self, cls: type[T]) -> T:
         """The current value of one of the node's parameter dataclasses."""
         return self._groups[cls].value

@@ -233,6 +233,13 @@ def operator_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _controller(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--controller", default="aofc", metavar="NAME",
+                         help="the controller the rig runs: a name registered under the entry-point group "
+                              "rig.controllers (`rig controller list`: aofc, the paper's, dob, pid, ...) or "
+                              "module:Class (default: aofc; docs/controllers.md)")
+
+
 def parser() -> argparse.ArgumentParser:
     """`rig` and every subcommand."""
     from aofc_experiments import scenarios
@@ -265,6 +272,7 @@ def parser() -> argparse.ArgumentParser:
                           "4: one each, as by hand)")
     sim.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS),
                      metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
+    _controller(sim)
     sim.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
                      help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
     _reading(sim)
@@ -378,6 +386,10 @@ def parser() -> argparse.ArgumentParser:
                         help="write instead the run's trajectory: the columns rig sim computes its metrics from")
 
     _operator_commands(sub, reach)
+
+    controller = sub.add_parser("controller", help="the controllers the rig can host (docs/controllers.md)")
+    controller_sub = controller.add_subparsers(dest="controller_command", required=True, metavar="COMMAND")
+    controller_sub.add_parser("list", help="the installed controllers: name, class, internals")
 
     config = sub.add_parser("config", help="write every node's config/*.yaml from its parameter declarations, "
                                            "and the Foxglove layout")

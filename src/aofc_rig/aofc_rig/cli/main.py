@@ -60,7 +60,9 @@ def _sim(args: argparse.Namespace) -> int:
     from aofc_experiments.readings import preset
 
     mode = "headless" if args.headless else args.mode
-    scenario = preset(args.reading).scenario(args.scenario)
+    from aofc_experiments.scenarios import with_controller
+
+    scenario = with_controller(preset(args.reading).scenario(args.scenario), args.controller)
     if args.set_at:
         from aofc_rig.graph.plan import with_changes
 
@@ -311,6 +313,16 @@ def _config(args: argparse.Namespace) -> int:
     return configs.command(args.check)
 
 
+def _controller(args: argparse.Namespace) -> int:
+    from rig_controllers import registry
+
+    for name in registry.names():
+        cls = registry.find(name)
+        where = f"{cls.__module__}:{cls.__name__}"
+        print(f"{name:<8} {where:<32} internals: {', '.join(cls.INTERNALS) or '-'}")
+    return 0
+
+
 def _operate(args: argparse.Namespace) -> int:
     from aofc_rig.cli import operate as operate_cli
 
@@ -327,7 +339,7 @@ def _command(argv: list[str] | None) -> int:
     args = (operator_parser() if words[:1] and words[0] in OPERATOR_COMMANDS else parser()).parse_args(argv)
     try:
         return {"sim": _sim, "paper": _paper, "sweep": _sweep, "study": _study, "bench": _bench, "bag": _bag,
-                "config": _config, "topic": _operate, "node": _operate, "param": _operate,
+                "config": _config, "controller": _controller, "topic": _operate, "node": _operate, "param": _operate,
                 "diag": _operate, "daemon": _operate}[args.command](args)
     except ValueError as error:
         print(f"rig: error: {error}", file=sys.stderr)

@@ -65,6 +65,9 @@ def with_changes(scenario: Scenario, sets: list[list[str]]) -> Scenario:
     YAML reads it), each judged in time order against the values before it, as the node judges
     it; ValueError naming the first one refused."""
     changes = []
+    if scenario.hosted is not None and sets:
+        raise ValueError(f"--set-at: parameter changes during a run are for the paper's controller, not "
+                         f"{scenario.hosted.name!r}")
     for at, node, name, value in sets:
         if node not in {node_of(part) for part in CHANGEABLE}:
             raise ValueError(f"--set-at: NODE must be one of {', '.join(node_of(part) for part in CHANGEABLE)}, "
@@ -110,6 +113,11 @@ def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict
                                       for name, value in _fields(getattr(scenario, part), prefix).items()}}
                   for node, parts in SCENARIO_PARAMETERS.items()}
     parameters["pendulum_node"]["max_steps"] = steps
+    if scenario.hosted is not None:  # the controller slot hosts another controller, with its parameters
+        slot = parameters[node_of("controller")]
+        for name in _fields(scenario.controller):
+            del slot[name]
+        slot.update(controller=scenario.hosted.name, **_fields(scenario.hosted.params))
     for change in scenario.changes:
         node = parameters[node_of(change.part)]
         node["scheduled_sets"] = "; ".join(filter(None, [node.get("scheduled_sets", ""),

@@ -1,0 +1,40 @@
+"""Hosted controllers through the node graph in this process: lockstep is the headless loop to the
+last bit for each shipped controller, a NaN answer leaves the node as 0 V, and realtime closes the loop."""
+import numpy as np
+import pytest
+
+from aofc_experiments import closed_loop, scenarios
+from aofc_rig.graph import run as graph
+from rig_common import topics
+from rig_controllers import registry
+
+SHIPPED = ("aofc", "dob", "pid")
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_lockstep_equals_the_headless_loop_for_each_shipped_controller(name):
+    assert name in registry.names()
+    scenario = scenarios.with_controller(scenarios.get("proposed"), name)
+    run, headless = graph.run(scenario, "lockstep", 1.0), closed_loop.run(scenario, 1.0)
+    assert len(run.trajectory) == len(headless) == 1000
+    for column in closed_loop.COLUMNS:
+        assert np.array_equal(run.trajectory[column], headless[column], equal_nan=True), column
+    assert np.isfinite(run.trajectory["u"]).all() and np.ptp(run.trajectory["y"]) > 0.1
+
+
+def test_a_nan_answer_leaves_the_node_as_0_v_in_lockstep_as_headless():
+    from hosted_examples import TurnsNaN
+
+    scenario = scenarios.with_controller(scenarios.get("proposed"), "hosted_examples:TurnsNaN")
+    run, headless = graph.run(scenario, "lockstep", 0.5), closed_loop.run(scenario, 0.5)
+    u = run.trajectory["u"]
+    assert np.array_equal(u, headless["u"])
+    assert (u[:TurnsNaN.NAN_FROM] == 0.5).all() and (u[TurnsNaN.NAN_FROM:] == 0.0).all()
+    assert np.isfinite(run.trajectory["g_u"]).all() and run.counts[topics.COMMAND.name] >= 500
+
+
+def test_a_hosted_controller_closes_the_loop_in_realtime():
+    run = graph.run(scenarios.with_controller(scenarios.get("proposed"), "pid"), "realtime", 2.0)
+    assert run.samples == 2000 and len(run.trajectory) > 0
+    assert np.all(np.isfinite(run.trajectory["u"])) and np.max(run.trajectory["y"]) > 0.3
+    assert np.isnan(run.trajectory["u_nn"]).all()  # pid has no u_nn: its internals kept by its own names
