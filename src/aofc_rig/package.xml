@@ -13,6 +13,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>pendulum_sim</exec_depend>
   <exec_depend>aofc_controller</exec_depend>
+  <exec_depend>rig_controllers</exec_depend>
   <exec_depend>reference_gen</exec_depend>
   <exec_depend>aofc_experiments</exec_depend>
   <exec_depend>rig_foxglove</exec_depend>

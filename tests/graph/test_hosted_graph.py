@@ -38,3 +38,18 @@ def test_a_hosted_controller_closes_the_loop_in_realtime():
     assert run.samples == 2000 and len(run.trajectory) > 0
     assert np.all(np.isfinite(run.trajectory["u"])) and np.max(run.trajectory["y"]) > 0.3
     assert np.isnan(run.trajectory["u_nn"]).all()  # pid has no u_nn: its internals kept by its own names
+
+
+def test_replay_controller_replays_the_controller_the_bag_s_node_hosted(tmp_path):
+    from aofc_rig import replay
+    from rig_bag import reader
+
+    scenario = scenarios.with_controller(scenarios.get("proposed"), "pid")
+    graph.run(scenario, "lockstep", 1.0, record=tmp_path / "bag")
+    info = reader.read_info(tmp_path / "bag", verify=False)
+    chosen = replay.replay_params(info, None)
+    assert (chosen.controller, chosen.source, chosen.params) == ("pid", "bag", scenario.hosted.params)
+    result = replay.replay(info, chosen)
+    assert result["identical"] and result["compared"] == 1000 and result["controller"] == "pid"
+    other = replay.replay(info, replay.replay_params(info, None, "dob"))
+    assert other["differing"] > 0 and other["controller"] == "dob"

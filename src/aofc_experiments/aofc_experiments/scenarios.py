@@ -127,9 +127,10 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
 
 def with_controller(scenario: Scenario, name: str) -> Scenario:
     """``scenario`` run by controller ``name`` (a registered name or module:Class) with its default
-    parameters at the scenario's period: the paper's (registry.PAPER) leaves the scenario as it is;
+    parameters at the scenario's period: the paper's (registry.PAPER) leaves the scenario as it is, and
+    so does any for the nominal scenario;
     ValueError naming what is wrong (an unknown name, parameters the design refuses)."""
-    if name == registry.PAPER:
+    if name == registry.PAPER or scenario.nominal:  # the nominal loop is the paper's model with C(s): no rig
         return scenario
     cls = registry.find(name)
     params = replace(cls.Params(), dt=scenario.controller.dt)

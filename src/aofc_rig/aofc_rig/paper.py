@@ -13,6 +13,7 @@ from aofc_experiments import firmness, metrics, plots, scenarios
 from aofc_experiments.readings import Reading, describe
 from aofc_experiments.report import json_safe, markdown_cell
 from aofc_rig import progress, sim
+from rig_controllers import registry
 
 COLUMNS = (("ss_error", "ss_error [rad]"), ("rms_track", "rms_track [rad]"),
            ("rms_vs_nominal", "rms_vs_nominal [rad]"), ("rms_model", "rms_model [rad]"),
@@ -103,13 +104,14 @@ def _evaluate(scenario: scenarios.Scenario, duration: float | None, graph: bool,
 
 def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: bool = False,
         duration: float | None = None, on_start: Callable[[], None] = lambda: None,
-        reading: Reading = Reading()) -> PaperRun:
+        reading: Reading = Reading(), controller: str = registry.PAPER) -> PaperRun:
     """Run ``names`` under ``reading`` of the open choices (graph runs record to
     ``out/bags/<name>/``, their nodes logging to ``out/logs/`` instead of the console; the nominal
     loop has no rig and always runs headless) and write
     ``metrics.json``, ``metrics.md`` and the figures into ``out``. ``on_start`` runs once the
-    arguments are found good, before the first run."""
-    chosen = [reading.scenario(name) for name in dict.fromkeys(names)]
+    arguments are found good, before the first run. ``controller``: the controller of every scenario
+    but the nominal loop (scenarios.with_controller)."""
+    chosen = [scenarios.with_controller(reading.scenario(name), controller) for name in dict.fromkeys(names)]
     bags = out / "bags"
     for s in chosen:  # refuse before running anything, not half-way through
         if not (headless or s.nominal) and (bags / s.name).exists():

@@ -27,31 +27,36 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from aofc_controller import controller as ctl
-from aofc_controller.params import ControllerParams
+from rig_controllers.interface import host_advance, host_output
+
 from rig_bag.bag import BagError
 from rig_bag.parameter_log import parameters_in
 from rig_bag.reader import BagInfo, iter_messages
 from rig_bag.restarts import restarts as restarted
 from rig_bag.tables import by_stamp
 from rig_common import params_file, topics
+from rig_controllers import registry
 
 CONTROLLER_NODE = "aofc_node"
 ZERO_AT_START = ("y_m", "e_hat1", "e_hat2", "u_nn")
 """The internals that are exactly 0 at the controller's initial state (see the module's docstring)."""
 
 
-def _params(values: dict, source: str) -> ControllerParams:
-    fields = {f.name for f in dataclasses.fields(ControllerParams)}
+def _params(values: dict, source: str, controller: str | None = None):
+    """The parameters of ``controller`` (default: the one ``values`` name, else the paper's) from
+    ``values``, defaults for what they omit."""
+    name = controller or values.get("controller", registry.PAPER)
     try:
-        return ControllerParams(**{k: v for k, v in values.items() if k in fields})
+        cls = registry.find(name).Params
+        fields = {f.name for f in dataclasses.fields(cls)}
+        return name, cls(**{k: v for k, v in values.items() if k in fields})
     except (TypeError, ValueError) as error:
         raise BagError(f"{source}: {error}") from None
 
 
-def params_from_file(path: Path) -> ControllerParams:
-    """The controller parameters an aofc_node would take from this params file (its sections that
-    match /aofc_node as rcl matches them; defaults for what they omit)."""
+def params_from_file(path: Path, controller: str | None = None):
+    """(the controller, its parameters) an aofc_node would take from this params file (its sections
+    that match /aofc_node as rcl matches them; defaults for what they omit)."""
     try:
         document = params_file.load(str(path))
     except params_file.ParamsFileError as error:
@@ -61,7 +66,7 @@ def params_from_file(path: Path) -> ControllerParams:
         if params_file.node_pattern(str(key)).fullmatch("/" + CONTROLLER_NODE) and isinstance(section, dict) \
                 and isinstance(section.get(params_file.PARAMETERS_KEY), dict):
             values.update(section[params_file.PARAMETERS_KEY])
-    return _params(values, f"--params {path}")
+    return _params(values, f"--params {path}", controller)
 
 
 @dataclass(frozen=True)
@@ -70,11 +75,14 @@ class ReplayParams:
     parameters recorded in the bag, in force at its first sample) or "defaults" (the bag recorded
     none); ``later_changes``, the recorded changes after the first sample, which are not replayed."""
 
-    params: ControllerParams
+    params: object
+    """The hosted controller's parameters (ControllerParams for the paper's)."""
     source: str
     later_changes: int = 0
     restarts_t_s: tuple[float, ...] = ()
     """When the controller restarted during the bag [s from its start] (rig_bag.restarts)."""
+    controller: str = registry.PAPER
+    """The controller replayed (--controller, else the one the bag's aofc_node hosted)."""
 
 
 def first_sample_ns(info: BagInfo) -> int | None:
@@ -84,17 +92,21 @@ def first_sample_ns(info: BagInfo) -> int | None:
     return None if first is None else first[2].log_time
 
 
-def replay_params(info: BagInfo, path: Path | None) -> ReplayParams:
+def replay_params(info: BagInfo, path: Path | None, controller: str | None = None) -> ReplayParams:
+    """What the replay runs: ``controller`` (default: the one the bag's controller node hosted) with
+    the parameters of the file ``path``, else those recorded in the bag, else its defaults."""
     recorded = [r for node, r in parameters_in(info).items() if node.rpartition("/")[2] == CONTROLLER_NODE]
     restarts = tuple(restarted(info).get(CONTROLLER_NODE, []))
     if path is not None:
-        return ReplayParams(params_from_file(path), "file", restarts_t_s=restarts)
+        name, params = params_from_file(path, controller)
+        return ReplayParams(params, "file", restarts_t_s=restarts, controller=name)
     first = first_sample_ns(info)
     if not recorded or first is None:
-        return ReplayParams(ControllerParams(), "defaults", restarts_t_s=restarts)
+        name, params = _params({}, f"{info.path}", controller)
+        return ReplayParams(params, "defaults", restarts_t_s=restarts, controller=name)
     record = recorded[0]
-    return ReplayParams(_params(record.at(first), f"{info.path}: the recorded {CONTROLLER_NODE} parameters"), "bag",
-                        sum(t > first for t, _, _ in record.changes), restarts)
+    name, params = _params(record.at(first), f"{info.path}: the recorded {CONTROLLER_NODE} parameters", controller)
+    return ReplayParams(params, "bag", sum(t > first for t, _, _ in record.changes), restarts, name)
 
 
 LOOP = (topics.ENCODERS, topics.REFERENCE, topics.COMMAND, topics.INTERNALS_TOPIC)
@@ -130,11 +142,15 @@ class Tally:
 
 
 def _state_at(internals: tuple | None) -> dict[str, float] | None:
-    """The recorded internals of ZERO_AT_START in ``internals``, None if not recorded."""
-    return None if internals is None else {name: internals[topics.INTERNALS.index(name)] for name in ZERO_AT_START}
+    """The recorded internals of ZERO_AT_START in ``internals`` that the controller has (a hosted
+    controller's lack some: NaN), None if none is recorded."""
+    if internals is None:
+        return None
+    found = {name: internals[topics.INTERNALS.index(name)] for name in ZERO_AT_START}
+    return {name: value for name, value in found.items() if not math.isnan(value)} or None
 
 
-def _answers(info: BagInfo, params: ControllerParams) -> Tally:
+def _answers(info: BagInfo, chosen: ReplayParams) -> Tally:
     """A fresh controller answers the samples the live one answered, in order of their stamps,
     each once (it publishes its command and its internals together, so either shows an answer:
     the bag may have lost the other). The reference of an answer is the y_d its internals record;
@@ -142,7 +158,10 @@ def _answers(info: BagInfo, params: ControllerParams) -> Tally:
     or before the sample, exact in lockstep, and in realtime wrong only if a reference stamped just
     after a switch reached the controller first. An answer whose sample, or every reference
     before it, the bag lacks cannot be made (``unpaired``)."""
-    controller = ctl.Controller(params)
+    try:
+        controller = registry.make(chosen.controller, chosen.params)
+    except ValueError as error:
+        raise BagError(str(error)) from None
     state = controller.initial_state()
     tally, latest = Tally(), None
     encoders, reference, command, internals_topic = (t.name for t in LOOP)
@@ -160,7 +179,8 @@ def _answers(info: BagInfo, params: ControllerParams) -> Tally:
             continue
         if tally.start is None:
             tally.start, tally.state_at_start = ns, _state_at(internals)
-        state, out = ctl.step(controller, state, sample[2], y_d)
+        out, update = host_output(controller, state, sample[2], y_d)
+        state = host_advance(controller, state, out, update)
         tally.add(ns, None if recorded is None else out.u - recorded[0])
     missing = ["/" + name for name in (encoders, reference, command) if not tally.seen[name]]
     if missing:
@@ -176,7 +196,7 @@ def replay(info: BagInfo, chosen: ReplayParams) -> dict[str, object]:
     params_source and later_parameter_changes (ReplayParams); skipped (recorded samples the live
     controller never answered) and unpaired (its answers whose sample or reference the bag lacks,
     which the replay cannot make); controller_restarts_t_s (ReplayParams.restarts_t_s)."""
-    tally = _answers(info, chosen.params)
+    tally = _answers(info, chosen)
     start, first, state = tally.start, tally.first_difference, tally.state_at_start
     return {"compared": tally.compared, "differing": tally.differing,
             "identical": bool(tally.compared) and not tally.differing, "max_abs_du": tally.max_abs_du,
@@ -186,6 +206,7 @@ def replay(info: BagInfo, chosen: ReplayParams) -> dict[str, object]:
             "first_difference_after_start_s": None if first is None else (first - start) / 1e9,
             "state_at_start": state,
             "starts_at_initial_state": None if state is None else all(v == 0.0 for v in state.values()),
+            "controller": chosen.controller,
             "params_source": chosen.source, "later_parameter_changes": chosen.later_changes,
             "controller_restarts_t_s": list(chosen.restarts_t_s),
             "skipped": tally.skipped, "unpaired": tally.unpaired}
@@ -205,7 +226,9 @@ def text(result: dict[str, object]) -> str:
         state = ", ".join(f"{name} {value:.6g}" for name, value in result["state_at_start"].items())
         return ("does not start at the controller's initial state, so no fresh controller can reproduce it "
                 f"(its first sample's internals: {state}; all 0 at the start): record from before the loop starts")
-    with_params = f"{_pairing(result)} (parameters: {result['params_source']})"
+    hosted = result.get("controller", registry.PAPER)
+    which = "" if hosted == registry.PAPER else f"controller: {hosted}, "
+    with_params = f"{_pairing(result)} ({which}parameters: {result['params_source']})"
     if result["later_parameter_changes"]:
         with_params += (f"; the bag records {result['later_parameter_changes']} change(s) of the controller's "
                         "parameters after its first sample, which the replay does not make")

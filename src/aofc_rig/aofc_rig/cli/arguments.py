@@ -304,6 +304,7 @@ def parser() -> argparse.ArgumentParser:
                        help="run the ROS-free loop (default: the node graph in lockstep, each run recorded)")
     paper.add_argument("--scenario", nargs="+", default=list(scenarios.SCENARIOS), choices=list(scenarios.SCENARIOS),
                        metavar="NAME", help="run only these (default: all of them)")
+    _controller(paper)
     paper.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
                        help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
     _reading(paper)
@@ -374,6 +375,9 @@ def parser() -> argparse.ArgumentParser:
     replay.add_argument("--params", type=Path, default=None, metavar="FILE",
                         help="aofc_node parameter file (default: the controller's parameters recorded in the bag, "
                              "else its defaults)")
+    replay.add_argument("--controller", default=None, metavar="NAME",
+                        help="the controller to replay (default: the one the bag's aofc_node hosted, aofc for a bag "
+                             "that does not say; docs/controllers.md)")
     replay.add_argument("--json", action="store_true", help="print the comparison as JSON")
     export = bag_sub.add_parser("export", help="write a bag's topics as tables (CSV or Parquet), one file per topic, "
                                                "or its trajectory, for pandas, MATLAB or a spreadsheet")

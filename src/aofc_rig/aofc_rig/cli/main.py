@@ -111,7 +111,7 @@ def _paper(args: argparse.Namespace) -> int:
 
     result = paper.run(args.out, args.scenario, args.headless, args.duration,
                        on_start=(lambda: None) if args.headless else (lambda: reach(args)),
-                       reading=preset(args.reading))
+                       reading=preset(args.reading), controller=args.controller)
     print(paper.table(result.reports))
     print(f"metrics: {(result.out / 'metrics.json').resolve()}")
     print(f"figures: {result.out.resolve()} ({len(result.figures)} PNG files)")
@@ -225,7 +225,7 @@ def _bag_command(args: argparse.Namespace) -> int:
 
         # not verified: the replay reads every chunk and checks its CRC; a verifying pass would read the bag twice
         info = reader.read_info(args.bag, verify=False)
-        result = replay.replay(info, replay.replay_params(info, args.params))
+        result = replay.replay(info, replay.replay_params(info, args.params, args.controller))
         code = _replay_status(result)
         if not args.json and code == EXIT_USAGE:
             raise reader.BagError(f"{args.bag}: {replay.text(result)}")

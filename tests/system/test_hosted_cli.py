@@ -1,0 +1,40 @@
+"""Hosted controllers from the command line: each failure is one line, `rig paper --controller` and
+`rig controller list` (the node graph's paths: tests/graph/test_hosted_graph.py)."""
+import json
+
+import pytest
+
+from support import BIN, run_process
+
+
+@pytest.mark.parametrize("args, said", [
+    ([str(BIN / "aofc_node"), "--ros-args", "-p", "controller:=pdi"],
+     "aofc_node: error: no controller named 'pdi'; installed: aofc, dob, pid (or give module:Class)"),
+    ([str(BIN / "controller_node"), "--ros-args", "-p", "controller:=pid", "-p", "u_lim_hat:=0.05"],
+     "controller_node: error: controller 'pid' refuses its parameters: PidParams: u_lim_hat (0.05 V) must exceed "
+     "dead_zone_hat (0.1 V)"),
+    ([str(BIN / "rig"), "sim", "--headless", "--controller", "pdi"],
+     "rig: error: no controller named 'pdi'; installed: aofc, dob, pid (or give module:Class)"),
+    ([str(BIN / "rig"), "sim", "--headless", "--controller", "hosted_examples:Missing"],
+     "rig: error: controller 'hosted_examples:Missing': "),
+])
+def test_a_wrong_controller_or_refused_parameters_is_one_line(args, said):
+    done = run_process(args, timeout=120)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(said), done.stderr
+
+
+def test_rig_paper_runs_a_hosted_controller(tmp_path):
+    done = run_process([str(BIN / "rig"), "paper", "--headless", "--controller", "pid", "--scenario", "nominal",
+                        "proposed", "--duration", "2", "--out", str(tmp_path / "out")], timeout=300)
+    assert done.returncode == 0, done.stderr
+    reports = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert reports["proposed"]["controller"] == "pid" and "controller" not in reports["nominal"]
+    assert reports["proposed"]["rms_model"] is None and reports["proposed"]["finite"]
+
+
+def test_rig_controller_list_names_the_shipped_ones():
+    done = run_process([str(BIN / "rig"), "controller", "list"], timeout=60)
+    assert done.returncode == 0
+    assert [line.split()[0] for line in done.stdout.splitlines()][:3] == ["aofc", "dob", "pid"]
