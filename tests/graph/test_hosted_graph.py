@@ -53,3 +53,27 @@ def test_replay_controller_replays_the_controller_the_bag_s_node_hosted(tmp_path
     assert result["identical"] and result["compared"] == 1000 and result["controller"] == "pid"
     other = replay.replay(info, replay.replay_params(info, None, "dob"))
     assert other["differing"] > 0 and other["controller"] == "dob"
+
+
+def test_a_redesign_of_a_hosted_controller_is_taken_at_its_sample_in_lockstep_as_headless():
+    """`rig sim --set-at 0.5 aofc_node kp 2.0` for pid: the node's scheduled set goes through the
+    hand-over (rig_common.parameter_changes), the headless loop redesigns at the same sample."""
+    from aofc_rig.graph.plan import with_changes
+
+    scenario = with_changes(scenarios.with_controller(scenarios.get("proposed"), "pid"),
+                            [["0.5", "aofc_node", "kp", "2.0"]])
+    run, headless = graph.run(scenario, "lockstep", 1.0), closed_loop.run(scenario, 1.0)
+    unchanged = closed_loop.run(scenarios.with_controller(scenarios.get("proposed"), "pid"), 1.0)
+    assert np.array_equal(run.trajectory["u"], headless["u"])
+    differs = np.flatnonzero(headless["u"] != unchanged["u"])
+    assert differs[0] == 500  # the sample stamped 0.5 s is the first with the new K_p
+
+
+def test_a_set_a_hosted_design_refuses_is_refused_in_one_line():
+    from aofc_rig.graph.plan import with_changes
+
+    with pytest.raises(ValueError) as error:
+        with_changes(scenarios.with_controller(scenarios.get("proposed"), "pid"), [["0.5", "aofc_node", "u_lim_hat",
+                                                                                     "0.05"]])
+    assert str(error.value).startswith("--set-at: u_lim_hat = 0.05 at 0.5 s refused: controller 'pid' refuses its "
+                                       "parameters: PidParams: u_lim_hat (0.05 V) must exceed")

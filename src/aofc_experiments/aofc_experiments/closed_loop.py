@@ -97,17 +97,25 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer 
 
 def _run_hosted(s: Scenario, n: int, start_s: float) -> list[Row]:
     """:func:`_run_rig` for a hosted controller (rig_controllers.interface, as the node hosts it):
-    the paper's columns of the trajectory from its internals of the same names, NaN for the others."""
-    if s.changes:
-        raise ValueError(f"parameter changes during a run are for the paper's controller, not {s.hosted.name!r}")
+    the paper's columns of the trajectory from its internals of the same names, NaN for the others;
+    a change of the controller's parameters (part "controller": the hosted controller's) redesigns it,
+    its state carrying over, as in the node."""
     pp, ap, ep, rp, cp = s.plant, s.actuator, s.encoder, s.reference, s.controller
-    controller = registry.make(s.hosted.name, s.hosted.params)
+    params = s.hosted.params
+    controller = registry.make(s.hosted.name, params)
     columns = paper_columns(controller.INTERNALS)
     noise = ep.noise(n)
+    schedule = _Schedule(s.changes, cp.dt, start_s)
     x, a_state, c_state = plant.PendulumState(), act.ActuatorState(), controller.initial_state()
     rows = []
     for k in range(n):
         t = start_s + sample_time(k, cp.dt)
+        due = schedule.due(k) if s.changes else ()
+        if due:
+            rp = changed(rp, [c for c in due if c.part == "reference"])
+            if any(c.part == "controller" for c in due):
+                params = changed(params, [c for c in due if c.part == "controller"])
+                controller = registry.make(s.hosted.name, params)
         y = x.th3 if ep.ideal else enc.measure(ep, x.th3, noise[k, 2])
         y_d = reference(rp, t)
         out, update = host_output(controller, c_state, y, y_d)

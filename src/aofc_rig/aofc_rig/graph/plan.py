@@ -11,7 +11,6 @@ from typing import Callable
 
 import yaml
 
-from aofc_controller.controller import Controller
 from aofc_experiments.scenarios import CHANGEABLE, Change, Scenario, changed
 from aofc_experiments.trajectory import steps_for
 from aofc_rig.graph.layouts import (
@@ -26,6 +25,7 @@ from pendulum_sim.link import LinkParams
 from rig_common import schema, topics
 from rig_common.node import SchedulingOptions
 from rig_common.nodes import LOOP_NODES
+from rig_controllers import registry
 
 FAULT_READERS = {topics.ENCODERS.name: "aofc_node", topics.REFERENCE.name: "aofc_node",
                  topics.COMMAND.name: "actuator_node", topics.APPLIED.name: "pendulum_node"}
@@ -65,9 +65,6 @@ def with_changes(scenario: Scenario, sets: list[list[str]]) -> Scenario:
     YAML reads it), each judged in time order against the values before it, as the node judges
     it; ValueError naming the first one refused."""
     changes = []
-    if scenario.hosted is not None and sets:
-        raise ValueError(f"--set-at: parameter changes during a run are for the paper's controller, not "
-                         f"{scenario.hosted.name!r}")
     for at, node, name, value in sets:
         if node not in {node_of(part) for part in CHANGEABLE}:
             raise ValueError(f"--set-at: NODE must be one of {', '.join(node_of(part) for part in CHANGEABLE)}, "
@@ -78,15 +75,18 @@ def with_changes(scenario: Scenario, sets: list[list[str]]) -> Scenario:
         except ValueError:
             raise ValueError(f"--set-at: T must be a number of seconds, got {at!r}") from None
     changes.sort(key=lambda c: c.at_ns)
+    hosted = scenario.hosted
+    part_of = {"reference": scenario.reference,
+               "controller": scenario.controller if hosted is None else hosted.params}
     for i, change in enumerate(changes):
-        declared = dict(schema.fields(getattr(scenario, change.part)))
+        declared = dict(schema.fields(part_of[change.part]))
         if change.name not in declared or declared[change.name].read_only:
             raise ValueError(f"--set-at: {change.name!r} is no settable parameter of {node_of(change.part)}"
                              + (" (read-only)" if change.name in declared else ""))
         try:
-            params = changed(getattr(scenario, change.part), [c for c in changes[:i + 1] if c.part == change.part])
+            params = changed(part_of[change.part], [c for c in changes[:i + 1] if c.part == change.part])
             if change.part == "controller":
-                Controller(params)
+                registry.make(registry.PAPER if hosted is None else hosted.name, params)
         except (ValueError, TypeError) as error:
             raise ValueError(f"--set-at: {change.name} = {change.value!r} at {change.at_s:g} s refused: "
                              f"{error}") from None
