@@ -38,3 +38,33 @@ def test_rig_controller_list_names_the_shipped_ones():
     done = run_process([str(BIN / "rig"), "controller", "list"], timeout=60)
     assert done.returncode == 0
     assert [line.split()[0] for line in done.stdout.splitlines()][:3] == ["aofc", "dob", "pid"]
+
+
+def test_a_template_made_controller_builds_installs_and_runs_through_rig_sim(tmp_path):
+    """`rig controller new`, the package built into a wheel (pip, build isolation from the configured
+    index) and installed into a folder of its own that PYTHONPATH adds (not this venv): found by its
+    entry point, lockstep equal to headless, and its own test passes."""
+    import os
+
+    done = run_process([str(BIN / "rig"), "controller", "new", "my_pd", str(tmp_path)], timeout=60)
+    assert done.returncode == 0, done.stderr
+    python = str(BIN / "python")
+    built = run_process([python, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(tmp_path / "dist"),
+                         str(tmp_path / "my_pd")], timeout=300)
+    assert built.returncode == 0, built.stderr
+    wheel = next((tmp_path / "dist").glob("my_pd-*.whl"))
+    installed = run_process([python, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(tmp_path / "site"),
+                             str(wheel)], timeout=300)
+    assert installed.returncode == 0, installed.stderr
+    env = {**os.environ, "PYTHONPATH": str(tmp_path / "site")}
+    reports = []
+    for mode in (["--headless"], ["--mode", "lockstep"]):
+        ran = run_process([str(BIN / "rig"), "sim", "--controller", "my_pd", "--duration", "1", "--json", *mode],
+                          timeout=300, env=env)
+        assert ran.returncode == 0, ran.stderr
+        reports.append(json.loads(ran.stdout))
+    headless, lockstep = ({k: v for k, v in r.items() if k not in ("mode", "wall_s", "messages")} for r in reports)
+    assert headless == lockstep and headless["controller"] == "my_pd"
+    own = run_process([python, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-c", os.devnull,
+                       str(tmp_path / "my_pd" / "test")], timeout=300, env=env)
+    assert own.returncode == 0, own.stdout + own.stderr

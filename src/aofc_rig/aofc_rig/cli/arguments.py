@@ -391,9 +391,29 @@ def parser() -> argparse.ArgumentParser:
 
     _operator_commands(sub, reach)
 
+    compare = sub.add_parser("compare", parents=[reach],
+                             help="the same scenarios run by each controller: one table of rig paper's metrics and "
+                                  "overlaid figures of tracking, u and g(u)")
+    compare.add_argument("controllers", nargs="+", metavar="CTRL",
+                         help="controllers: registered names (`rig controller list`) or module:Class")
+    compare.add_argument("--scenario", nargs="+", default=None, choices=[n for n in scenarios.SCENARIOS
+                                                                          if n != "nominal"],
+                         metavar="NAME", help="the scenarios (default: proposed, large_ch, backlash, hysteresis, "
+                                              "rate_limit, sensor_noise: one nonlinearity each)")
+    compare.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
+                         help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
+    compare.add_argument("--lockstep", action="store_true",
+                         help="run through the node graph in lockstep (the same numbers as the default headless loop)")
+    compare.add_argument("--out", type=Path, required=True, metavar="DIR",
+                         help="folder for compare.json, compare.md and compare_<scenario>.png")
+
     controller = sub.add_parser("controller", help="the controllers the rig can host (docs/controllers.md)")
     controller_sub = controller.add_subparsers(dest="controller_command", required=True, metavar="COMMAND")
     controller_sub.add_parser("list", help="the installed controllers: name, class, internals")
+    new = controller_sub.add_parser("new", help="write a small ament_python package with a controller of your own, "
+                                               "its entry point, a test and a params file (docs/controllers.md)")
+    new.add_argument("name", metavar="NAME", help="the controller's (and package's) name, a lower-case identifier")
+    new.add_argument("folder", type=Path, metavar="DIR", help="where the package's folder NAME is written")
 
     config = sub.add_parser("config", help="write every node's config/*.yaml from its parameter declarations, "
                                            "and the Foxglove layout")

@@ -313,8 +313,27 @@ def _config(args: argparse.Namespace) -> int:
     return configs.command(args.check)
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from aofc_rig import compare
+
+    if args.lockstep:
+        reach(args)
+    result = compare.run(args.out, args.controllers, args.scenario or compare.SCENARIOS, args.duration, args.lockstep)
+    print(compare.table(result.reports))
+    print(f"table: {(result.out / 'compare.md').resolve()}")
+    print(f"figures: {result.out.resolve()} ({len(result.figures)} PNG files)")
+    return 0
+
+
 def _controller(args: argparse.Namespace) -> int:
     from rig_controllers import registry
+
+    if args.controller_command == "new":
+        from rig_controllers import template
+
+        root = template.write(args.name, args.folder)
+        print(f"wrote {root}: pip install -e {root} (or colcon build), then rig sim --controller {args.name}")
+        return 0
 
     for name in registry.names():
         cls = registry.find(name)
@@ -339,7 +358,8 @@ def _command(argv: list[str] | None) -> int:
     args = (operator_parser() if words[:1] and words[0] in OPERATOR_COMMANDS else parser()).parse_args(argv)
     try:
         return {"sim": _sim, "paper": _paper, "sweep": _sweep, "study": _study, "bench": _bench, "bag": _bag,
-                "config": _config, "controller": _controller, "topic": _operate, "node": _operate, "param": _operate,
+                "config": _config, "controller": _controller, "compare": _compare,
+                "topic": _operate, "node": _operate, "param": _operate,
                 "diag": _operate, "daemon": _operate}[args.command](args)
     except ValueError as error:
         print(f"rig: error: {error}", file=sys.stderr)
