@@ -67,8 +67,10 @@ def write(root: Path) -> list[Path]:
     return changed
 
 
-def write_layout(namespace: str, out: Path) -> Path:
-    """The Foxglove layout for a rig under ``namespace`` (e.g. /rig2), written to ``out``."""
+def write_layout(namespace: str, out: Path, controller: str | None = None) -> Path:
+    """The Foxglove layout for a rig under ``namespace`` (e.g. /rig2) whose controller is ``controller``
+    (default: the paper's; its control-parts panel shows that controller's internals by name), written
+    to ``out``."""
     from rclpy.validate_namespace import InvalidNamespaceException, validate_namespace
 
     from rig_foxglove import layout
@@ -80,7 +82,12 @@ def write_layout(namespace: str, out: Path) -> Path:
         raise ValueError(f"--layout-ns {namespace!r}: not a ROS namespace ({reason})") from None
     if out.is_dir():
         raise ValueError(f"{out}: a folder; name the layout file to write")
-    out.write_text(layout.text(namespace))
+    internals = None
+    if controller is not None:
+        from rig_controllers import registry
+
+        internals = registry.find(controller).INTERNALS
+    out.write_text(layout.text(namespace, internals))
     return out
 
 

@@ -7,7 +7,7 @@ PlotJuggler and Foxglove, and whose header carries the stamp used for lockstep p
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterEvent
@@ -93,6 +93,16 @@ PARAMETER_EVENTS = Topic("/parameter_events", ParameterEvent, qos_profile_parame
                          "each node's parameters as it declares them, and every accepted change; in a bag also "
                          "those of a node that the recorder did not hear declare them (rig_bag.parameter_log)",
                          "as declared", "at start-up and on a change")
+
+
+
+def internals_topic(names: tuple[str, ...]) -> Topic:
+    """controller/internals as a hosted controller publishes it: its own internals' names, y_d last
+    (rig_controllers.controller_node; INTERNALS_TOPIC is the paper's controller's)."""
+    entries = (*names, "y_d")
+    return replace(INTERNALS_TOPIC, names=entries, content=f"position = {', '.join(entries)}",
+                   units="as the controller's")
+
 
 ALL = (ENCODERS, REFERENCE, COMMAND, APPLIED, INTERNALS_TOPIC, GROUND_TRUTH_TOPIC, CLOCK, DIAGNOSTICS,
        PARAMETER_EVENTS)

@@ -41,14 +41,6 @@ class ControllerChoice:
                             "node's", read_only=True)
 
 
-def internals_topic(controller: type[HostedController]) -> topics.Topic:
-    """controller/internals with the hosted controller's own names, y_d last."""
-    names = (*controller.INTERNALS, "y_d")
-    return topics.Topic(topics.INTERNALS_TOPIC.name, topics.INTERNALS_TOPIC.msg_type, topics.INTERNALS_TOPIC.qos,
-                        topics.INTERNALS_TOPIC.publisher, f"position = {', '.join(names)}", "as the controller's",
-                        topics.INTERNALS_TOPIC.rate, names, "position")
-
-
 class ControllerNode(RigNode):
     PARAMETERS = (Group(ModeOptions), Group(ControllerChoice))
     DIAGNOSTIC = ("controller", "rig_controllers")
@@ -86,7 +78,7 @@ class ControllerNode(RigNode):
         self._windowed = [Ring("d", window) for _ in self.hosted.WINDOWED]
 
         self._command = self.writer(topics.COMMAND)
-        self._internals = self.writer(internals_topic(self.hosted), observed_only=True)
+        self._internals = self.writer(topics.internals_topic(self.hosted.INTERNALS), observed_only=True)
         if self.lockstep:
             on_sample, on_reference = self._on_sample_lockstep, self._on_reference_lockstep
         else:

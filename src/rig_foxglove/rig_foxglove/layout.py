@@ -81,27 +81,43 @@ def _row(*contents, proportions=None) -> fl.SplitContainer:
                                                      for p, c in zip(proportions, contents, strict=True)])
 
 
-def layout(namespace: str = "/") -> fl.Layout:
-    """Tracking (y_d, y, y_m), voltages (u, g(u)), the compensators (u_lc, u_dc, u_nn), the
-    errors (e_1 and the observer's estimate), the nodes' diagnostics, their log and the
-    Parameters panel, for the rig under ``namespace``. Phi of (37) needs the plant's state: it
-    is in `rig paper`'s figures, not live."""
-    disk3, motor, internals = topics.DISKS[2], topics.MOTOR[0], topics.INTERNALS_TOPIC
-    tracking = _plot("tracking: y_d, y (disk 3), y_m", "rad", [
-        (topics.REFERENCE, disk3, "y_d"), (topics.ENCODERS, disk3, "y"), (internals, "y_m", "y_m")], namespace)
+PAPER_LABELS = {"u_lc": "u_lc (lead)", "u_dc": "u_dc (internal loop)", "u_nn": "u_nn (NN)"}
+"""The paper's controller's parts, as the control-parts panel labels them (another controller's by name)."""
+ERRORS = ("e_1", "e_hat1")
+"""The internals the errors panel shows, of those the controller has."""
+NOT_PARTS = ("y_m", "e_1", "e_hat1", "e_hat2")
+"""The paper's internals that are no voltage: left out of the control-parts panel."""
+
+
+def layout(namespace: str = "/", internals: tuple[str, ...] | None = None) -> fl.Layout:
+    """Tracking (y_d, y, and y_m of a controller that has one), voltages (u, g(u)), the control
+    parts (the controller's internals by name: the paper's u_lc, u_dc, u_nn; for a controller
+    without internals, its command u), the errors (e_1 and the observer's estimate, for a controller
+    that has them), the nodes' diagnostics, their log and the Parameters panel, for the rig under
+    ``namespace`` whose controller has ``internals`` (default: the paper's). Phi of (37) needs the
+    plant's state: it is in `rig paper`'s figures, not live."""
+    disk3, motor = topics.DISKS[2], topics.MOTOR[0]
+    inside = topics.INTERNALS_TOPIC if internals is None else topics.internals_topic(internals)
+    names = inside.names[:-1]
+    tracking = _plot("tracking: y_d, y (disk 3)" + (", y_m" if "y_m" in names else ""), "rad", [
+        (topics.REFERENCE, disk3, "y_d"), (topics.ENCODERS, disk3, "y"),
+        *[(inside, "y_m", "y_m")][:"y_m" in names]], namespace)
     voltage = _plot("voltage: u and g(u)", "V", [
         (topics.COMMAND, motor, "u (commanded)"), (topics.APPLIED, motor, "g(u) (applied)")], namespace)
-    parts = _plot("control parts: u_lc, u_dc, u_nn", "V", [
-        (internals, "u_lc", "u_lc (lead)"), (internals, "u_dc", "u_dc (internal loop)"),
-        (internals, "u_nn", "u_nn (NN)")], namespace)
-    errors = _plot("errors: e_1 and the observer's e_hat1", "rad", [
-        (internals, "e_1", "e_1"), (internals, "e_hat1", "e_hat1")], namespace)
+    errors = [name for name in ERRORS if name in names]
+    own = [name for name in names if name not in NOT_PARTS]
+    parts = _plot(f"control parts: {', '.join(own)}" if own else "control parts: u (no internals)", "V",
+                  [(inside, name, PAPER_LABELS.get(name, name)) for name in own] or
+                  [(topics.COMMAND, motor, "u (commanded)")], namespace)
+    said = "e_1 and the observer's e_hat1" if errors == list(ERRORS) else ", ".join(errors)
+    middle = _row(parts, _plot(f"errors: {said}", "rad", [(inside, name, name) for name in errors],
+                               namespace)) if errors else _row(parts)
     diagnostics = fl.DiagnosticsSummaryPanel(title="nodes", config=fl.DiagnosticsSummaryConfig(
         topic_to_render=resolved(topics.DIAGNOSTICS, namespace), sort_by_level=True, seconds_until_stale=5.0))
     log = fl.LogPanel(title="log", config=fl.LogConfig(topic_to_render=ROSOUT, min_log_level=1, search_terms=[]))
     return fl.Layout(content=fl.SplitContainer(direction="column", items=[
         fl.SplitItem(proportion=3, content=_row(tracking, voltage, proportions=[2, 1])),
-        fl.SplitItem(proportion=2, content=_row(parts, errors)),
+        fl.SplitItem(proportion=2, content=middle),
         fl.SplitItem(proportion=2, content=_row(diagnostics, log, fl.ParametersPanel(title="parameters"),
                                                 proportions=[2, 3, 2])),
     ]))
@@ -137,6 +153,7 @@ def importable(model: dict) -> dict:
             "layout": tree}
 
 
-def text(namespace: str = "/") -> str:
-    """The layout file's content for the rig under ``namespace``: importable JSON, indented for review."""
-    return json.dumps(importable(json.loads(layout(namespace).to_json())), indent=2) + "\n"
+def text(namespace: str = "/", internals: tuple[str, ...] | None = None) -> str:
+    """The layout file's content for the rig under ``namespace`` whose controller has ``internals``
+    (default: the paper's): importable JSON, indented for review."""
+    return json.dumps(importable(json.loads(layout(namespace, internals).to_json())), indent=2) + "\n"

@@ -421,6 +421,9 @@ def parser() -> argparse.ArgumentParser:
                         help="write nothing; exit 1 naming the files that are not what would be written")
     config.add_argument("--layout-ns", default=None, metavar="NS",
                         help="write only the Foxglove layout, for a rig under the namespace NS, to OUT")
+    config.add_argument("--controller", default=None, metavar="NAME",
+                        help="with --layout-ns: the layout for a rig hosting controller NAME (its control-parts "
+                             "panel shows that controller's internals by name; default: the paper's)")
     config.add_argument("out", nargs="?", type=Path, default=None, metavar="OUT",
                         help="with --layout-ns: the layout file to write (e.g. rig2.json)")
 

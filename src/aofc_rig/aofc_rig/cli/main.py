@@ -31,16 +31,26 @@ def _scheduling(args: argparse.Namespace, realtime: bool = True):
 
 
 @contextmanager
-def _live(args: argparse.Namespace, sim_time: bool):
+def _live(args: argparse.Namespace, sim_time: bool, controller: str | None = None):
     """With ``--live``, the Foxglove bridge for the length of the block (aofc_rig.graph.bridge), on the
-    graph's simulated time when ``sim_time`` (lockstep, a bag played with its clock)."""
+    graph's simulated time when ``sim_time`` (lockstep, a bag played with its clock); for a hosted
+    ``controller``, its layout written to the temp folder, as rig_live_<controller>.json."""
     if args.live is None:
         yield
         return
     from aofc_rig.graph import bridge as live
 
+    layout_file = None
+    if controller is not None:
+        import tempfile
+        from pathlib import Path
+
+        from aofc_rig import configs
+
+        safe = controller.replace(":", "_").replace(".", "_")
+        layout_file = configs.write_layout("/", Path(tempfile.gettempdir()) / f"rig_live_{safe}.json", controller)
     with live.bridge(args.live, live.viewer_parameters(sim_time)) as bridge:
-        print(live.connect_text(bridge.url), file=sys.stderr, flush=True)
+        print(live.connect_text(bridge.url, layout_file), file=sys.stderr, flush=True)
         yield
 
 
@@ -84,7 +94,8 @@ def _sim(args: argparse.Namespace) -> int:
         reach(args)
     from rig_common.machine import keep_awake
 
-    with _live(args, mode == "lockstep"), keep_awake(args.keep_awake and mode == "realtime"):
+    hosted = None if scenario.hosted is None else scenario.hosted.name
+    with _live(args, mode == "lockstep", hosted), keep_awake(args.keep_awake and mode == "realtime"):
         traj, report = sim.evaluate(scenario, args.duration, mode, args.processes, args.record, fault=fault,
                                            scheduling=scheduling,
                                            layout=args.layout or DEFAULT_LAYOUT,
@@ -305,10 +316,12 @@ def _bench(args: argparse.Namespace) -> int:
 def _config(args: argparse.Namespace) -> int:
     from aofc_rig import configs
 
+    if args.controller is not None and args.layout_ns is None:
+        raise ValueError("--controller picks the layout's controller: it needs --layout-ns NS OUT")
     if args.layout_ns is not None or args.out is not None:
         if args.layout_ns is None or args.out is None or args.check:
             raise ValueError("--layout-ns NS OUT writes one layout: give both, without --check")
-        print(f"wrote {configs.write_layout(args.layout_ns, args.out)}")
+        print(f"wrote {configs.write_layout(args.layout_ns, args.out, args.controller)}")
         return 0
     return configs.command(args.check)
 

@@ -89,8 +89,10 @@ def viewer_parameters(sim_time: bool) -> dict[str, object]:
     return {"max_rate_hz": VIEWER_RATE_HZ, **({"use_sim_time": "true"} if sim_time else {})}
 
 
-def connect_text(url: str) -> str:
-    """What a user does with the bridge, in one line."""
+def connect_text(url: str, layout_file=None) -> str:
+    """What a user does with the bridge, in one line (``layout_file``: the layout to import, default
+    the shipped one, the paper's controller's)."""
     from rig_foxglove.layout import LAYOUT_FILE
 
-    return f"live: Foxglove -> Open connection -> Foxglove WebSocket -> {url}; layout to import: {LAYOUT_FILE}"
+    return (f"live: Foxglove -> Open connection -> Foxglove WebSocket -> {url}; layout to import: "
+            f"{layout_file or LAYOUT_FILE}")
