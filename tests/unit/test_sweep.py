@@ -75,3 +75,18 @@ def test_a_local_sweep_counts_the_steps_its_processes_have_done():
     seen: list[int] = []
     rows = tasks.Local(2).map(sweep._run_batch, jobs, "test", total, progress=seen.append)
     assert len(rows) == 2 and seen[-1] == total == 2 * 300 and seen == sorted(seen)
+
+
+def test_a_sweep_runs_a_hosted_controller_on_each_drawn_rig_as_a_scheme_of_its_name():
+    from aofc_experiments import closed_loop, metrics
+
+    rows = sweep.run(2, seed=3, duration=8.0, workers=1, controllers=("pid",))
+    assert [(r["index"], r["scheme"]) for r in rows] == [(i, s) for i in range(2) for s in ("baseline", "proposed",
+                                                                                             "pid")]
+    pid = rows[2]
+    drawn = sweep.variations(2, 3)[0].scenario("pid")
+    traj = closed_loop.run(drawn, 8.0)
+    assert pid["ss_error"] == metrics.compute(traj, closed_loop.run(drawn.nominal_counterpart(), 8.0))["ss_error"]
+    assert set(sweep.summary(rows)) == {"baseline", "proposed", "pid"}
+    with pytest.raises(ValueError, match="no controller named"):
+        sweep.run(2, duration=8.0, workers=1, controllers=("pdi",))

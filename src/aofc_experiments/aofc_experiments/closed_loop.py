@@ -156,6 +156,8 @@ def run_batch(batch: list[Scenario], duration: float | None = None,
     run as separate batches, one after another; the trajectories come back in ``batch``'s order.
     ``advance(steps)`` is called every ADVANCE_EVERY steps of a batch, and with the rest at its
     end: :func:`batch_steps` in all (a progress bar's, counted in the run's own steps)."""
+    if any(s.hosted is not None for s in batch):
+        raise ValueError("run_batch: the batched loop is the paper's controller's; run a hosted controller with run")
     if any(s.nominal or not s.encoder.ideal or s.actuator.has_memory or s.changes for s in batch):
         raise ValueError("run_batch: the scenarios must be rigs with an ideal encoder, amplifiers without memory "
                          "and no parameter changes")

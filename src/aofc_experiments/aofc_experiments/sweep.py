@@ -53,7 +53,10 @@ class Variation:
     u_lim: float
 
     def scenario(self, scheme: str) -> scenarios.Scenario:
-        base = scenarios.get(scheme)
+        """The scenario of a scheme of SCHEMES on this rig, or of a hosted controller ``scheme`` (on the
+        proposed scenario's rig)."""
+        base = scenarios.get(scheme) if scheme in SCHEMES else scenarios.with_controller(scenarios.get("proposed"),
+                                                                                          scheme)
         p, f = base.plant, self.friction
         plant = replace(p, J1=p.J1 * self.J1, J2=p.J2 * self.J2, J3=p.J3 * self.J3, K=p.K * self.K,
                         T_c=p.T_c * f, T_s=p.T_s * f, sigma_2=p.sigma_2 * f)
@@ -75,9 +78,13 @@ def variations(runs: int, seed: int, ranges: Ranges = Ranges()) -> list[Variatio
 def _run_batch(job: tuple[str, list[Variation], float]) -> list[dict[str, object]]:
     """One scheme on a batch of rigs: a metrics row per rig."""
     scheme, batch, duration = job
-    nominal = closed_loop.run(scenarios.get(scheme).nominal_counterpart(), duration)
+    nominal = closed_loop.run(batch[0].scenario(scheme).nominal_counterpart(), duration)
     rows = []
-    runs = closed_loop.run_batch([v.scenario(scheme) for v in batch], duration, advance=tasks.advance)
+    if scheme in SCHEMES:
+        runs = closed_loop.run_batch([v.scenario(scheme) for v in batch], duration, advance=tasks.advance)
+    else:  # a hosted controller: no batched loop of its own, one run after another
+        runs = [closed_loop.run(v.scenario(scheme), duration) for v in batch]
+        tasks.advance(closed_loop.batch_steps([v.scenario(scheme) for v in batch], duration) * len(batch))
     for variation, traj in zip(batch, runs, strict=True):
         report = metrics.compute(traj, nominal)
         rows.append({"scheme": scheme, **asdict(variation), **report})
@@ -85,19 +92,25 @@ def _run_batch(job: tuple[str, list[Variation], float]) -> list[dict[str, object
 
 
 def run(runs: int, seed: int = 0, duration: float = scenarios.DEFAULT_DURATION,
-        workers: int | None = None, scheduler: str | None = None) -> list[dict[str, object]]:
+        workers: int | None = None, scheduler: str | None = None,
+        controllers: tuple[str, ...] = ()) -> list[dict[str, object]]:
     """Both schemes on ``runs`` drawn rigs, as batches on arrays (closed_loop.run_batch), one
     batch per slot: ``workers`` (default: the local cores, or the threads of the Dask cluster at
-    ``scheduler``, where the batches then run; aofc_experiments.tasks). One row per (rig, scheme), sorted
-    by rig then scheme."""
+    ``scheduler``, where the batches then run; aofc_experiments.tasks), and each hosted controller of
+    ``controllers`` too (a scheme of its name; its runs one after another). One row per (rig, scheme),
+    sorted by rig then scheme."""
     drawn = variations(runs, seed)
+    schemes = (*SCHEMES, *(c for c in dict.fromkeys(controllers) if c not in SCHEMES))
+    for controller in schemes[len(SCHEMES):]:
+        scenarios.with_controller(scenarios.get("proposed"), controller)  # refused before anything runs
     with tasks.runner(scheduler, workers) as where:
-        size = math.ceil(runs * len(SCHEMES) / (workers or where.slots))
-        jobs = [(scheme, drawn[i:i + size], duration) for scheme in reversed(SCHEMES) for i in range(0, runs, size)]
+        size = math.ceil(runs * len(schemes) / (workers or where.slots))
+        jobs = [(scheme, drawn[i:i + size], duration) for scheme in reversed(schemes) for i in range(0, runs, size)]
         batches = where.map(_run_batch, jobs, f"sweep on {where.description}",
-                            sum(closed_loop.batch_steps([v.scenario(s) for v in b], d) for s, b, d in jobs))
+                            sum(closed_loop.batch_steps([v.scenario(s) for v in b], d) * (1 if s in SCHEMES else len(b))
+                                for s, b, d in jobs))
     results = [row for batch in batches for row in batch]
-    return sorted(results, key=lambda r: (r["index"], SCHEMES.index(r["scheme"])))
+    return sorted(results, key=lambda r: (r["index"], schemes.index(r["scheme"])))
 
 
 def _quantiles(values: list[float]) -> tuple[float, float, float]:
@@ -111,7 +124,7 @@ def summary(rows: list[dict[str, object]]) -> dict[str, dict[str, float]]:
     """Per scheme: the fraction of runs finite and bounded, and the median, 90th percentile
     and maximum of ss_error and rms_model over the bounded runs."""
     result = {}
-    for scheme in SCHEMES:
+    for scheme in dict.fromkeys(r["scheme"] for r in rows):
         mine = [r for r in rows if r["scheme"] == scheme]
         bounded = [r for r in mine if r["bounded"]]
         entry = {"runs": len(mine), "finite_fraction": float(np.mean([r["finite"] for r in mine])),

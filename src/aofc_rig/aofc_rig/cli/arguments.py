@@ -319,6 +319,9 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=_many, default=None, metavar="N",
                        help="batches to split the runs into, one per worker (default: one per core, or per thread "
                             "of the cluster with --scheduler)")
+    sweep.add_argument("--controller", action="append", default=[], metavar="NAME",
+                       help="also run controller NAME on each drawn rig, as a scheme of its name (repeatable; "
+                            "docs/controllers.md)")
     _scheduler(sweep)
 
     study = sub.add_parser("study", help="which readings of the paper's open choices (or departures from its printed "

@@ -142,7 +142,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from aofc_experiments import sweep
 
     start = time.perf_counter()
-    rows = sweep.run(args.runs, args.seed, args.duration, args.workers, args.scheduler)
+    rows = sweep.run(args.runs, args.seed, args.duration, args.workers, args.scheduler, tuple(args.controller))
     wall = time.perf_counter() - start
     text, png = sweep.write(rows, args.out, args.seed)
     print(text)
