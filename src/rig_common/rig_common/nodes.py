@@ -30,6 +30,8 @@ NODES = (  # name, package, node_class, config, in_loop, start
     NodeSpec("aofc_node", "aofc_controller", "aofc_controller.aofc_node:AofcNode", "aofc.yaml", True, 3),
     NodeSpec("actuator_node", "pendulum_sim", "pendulum_sim.actuator_node:ActuatorNode", "actuator.yaml", True, 4),
     NodeSpec("pendulum_node", "pendulum_sim", "pendulum_sim.pendulum_node:PendulumNode", "pendulum.yaml", True, 5),
+    NodeSpec("controller_node", "rig_controllers", "rig_controllers.controller_node:ControllerNode", None, False,
+             None),
     NodeSpec("foxglove_node", "rig_foxglove", "rig_foxglove.foxglove_node:FoxgloveNode", "foxglove.yaml", False,
              None),
 )
