@@ -68,3 +68,18 @@ def test_a_template_made_controller_builds_installs_and_runs_through_rig_sim(tmp
     own = run_process([python, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-c", os.devnull,
                        str(tmp_path / "my_pd" / "test")], timeout=300, env=env)
     assert own.returncode == 0, own.stdout + own.stderr
+
+
+@pytest.mark.parametrize("name", ["aofc", "dob", "pid"])
+def test_lockstep_as_node_processes_equals_the_headless_loop_for_each_shipped_controller(name):
+    """The controller slot as a process of its own (`rig sim --processes`, layout 4: one node each)."""
+    import numpy as np
+
+    from aofc_experiments import closed_loop, scenarios
+    from aofc_rig.graph import run as graph
+
+    scenario = scenarios.with_controller(scenarios.get("proposed"), name)
+    run, headless = graph.run(scenario, "lockstep", 1.0, processes=True, layout=4), closed_loop.run(scenario, 1.0)
+    assert len(run.trajectory) == len(headless) == 1000
+    for column in closed_loop.COLUMNS:
+        assert np.array_equal(run.trajectory[column], headless[column], equal_nan=True), column

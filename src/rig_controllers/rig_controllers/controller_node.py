@@ -50,14 +50,16 @@ class ControllerNode(RigNode):
     hosted: type[HostedController] | None = None
     """The hosted controller's class, once the ``controller`` parameter is declared."""
 
+    _HOSTED_AT = len(PARAMETERS)
+    """Where parameter_groups() puts the hosted controller's group: after the controller's choice."""
+
     @classmethod
     def parameter_groups(cls) -> tuple[Group, ...]:
         groups = super().parameter_groups()
-        after = [g.cls for g in groups].index(ControllerChoice) + 1
-        return (*groups[:after], Group(registry.find(cls.DEFAULT).Params), *groups[after:])
+        return (*groups[:cls._HOSTED_AT], Group(registry.find(cls.DEFAULT).Params), *groups[cls._HOSTED_AT:])
 
     def hosted_group(self, group: Group) -> Group:
-        if group.cls is not registry.find(self.DEFAULT).Params:
+        if group.cls is not self.parameter_groups()[self._HOSTED_AT].cls:
             return group
         name = self.params(ControllerChoice).controller
         try:

@@ -2,8 +2,9 @@
 packages declare (``pid = rig_controllers.pid:Pid``), or a ``module:Class`` given as the name."""
 from __future__ import annotations
 
+import functools
 import importlib
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 
 from .interface import HostedController
 
@@ -16,9 +17,19 @@ class UnknownController(ValueError):
     """A controller name that names no installed controller (one line, with the installed ones)."""
 
 
+@functools.cache
+def _registered() -> dict[str, EntryPoint]:
+    """The group's entry points by name, read once per process (a scan of every installed
+    distribution: 10-60 ms here, which each node's start would otherwise pay several times)."""
+    found: dict[str, EntryPoint] = {}
+    for ep in entry_points(group=GROUP):
+        found.setdefault(ep.name, ep)
+    return found
+
+
 def names() -> list[str]:
     """The names registered in the group, sorted."""
-    return sorted({ep.name for ep in entry_points(group=GROUP)})
+    return sorted(_registered())
 
 
 def find(name: str) -> type[HostedController]:
@@ -31,11 +42,10 @@ def find(name: str) -> type[HostedController]:
         except (ImportError, AttributeError) as error:
             raise UnknownController(f"controller {name!r}: {error}") from None
     else:
-        matches = [ep for ep in entry_points(group=GROUP) if ep.name == name]
-        if not matches:
+        if name not in _registered():
             raise UnknownController(f"no controller named {name!r}; installed: {', '.join(names()) or 'none'} "
                                     f"(or give module:Class)")
-        found = matches[0].load()
+        found = _registered()[name].load()
     if not (isinstance(found, type) and issubclass(found, HostedController)):
         raise UnknownController(f"controller {name!r} is not a rig_controllers.interface.HostedController")
     return found
