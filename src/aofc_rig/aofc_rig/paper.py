@@ -130,7 +130,8 @@ def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: 
     (out / "metrics.json").write_text(json.dumps(reports, indent=2) + "\n")
     (out / "metrics.md").write_text("\n".join(filter(None, (table(reports), "Where Φ is tracked:\n",
                                                             table(reports, PHI_COLUMNS), spread_table(reports)))))
-    changed = describe(reading)
+    changed = ", ".join(filter(None, (describe(reading), "" if controller == registry.PAPER
+                                      else f"controller {controller}")))
     note = f" [{changed}]" if changed else ""
     with tqdm(desc="figures", unit="figure", leave=False, disable=None) as bar:
         return PaperRun(out, reports, plots.paper_figures(runs, out, note, drawn=lambda _: bar.update()))
