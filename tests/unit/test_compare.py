@@ -25,3 +25,14 @@ def test_compare_refuses_before_running_anything(tmp_path):
     with pytest.raises(ValueError, match="nominal scenario has no rig"):
         compare.run(tmp_path / "out", ["aofc"], ["nominal"], duration=1.0)
     assert not (tmp_path / "out").exists()
+
+
+def test_the_bench_s_headless_part_runs_and_times_the_hosted_controller():
+    from aofc_rig.bench import lockstep as bench
+
+    figures = bench.headless("proposed", 1.0, repeats=1, controller="pid")
+    _, own = sim.evaluate(scenarios.with_controller(scenarios.get("proposed"), "pid"), 1.0)
+    assert figures["headless_rms_vs_nominal"] == own["rms_vs_nominal"]
+    assert figures["controller_step"]["p50_us"] > 0.0
+    with pytest.raises(ValueError, match="no controller named"):
+        bench.headless("proposed", 1.0, repeats=1, controller="pdi")

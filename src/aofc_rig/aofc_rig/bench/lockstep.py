@@ -11,6 +11,7 @@ import statistics
 import time
 
 import numpy as np
+from rig_controllers.interface import host_advance, host_output
 
 from aofc_controller import controller as ctl
 from aofc_experiments import closed_loop, metrics, scenarios
@@ -20,6 +21,7 @@ from aofc_rig.bench import realtime as bench_realtime
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY
 from pendulum_sim import plant
 from rig_common.health import percentiles
+from rig_controllers import registry
 
 
 def _percentiles(samples_us) -> dict[str, float]:
@@ -27,10 +29,11 @@ def _percentiles(samples_us) -> dict[str, float]:
     return {f"{key}_us": value for key, value in percentiles(np.asarray(samples_us, dtype=float)).items()}
 
 
-def headless(scenario_name: str = "proposed", duration: float = 20.0, repeats: int = 3) -> dict[str, object]:
+def headless(scenario_name: str = "proposed", duration: float = 20.0, repeats: int = 3,
+             controller: str = registry.PAPER) -> dict[str, object]:
     """The headless loop's real-time factor (median of ``repeats``), and the controller and
-    plant steps timed one by one on that run's signals."""
-    scenario = scenarios.get(scenario_name)
+    plant steps timed one by one on that run's signals (``controller``: the one the rig hosts)."""
+    scenario = scenarios.with_controller(scenarios.get(scenario_name), controller)
     walls = []
     traj = None
     for _ in progress.runs(f"headless {scenario_name}, {duration:g} s", repeats):
@@ -38,15 +41,9 @@ def headless(scenario_name: str = "proposed", duration: float = 20.0, repeats: i
         traj = closed_loop.run(scenario, duration)
         walls.append(time.perf_counter() - start)
 
-    controller = ctl.Controller(scenario.controller)
-    state = controller.initial_state()
-    step_ns = []
-    clock = time.perf_counter_ns
-    for y, y_d in zip(traj["y"].tolist(), traj["y_d"].tolist(), strict=True):
-        t0 = clock()
-        state, _ = ctl.step(controller, state, y, y_d)
-        step_ns.append(clock() - t0)
+    step_ns = _controller_steps(scenario, traj["y"].tolist(), traj["y_d"].tolist())
 
+    clock = time.perf_counter_ns
     x = plant.PendulumState()
     plant_ns = []
     for g in traj["g_u"].tolist():
@@ -62,19 +59,42 @@ def headless(scenario_name: str = "proposed", duration: float = 20.0, repeats: i
             "plant_step": _percentiles(np.array(plant_ns) / 1e3)}
 
 
+def _controller_steps(scenario: scenarios.Scenario, ys: list[float], y_ds: list[float]) -> list[int]:
+    """[ns] of each controller step on these inputs: the paper's step, or a hosted controller's
+    output and advance as its host calls them."""
+    clock = time.perf_counter_ns
+    step_ns = []
+    if scenario.hosted is None:
+        law = ctl.Controller(scenario.controller)
+        state = law.initial_state()
+        for y, y_d in zip(ys, y_ds, strict=True):
+            t0 = clock()
+            state, _ = ctl.step(law, state, y, y_d)
+            step_ns.append(clock() - t0)
+        return step_ns
+    hosted = registry.make(scenario.hosted.name, scenario.hosted.params)
+    state = hosted.initial_state()
+    for y, y_d in zip(ys, y_ds, strict=True):
+        t0 = clock()
+        out, update = host_output(hosted, state, y, y_d)
+        state = host_advance(hosted, state, out, update)
+        step_ns.append(clock() - t0)
+    return step_ns
+
+
 WARM_UP_S = 1.0
 """Simulated seconds of an untimed lockstep run first: the first graph run of a process was the
 slowest of its repeats in each of six series here (by 15-45%), whatever the code."""
 
 
-def lockstep(scenario_name: str, duration: float) -> dict[str, float]:
+def lockstep(scenario_name: str, duration: float, controller: str = registry.PAPER) -> dict[str, float]:
     """Real-time factors of the lockstep graph, one executor and four processes (each from the
     probe's first sample to its last: ProbeNode.sampling_wall_s), after a warm-up run, and the
     bare ring for as many steps (aofc_rig.bench.floor), with the four processes' rate as a fraction of it."""
     from aofc_rig.bench import floor
     from aofc_rig.graph import run as graph
 
-    scenario = scenarios.get(scenario_name)
+    scenario = scenarios.with_controller(scenarios.get(scenario_name), controller)
     dt = scenario.controller.dt
     with progress.samples("lockstep warm-up", WARM_UP_S, dt) as bar:
         graph.run(scenario, "lockstep", WARM_UP_S, progress=bar)
@@ -116,16 +136,17 @@ def executors(duration: float = 2.0) -> dict[str, float]:
 
 def run(scenario_name: str = "proposed", duration: float = 60.0, lockstep_duration: float = 20.0,
         with_executors: bool = False, scheduling=None, layouts: tuple[int, ...] = (DEFAULT_LAYOUT,),
-        repeat: int = 1, load: int = 0, observer_priority: int = OBSERVER_PRIORITY, awake: bool = False
-        ) -> dict[str, object]:
+        repeat: int = 1, load: int = 0, observer_priority: int = OBSERVER_PRIORITY, awake: bool = False,
+        controller: str = registry.PAPER) -> dict[str, object]:
     """Every figure of `rig bench` (the keys of its --json): headless, lockstep, and the realtime
     part (bench_realtime.repeated: ``repeat`` runs of each of ``layouts`` beside ``load`` CPU hogs;
     ``scheduling`` of the loop's node processes, ``observer_priority`` the recorder's)."""
-    result: dict[str, object] = {"scenario": scenario_name, "lockstep_duration_s": lockstep_duration}
-    result.update(headless(scenario_name, lockstep_duration))
-    result.update(lockstep(scenario_name, lockstep_duration))
+    result: dict[str, object] = {"scenario": scenario_name, "controller": controller,
+                                 "lockstep_duration_s": lockstep_duration}
+    result.update(headless(scenario_name, lockstep_duration, controller=controller))
+    result.update(lockstep(scenario_name, lockstep_duration, controller))
     result.update(bench_realtime.repeated(scenario_name, duration, repeat, scheduling, layouts, observer_priority,
-                                          load, awake))
+                                          load, awake, controller))
     if with_executors:
         result.update(executors())
     return result
@@ -135,7 +156,8 @@ def text(result: dict[str, object]) -> str:
     """`rig bench`'s figures as lines of text."""
     wall, lockstep_s = result["headless_wall_s"], result["lockstep_duration_s"]
     ss, rms = (text_cell(result[f"headless_{key}"], ".4f") for key in ("ss_error", "rms_vs_nominal"))
-    lines = [f"headless {result['scenario']}, {lockstep_s:g} s: median {wall['median']:.3f} s wall "
+    hosted = "" if result.get("controller", registry.PAPER) == registry.PAPER else f" ({result['controller']})"
+    lines = [f"headless {result['scenario']}{hosted}, {lockstep_s:g} s: median {wall['median']:.3f} s wall "
              f"(min {wall['min']:.3f} s), {result['headless_rtf']:.1f}x real time; ss_error "
              f"{ss} rad, rms_vs_nominal {rms} rad"]
     for part in ("controller_step", "plant_step"):

@@ -18,6 +18,7 @@ from aofc_rig.graph.plan import loop_scheduling
 from rig_common.health import LoopRecord, percentiles
 from rig_common.machine import cpu_load, keep_awake
 from rig_common.node import SchedulingOptions
+from rig_controllers import registry
 
 PERIOD_US = 1000.0
 """A sample is on time when its applied voltage is back within its own 1-ms period."""
@@ -34,7 +35,7 @@ def floor_chain(duration: float, scheduling: SchedulingOptions, layout: int) -> 
 
 def realtime(scenario_name: str, duration: float, scheduling: SchedulingOptions | None = None,
              layout: int = DEFAULT_LAYOUT, observer_priority: int = OBSERVER_PRIORITY, load: int = 0,
-             awake: bool = False) -> dict[str, object]:
+             awake: bool = False, controller: str = registry.PAPER) -> dict[str, object]:
     """One realtime run of the graph (its nodes in ``layout`` processes, recorded by the recorder's
     process) and of the floor chain of the same shape, both beside ``load`` CPU hogs (and, with
     ``awake``, idle spinners: rig_common.machine): timeliness at the plant, against the floor's;
@@ -45,7 +46,7 @@ def realtime(scenario_name: str, duration: float, scheduling: SchedulingOptions 
     from aofc_rig.graph import run as graph
 
     scheduling = loop_scheduling("realtime", layout, scheduling)
-    scenario = scenarios.get(scenario_name)
+    scenario = scenarios.with_controller(scenarios.get(scenario_name), controller)
     with cpu_load(load), keep_awake(awake):
         with progress.samples(f"realtime, layout {layout}", duration, scenario.controller.dt) as bar:
             run = graph.run(scenario, "realtime", duration, processes=True, scheduling=scheduling,
@@ -80,11 +81,11 @@ def spread(runs: list[dict[str, object]]) -> dict[str, object]:
 
 def repeated(scenario_name: str, duration: float, repeat: int, scheduling: SchedulingOptions | None = None,
              layouts: tuple[int, ...] = (DEFAULT_LAYOUT,), observer_priority: int = OBSERVER_PRIORITY,
-             load: int = 0, awake: bool = False) -> dict[str, object]:
+             load: int = 0, awake: bool = False, controller: str = registry.PAPER) -> dict[str, object]:
     """The realtime part of `rig bench`: per layout, ``repeat`` runs of :func:`realtime` and their
     :func:`spread`, under ``layouts``; the first layout's also at the top level."""
     by_layout = {str(layout): spread([realtime(scenario_name, duration, scheduling, layout, observer_priority, load,
-                                               awake) for _ in range(repeat)]) for layout in layouts}
+                                               awake, controller) for _ in range(repeat)]) for layout in layouts}
     first = by_layout[str(layouts[0])]
     return {"realtime_duration_s": duration, "realtime_repeat": repeat, "load": load, "keep_awake": awake,
             "layout": layouts[0], **first, "layouts": by_layout}

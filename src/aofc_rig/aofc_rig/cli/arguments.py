@@ -433,6 +433,7 @@ def parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", parents=[reach, sched],
                            help="measure this machine: headless, lockstep and realtime graph (wall clock)")
     bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
+    _controller(bench)
     bench.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
                        help="seconds of each realtime run (the node processes and the recorder's; default "
                             f"{BENCH_REALTIME_S:g}, with --soak 600)")

@@ -285,6 +285,12 @@ def _bench(args: argparse.Namespace) -> int:
         raise ValueError("--live, --soak and --tune each run the bench's one part: give one of them")
     if args.record is not None and not args.soak:
         raise ValueError("--record keeps the soak's bag: it needs --soak")
+    if args.controller != "aofc" and (args.live or args.soak or args.tune):
+        raise ValueError("--controller is for the bench's headless, lockstep and realtime figures; --live, --soak "
+                         "and --tune measure the paper's controller")
+    from aofc_experiments.scenarios import get, with_controller
+
+    with_controller(get(args.scenario), args.controller)  # an unknown name: refused before anything runs
     scheduling = _scheduling(args)
     reach(args)
     if args.live:
@@ -308,7 +314,7 @@ def _bench(args: argparse.Namespace) -> int:
         return 0 if result["passed"] else 1
     result = bench.run(args.scenario, args.duration or BENCH_REALTIME_S, args.lockstep_duration, args.graph,
                        scheduling, tuple(args.layout), args.repeat, args.load, args.observer_priority,
-                       args.keep_awake)
+                       args.keep_awake, args.controller)
     print(json.dumps(json_safe(result)) if args.json else bench.text(result))
     return 0
 
