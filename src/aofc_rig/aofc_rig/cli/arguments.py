@@ -233,6 +233,13 @@ def operator_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _controller(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--controller", default="aofc", metavar="NAME",
+                         help="the controller the rig runs: a name registered under the entry-point group "
+                              "rig.controllers (`rig controller list`: aofc, the paper's, dob, pid, ...) or "
+                              "module:Class (default: aofc; docs/controllers.md)")
+
+
 def parser() -> argparse.ArgumentParser:
     """`rig` and every subcommand."""
     from aofc_experiments import scenarios
@@ -265,6 +272,7 @@ def parser() -> argparse.ArgumentParser:
                           "4: one each, as by hand)")
     sim.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS),
                      metavar="NAME", help=f"one of: {', '.join(scenarios.SCENARIOS)} (default: proposed)")
+    _controller(sim)
     sim.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
                      help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
     _reading(sim)
@@ -296,6 +304,7 @@ def parser() -> argparse.ArgumentParser:
                        help="run the ROS-free loop (default: the node graph in lockstep, each run recorded)")
     paper.add_argument("--scenario", nargs="+", default=list(scenarios.SCENARIOS), choices=list(scenarios.SCENARIOS),
                        metavar="NAME", help="run only these (default: all of them)")
+    _controller(paper)
     paper.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
                        help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
     _reading(paper)
@@ -310,6 +319,9 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=_many, default=None, metavar="N",
                        help="batches to split the runs into, one per worker (default: one per core, or per thread "
                             "of the cluster with --scheduler)")
+    sweep.add_argument("--controller", action="append", default=[], metavar="NAME",
+                       help="also run controller NAME on each drawn rig, as a scheme of its name (repeatable; "
+                            "docs/controllers.md)")
     _scheduler(sweep)
 
     study = sub.add_parser("study", help="which readings of the paper's open choices (or departures from its printed "
@@ -366,6 +378,9 @@ def parser() -> argparse.ArgumentParser:
     replay.add_argument("--params", type=Path, default=None, metavar="FILE",
                         help="aofc_node parameter file (default: the controller's parameters recorded in the bag, "
                              "else its defaults)")
+    replay.add_argument("--controller", default=None, metavar="NAME",
+                        help="the controller to replay (default: the one the bag's aofc_node hosted, aofc for a bag "
+                             "that does not say; docs/controllers.md)")
     replay.add_argument("--json", action="store_true", help="print the comparison as JSON")
     export = bag_sub.add_parser("export", help="write a bag's topics as tables (CSV or Parquet), one file per topic, "
                                                "or its trajectory, for pandas, MATLAB or a spreadsheet")
@@ -379,18 +394,46 @@ def parser() -> argparse.ArgumentParser:
 
     _operator_commands(sub, reach)
 
+    compare = sub.add_parser("compare", parents=[reach],
+                             help="the same scenarios run by each controller: one table of rig paper's metrics and "
+                                  "overlaid figures of tracking, u and g(u)")
+    compare.add_argument("controllers", nargs="+", metavar="CTRL",
+                         help="controllers: registered names (`rig controller list`) or module:Class")
+    compare.add_argument("--scenario", nargs="+", default=None, choices=[n for n in scenarios.SCENARIOS
+                                                                          if n != "nominal"],
+                         metavar="NAME", help="the scenarios (default: proposed, large_ch, backlash, hysteresis, "
+                                              "rate_limit, sensor_noise: one nonlinearity each)")
+    compare.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
+                         help=f"simulated seconds of each run (default: {scenarios.DEFAULT_DURATION:g})")
+    compare.add_argument("--lockstep", action="store_true",
+                         help="run through the node graph in lockstep (the same numbers as the default headless loop)")
+    compare.add_argument("--out", type=Path, required=True, metavar="DIR",
+                         help="folder for compare.json, compare.md and compare_<scenario>.png")
+
+    controller = sub.add_parser("controller", help="the controllers the rig can host (docs/controllers.md)")
+    controller_sub = controller.add_subparsers(dest="controller_command", required=True, metavar="COMMAND")
+    controller_sub.add_parser("list", help="the installed controllers: name, class, internals")
+    new = controller_sub.add_parser("new", help="write a small ament_python package with a controller of your own, "
+                                               "its entry point, a test and a params file (docs/controllers.md)")
+    new.add_argument("name", metavar="NAME", help="the controller's (and package's) name, a lower-case identifier")
+    new.add_argument("folder", type=Path, metavar="DIR", help="where the package's folder NAME is written")
+
     config = sub.add_parser("config", help="write every node's config/*.yaml from its parameter declarations, "
                                            "and the Foxglove layout")
     config.add_argument("--check", action="store_true",
                         help="write nothing; exit 1 naming the files that are not what would be written")
     config.add_argument("--layout-ns", default=None, metavar="NS",
                         help="write only the Foxglove layout, for a rig under the namespace NS, to OUT")
+    config.add_argument("--controller", default=None, metavar="NAME",
+                        help="with --layout-ns: the layout for a rig hosting controller NAME (its control-parts "
+                             "panel shows that controller's internals by name; default: the paper's)")
     config.add_argument("out", nargs="?", type=Path, default=None, metavar="OUT",
                         help="with --layout-ns: the layout file to write (e.g. rig2.json)")
 
     bench = sub.add_parser("bench", parents=[reach, sched],
                            help="measure this machine: headless, lockstep and realtime graph (wall clock)")
     bench.add_argument("--scenario", default="proposed", choices=list(scenarios.SCENARIOS), metavar="NAME")
+    _controller(bench)
     bench.add_argument("--duration", type=_run_seconds, default=None, metavar="S",
                        help="seconds of each realtime run (the node processes and the recorder's; default "
                             f"{BENCH_REALTIME_S:g}, with --soak 600)")

@@ -34,16 +34,26 @@ def _scheduling(args: argparse.Namespace, realtime: bool = True):
 
 
 @contextmanager
-def _live(args: argparse.Namespace, sim_time: bool):
+def _live(args: argparse.Namespace, sim_time: bool, controller: str | None = None):
     """With ``--live``, the Foxglove bridge for the length of the block (aofc_rig.graph.bridge), on the
-    graph's simulated time when ``sim_time`` (lockstep, a bag played with its clock)."""
+    graph's simulated time when ``sim_time`` (lockstep, a bag played with its clock); for a hosted
+    ``controller``, its layout written to the temp folder, as rig_live_<controller>.json."""
     if args.live is None:
         yield
         return
     from aofc_rig.graph import bridge as live
 
+    layout_file = None
+    if controller is not None:
+        import tempfile
+        from pathlib import Path
+
+        from aofc_rig import configs
+
+        safe = controller.replace(":", "_").replace(".", "_")
+        layout_file = configs.write_layout("/", Path(tempfile.gettempdir()) / f"rig_live_{safe}.json", controller)
     with live.bridge(args.live, live.viewer_parameters(sim_time)) as bridge:
-        print(live.connect_text(bridge.url), file=sys.stderr, flush=True)
+        print(live.connect_text(bridge.url, layout_file), file=sys.stderr, flush=True)
         yield
 
 
@@ -63,7 +73,9 @@ def _sim(args: argparse.Namespace) -> int:
     from aofc_experiments.readings import preset
 
     mode = "headless" if args.headless else args.mode
-    scenario = preset(args.reading).scenario(args.scenario)
+    from aofc_experiments.scenarios import with_controller
+
+    scenario = with_controller(preset(args.reading).scenario(args.scenario), args.controller)
     if args.set_at:
         from aofc_rig.graph.plan import with_changes
 
@@ -85,7 +97,8 @@ def _sim(args: argparse.Namespace) -> int:
         reach(args)
     from rig_common.machine import keep_awake
 
-    with _live(args, mode == "lockstep"), keep_awake(args.keep_awake and mode == "realtime"):
+    hosted = None if scenario.hosted is None else scenario.hosted.name
+    with _live(args, mode == "lockstep", hosted), keep_awake(args.keep_awake and mode == "realtime"):
         traj, report = sim.evaluate(scenario, args.duration, mode, args.processes, args.record, fault=fault,
                                            scheduling=scheduling,
                                            layout=args.layout or DEFAULT_LAYOUT,
@@ -112,7 +125,7 @@ def _paper(args: argparse.Namespace) -> int:
 
     result = paper.run(args.out, args.scenario, args.headless, args.duration,
                        on_start=(lambda: None) if args.headless else (lambda: reach(args)),
-                       reading=preset(args.reading))
+                       reading=preset(args.reading), controller=args.controller)
     print(paper.table(result.reports))
     print(f"metrics: {(result.out / 'metrics.json').resolve()}")
     print(f"figures: {result.out.resolve()} ({len(result.figures)} PNG files)")
@@ -132,7 +145,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from aofc_experiments import sweep
 
     start = time.perf_counter()
-    rows = sweep.run(args.runs, args.seed, args.duration, args.workers, args.scheduler)
+    rows = sweep.run(args.runs, args.seed, args.duration, args.workers, args.scheduler, tuple(args.controller))
     wall = time.perf_counter() - start
     text, png = sweep.write(rows, args.out, args.seed)
     print(text)
@@ -226,7 +239,7 @@ def _bag_command(args: argparse.Namespace) -> int:
 
         # not verified: the replay reads every chunk and checks its CRC; a verifying pass would read the bag twice
         info = reader.read_info(args.bag, verify=False)
-        result = replay.replay(info, replay.replay_params(info, args.params))
+        result = replay.replay(info, replay.replay_params(info, args.params, args.controller))
         code = _replay_status(result)
         if not args.json and code == EXIT_USAGE:
             raise reader.BagError(f"{args.bag}: {replay.text(result)}")
@@ -275,6 +288,12 @@ def _bench(args: argparse.Namespace) -> int:
         raise ValueError("--live, --soak and --tune each run the bench's one part: give one of them")
     if args.record is not None and not args.soak:
         raise ValueError("--record keeps the soak's bag: it needs --soak")
+    if args.controller != "aofc" and (args.live or args.soak or args.tune):
+        raise ValueError("--controller is for the bench's headless, lockstep and realtime figures; --live, --soak "
+                         "and --tune measure the paper's controller")
+    from aofc_experiments.scenarios import get, with_controller
+
+    with_controller(get(args.scenario), args.controller)  # an unknown name: refused before anything runs
     scheduling = _scheduling(args)
     reach(args)
     if args.live:
@@ -298,7 +317,7 @@ def _bench(args: argparse.Namespace) -> int:
         return 0 if result["passed"] else 1
     result = bench.run(args.scenario, args.duration or BENCH_REALTIME_S, args.lockstep_duration, args.graph,
                        scheduling, tuple(args.layout), args.repeat, args.load, args.observer_priority,
-                       args.keep_awake)
+                       args.keep_awake, args.controller)
     print(json.dumps(json_safe(result)) if args.json else bench.text(result))
     return 0
 
@@ -306,12 +325,43 @@ def _bench(args: argparse.Namespace) -> int:
 def _config(args: argparse.Namespace) -> int:
     from aofc_rig import configs
 
+    if args.controller is not None and args.layout_ns is None:
+        raise ValueError("--controller picks the layout's controller: it needs --layout-ns NS OUT")
     if args.layout_ns is not None or args.out is not None:
         if args.layout_ns is None or args.out is None or args.check:
             raise ValueError("--layout-ns NS OUT writes one layout: give both, without --check")
-        print(f"wrote {configs.write_layout(args.layout_ns, args.out)}")
+        print(f"wrote {configs.write_layout(args.layout_ns, args.out, args.controller)}")
         return 0
     return configs.command(args.check)
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from aofc_rig import compare
+
+    if args.lockstep:
+        reach(args)
+    result = compare.run(args.out, args.controllers, args.scenario or compare.SCENARIOS, args.duration, args.lockstep)
+    print(compare.table(result.reports))
+    print(f"table: {(result.out / 'compare.md').resolve()}")
+    print(f"figures: {result.out.resolve()} ({len(result.figures)} PNG files)")
+    return 0
+
+
+def _controller(args: argparse.Namespace) -> int:
+    from rig_controllers import registry
+
+    if args.controller_command == "new":
+        from rig_controllers import template
+
+        root = template.write(args.name, args.folder)
+        print(f"wrote {root}: pip install -e {root} (or colcon build), then rig sim --controller {args.name}")
+        return 0
+
+    for name in registry.names():
+        cls = registry.find(name)
+        where = f"{cls.__module__}:{cls.__name__}"
+        print(f"{name:<8} {where:<32} internals: {', '.join(cls.INTERNALS) or '-'}")
+    return 0
 
 
 def _operate(args: argparse.Namespace) -> int:
@@ -330,7 +380,8 @@ def _command(argv: list[str] | None) -> int:
     args = (operator_parser() if words[:1] and words[0] in OPERATOR_COMMANDS else parser()).parse_args(argv)
     try:
         return {"sim": _sim, "paper": _paper, "sweep": _sweep, "study": _study, "bench": _bench, "bag": _bag,
-                "config": _config, "topic": _operate, "node": _operate, "param": _operate,
+                "config": _config, "controller": _controller, "compare": _compare,
+                "topic": _operate, "node": _operate, "param": _operate,
                 "diag": _operate, "daemon": _operate}[args.command](args)
     except ValueError as error:
         print(f"rig: error: {error}", file=sys.stderr)

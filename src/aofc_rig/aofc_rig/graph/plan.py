@@ -11,7 +11,6 @@ from typing import Callable
 
 import yaml
 
-from aofc_controller.controller import Controller
 from aofc_experiments.scenarios import CHANGEABLE, Change, Scenario, changed
 from aofc_experiments.trajectory import steps_for
 from aofc_rig.graph.layouts import (
@@ -26,6 +25,7 @@ from pendulum_sim.link import LinkParams
 from rig_common import schema, topics
 from rig_common.node import SchedulingOptions
 from rig_common.nodes import LOOP_NODES
+from rig_controllers import registry
 
 FAULT_READERS = {topics.ENCODERS.name: "aofc_node", topics.REFERENCE.name: "aofc_node",
                  topics.COMMAND.name: "actuator_node", topics.APPLIED.name: "pendulum_node"}
@@ -75,15 +75,18 @@ def with_changes(scenario: Scenario, sets: list[list[str]]) -> Scenario:
         except ValueError:
             raise ValueError(f"--set-at: T must be a number of seconds, got {at!r}") from None
     changes.sort(key=lambda c: c.at_ns)
+    hosted = scenario.hosted
+    part_of = {"reference": scenario.reference,
+               "controller": scenario.controller if hosted is None else hosted.params}
     for i, change in enumerate(changes):
-        declared = dict(schema.fields(getattr(scenario, change.part)))
+        declared = dict(schema.fields(part_of[change.part]))
         if change.name not in declared or declared[change.name].read_only:
             raise ValueError(f"--set-at: {change.name!r} is no settable parameter of {node_of(change.part)}"
                              + (" (read-only)" if change.name in declared else ""))
         try:
-            params = changed(getattr(scenario, change.part), [c for c in changes[:i + 1] if c.part == change.part])
+            params = changed(part_of[change.part], [c for c in changes[:i + 1] if c.part == change.part])
             if change.part == "controller":
-                Controller(params)
+                registry.make(registry.PAPER if hosted is None else hosted.name, params)
         except (ValueError, TypeError) as error:
             raise ValueError(f"--set-at: {change.name} = {change.value!r} at {change.at_s:g} s refused: "
                              f"{error}") from None
@@ -110,6 +113,11 @@ def node_parameters(scenario: Scenario, mode: str, steps: int) -> dict[str, dict
                                       for name, value in _fields(getattr(scenario, part), prefix).items()}}
                   for node, parts in SCENARIO_PARAMETERS.items()}
     parameters["pendulum_node"]["max_steps"] = steps
+    if scenario.hosted is not None:  # the controller slot hosts another controller, with its parameters
+        slot = parameters[node_of("controller")]
+        for name in _fields(scenario.controller):
+            del slot[name]
+        slot.update(controller=scenario.hosted.name, **_fields(scenario.hosted.params))
     for change in scenario.changes:
         node = parameters[node_of(change.part)]
         node["scheduled_sets"] = "; ".join(filter(None, [node.get("scheduled_sets", ""),
