@@ -83,7 +83,7 @@ EXTRAS = ("backlash", "hysteresis", "rate_limit", "sensor_noise")
 """Beyond the paper: each drawn against its ``_baseline`` twin in ``extra_nonlinearities.png``."""
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
@@ -118,7 +118,7 @@ def panel(spec: Panel, runs: dict[str, Trajectory], out: Path, note: str = "") -
         scale = max(traj.scenario.reference.amplitude, 1.0) if spec.unit == "angle" else traj.scenario.actuator.u_lim
         _draw(ax, traj, column, label, scale)
     _finish(ax, spec.title + note, UNITS[spec.unit])
-    return _save(fig, out / f"{spec.file}.png")
+    return save_figure(fig, out / f"{spec.file}.png")
 
 
 def outputs(traj: Trajectory, path: Path) -> Path:
@@ -137,7 +137,7 @@ def extra_nonlinearities(runs: dict[str, Trajectory], out: Path) -> Path:
         ax.plot(proposed["t"], proposed["y"], lw=1.1, label="$y$, proposed scheme")
         _finish(ax, proposed.scenario.description.removeprefix("proposed scheme, "), UNITS["angle"])
         ax.label_outer()
-    return _save(fig, out / "extra_nonlinearities.png")
+    return save_figure(fig, out / "extra_nonlinearities.png")
 
 
 def _bode_axes(title: str):
@@ -172,7 +172,7 @@ def bode(out: Path) -> Path:
         wm, hm = frequency.measure(replace(plant, lugre=lugre), amp)
         _bode_curve(mag, phase, wm, hm, f"{label} (1 V multisine)", ls="none", marker=marker, ms=4)
     mag.legend(loc="lower left", fontsize=8, framealpha=0.9)
-    return _save(fig, out / "fig09_bode.png")
+    return save_figure(fig, out / "fig09_bode.png")
 
 
 def q_filter(out: Path) -> Path:
@@ -185,7 +185,7 @@ def q_filter(out: Path) -> Path:
     ax.semilogx(w, 20.0 * np.log10(np.abs(complement)), "--", label="$|1 - Q(j\\omega)|$")
     ax.axvline(1.0, color="0.6", lw=0.8)
     _finish(ax, "Fig. 10: frequency responses of $Q(s)$ and $1 - Q(s)$, (7)", "magnitude [dB]", "frequency [rad/s]")
-    return _save(fig, out / "fig10_q_filter.png")
+    return save_figure(fig, out / "fig10_q_filter.png")
 
 
 def paper_figures(runs: dict[str, Trajectory], out: Path, note: str = "",
@@ -217,4 +217,4 @@ def sweep(rows: list[dict[str, object]], path: Path) -> Path:
         ax.set_xscale("log")
         ax.set_ylim(0.0, 1.02)
         _finish(ax, f"plant sweep: distribution of {key}", "fraction of runs", f"{key} [rad]")
-    return _save(fig, path)
+    return save_figure(fig, path)

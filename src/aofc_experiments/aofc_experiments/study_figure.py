@@ -61,7 +61,7 @@ def drawn(document: dict[str, object]) -> list[dict[str, object]]:
 
 
 def draw(document: dict, path: Path, space: Space = Space(), departures: DepartureSpace = DepartureSpace()) -> Path:
-    from .plots import _save, plt
+    from .plots import plt, save_figure
 
     readings = drawn(document)
     choices = varied(document["space"])
@@ -90,7 +90,7 @@ def draw(document: dict, path: Path, space: Space = Space(), departures: Departu
                  label="fraction of readings in the bin where the claim holds")
     fig.suptitle(f"Which readings of {SPACES[document['space']]} reproduce Section V: {len(readings)} readings, "
                  f"seed {document['seed']}")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
@@ -100,7 +100,7 @@ def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
     from aofc_controller.params import ControllerParams
 
     from .findings import condition, sketch_poles
-    from .plots import _save, plt
+    from .plots import plt, save_figure
     from .readings import Reading
 
     observer = ControllerParams().observer_poles[0]
@@ -151,7 +151,7 @@ def findings(decay, numbers: dict, document: dict, path: Path) -> Path:
     e.set(xlabel="J = J1 = J2 = J3 [kg m²]", ylim=(0, 4), title="3. condition (18)/(20) holds below the line")
     e.legend(fontsize=8)
     _filter_panels(decay.traj, numbers["nn_filter"], f, g, h, i)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _filter_panels(traj, found: dict, gain_ax, phase_ax, observer_ax, spike_ax) -> None:

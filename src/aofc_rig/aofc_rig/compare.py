@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Sequence
 
 from aofc_experiments import scenarios
-from aofc_experiments.plots import LABELS, _save, plt
+from aofc_experiments.plots import LABELS, plt, save_figure
 from aofc_experiments.report import json_safe
 from aofc_experiments.trajectory import Trajectory
 from aofc_rig import paper, progress, sim
@@ -40,7 +40,7 @@ def table(reports: dict[str, dict[str, dict[str, object]]]) -> str:
     for name, by_controller in reports.items():
         for controller, r in by_controller.items():
             lines.append(f"| {name} | {controller} | "
-                         + " | ".join(paper._table_cell(r, key) for key, _ in paper.COLUMNS) + " |")
+                         + " | ".join(paper.table_cell(r, key) for key, _ in paper.COLUMNS) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -59,7 +59,7 @@ def figure(name: str, runs: dict[str, Trajectory], out: Path) -> Path:
         ax.legend(loc="upper right", fontsize=8)
     axes[0].set_title(f"{name}: {RIGS.get(name, first.scenario.description)}")
     axes[-1].set_xlabel("t [s]")
-    return _save(fig, out / f"compare_{name}.png")
+    return save_figure(fig, out / f"compare_{name}.png")
 
 
 def run(out: Path, controllers: Sequence[str], names: Sequence[str] = SCENARIOS, duration: float | None = None,

@@ -45,7 +45,7 @@ def _cell(value: object) -> str:
     return markdown_cell(value, ".4g")
 
 
-def _table_cell(report: dict[str, object], key: str) -> str:
+def table_cell(report: dict[str, object], key: str) -> str:
     return {"bounded": "yes", "diverged": "diverged", "not finite": "NO"}[outcome(report)] if key == "finite" \
         else _cell(report[key])
 
@@ -61,7 +61,7 @@ def table(reports: dict[str, dict[str, object]], columns: tuple[tuple[str, str],
              "|---|---|" + "---:|" * len(columns)]
     for name, r in reports.items():
         mark = "" if r.get("firm", True) else ROUNDING_MARK
-        lines.append(f"| {name}{mark} | {r['mode']} | " + " | ".join(_table_cell(r, key) for key, _ in columns) + " |")
+        lines.append(f"| {name}{mark} | {r['mode']} | " + " | ".join(table_cell(r, key) for key, _ in columns) + " |")
     return "\n".join(lines) + "\n"
 
 
