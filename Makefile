@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/aofc_controller src/reference_gen src/aofc_experiments src/rig_foxglove src/aofc_rig
 
-.PHONY: demo test test-fast lint bench bench-bags soak-hour sweep study clean browser
+.PHONY: demo test test-fast lint bench bench-bags soak-hour sweep study clean browser live-figures
 
 $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -34,6 +34,11 @@ test: $(STAMP) browser
 browser:
 	@command -v chromium >/dev/null || { [ "$$(id -u)" = 0 ] || { echo "tests/viewer needs Debian's chromium: run make as root, or apt-get install chromium" >&2; exit 1; }; \
 	  DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium || { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium; }; }
+
+# docs/figures/live_lichtblick-<version>.png: the live view in each Lichtblick build of tests/viewer
+# (its apps and browser, aofc_rig.viewer_apps) at the end of a 60-s lockstep run (docs/live-view.md)
+live-figures: $(STAMP) browser
+	$(BIN)/python -m aofc_rig.live_figures
 
 # The unit tier alone (no rclpy context, no executables): under a minute.
 test-fast: $(STAMP)

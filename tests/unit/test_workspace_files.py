@@ -44,7 +44,7 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "pyth
                "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "control": "python3-control",
                "websockets": "python3-websockets", "foxglove": "python3-foxglove-sdk-pip",
                "distributed": "python3-distributed", "pyarrow": "python3-pyarrow",
-               "threadpoolctl": "python3-threadpoolctl"}
+               "threadpoolctl": "python3-threadpoolctl", "playwright": "python3-playwright-pip"}
 """The rosdep key of each third-party Python module the packages import (ROS packages are their own key)."""
 
 

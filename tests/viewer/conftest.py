@@ -1,5 +1,5 @@
 """The viewer tier's browser and sites: Debian's Chromium through Playwright, and each Lichtblick
-build served with the rig's layout (tests/viewers.py). Without the builds or the browser the tier
+build served with the rig's layout (aofc_rig.viewer_apps). Without the builds or the browser the tier
 fails with one line that says where to get them."""
 import pytest
 import viewers
@@ -21,15 +21,9 @@ def sites():
 def browser():
     """Chromium, headless; closed (with Playwright's driver) after the session, pass or fail."""
     if viewers.chromium() is None:
-        pytest.fail("tests/viewer needs Debian's chromium: `make browser` installs it (as root)", pytrace=False)
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as playwright:
-        launched = playwright.chromium.launch(executable_path=viewers.chromium(), args=list(viewers.CHROMIUM_ARGS))
-        try:
-            yield launched
-        finally:
-            launched.close()
+        pytest.fail(viewers.MISSING_BROWSER, pytrace=False)
+    with viewers.browser() as launched:
+        yield launched
 
 
 @pytest.hookimpl(hookwrapper=True)
