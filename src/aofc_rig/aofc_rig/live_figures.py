@@ -84,7 +84,7 @@ def pictures(out: Path, duration_s: float) -> list[Path]:
                 raise RuntimeError(f"the run ended before its loop closed: {log.read_text()[-500:]}")
             tabs = {viewer: apps.open_app(browser, sites[viewer].live(bridge.url)) for viewer in apps.VIEWERS}
             try:
-                return framed_after(run, tabs, out, duration_s, log)
+                return pictures_at_end(run, tabs, out, duration_s, log)
             except RuntimeError as error:
                 for viewer, app in tabs.items():
                     apps.screenshot(app.page, log.with_name(f"{viewer.label}.png"))
@@ -96,8 +96,9 @@ def pictures(out: Path, duration_s: float) -> list[Path]:
             site.close()
 
 
-def framed_after(run, tabs: dict, out: Path, duration_s: float, log: Path) -> list[Path]:
-    """Each tab's picture once the run has ended, if it connected in time for the last 10 s."""
+def pictures_at_end(run, tabs: dict, out: Path, duration_s: float, log: Path) -> list[Path]:
+    """Each tab's picture once the run has ended, if every tab connected in time for the last 10 s
+    and shows what it should (none written otherwise)."""
     first = watch(run, tabs)
     if run.returncode != 0:
         raise RuntimeError(f"rig sim exited {run.returncode}: {log.read_text()[-500:]}")
@@ -105,7 +106,15 @@ def framed_after(run, tabs: dict, out: Path, duration_s: float, log: Path) -> li
         if first_s is None or first_s > duration_s - 10:
             raise RuntimeError(f"{viewer.label} connected at {first_s} s of the run's {duration_s:g}: too "
                                "late for its plots' last 10 s (give a longer --duration)")
-    return [framed(tabs[viewer], viewer, out / FIGURE.format(label=viewer.label), duration_s) for viewer in tabs]
+    for viewer, app in tabs.items():
+        check(app, viewer, duration_s)
+    written = []
+    for viewer, app in tabs.items():
+        path = apps.screenshot(app.page, out / FIGURE.format(label=viewer.label))
+        if path is None:
+            raise RuntimeError(f"{viewer.label}: the page gave no picture")
+        written.append(path)
+    return written
 
 
 def watch(run, tabs: dict) -> dict:
@@ -119,11 +128,10 @@ def watch(run, tabs: dict) -> dict:
     return first
 
 
-def framed(app: apps.App, viewer: apps.Viewer, path: Path, duration_s: float) -> Path:
-    """``app``'s picture at the run's end, once it shows what a user should see there: its clock at
-    the run's last tick, a number for every series of every plot, the four loop nodes OK in the
-    Diagnostics panel, a line of each loop node in the Log panel, a parameter in the Parameters
-    panel."""
+def check(app: apps.App, viewer: apps.Viewer, duration_s: float) -> None:
+    """Wait until ``app`` shows what a user should see at the run's end: its clock at the run's
+    last tick, a number for every series of every plot, the four loop nodes OK in the Diagnostics
+    panel, a line of each loop node in the Log panel, a parameter in the Parameters panel."""
     wait(lambda: (app.clock_s() or 0) > duration_s - 0.1, f"{viewer.label}: its clock at the run's end", apps.WAIT_S)
     app.page.mouse.move(0, 0)  # off the plots: no cursor line, no tooltip
     for panel, labels in apps.PLOTS:
@@ -139,9 +147,6 @@ def framed(app: apps.App, viewer: apps.Viewer, path: Path, duration_s: float) ->
         raise RuntimeError(f"{viewer.label}: no line of {silent} in the Log panel")
     if not app.panel("Parameters!7").locator('[title^="/"]').count():
         raise RuntimeError(f"{viewer.label}: the Parameters panel lists no parameter")
-    if apps.screenshot(app.page, path) is None:
-        raise RuntimeError(f"{viewer.label}: the page gave no picture")
-    return path
 
 
 def wait(condition, what, timeout_s: float):
