@@ -1,20 +1,24 @@
-"""Both Lichtblick builds on a lockstep `rig sim --live PORT --record` run, opened before the run
-starts (the app retries its connection): the app's clock is the simulation's (the bridge's time
-capability), and the Diagnostics panel shows the four loop nodes OK. Then the run's bag,
+"""Both Lichtblick builds on a lockstep `rig sim --record` run with the bridge as `--live` starts it,
+opened before the bridge starts (the app retries its connection): the app's clock is the
+simulation's (the bridge's time capability), and the Diagnostics panel shows the four loop nodes OK. Then the run's bag,
 served with HTTP range requests and opened as a remote file, played: its plots draw."""
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 import viewers
 from viewers import LOOP_ROWS, PLOTS, wait_for_values
 
+from aofc_rig.graph import bridge as live
 from support import Processes
 
 BIN = Path(sys.executable).parent
 DURATION_S = 30
+LAST_TICK_S = DURATION_S - 0.1
+"""[s] A clock past this has reached the run's last tick (the bridge sends one time per 10 ms of it)."""
 
 
 class Watched:
@@ -38,19 +42,19 @@ def lockstep(tmp_path_factory, sites, browser):
     try:
         for app in apps.values():  # the layout is up (the app has no connection yet)
             app.panel("Plot!1").wait_for(timeout=viewers.LOAD_TIMEOUT_MS)
-        proc = procs.start([str(BIN / "rig"), "sim", "--duration", str(DURATION_S), "--live", str(port),
-                            "--record", str(folder / "bag"), "--json"],
-                           stdout=subprocess.PIPE, stderr=(folder / "sim.log").open("w"), text=True)
-        watched = {viewer: Watched() for viewer in apps}
-        while proc.poll() is None:
-            for viewer, app in apps.items():
-                seen = watched[viewer]
-                if (clock := app.clock_s()) is not None:
-                    seen.clocks.append(clock)
-                if not seen.loop_ok:
-                    shown = app.diagnostics()
-                    seen.rows = {row: shown.get(row) for row in LOOP_ROWS.values()}
-                    seen.loop_ok = all(level and level[0] == "OK" for level in seen.rows.values())
+        # the bridge as `--live` starts it in lockstep, but in the test's process: it stays after the
+        # run, so that an app that fell behind (8.5 s of the 30 once, beside other sessions) catches up
+        with live.bridge(port, live.viewer_parameters(sim_time=True), echo=None):
+            proc = procs.start([str(BIN / "rig"), "sim", "--duration", str(DURATION_S), "--record",
+                                str(folder / "bag"), "--json"],
+                               stdout=subprocess.PIPE, stderr=(folder / "sim.log").open("w"), text=True)
+            watched = {viewer: Watched() for viewer in apps}
+            while proc.poll() is None:
+                look(apps, watched)
+            deadline = time.monotonic() + viewers.WAIT_S
+            while time.monotonic() < deadline and not all(max(seen.clocks, default=0) > LAST_TICK_S
+                                                          for seen in watched.values()):
+                look(apps, watched)
         out, _ = proc.communicate(timeout=60)
         assert proc.returncode == 0, (folder / "sim.log").read_text()[-2000:]
         yield json.loads(out), folder / "bag", watched
@@ -60,18 +64,31 @@ def lockstep(tmp_path_factory, sites, browser):
         procs.end_all()
 
 
+def look(apps: dict, watched: dict) -> None:
+    """Each tab's clock, and its Diagnostics panel until it has shown every loop node OK."""
+    for viewer, app in apps.items():
+        seen = watched[viewer]
+        if (clock := app.clock_s()) is not None:
+            seen.clocks.append(clock)
+        if not seen.loop_ok:
+            shown = app.diagnostics()
+            seen.rows = {row: shown.get(row) for row in LOOP_ROWS.values()}
+            seen.loop_ok = all(level and level[0] == "OK" for level in seen.rows.values())
+
+
 @pytest.mark.parametrize("viewer", viewers.VIEWERS, ids=lambda v: v.label)
 def test_the_apps_clock_is_the_simulations(lockstep, viewer):
-    """Every reading of the app's clock (its bar, polled with the Diagnostics panel through the run)
-    is simulated time: within the run's 0..DURATION_S s, never the wall clock, rising, and at the
-    end the run's last tick. (The first reading comes when the poll first gets to it, 1-7 s into
-    the run here: that the app's clock starts at 0 is not shown.)"""
+    """Every reading of the app's clock (its bar, polled with the Diagnostics panel through the run
+    and after it until it reaches the run's end) is simulated time: within the run's 0..DURATION_S s,
+    never the wall clock, never falling, and at the end the run's last tick. (The first reading
+    comes when the poll first gets to it, 1-7 s into the run here: that the app's clock starts at 0
+    is not shown.)"""
     _, _, watched = lockstep
     clocks = watched[viewer].clocks
     assert clocks, f"{viewer.label}: no clock in the app's bar during the run"
     assert all(0 <= c <= DURATION_S for c in clocks), (viewer.label, clocks[:5], clocks[-5:])
     assert clocks == sorted(clocks), viewer.label
-    assert max(clocks) > DURATION_S - 0.1, (viewer.label, min(clocks), max(clocks))
+    assert max(clocks) > LAST_TICK_S, (viewer.label, min(clocks), max(clocks))
 
 
 @pytest.mark.parametrize("viewer", viewers.VIEWERS, ids=lambda v: v.label)
