@@ -15,6 +15,7 @@ from rclpy.node import Node
 
 from rig_bag import reader
 from rig_common import messages, topics
+from rig_common.diagnostics import PROCESS_KEY
 from rig_common.runtime import make_executor, spin_until
 from support import end_process, run_process
 
@@ -85,6 +86,10 @@ def watchdog(status) -> str:
     return {v.key: v.value for v in status.values}["watchdog"]
 
 
+def process(status) -> str:
+    return {v.key: v.value for v in status.values}[PROCESS_KEY]
+
+
 @pytest.mark.realtime
 def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_path):
     listener = Listener()
@@ -142,6 +147,12 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         commands_before = len(got[topics.COMMAND.name])
         processes.start("pendulum_node", "start_subscribers:=2")
         assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > commands_before + 500, 60.0)
+        # the new plant's statuses (1 Hz of wall time) name its process: two heard here, so that the
+        # recorder has the first before it stops (seen: stopped before any, no restart in the bag)
+        def new_plant_heard_twice() -> bool:
+            processes = [process(s) for s in listener.statuses.get("pendulum_node: plant", [])]
+            return processes.count(processes[-1]) >= 2 if processes else False
+        assert spin_until(executor, new_plant_heard_twice, 30.0)
 
         heard = len(got[topics.APPLIED.name])
         assert processes.stop("recorder_node") == 0
