@@ -8,7 +8,6 @@ length shows. The loop's seven topics every step, as a lockstep run records them
 from __future__ import annotations
 
 import math
-import os
 import subprocess
 import sys
 import tempfile
@@ -60,12 +59,20 @@ def synthetic_bag(path: Path, messages_wanted: int) -> int:
     return written
 
 
+_STARTER = ("import os, subprocess, sys; p = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL, "
+            "stderr=subprocess.DEVNULL); _, s, u = os.wait4(p.pid, 0); "
+            "print(u.ru_maxrss, os.waitstatus_to_exitcode(s))")
+"""Starts a command and prints its peak RSS [kB] and exit status. A child's peak RSS counts from the
+resident size of the process that forked it (Linux keeps it across exec): started from the bench
+itself, which holds a soak's record, every tool of the hour's soak read 9,493 MB, the bench's own."""
+
+
 def measured(args: list[str]) -> tuple[float, float, int]:
-    """(wall s, peak RSS MB, exit status) of one command."""
+    """(wall s, peak RSS MB, exit status) of one command, started by a small process of its own."""
     start = time.perf_counter()
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
-    return time.perf_counter() - start, usage.ru_maxrss / 1024, os.waitstatus_to_exitcode(status)
+    rss_kb, status = subprocess.run([sys.executable, "-c", _STARTER, *args], capture_output=True, text=True,
+                                    check=True).stdout.split()
+    return time.perf_counter() - start, int(rss_kb) / 1024, int(status)
 
 
 def tools(bag: Path, out: Path) -> dict[str, list[str]]:
