@@ -16,13 +16,15 @@ $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 
 # The demo reproduces Section V through the node graph (every scenario in lockstep, each
 # recorded to a bag) into a fresh folder, then studies 95 readings of the paper's open choices
-# (two tasks of 48, one per core). The graph is reachable from this host only
+# (two tasks of 48, one per core), then puts the paper's controller beside a PID and its own K(s)
+# loop on the same scenarios (rig compare). The graph is reachable from this host only
 # (rig sets LOCALHOST discovery unless --network), so that it neither sees nor disturbs other ROS 2 graphs.
 demo: $(STAMP)
 	$(eval OUT := out/paper-$(shell date +%Y%m%d-%H%M%S))
 	$(BIN)/rig paper --out $(OUT)
 	$(BIN)/rig bag info $(OUT)/bags/proposed
 	$(BIN)/rig study --budget 95 --out $(OUT)/study
+	$(BIN)/rig compare aofc pid dob --out $(OUT)/compare
 	@echo "figures and metrics: $(OUT)"
 	@echo "watch the rig live in Foxglove: $(BIN)/rig sim --mode realtime --duration 120 --live (docs/live-view.md)"
 
