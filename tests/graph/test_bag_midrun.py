@@ -82,7 +82,7 @@ def test_a_message_sent_again_unchanged_is_written_once(ros, tmp_path):
             encoders.publish(k * 1_000_000, (0.0, 0.0, 0.001 * k))
         assert runtime.spin_until(executor, lambda: sum(recorder.repeats.values()) == 3, 30.0), recorder.repeats
         assert runtime.spin_until(executor, lambda: recorder.recorded() == {"/encoders": 3}, 30.0)
-        assert "left out 3 resent samples" in recorder.summary()
+        assert "left out 3 messages sent again unchanged (lockstep resends)" in recorder.summary()
         recorder.close()
     finally:
         executor.shutdown()

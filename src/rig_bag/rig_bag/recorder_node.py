@@ -191,7 +191,8 @@ class RecorderNode(RigNode):
         return (f"wrote {sum(counts.values())} messages to {self._bag.directory.absolute()} ({per_topic})"
                 + (f", {self.drained} of them still in the readers at the stop" if self.drained else "")
                 + (f", left out {left_out} parameter events of hidden nodes" if left_out else "")
-                + (f", left out {sum(self.repeats.values())} resent samples" if self.repeats else "")
+                + (f", left out {sum(self.repeats.values())} messages sent again unchanged (lockstep resends)"
+                   if self.repeats else "")
                 + (f"; DDS reports samples lost: {lost}" if lost else ""))
 
     def close(self) -> Path:

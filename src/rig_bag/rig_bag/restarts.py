@@ -35,7 +35,8 @@ def restarts(info: BagInfo) -> dict[str, list[float]]:
             node, process = status.name.partition(":")[0], values.get(PROCESS_KEY, "")
             if node in last:
                 was_process, was_samples = last[node]
-                if (process != was_process) if process and was_process else int(samples) < was_samples:
+                another = process != was_process if process and was_process else int(samples) < was_samples
+                if another:
                     found.setdefault(node, []).append((message.log_time - info.start_ns) / 1e9)
             last[node] = (process, int(samples))
     return found
