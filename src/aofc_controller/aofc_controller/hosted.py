@@ -34,7 +34,12 @@ class Aofc(HostedController):
 
     def output(self, state: ctl.ControllerState, y: float, y_d: float):
         out, update = ctl.output(self.law, state, y, y_d)
-        return Output(out.u, _internals(out), out.rejected), (out, update)
+        return Output(out.u, self.internals(out), out.rejected), (out, update)
+
+    @staticmethod
+    def internals(out: ctl.ControllerOutput) -> tuple[float, ...]:
+        """The values of INTERNALS in this sample's output."""
+        return (out.u_lc, out.u_dc, out.u_nn, out.y_m, out.e_1, *out.e_hat)
 
     def advance(self, state: ctl.ControllerState, out: Output, update) -> ctl.ControllerState:
         return ctl.advance(self.law, state, *update)
@@ -46,10 +51,6 @@ class Aofc(HostedController):
         m_norm, n_norm = float(np.linalg.norm(state.M)), float(np.linalg.norm(state.N))
         values = {"nn_weight_norm_M": f"{m_norm:.6g}", "nn_weight_norm_N": f"{n_norm:.6g}"}
         return ([] if np.isfinite(m_norm) and np.isfinite(n_norm) else ["NN weights are not finite"]), values
-
-
-def _internals(out: ctl.ControllerOutput) -> tuple[float, ...]:
-    return (out.u_lc, out.u_dc, out.u_nn, out.y_m, out.e_1, *out.e_hat)
 
 
 def _same(name: str):
@@ -99,9 +100,9 @@ class Dob(Aofc):
         HostedController.__init__(self, params)
         self.law = ctl.Controller(params.paper())
 
-    def output(self, state: ctl.ControllerState, y: float, y_d: float):
-        out, update = ctl.output(self.law, state, y, y_d)
-        return Output(out.u, (out.u_lc, out.u_dc, out.y_m, out.e_1), out.rejected), (out, update)
+    @staticmethod
+    def internals(out: ctl.ControllerOutput) -> tuple[float, ...]:
+        return (out.u_lc, out.u_dc, out.y_m, out.e_1)
 
     def windowed(self, state: ctl.ControllerState) -> tuple[float]:
         return (state.last.e_1,)

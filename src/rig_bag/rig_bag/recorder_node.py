@@ -124,13 +124,14 @@ class RecorderNode(RigNode):
         write, clock, last, repeats = self._bag.write, self.get_clock(), self.last_stamps, self.repeats
         # without simulated time the ROS clock is the system clock: read it directly (~3 us less a message)
         now = (lambda: clock.now().nanoseconds) if self.get_parameter("use_sim_time").value else time.time_ns
-        previous = [b""]
+        previous = b""
 
         def record(data: bytes) -> None:
-            if data == previous[0]:  # a lockstep resend: the sample, and /clock with it, sent again unchanged
+            nonlocal previous
+            if data == previous:  # a lockstep resend: the sample, and /clock with it, sent again unchanged
                 repeats[name] = repeats.get(name, 0) + 1
                 return
-            previous[0] = data
+            previous = data
             stamp = last[name] = source_time_ns(data)
             write(name, data, now(), stamp)
         return record
