@@ -166,3 +166,14 @@ def test_a_controller_name_for_a_scenario_is_checked_once():
         scenarios.with_controller(scenarios.get("proposed"), "nope")
     assert scenarios.with_controller(scenarios.get("baseline"), "aofc") is scenarios.get("baseline")
     assert scenarios.with_controller(scenarios.get("proposed"), "pid").hosted.params == PidParams()
+
+
+def test_a_hosted_controller_at_another_period_than_the_rigs_is_refused():
+    from dataclasses import replace
+
+    from aofc_experiments import closed_loop, scenarios
+
+    s = scenarios.with_controller(scenarios.get("proposed"), "pid")
+    s = replace(s, hosted=replace(s.hosted, params=replace(s.hosted.params, dt=0.002)))
+    with pytest.raises(ValueError, match="periods differ: 0.001, 0.001, 0.002"):
+        closed_loop.run(s, 0.01)

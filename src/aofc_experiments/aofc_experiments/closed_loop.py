@@ -64,8 +64,7 @@ class _Schedule:
 def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer | None, start_s: float) -> list[Row]:
     pp, ap, ep, rp, cp = s.plant, s.actuator, s.encoder, s.reference, s.controller
     schedule = _Schedule(s.changes, cp.dt, start_s)
-    if abs(pp.dt - cp.dt) > 1e-15 or abs(ap.dt - cp.dt) > 1e-15:
-        raise ValueError(f"plant, actuator and controller periods differ: {pp.dt}, {ap.dt}, {cp.dt}")
+    _same_period(s, cp.dt)
     noise = ep.noise(n)
     ideal = ep.ideal
     measure, apply, step_plant, step_ctl = enc.measure, act.apply, plant.step, ctl.step
@@ -95,6 +94,11 @@ def _run_rig(s: Scenario, controller: ctl.Controller, n: int, observe: Observer 
     return rows
 
 
+def _same_period(s: Scenario, dt: float) -> None:
+    if abs(s.plant.dt - dt) > 1e-15 or abs(s.actuator.dt - dt) > 1e-15:
+        raise ValueError(f"plant, actuator and controller periods differ: {s.plant.dt}, {s.actuator.dt}, {dt}")
+
+
 def _run_hosted(s: Scenario, n: int, start_s: float) -> list[Row]:
     """:func:`_run_rig` for a hosted controller (rig_controllers.interface, as the node hosts it):
     the paper's columns of the trajectory from its internals of the same names, NaN for the others;
@@ -102,6 +106,7 @@ def _run_hosted(s: Scenario, n: int, start_s: float) -> list[Row]:
     its state carrying over, as in the node."""
     pp, ap, ep, rp, cp = s.plant, s.actuator, s.encoder, s.reference, s.controller
     params = s.hosted.params
+    _same_period(s, params.dt)
     controller = registry.make(s.hosted.name, params)
     columns = paper_columns(controller.INTERNALS)
     noise = ep.noise(n)
