@@ -97,6 +97,11 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
     executor.add_node(listener)
     got = listener.got
     bag = tmp_path / "bag"
+
+    def heard_twice(name: str) -> bool:
+        """Two statuses of the process that sent the latest one under ``name``."""
+        processes = [process(s) for s in listener.statuses.get(name, [])]
+        return processes.count(processes[-1]) >= 2 if processes else False
     try:
         processes.start("recorder_node", f"bag:={bag}")
         for name in ("actuator_node", "reference_node", "aofc_node"):
@@ -106,6 +111,9 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         # readers miss what was sent before they matched)
         assert spin_until(executor, lambda: all(len(v) > 500 for v in got.values()), 60.0), "the loop did not start"
 
+        # two statuses of the controller heard first, so that the recorder has one from before the kill
+        # and the bag can tell the restart (seen: killed before its first 1-Hz status, no restart in the bag)
+        assert spin_until(executor, lambda: heard_twice("aofc_node: controller"), 30.0)
         processes.stop("aofc_node", signal.SIGKILL)
         # once it has ended (realtime stamps are system time): a sample stamped later cannot have been
         # answered by it (taken before the kill, a loaded machine let it answer a few more, seen)
@@ -149,10 +157,7 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         assert spin_until(executor, lambda: len(got[topics.COMMAND.name]) > commands_before + 500, 60.0)
         # the new plant's statuses (1 Hz of wall time) name its process: two heard here, so that the
         # recorder has the first before it stops (seen: stopped before any, no restart in the bag)
-        def new_plant_heard_twice() -> bool:
-            processes = [process(s) for s in listener.statuses.get("pendulum_node: plant", [])]
-            return processes.count(processes[-1]) >= 2 if processes else False
-        assert spin_until(executor, new_plant_heard_twice, 30.0)
+        assert spin_until(executor, lambda: heard_twice("pendulum_node: plant"), 30.0)
 
         heard = len(got[topics.APPLIED.name])
         assert processes.stop("recorder_node") == 0
