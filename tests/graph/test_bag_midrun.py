@@ -5,7 +5,7 @@ from rclpy.parameter import Parameter
 
 from rig_bag import reader
 from rig_bag.parameter_log import parameters_in
-from rig_common import runtime, topics
+from rig_common import handoff, runtime, topics
 from support import assert_strictly_readable
 
 STEPS = 600
@@ -91,11 +91,14 @@ def test_a_message_sent_again_unchanged_is_written_once(ros, tmp_path):
     assert assert_strictly_readable(bag) == {"/encoders": 3}
 
 
-def test_what_the_readers_still_hold_at_the_stop_is_written(ros, tmp_path):
+def test_what_the_readers_still_hold_at_the_stop_is_written(ros, tmp_path, monkeypatch):
     """A message DDS has delivered to the recorder's reader but whose notification the executor has
     not handled when the recorder stops is written then (RecorderNode.drain), not left behind: here
-    the recorder's executor never runs, so all 50 samples are such messages."""
+    the recorder's executor never runs, so all 50 samples are such messages (through DDS: a writer in
+    the recorder's process would hand them to it at once, rig_common.handoff)."""
     import rclpy
+
+    monkeypatch.setenv(handoff.HANDOFF_ENV, "off")
 
     from rig_bag.recorder_node import RecorderNode
     from rig_common.messages import JointStateWriter

@@ -7,13 +7,17 @@ from rclpy.parameter import Parameter
 
 from aofc_experiments import closed_loop, metrics, scenarios
 from aofc_rig.graph import run as graph
-from rig_common import runtime, topics
+from rig_common import handoff, runtime, topics
 from support import assert_same_as_headless
 
 
-@pytest.fixture(scope="module")
-def lockstep_in_process():
-    return graph.run(scenarios.get("proposed"), "lockstep", 5.0)
+@pytest.fixture(scope="module", params=["handoff on", "handoff off"])
+def lockstep_in_process(request):
+    """The 5-s lockstep run in one executor, with the in-process hand-off (rig_common.handoff) and
+    without it."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(handoff.HANDOFF_ENV, request.param.split()[-1])
+        return graph.run(scenarios.get("proposed"), "lockstep", 5.0)
 
 
 def test_lockstep_one_executor_equals_the_headless_loop(lockstep_in_process):

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from rosgraph_msgs.msg import Clock
 
-from rig_common import cdr, topics
+from rig_common import cdr, handoff, topics
 from rig_common.executable import main as node_main
 from rig_common.health import ERROR, OK, AnswerTimes
 from rig_common.lockstep import Due, Sender
@@ -83,7 +83,8 @@ class PendulumNode(RigNode):
         on_applied = self._on_applied_lockstep if self.lockstep else self._on_applied_realtime
         self._applied_sub = self.subscribe(topics.APPLIED, on_applied)
         if self.lockstep:
-            self._clock_pub = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.qos)
+            self._clock_pub = handoff.HANDOFF.outlet(self, self.create_publisher(Clock, topics.CLOCK.name,
+                                                                                 topics.CLOCK.qos))
             self.peers.expect(topics.CLOCK, SUBSCRIBER)
             self.create_timer(min(0.01, run.resend_period_s / 2), self._lockstep_tick, clock=steady_clock())
         else:

@@ -16,7 +16,7 @@ import time
 
 from rosgraph_msgs.msg import Clock
 
-from rig_common import cdr, topics
+from rig_common import cdr, handoff, topics
 from rig_common.executable import main as node_main
 from rig_common.node import Group, ModeOptions, RigNode
 from rig_common.peers import PUBLISHER
@@ -39,7 +39,7 @@ class ReferenceNode(RigNode):
         self._ahead: int | None = None
         """Lockstep: the stamp [ns] last sent ahead of its tick."""
         if self.lockstep:
-            self.create_subscription(Clock, topics.CLOCK.name, self._on_clock, topics.CLOCK.qos, raw=True)
+            handoff.subscribe(self, Clock, topics.CLOCK.name, self._on_clock, topics.CLOCK.qos)
             self.peers.expect(topics.CLOCK, PUBLISHER)
         else:
             self.create_timer(self.sample_period_s(), self._on_timer)

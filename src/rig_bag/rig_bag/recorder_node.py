@@ -1,7 +1,7 @@
 """recorder_node: records the rig's topics, serialized as they arrive, into a bag directory.
 
-log time = the recorder's receive time (its ROS clock: simulated time when use_sim_time is
-set), publish time = the message's own stamp (the header stamp, or the time of a /clock
+log time = the recorder's receive time (the system clock, or with use_sim_time the latest
+/clock it has received), publish time = the message's own stamp (the header stamp, or the time of a /clock
 message). The open chunk is flushed every ``flush_period_s``, so that a killed recorder loses
 at most that much; SIGINT/SIGTERM finish the file and write metadata.yaml.
 """
@@ -15,7 +15,9 @@ from pathlib import Path
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from rig_common import topics
+from rosgraph_msgs.msg import Clock
+
+from rig_common import cdr, handoff, topics
 from rig_common.executable import main as node_main
 from rig_common.health import OK
 from rig_common.node import Group, RigNode, Status
@@ -72,6 +74,8 @@ class RecorderOptions:
 class RecorderNode(RigNode):
     PARAMETERS = (Group(RecorderOptions),)
     DIAGNOSTIC = ("bag", "rig_bag")
+    TELLS_SIMULATED_TIME = True
+    """With use_sim_time, its statuses follow the /clock it reads itself (rig_common.diagnostics)."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder_node", **kwargs)
@@ -105,13 +109,18 @@ class RecorderNode(RigNode):
         """Messages still waiting in the readers when the recorder stopped, written then (:meth:`drain`)."""
         self._readers: list[tuple[object, object]] = []
         self._stopped = False
+        self._simulated_ns = 0
+        """use_sim_time: the latest /clock received [ns], in the order of the messages (the hand-off
+        cannot reach rclpy's own /clock reader, whose time would lag the loop's messages)."""
+        if self.get_parameter("use_sim_time").value:
+            handoff.subscribe(self, Clock, topics.CLOCK.name, self._clock_tick, topics.CLOCK.qos)
         for topic, info in zip(chosen, infos, strict=True):
             record = self._writer(info.name)
             if topic is topics.PARAMETER_EVENTS:
                 record = self._parameter_recorder(record)
             lost = SubscriptionEventCallbacks(message_lost=self._counter(info.name))
-            self._readers.append((self.create_subscription(topic.msg_type, topic.name, record, qos, raw=True,
-                                                           event_callbacks=lost), record))
+            self._readers.append((handoff.subscribe(self, topic.msg_type, topic.name, record, qos,
+                                                    event_callbacks=lost), record))
         self.create_timer(self._options.flush_period_s, self._bag.flush, clock=steady_clock())
 
     def status(self, now: int) -> Status:
@@ -121,9 +130,9 @@ class RecorderNode(RigNode):
         return OK, [], {"bag": str(self._bag.directory), **recorded, **last, **repeats}
 
     def _writer(self, name: str):
-        write, clock, last, repeats = self._bag.write, self.get_clock(), self.last_stamps, self.repeats
+        write, last, repeats = self._bag.write, self.last_stamps, self.repeats
         # without simulated time the ROS clock is the system clock: read it directly (~3 us less a message)
-        now = (lambda: clock.now().nanoseconds) if self.get_parameter("use_sim_time").value else time.time_ns
+        now = self._simulated_now if self.get_parameter("use_sim_time").value else time.time_ns
         previous = b""
 
         def record(data: bytes) -> None:
@@ -136,6 +145,15 @@ class RecorderNode(RigNode):
             write(name, data, now(), stamp)
         return record
 
+    def _clock_tick(self, data: bytes) -> None:
+        ns = cdr.read_clock(data)
+        if ns is not None and ns > self._simulated_ns:
+            self._simulated_ns = ns
+            self.diagnostics.at(ns)
+
+    def _simulated_now(self) -> int:
+        return self._simulated_ns
+
     def _counter(self, name: str):
         def lost(event: QoSMessageLostInfo) -> None:
             self.lost[name] = event.total_count
@@ -147,7 +165,7 @@ class RecorderNode(RigNode):
         log time; how many."""
         taken = 0
         for subscription, record in self._readers:
-            while True:
+            while not handoff.HANDOFF.detached(subscription):
                 with subscription.handle:
                     message = subscription.handle.take_message(subscription.msg_type, subscription.raw)
                 if message is None:

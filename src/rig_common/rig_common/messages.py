@@ -2,13 +2,15 @@
 
 Both directions go through :mod:`rig_common.cdr` with raw delivery: rclpy's conversion of a
 JointState to Python objects costs ~15 µs a message, the fixed-layout path ~0.5 µs,
-and a lockstep step moves seven of them.
+and a lockstep step moves seven of them; between nodes of one process, by the hand-off
+(:mod:`rig_common.handoff`).
 """
 from __future__ import annotations
 
 import math
 from typing import Callable
 
+from . import handoff
 from .cdr import JointStateLayout, decode_joint_state
 from .topics import INTERNALS_TOPIC, Topic
 
@@ -54,18 +56,19 @@ class JointStateWriter:
 
     def __init__(self, node, topic: Topic, names: tuple[str, ...] | None = None) -> None:
         self._pub = node.create_publisher(topic.msg_type, topic.name, topic.qos)
+        self._out = handoff.HANDOFF.outlet(node, self._pub)
         self._layout = JointStateLayout(topic.names if names is None else names, topic.field)
         self.topic = topic.name
         self.count = 0
         """Messages published so far."""
 
     def publish(self, ns: int, values) -> None:
-        self._pub.publish(self._layout.encode(ns, values))
+        self._out.publish(self._layout.encode(ns, values))
         self.count += 1
 
     def subscribers(self) -> int:
         """Matched subscriptions."""
-        return self._pub.get_subscription_count()
+        return self._out.subscribers()
 
 
 def describe(raw: bytes, names: tuple[str, ...], field: str) -> str:
@@ -94,4 +97,4 @@ def subscribe(node, topic: Topic, callback: Callable[[int, tuple], None], reject
             mixed(topic.name, message[0])
         else:
             callback(*message)
-    return node.create_subscription(topic.msg_type, topic.name, receive, topic.qos if qos is None else qos, raw=True)
+    return handoff.subscribe(node, topic.msg_type, topic.name, receive, topic.qos if qos is None else qos)

@@ -18,7 +18,7 @@ import rclpy.logging
 from rclpy.node import Node
 from rclpy.task import Future
 
-from . import messages, runtime, side, topics
+from . import handoff, messages, runtime, side, topics
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
 from .parameter_changes import ParameterChanges, ScheduledSets
@@ -273,6 +273,11 @@ class RigNode(ParameterChanges, Node):
                         if name not in present or writer.subscribers() < len(readers)]
         return missing
 
+    def create_timer(self, timer_period_sec, callback, *args, **kwargs):
+        """rclpy's timer, after whose callback the messages it published are handed off
+        (rig_common.handoff)."""
+        return super().create_timer(timer_period_sec, handoff.HANDOFF.scoped(callback), *args, **kwargs)
+
     def loop_closed(self, what: str) -> None:
         """The node's loop closed: ``what`` happened first (one INFO line)."""
         self.peers.close(what)
@@ -315,6 +320,7 @@ class RigNode(ParameterChanges, Node):
 
     def destroy_node(self) -> None:
         side.leave(self)
+        handoff.HANDOFF.forget(self)
         super().destroy_node()
 
     # -- /diagnostics

@@ -10,7 +10,7 @@ from typing import Callable, Iterable
 from rclpy.node import Node
 
 from aofc_rig.graph.layouts import PROBE_NODE
-from rig_common import messages, topics
+from rig_common import handoff, messages, topics
 
 OBSERVED = topics.SAMPLES
 """The topics the probe records."""
@@ -39,8 +39,8 @@ class ProbeNode(Node):
         self._subs = {}
         for topic in OBSERVED:
             self._raw[topic.name] = []
-            self._subs[topic.name] = self.create_subscription(topic.msg_type, topic.name, self._arrival(topic.name),
-                                                              topics.RECORDER_QOS, raw=True)
+            self._subs[topic.name] = handoff.subscribe(self, topic.msg_type, topic.name, self._arrival(topic.name),
+                                                       topics.RECORDER_QOS)
 
     def _arrival(self, name: str):
         store = self._raw[name].append
@@ -75,6 +75,10 @@ class ProbeNode(Node):
     def complete(self, steps: int) -> bool:
         """Every observed topic has ``steps`` messages (lockstep: the whole run has arrived)."""
         return all(len(raw) >= steps for raw in self._raw.values())
+
+    def destroy_node(self) -> None:
+        handoff.HANDOFF.forget(self)
+        super().destroy_node()
 
     def decode(self) -> Probe:
         """The records, decoded."""

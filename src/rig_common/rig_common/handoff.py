@@ -1,0 +1,245 @@
+"""The in-process hand-off: a message between two nodes of one process goes from the writer's
+publish straight to the reader's callback, and DDS carries it only to readers in other processes
+(rclcpp's intra-process communication in a component container, for the rig's rclpy nodes).
+
+A reader of a topic that a writer of this process also writes is handed off: its subscription stays
+in the graph (``ros2 topic info`` lists it, the writer counts it as matched), but leaves the
+executor, so DDS never wakes it; the writer's publish queues the bytes for it instead. A writer
+sends through DDS only while it has matched readers beyond this process's handed-off ones.
+
+Order: the queued messages are delivered first in, first out, once the callback that published
+them has returned (the executor's order: a node's callback never runs inside another's), in
+slices of SLICE, after which the executor runs before the rest (timers, services,
+a stop). QoS: a handed-off reader gets every message, at once: its depth never drops one, as no
+backlog forms; reliability is moot in one process. A publisher of the same topic in another
+process is not heard by a handed-off reader (each loop topic has one writer: docs/architecture.md,
+"The in-process hand-off"). The loop's topics are written from the loop's thread only.
+
+``RIG_HANDOFF=off`` sends every message through DDS, as before (tests run both ways).
+"""
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections import deque
+from functools import partial
+from typing import Callable
+
+from rclpy.exceptions import InvalidHandle
+
+from .runtime import steady_clock
+
+HANDOFF_ENV = "RIG_HANDOFF"
+SLICE = 64
+"""Deliveries before the executor runs again (a lockstep step is 10-14 of them): a count, not a
+time, so that what DDS brings this process's other readers between two slices (the statuses a
+recorder here logs by its /clock) is the same on any machine; the executor's turn costs ~10 µs."""
+MATCHED_REFRESH_NS = 50_000_000
+"""How often a writer asks DDS how many readers it has matched [ns] (a 1.4-µs call here), so that a
+reader in another process that comes later gets the writer's messages from then on."""
+
+Receive = Callable[[bytes], None]
+
+
+def enabled() -> bool:
+    """The hand-off is on (RIG_HANDOFF unset, or anything but ``off``)."""
+    choice = os.environ.get(HANDOFF_ENV, "on")
+    if choice not in ("on", "off"):
+        raise ValueError(f"{HANDOFF_ENV} must be on or off, got {choice!r}")
+    return choice == "on"
+
+
+class _Reader:
+    __slots__ = ("node", "subscription", "receive", "detached")
+
+    def __init__(self, node, subscription, receive: Receive) -> None:
+        self.node, self.subscription, self.receive = node, subscription, receive
+        self.detached = False
+
+    def detach(self) -> None:
+        """Out of the executor: DDS no longer wakes it (its history fills, unread, to its depth).
+        The executors gather a node's subscriptions from this list (rclpy 7.1, pinned)."""
+        if not self.detached:
+            self.node._subscriptions.remove(self.subscription)
+            self.node._wake_executor()
+            self.detached = True
+
+    def attach(self) -> None:
+        """Back in the executor (its writer here has gone), without the copies of handed-off messages
+        its history holds."""
+        if self.detached:
+            with self.subscription.handle:
+                while self.subscription.handle.take_message(self.subscription.msg_type, True) is not None:
+                    pass
+            self.node._subscriptions.append(self.subscription)
+            self.node._wake_executor()
+            self.detached = False
+
+
+class Outlet:
+    """One writer's side of the hand-off: publish the bytes to this process's readers and, while it
+    has matched others, to DDS."""
+
+    def __init__(self, handoff: "Handoff", node, publisher) -> None:
+        self._handoff, self.node, self._publisher = handoff, node, publisher
+        self.topic: str = publisher.topic_name
+        self.readers: list[_Reader] = []
+        self._matched = 0
+        self._matched_due = 0
+
+    def publish(self, raw: bytes) -> None:
+        if self._outside():
+            self._publisher.publish(raw)
+        if self.readers:
+            self._handoff.deliver(self, raw)
+
+    def subscribers(self) -> int:
+        """Matched subscriptions, in this process and outside."""
+        self._matched = self._publisher.get_subscription_count()
+        self._matched_due = time.monotonic_ns() + MATCHED_REFRESH_NS
+        return self._matched
+
+    def _outside(self) -> bool:
+        if time.monotonic_ns() >= self._matched_due:
+            self.subscribers()
+        return self._matched > len(self.readers)
+
+
+class _Direct:
+    """A writer with the hand-off off: every message through DDS."""
+
+    def __init__(self, publisher) -> None:
+        self.publish = publisher.publish
+        self.subscribers = publisher.get_subscription_count
+
+
+class Handoff:
+    """The writers and readers of this process's rig nodes, by resolved topic name, and the queue
+    of messages to deliver."""
+
+    def __init__(self) -> None:
+        self._outlets: dict[str, list[Outlet]] = {}
+        self._readers: dict[str, list[_Reader]] = {}
+        self._pending: deque[tuple[Outlet, bytes]] = deque()
+        self._running = 0
+        """Callbacks of this process's rig nodes running now (nested: one inside the executor's)."""
+        self._resumers: dict[object, object] = {}
+        """Per node with writers: a stopped zero-period timer that continues the deliveries after the
+        executor's turn."""
+        self._armed = None
+        """The node whose timer is to continue the deliveries: a slice has ended."""
+        self._loop_thread: int | None = None
+        """The thread that makes the writers, and spins them: the hand-off runs there only."""
+
+    def outlet(self, node, publisher) -> Outlet | _Direct:
+        """The writer ``publisher`` of ``node``, handing off to the readers of its topic here."""
+        if not enabled():
+            return _Direct(publisher)
+        self._loop_thread = threading.get_ident()
+        outlet = Outlet(self, node, publisher)
+        self._outlets.setdefault(outlet.topic, []).append(outlet)
+        self._link(outlet.topic)
+        if node not in self._resumers:
+            self._resumers[node] = node.create_timer(0.0, partial(self._continue, node), clock=steady_clock(),
+                                                     autostart=False)
+        return outlet
+
+    def inlet(self, node, subscription, receive: Receive) -> None:
+        """Hand off to ``receive`` (the raw subscription's own callback) what writers of this process
+        publish on its topic."""
+        if enabled():
+            self._readers.setdefault(subscription.topic_name, []).append(_Reader(node, subscription, receive))
+            self._link(subscription.topic_name)
+
+    def detached(self, subscription) -> bool:
+        """``subscription`` is handed off: what its DDS history holds came by the hand-off too."""
+        return any(reader.subscription is subscription and reader.detached
+                   for readers in self._readers.values() for reader in readers)
+
+    def forget(self, node) -> None:
+        """``node`` is going: its writers and readers leave the hand-off (its detached subscriptions
+        are destroyed here: they are no longer the node's to destroy)."""
+        for topic, readers in self._readers.items():
+            for reader in [r for r in readers if r.node is node]:
+                readers.remove(reader)
+                if reader.detached:
+                    reader.subscription.destroy()
+            self._link(topic)
+        for topic, outlets in self._outlets.items():
+            outlets[:] = [outlet for outlet in outlets if outlet.node is not node]
+            self._link(topic)
+        self._resumers.pop(node, None)
+        if self._armed is node:
+            self._armed = None  # the rest goes at the end of the next callback
+
+    def _link(self, topic: str) -> None:
+        outlets, readers = self._outlets.get(topic, []), self._readers.get(topic, [])
+        outlets[:] = [outlet for outlet in outlets if _alive(outlet.node)]  # a node destroyed without forget()
+        readers[:] = [reader for reader in readers if _alive(reader.node)]
+        for reader in readers:
+            (reader.detach if outlets else reader.attach)()
+        for outlet in outlets:
+            outlet.readers = readers
+
+    # -- delivery
+    def deliver(self, outlet: Outlet, raw: bytes) -> None:
+        self._pending.append((outlet, raw))
+        if not (self._running or self._armed):
+            self._drain()
+
+    def scoped(self, callback: Callable) -> Callable:
+        """``callback``, after which the messages it published are delivered (run by the loop's
+        thread; on another, such as a node's side thread, as it is)."""
+        def run(*args) -> None:
+            if threading.get_ident() != self._loop_thread:
+                return callback(*args)
+            self._running += 1
+            try:
+                callback(*args)
+            finally:
+                self._running -= 1
+            if not (self._running or self._armed) and self._pending:
+                self._drain()
+        return run
+
+    def _continue(self, node) -> None:
+        self._resumers[node].cancel()
+        if self._armed is node:
+            self._armed = None
+            self._drain()
+
+    def _drain(self) -> None:
+        pending, left = self._pending, SLICE
+        self._running += 1
+        try:
+            while pending:
+                outlet, raw = pending.popleft()
+                for reader in outlet.readers:
+                    reader.receive(raw)
+                left -= 1
+                if left <= 0 and pending and pending[0][0].node in self._resumers:
+                    self._armed = pending[0][0].node  # it has just published: its executor spins it
+                    self._resumers[self._armed].reset()
+                    return
+        finally:
+            self._running -= 1
+
+
+def _alive(node) -> bool:
+    try:
+        with node.handle:
+            return True
+    except InvalidHandle:
+        return False
+
+
+def subscribe(node, msg_type, topic_name: str, callback: Receive, qos, **kwargs):
+    """A raw subscription whose messages from writers of this process come by the hand-off."""
+    subscription = node.create_subscription(msg_type, topic_name, HANDOFF.scoped(callback), qos, raw=True, **kwargs)
+    HANDOFF.inlet(node, subscription, callback)
+    return subscription
+
+
+HANDOFF = Handoff()
+"""This process's hand-off (the nodes of a process spin in one executor: rig_common.executable)."""

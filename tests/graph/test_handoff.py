@@ -1,0 +1,117 @@
+"""The in-process hand-off (rig_common.handoff): a reader in the writer's process gets each message
+once, after the publishing callback has returned, in order; a DDS reader beside it gets them all as
+before; the graph still lists every subscription; RIG_HANDOFF=off sends them all through DDS."""
+
+import pytest
+from rclpy.node import Node
+
+from rig_common import handoff, messages, runtime, topics
+
+STEPS = 200
+
+
+def _stamps(count: int) -> list[int]:
+    return [(k + 1) * 1_000_000 for k in range(count)]
+
+
+class _Talker(Node):
+    """A writer of /encoders whose timer publishes one message a tick."""
+
+    def __init__(self) -> None:
+        super().__init__("handoff_talker")
+        self.writer = messages.JointStateWriter(self, topics.ENCODERS)
+        self.sent: list[int] = []
+        """Stamps published, each appended after its publish: a reader that sees its own, the
+        callback's end came before the delivery."""
+        self._timer = self.create_timer(0.0, handoff.HANDOFF.scoped(self._tick), autostart=False)
+
+    def start(self) -> None:
+        self._timer.reset()
+
+    def _tick(self) -> None:
+        if len(self.sent) == STEPS:
+            return self._timer.cancel()
+        ns = (len(self.sent) + 1) * 1_000_000
+        self.writer.publish(ns, (0.0, 0.0, 0.001 * ns))
+        self.sent.append(ns)
+
+
+@pytest.fixture(params=["on", "off"])
+def handoff_choice(request, monkeypatch):
+    monkeypatch.setenv(handoff.HANDOFF_ENV, request.param)
+    return request.param
+
+
+def test_a_reader_in_the_writers_process_gets_each_message_once_and_a_dds_reader_all(ros, handoff_choice):
+    talker, listener = _Talker(), Node("handoff_listener")
+    inside, outside = [], []
+
+    def heard(ns: int, values) -> None:
+        assert ns in talker.sent, "delivered inside the publishing callback"
+        if handoff_choice == "on":
+            assert talker.sent[-1] == ns, "not delivered as its callback returned"
+        inside.append(ns)
+    subscription = messages.subscribe(listener, topics.ENCODERS, heard, lambda reason: pytest.fail(reason))
+    listener.create_subscription(topics.ENCODERS.msg_type, topics.ENCODERS.name, lambda raw: outside.append(raw),
+                                 topics.RECORDER_QOS, raw=True)
+    executor = runtime.make_executor()
+    try:
+        for node in (talker, listener):
+            executor.add_node(node)
+        assert runtime.spin_until(executor, lambda: talker.writer.subscribers() == 2, 30.0)
+        assert talker.count_subscribers(topics.ENCODERS.name) == 2  # the graph lists the handed-off one too
+        talker.start()
+        assert runtime.spin_until(executor, lambda: len(inside) == len(outside) == STEPS, 30.0), \
+            (len(inside), len(outside))
+        runtime.spin_until(executor, lambda: False, 0.1)  # nothing more comes: no copy through DDS
+        assert inside == _stamps(STEPS)
+        assert [messages.layout(topics.ENCODERS).read(raw)[0] for raw in outside] == _stamps(STEPS)
+        assert handoff.HANDOFF.detached(subscription) == (handoff_choice == "on")
+    finally:
+        executor.shutdown()
+        handoff.HANDOFF.forget(talker)
+        handoff.HANDOFF.forget(listener)
+        talker.destroy_node()
+        listener.destroy_node()
+
+
+def test_a_reader_hears_dds_again_once_its_writer_here_has_gone(ros):
+    """No copy of a handed-off message comes again from the reader's DDS history."""
+    talker, other, listener = _Talker(), Node("other_talker"), Node("handoff_listener")
+    heard = []
+    subscription = messages.subscribe(listener, topics.ENCODERS, lambda ns, v: heard.append(ns), lambda r: None)
+    outside = listener.create_subscription(topics.ENCODERS.msg_type, topics.ENCODERS.name, lambda raw: None,
+                                           topics.RECORDER_QOS, raw=True)  # so that the talker also sends by DDS
+    executor = runtime.make_executor()
+    try:
+        for node in (talker, other, listener):
+            executor.add_node(node)
+        assert handoff.HANDOFF.detached(subscription)
+        assert runtime.spin_until(executor, lambda: talker.writer.subscribers() == 2, 30.0)
+        talker.start()
+        assert runtime.spin_until(executor, lambda: len(heard) == STEPS, 30.0)
+        handoff.HANDOFF.forget(talker)
+        executor.remove_node(talker)
+        talker.destroy_node()
+        assert not handoff.HANDOFF.detached(subscription)
+        late = other.create_publisher(topics.ENCODERS.msg_type, topics.ENCODERS.name, topics.ENCODERS.qos)
+        assert runtime.spin_until(executor, lambda: late.get_subscription_count() == 2, 30.0)
+        late.publish(messages.layout(topics.ENCODERS).encode(10**9, (0.0, 0.0, 1.0)))
+        assert runtime.spin_until(executor, lambda: len(heard) == STEPS + 1, 30.0)
+        runtime.spin_until(executor, lambda: False, 0.1)
+        assert heard == [*_stamps(STEPS), 10**9]
+    finally:
+        executor.shutdown()
+        listener.destroy_subscription(outside)
+        for node in (other, listener):
+            handoff.HANDOFF.forget(node)
+            node.destroy_node()
+
+
+def test_the_choice_is_on_or_off(monkeypatch):
+    monkeypatch.setenv(handoff.HANDOFF_ENV, "of")
+    with pytest.raises(ValueError, match=handoff.HANDOFF_ENV):
+        handoff.enabled()
+    monkeypatch.delenv(handoff.HANDOFF_ENV)
+    assert handoff.enabled()
+
