@@ -14,7 +14,6 @@ from pathlib import Path
 
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-
 from rosgraph_msgs.msg import Clock
 
 from rig_common import cdr, handoff, topics
