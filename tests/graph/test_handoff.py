@@ -14,7 +14,7 @@ def _stamps(count: int) -> list[int]:
     return [(k + 1) * 1_000_000 for k in range(count)]
 
 
-class _Talker(Node):
+class _Talker(handoff.ScopedTimers, Node):
     """A writer of /encoders whose timer publishes one message a tick."""
 
     def __init__(self) -> None:
@@ -23,7 +23,7 @@ class _Talker(Node):
         self.sent: list[int] = []
         """Stamps published, each appended after its publish: a reader that sees its own, the
         callback's end came before the delivery."""
-        self._timer = self.create_timer(0.0, handoff.HANDOFF.scoped(self._tick), autostart=False)
+        self._timer = self.create_timer(0.0, self._tick, autostart=False)
 
     def start(self) -> None:
         self._timer.reset()
@@ -104,6 +104,24 @@ def test_a_reader_hears_dds_again_once_its_writer_here_has_gone(ros):
         executor.shutdown()
         listener.destroy_subscription(outside)
         for node in (other, listener):
+            handoff.HANDOFF.forget(node)
+            node.destroy_node()
+
+
+def test_a_message_published_outside_any_callback_comes_once_the_executor_runs(ros):
+    talker, listener = _Talker(), Node("handoff_listener")
+    heard = []
+    messages.subscribe(listener, topics.ENCODERS, lambda ns, v: heard.append(ns), lambda r: None)
+    executor = runtime.make_executor()
+    try:
+        for node in (talker, listener):
+            executor.add_node(node)
+        talker.writer.publish(10**6, (0.0, 0.0, 1.0))
+        assert heard == []
+        assert runtime.spin_until(executor, lambda: heard == [10**6], 30.0)
+    finally:
+        executor.shutdown()
+        for node in (talker, listener):
             handoff.HANDOFF.forget(node)
             node.destroy_node()
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import os
 import threading
-import time
 from collections import deque
 from functools import partial
 from typing import Callable
@@ -35,9 +34,10 @@ SLICE = 64
 """Deliveries before the executor runs again (a lockstep step is 10-14 of them): a count, not a
 time, so that what DDS brings this process's other readers between two slices (the statuses a
 recorder here logs by its /clock) is the same on any machine; the executor's turn costs ~10 µs."""
-MATCHED_REFRESH_NS = 50_000_000
-"""How often a writer asks DDS how many readers it has matched [ns] (a 1.4-µs call here), so that a
-reader in another process that comes later gets the writer's messages from then on."""
+MATCHED_REFRESH = 50
+"""Every how many messages a writer asks DDS how many readers it has matched (a 1.4-µs call here):
+a reader in another process that comes later gets the writer's messages from then on, within
+50 ms at 1 kHz (as a late DDS reader misses what came before it matched)."""
 
 Receive = Callable[[bytes], None]
 
@@ -86,7 +86,7 @@ class Outlet:
         self.topic: str = publisher.topic_name
         self.readers: list[_Reader] = []
         self._matched = 0
-        self._matched_due = 0
+        self._until_refresh = 0
 
     def publish(self, raw: bytes) -> None:
         if self._outside():
@@ -97,11 +97,12 @@ class Outlet:
     def subscribers(self) -> int:
         """Matched subscriptions, in this process and outside."""
         self._matched = self._publisher.get_subscription_count()
-        self._matched_due = time.monotonic_ns() + MATCHED_REFRESH_NS
+        self._until_refresh = MATCHED_REFRESH
         return self._matched
 
     def _outside(self) -> bool:
-        if time.monotonic_ns() >= self._matched_due:
+        self._until_refresh -= 1
+        if self._until_refresh <= 0:
             self.subscribers()
         return self._matched > len(self.readers)
 
@@ -184,8 +185,19 @@ class Handoff:
 
     # -- delivery
     def deliver(self, outlet: Outlet, raw: bytes) -> None:
+        """Queue ``raw`` for the outlet's readers: delivered at the end of the callback running now,
+        or, published from outside any (a node's callback that is not :meth:`scoped`, a script), once
+        the executor runs again."""
         self._pending.append((outlet, raw))
-        if not (self._running or self._armed):
+        if not (self._running or self._armed) and threading.get_ident() == self._loop_thread:
+            self._arm(outlet.node)
+
+    def _arm(self, node) -> None:
+        """The executor continues the deliveries through ``node``'s timer; at once if it has none."""
+        if node in self._resumers:
+            self._armed = node
+            self._resumers[node].reset()
+        else:
             self._drain()
 
     def scoped(self, callback: Callable) -> Callable:
@@ -219,11 +231,17 @@ class Handoff:
                     reader.receive(raw)
                 left -= 1
                 if left <= 0 and pending and pending[0][0].node in self._resumers:
-                    self._armed = pending[0][0].node  # it has just published: its executor spins it
-                    self._resumers[self._armed].reset()
+                    self._arm(pending[0][0].node)  # it has just published: its executor spins it
                     return
         finally:
             self._running -= 1
+
+
+class ScopedTimers:
+    """A node whose timers' callbacks are :meth:`Handoff.scoped` (mixed in before rclpy's Node)."""
+
+    def create_timer(self, timer_period_sec, callback, *args, **kwargs):
+        return super().create_timer(timer_period_sec, HANDOFF.scoped(callback), *args, **kwargs)
 
 
 def _alive(node) -> bool:

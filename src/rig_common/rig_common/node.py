@@ -112,7 +112,7 @@ class Group:
     prefix: str = ""
 
 
-class RigNode(ParameterChanges, Node):
+class RigNode(ParameterChanges, handoff.ScopedTimers, Node):
     """Base of every rig node. Subclasses set ``PARAMETERS`` (their parameter dataclasses; the
     scheduling options and the ``diagnostics.*`` thresholds are added here) and ``DIAGNOSTIC`` (status name suffix and
     hardware id), and may override :meth:`sample_period_s`, :meth:`prepare_parameters`,
@@ -272,11 +272,6 @@ class RigNode(ParameterChanges, Node):
             missing += [f"{name} on {resolved}" for name in names
                         if name not in present or writer.subscribers() < len(readers)]
         return missing
-
-    def create_timer(self, timer_period_sec, callback, *args, **kwargs):
-        """rclpy's timer, after whose callback the messages it published are handed off
-        (rig_common.handoff)."""
-        return super().create_timer(timer_period_sec, handoff.HANDOFF.scoped(callback), *args, **kwargs)
 
     def loop_closed(self, what: str) -> None:
         """The node's loop closed: ``what`` happened first (one INFO line)."""

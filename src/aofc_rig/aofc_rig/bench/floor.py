@@ -31,7 +31,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, LAYOUTS
-from rig_common import lifeline, messages, runtime, topics
+from rig_common import handoff, lifeline, messages, runtime, topics
 from rig_common.health import AnswerTimes
 from rig_common.node import SchedulingOptions
 
@@ -62,7 +62,7 @@ def _hop(index: int) -> topics.Topic:
     return dataclasses.replace(hop, name=f"floor/{hop.name}")
 
 
-class FloorNode(Node):
+class FloorNode(handoff.ScopedTimers, Node):
     """One node of the floor. A relay publishes each sample it receives on its next hop (the
     controller also reads the reference, as the loop's does); the reference publishes on a 1-kHz
     timer (chain only); the source sends ``steps`` samples (chain: one per 1-kHz tick; ring: one
