@@ -17,8 +17,9 @@ def _stamps(count: int) -> list[int]:
 class _Talker(handoff.ScopedTimers, Node):
     """A writer of /encoders whose timer publishes one message a tick."""
 
-    def __init__(self) -> None:
+    def __init__(self, steps: int = STEPS) -> None:
         super().__init__("handoff_talker")
+        self.steps = steps
         self.writer = messages.JointStateWriter(self, topics.ENCODERS)
         self.sent: list[int] = []
         """Stamps published, each appended after its publish: a reader that sees its own, the
@@ -29,7 +30,7 @@ class _Talker(handoff.ScopedTimers, Node):
         self._timer.reset()
 
     def _tick(self) -> None:
-        if len(self.sent) == STEPS:
+        if len(self.sent) == self.steps:
             return self._timer.cancel()
         ns = (len(self.sent) + 1) * 1_000_000
         self.writer.publish(ns, (0.0, 0.0, 0.001 * ns))
@@ -104,6 +105,33 @@ def test_a_reader_hears_dds_again_once_its_writer_here_has_gone(ros):
         executor.shutdown()
         listener.destroy_subscription(outside)
         for node in (other, listener):
+            handoff.HANDOFF.forget(node)
+            node.destroy_node()
+
+
+def test_a_writer_sending_through_dds_too_has_its_messages_acknowledged_past_a_full_history(ros):
+    """A handed-off reader's DDS history fills with copies while an outside reader exists; past Fast
+    DDS's 5,000 samples a full one acknowledges nothing more, and the run's last wait for
+    acknowledgments (runtime.wait_for_readers) would last its whole timeout (seen: 5 s at the end of
+    every recorded 20-s run). The writer empties it every handoff.DISCARD_EVERY messages."""
+    steps = 6 * handoff.DISCARD_EVERY
+    talker, listener = _Talker(steps), Node("handoff_listener")
+    inside, outside = [], []
+    messages.subscribe(listener, topics.ENCODERS, lambda ns, v: inside.append(ns), lambda r: None,
+                       topics.RECORDER_QOS)
+    listener.create_subscription(topics.ENCODERS.msg_type, topics.ENCODERS.name, lambda raw: outside.append(raw),
+                                 topics.RECORDER_QOS, raw=True)
+    executor = runtime.make_executor()
+    try:
+        for node in (talker, listener):
+            executor.add_node(node)
+        assert runtime.spin_until(executor, lambda: talker.writer.subscribers() == 2, 30.0)
+        talker.start()
+        assert runtime.spin_until(executor, lambda: len(inside) == len(outside) == steps, 60.0)
+        assert runtime.wait_for_readers(talker.publishers)
+    finally:
+        executor.shutdown()
+        for node in (talker, listener):
             handoff.HANDOFF.forget(node)
             node.destroy_node()
 

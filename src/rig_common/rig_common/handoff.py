@@ -39,6 +39,12 @@ MATCHED_REFRESH = 50
 a reader in another process that comes later gets the writer's messages from then on, within
 50 ms at 1 kHz (as a late DDS reader misses what came before it matched)."""
 
+DISCARD_EVERY = 1000
+"""Every how many messages a writer that also sends through DDS empties its handed-off readers'
+DDS histories of the copies: a reader's history holds at most Fast DDS's default 5,000 samples
+(resource limits), and a full one neither takes nor acknowledges more, so that its writer's wait
+for acknowledgments at the run's end (runtime.wait_for_readers) would last its whole timeout."""
+
 Receive = Callable[[bytes], None]
 
 
@@ -65,13 +71,17 @@ class _Reader:
             self.node._wake_executor()
             self.detached = True
 
+    def discard_copies(self) -> None:
+        """Empty its DDS history: what it holds came by the hand-off too."""
+        with self.subscription.handle:
+            while self.subscription.handle.take_message(self.subscription.msg_type, True) is not None:
+                pass
+
     def attach(self) -> None:
         """Back in the executor (its writer here has gone), without the copies of handed-off messages
         its history holds."""
         if self.detached:
-            with self.subscription.handle:
-                while self.subscription.handle.take_message(self.subscription.msg_type, True) is not None:
-                    pass
+            self.discard_copies()
             self.node._subscriptions.append(self.subscription)
             self.node._wake_executor()
             self.detached = False
@@ -87,10 +97,16 @@ class Outlet:
         self.readers: list[_Reader] = []
         self._matched = 0
         self._until_refresh = 0
+        self._until_discard = DISCARD_EVERY
 
     def publish(self, raw: bytes) -> None:
         if self._outside():
             self._publisher.publish(raw)
+            self._until_discard -= 1
+            if self._until_discard <= 0:
+                self._until_discard = DISCARD_EVERY
+                for reader in self.readers:
+                    reader.discard_copies()
         if self.readers:
             self._handoff.deliver(self, raw)
 
