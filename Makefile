@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/rig_common src/rig_bag src/pendulum_sim src/rig_controllers src/aofc_controller src/reference_gen src/aofc_experiments src/rig_foxglove src/aofc_rig
 
-.PHONY: demo test test-fast lint bench bench-bags soak-hour sweep study clean browser live-figures
+.PHONY: demo test test-fast test-slow lint bench bench-bags soak-hour sweep study clean browser live-figures
 
 $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES)) Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -45,6 +45,12 @@ live-figures: $(STAMP) browser
 # The unit tier alone (no rclpy context, no executables): under a minute.
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests/unit
+
+# TESTS (default: every test) on a machine of a quarter of this one's speed: tests/slow_machine.sh, a cgroup
+# with a CPU quota and a real-time budget (root); not part of `make test`. E.g. `make test-slow TESTS=tests/system`
+TESTS ?= tests
+test-slow: $(STAMP)
+	tests/slow_machine.sh --measure $(BIN)/python -m pytest $(TESTS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
