@@ -51,8 +51,10 @@ def lockstep(tmp_path_factory, sites, browser):
             watched = {viewer: Watched() for viewer in apps}
             while proc.poll() is None:
                 look(apps, watched)
+            # and after it, until each tab has shown the last tick and the loop nodes OK: a run at four
+            # times this machine's speed is over in under a second, before a tab may have drawn either
             deadline = time.monotonic() + viewers.WAIT_S
-            while time.monotonic() < deadline and not all(max(seen.clocks, default=0) > LAST_TICK_S
+            while time.monotonic() < deadline and not all(max(seen.clocks, default=0) > LAST_TICK_S and seen.loop_ok
                                                           for seen in watched.values()):
                 look(apps, watched)
         out, _ = proc.communicate(timeout=60)
