@@ -7,7 +7,7 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 
 from aofc_rig.export import export_tables
-from rig_bag import reader
+from rig_bag import reader, tables
 from rig_bag.bag import BagWriter, TopicInfo
 from rig_bag.tables import RECEIVE_TIME, STAMP
 
@@ -27,8 +27,12 @@ def diagnostics_bag(path):
     return writer.close()
 
 
+@pytest.mark.parametrize("spill_rows", [1, tables.SPILL_ROWS])
 @pytest.mark.parametrize("fmt", ["csv", "parquet"])
-def test_a_topic_has_the_columns_of_its_later_messages(tmp_path, fmt):
+def test_a_topic_has_the_columns_of_its_later_messages(tmp_path, fmt, spill_rows, monkeypatch):
+    """Also when its rows went to the temporary file one at a time: the first, with none of the
+    later columns, written in a batch of its own."""
+    monkeypatch.setattr(tables, "SPILL_ROWS", spill_rows)
     info = reader.read_info(diagnostics_bag(tmp_path / "bag"))
     written = export_tables(info, tmp_path / "out", ["/diagnostics"], fmt)
     assert written == {"/diagnostics": (tmp_path / "out" / f"diagnostics.{fmt}", 2)}

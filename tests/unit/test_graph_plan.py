@@ -71,18 +71,22 @@ def test_a_layout_puts_the_loop_s_nodes_into_that_many_processes_the_plant_s_las
 
 
 def test_a_record_is_checked_against_the_plant_s_record_of_its_loop():
+    """record.missing on the stamps a record holds per topic (the recorder's bag streamed:
+    tests/unit/test_run_record.py)."""
     from aofc_rig.graph import record
-    from aofc_rig.graph.probe import Probe
     from rig_common.health import LoopRecord
 
     loop = LoopRecord(np.array([10, 11, 12, 13]), np.array([-1.0, 400.0, -1.0, 700.0], dtype=np.float32))
-    rows = {name: {ns: () for ns in (11, 12, 13)} for name in record.SAMPLED}
-    rows.update({name: {ns: () for ns in (11, 13)} for name in record.ANSWERED})
-    assert record.missing(Probe(rows=rows), loop) == {}  # sample 10 went out before the loop closed
-    del rows[topics.COMMAND.name][13]
-    del rows[topics.ENCODERS.name][12]
-    lost = record.missing(Probe(rows=rows), loop)
+    received = {name: np.array([11, 12, 13]) for name in record.SAMPLED}
+    received.update({name: np.array([11, 13]) for name in record.ANSWERED})
+    assert record.missing(received, loop) == {}  # sample 10 went out before the loop closed
+    received[topics.COMMAND.name] = np.array([11])
+    received[topics.ENCODERS.name] = np.array([11, 13])
+    lost = record.missing(received, loop)
     assert lost == {topics.ENCODERS.name: 1, topics.COMMAND.name: 1}
+    received[topics.APPLIED.name] = np.array([], dtype=np.int64)
+    del received[topics.INTERNALS_TOPIC.name]
+    assert record.missing(received, loop) == {**lost, topics.APPLIED.name: 2, topics.INTERNALS_TOPIC.name: 2}
     assert record.describe(lost, loop, "the bag") == ("the run's record (the bag) is incomplete: it lacks 1 of 3 on "
                                                       "/encoders, 1 of 2 on /motor/command")
     assert record.last_stamps(loop)[topics.APPLIED.name] == 13

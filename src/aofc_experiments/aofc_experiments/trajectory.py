@@ -3,6 +3,7 @@ loop made it (headless, batched, nominal, or the node graph through its probe)."
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import islice
 from typing import Iterable, NamedTuple
 
 import numpy as np
@@ -46,6 +47,8 @@ class Row(NamedTuple):
 
 
 COLUMNS = Row._fields
+BLOCK_ROWS = 10_000
+"""Rows Trajectory.from_rows converts to arrays at a time."""
 PAPER_INTERNALS = ("y_m", "u_lc", "u_dc", "u_nn", "e_hat1", "e_hat2")
 """The columns that are internals of the paper's controller: a hosted controller fills those it has
 of the same names, NaN the others (metrics.absent)."""
@@ -68,8 +71,19 @@ class Trajectory:
 
     @classmethod
     def from_rows(cls, scenario: Scenario, rows: Iterable[Row]) -> "Trajectory":
-        table = np.array(list(rows), dtype=float).reshape(-1, len(COLUMNS))
-        return cls(scenario, dict(zip(COLUMNS, table.T, strict=True)))
+        """The rows (an iterator is taken BLOCK_ROWS at a time), at 8 bytes a cell: a row as a
+        Python tuple costs about 40 times that, and an hour's run has 3.6 million."""
+        rows = iter(rows)
+        blocks: list[list[np.ndarray]] = [[] for _ in COLUMNS]
+        while block := list(islice(rows, BLOCK_ROWS)):
+            table = np.array(block, dtype=float).reshape(-1, len(COLUMNS))
+            for column, values in zip(blocks, table.T, strict=True):
+                column.append(values.copy())
+        data = {}
+        for name, column in zip(COLUMNS, blocks, strict=True):  # one column at a time: at most one more held
+            data[name] = np.concatenate(column) if column else np.empty(0)
+            column.clear()
+        return cls(scenario, data)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]

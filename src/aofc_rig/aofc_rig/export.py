@@ -4,7 +4,7 @@ Each topic becomes one table (rig_bag.tables), one file per topic under the outp
 after the topic (``/motor/command`` → ``motor/command.csv``). With ``--trajectory``, the run
 instead becomes the one table that `rig sim` computes its metrics from
 (aofc_experiments.trajectory.COLUMNS, TRAJECTORY_FILE): rebuilt from the loop's topics as a graph
-run's probe rebuilds it (graph.run.trajectory_rows), with Φ of (37) from the plant's and the
+run's probe rebuilds it (graph.rows.trajectory_rows), with Φ of (37) from the plant's and the
 controller's parameters that the bag recorded. pyarrow writes both formats (CSV with every
 float in its shortest exact form, Parquet with the types kept).
 """
@@ -16,12 +16,12 @@ from pathlib import Path
 from aofc_experiments import scenarios
 from aofc_experiments.trajectory import Trajectory
 from aofc_rig.graph.plan import SCENARIO_PARAMETERS, GraphError, scenario_of
-from aofc_rig.graph.run import trajectory_rows
+from aofc_rig.graph.rows import trajectory_rows
 from aofc_rig.replay import first_sample_ns
 from rig_bag.bag import BagError
 from rig_bag.parameter_log import parameters_in
 from rig_bag.reader import BagInfo, iter_messages, select
-from rig_bag.tables import BATCH_ROWS, Columns, by_stamp, tables
+from rig_bag.tables import BATCH_ROWS, Columns, Kinds, by_stamp, tables
 from rig_common import messages, topics
 
 TRAJECTORY_FILE = "trajectory"
@@ -30,16 +30,18 @@ TRAJECTORY_FILE = "trajectory"
 
 class TableFile:
     """One table's file of ``fmt``, "csv" or "parquet", written a record batch at a time (its folder
-    made at the first): the types are the first batch's."""
+    made at the first): the types are the first batch's, or the table's ``kinds`` where given."""
 
     def __init__(self, path: Path, fmt: str) -> None:
         self.path, self._fmt = path, fmt
         self._writer = None
 
-    def write(self, columns: Columns) -> None:
+    def write(self, columns: Columns, kinds: Kinds | None = None) -> None:
         import pyarrow as pa
 
-        table = pa.table({name: pa.array(values) for name, values in columns.items()})
+        types = {bool: pa.bool_(), int: pa.int64(), float: pa.float64(), str: pa.string()}
+        kinds = kinds or {}
+        table = pa.table({name: pa.array(values, type=types.get(kinds.get(name))) for name, values in columns.items()})
         if self._writer is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             if self._fmt == "csv":
@@ -123,7 +125,7 @@ def _foreign(info: BagInfo) -> BagError | None:
 
 
 def export_trajectory(info: BagInfo, out: Path, fmt: str) -> tuple[Path, int, list[str]]:
-    """The bag's run as `rig sim` sees it (graph.run.trajectory_rows; lockstep if its stamps are
+    """The bag's run as `rig sim` sees it (graph.rows.trajectory_rows; lockstep if its stamps are
     simulated time), streamed into the trajectory's file under ``out`` a batch of rows at a time;
     the file, its rows, and the loop nodes whose parameters it assumed."""
     present = {t.name for t in info.topics}

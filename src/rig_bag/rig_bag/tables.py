@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import array
 import heapq
-from typing import Callable, Iterator, Protocol
+import itertools
+import pickle
+import tempfile
+from typing import IO, Callable, Iterator, Protocol
 
 import numpy as np
 from rclpy.serialization import deserialize_message
@@ -28,14 +31,22 @@ STAMP = "stamp_ns"
 """The message's own stamp [ns]: its header's, a Log's or a Clock's time; empty where it has none."""
 
 Columns = dict[str, list]
+Kinds = dict[str, type]
+"""Per column, the Python type of its values in every row of the table (bool, int, float or str)."""
 BATCH_ROWS = 10_000
 """Rows a table holds before it hands them to its sink as one batch (an Arrow record batch)."""
+SPILL_ROWS = 1_000
+"""Rows of a topic whose columns change (/diagnostics) held before they go to a temporary file
+until its columns are known: a DiagnosticArray row holds dozens of strings, some kB, and an hour's
+bag has 19,000 of them."""
 
 
 class Sink(Protocol):
-    """Where one topic's table goes, batch by batch (aofc_rig.export writes a file)."""
+    """Where one topic's table goes, batch by batch (aofc_rig.export writes a file); ``kinds``, if
+    given, are the types of the whole table's columns, which its first batch may not show (a column
+    empty there)."""
 
-    def write(self, columns: Columns) -> None: ...
+    def write(self, columns: Columns, kinds: Kinds | None = None) -> None: ...
 
     def discard(self) -> None: ...
 
@@ -69,6 +80,10 @@ class _Samples:
         rows, self._rows = self._rows, []
         return {name: [row[i] for row in rows] for i, name in enumerate(names)}
 
+    def rest(self) -> Iterator[tuple[Columns, Kinds | None]]:
+        """The rows not yet taken, once every message is read."""
+        yield self.take(), None
+
 
 def fixed_shape(message_type: type) -> bool:
     """Whether every message of the type has the same fields (no sequence at any depth): then every
@@ -86,7 +101,8 @@ class _Fields:
     """Any message: deserialized by rclpy and flattened to its message paths; a column is empty
     in the rows of messages that lack its path (a shorter array). A type of a fixed shape is
     written a batch at a time; the others' columns are known only once every message is read, so
-    their rows are held to the end (/diagnostics and /parameter_events: a few a second)."""
+    their rows go to a temporary file SPILL_ROWS at a time, and to the sink at the end
+    (/diagnostics and /parameter_events: a few a second, which an hour's bag makes 100 MB)."""
 
     def __init__(self, type_name: str) -> None:
         try:
@@ -95,13 +111,24 @@ class _Fields:
             raise BagError(str(error)) from None
         self.streams = fixed_shape(self._type)
         self._rows: list[dict[str, object]] = []
+        self._names = dict.fromkeys([RECEIVE_TIME, STAMP])
+        self._kinds: dict[str, set[type]] = {}
+        self._spilled: IO[bytes] | None = None
 
     def __len__(self) -> int:
         return len(self._rows)
 
     def add(self, log_time: int, raw: bytes) -> bool:
         message = deserialize_message(raw, self._type)
-        self._rows.append({RECEIVE_TIME: log_time, STAMP: stamp_ns(message), **dict(flatten(message))})
+        row = {RECEIVE_TIME: log_time, STAMP: stamp_ns(message), **dict(flatten(message))}
+        self._rows.append(row)
+        if not self.streams:
+            for name, value in row.items():
+                self._names[name] = None
+                if value is not None:
+                    self._kinds.setdefault(name, set()).add(type(value))
+            if len(self._rows) >= SPILL_ROWS:
+                self._spill()
         return True
 
     def take(self) -> Columns:
@@ -110,6 +137,42 @@ class _Fields:
             names.update(dict.fromkeys(row))
         rows, self._rows = self._rows, []
         return {name: [row.get(name) for row in rows] for name in names}
+
+    def _spill(self) -> None:
+        if self._spilled is None:
+            self._spilled = tempfile.TemporaryFile(prefix="rig-table-")
+        pickle.dump(self.take(), self._spilled, protocol=pickle.HIGHEST_PROTOCOL)
+
+    def rest(self) -> Iterator[tuple[Columns, Kinds | None]]:
+        """The rows not yet taken, once every message is read: a topic whose columns change in
+        batches of its final columns (empty where a row lacks one), with their types."""
+        if self.streams:
+            yield self.take(), None
+            return
+        kinds = {name: kind for name, seen in self._kinds.items() if (kind := _kind(seen)) is not None}
+        spilled, self._spilled = self._spilled, None
+        last = self.take()
+        for batch in itertools.chain(() if spilled is None else _unspilled(spilled), [last]):
+            rows = len(batch[RECEIVE_TIME])
+            yield {name: batch.get(name, [None] * rows) for name in self._names}, kinds
+
+
+def _unspilled(file: IO[bytes]) -> Iterator[Columns]:
+    """The batches :meth:`_Fields._spill` wrote, in order; the file closed (and gone) after them."""
+    file.seek(0)
+    with file:
+        while True:
+            try:
+                yield pickle.load(file)
+            except EOFError:
+                return
+
+
+def _kind(seen: set[type]) -> type | None:
+    """A column's type from those of its values: the one, float for ints and floats, else None."""
+    if len(seen) == 1:
+        return next(iter(seen))
+    return float if seen == {int, float} else None
 
 
 def stamp_ns(message) -> int | None:
@@ -136,12 +199,19 @@ def _values(path: str, value) -> Iterator[tuple[str, object]]:
         yield path, value.item() if isinstance(value, np.generic) else value
 
 
-def by_stamp(info: BagInfo, loop: tuple[topics.Topic, ...]) -> Iterator[tuple[int, dict[str, tuple]]]:
+Seen = Callable[[str, "int | None", bool], None]
+"""by_stamp's hook, called for every message of a loop topic as it is read: (topic name, its stamp
+or None for a message of another layout, whether the topic already has a message at that stamp)."""
+
+
+def by_stamp(info: BagInfo, loop: tuple[topics.Topic, ...], seen: Seen | None = None
+             ) -> Iterator[tuple[int, dict[str, tuple]]]:
     """(stamp, {topic name: values}) for every stamp any of the loop topics has, in stamp order,
     each stamp once with every message the bag has at it (the last, if one came twice), read by the
     topics' fixed layouts (a message of another layout is left out), streamed: each topic's messages
     arrive in stamp order (one writer each, delivered in order), so a stamp is complete once every
-    topic the bag holds messages of has gone past it; only the stamps in between are held."""
+    topic the bag holds messages of has gone past it; only the stamps in between are held.
+    ``seen`` (:data:`Seen`) hears of every message before it is grouped."""
     layouts = {"/" + t.name: (t.name, messages.layout(t).read) for t in loop}
     counts = {t.name: t.count for t in info.topics}
     present = [name for name in layouts if counts.get(name, 0)]
@@ -151,6 +221,8 @@ def by_stamp(info: BagInfo, loop: tuple[topics.Topic, ...]) -> Iterator[tuple[in
     for channel, _, message in iter_messages(info, topics=present):
         name, read = layouts[channel.topic]
         found = read(message.data)
+        if seen is not None:
+            seen(name, None if found is None else found[0], found is not None and name in pending.get(found[0], ()))
         if found is None:
             continue
         stamp, values = found
@@ -193,7 +265,8 @@ def _pass(info: BagInfo, builders: dict, sinks: dict[str, Sink], rows: dict[str,
             sinks[name].write(builder.take())
     for name, builder in builders.items():
         if name not in broken:
-            sinks[name].write(builder.take())
+            for columns, kinds in builder.rest():
+                sinks[name].write(columns, kinds)
     return broken
 
 

@@ -1,7 +1,8 @@
 """`make bench-bags`: every `rig bag` tool's time, messages per second and peak RSS on long
 synthetic bags written directly (no graph runs), at two lengths, so that what grows with a bag's
-length shows. The loop's seven topics every step, as a lockstep run records them, and a
-/diagnostics message every simulated second; split into files of SPLIT_BYTES, zstd_fast.
+length shows. The loop's seven topics every step, as a lockstep run records them, and every
+simulated second a /diagnostics message of each of the rig's five nodes (:func:`node_status`);
+split into files of SPLIT_BYTES, zstd_fast.
 
     python -m aofc_rig.bench.bags [MESSAGES ...]     (default: 200000 2000000)
 """
@@ -26,13 +27,26 @@ SPLIT_BYTES = 20_000_000
 """[B] The synthetic bags' split size."""
 PER_STEP = len(topics.SAMPLES) + 1
 """Messages a step: the six loop topics and /clock."""
+STATUS_VALUES = 30
+"""Key-value pairs of a synthetic node status: the recorder's in the hour's soak had 27-34, the
+plant's about 20 (the statuses of the hour's bag: 37-71 columns)."""
+NODES = ("pendulum_node", "actuator_node", "aofc_node", "reference_node", "recorder_node")
+
+
+def node_status(node: str, second: int, values: int = STATUS_VALUES) -> bytes:
+    """A DiagnosticArray as a node of the rig publishes it every second: one status of ``values``
+    counters, serialized."""
+    status = DiagnosticStatus(name=f"{node}: status", hardware_id=node, message="ok",
+                              values=[KeyValue(key=f"counter {i}", value=str(second * i)) for i in range(values)])
+    array = DiagnosticArray(status=[status])
+    array.header.stamp.sec = second
+    return serialize_message(array)
 
 
 def synthetic_bag(path: Path, messages_wanted: int) -> int:
     """A lockstep-like bag of about ``messages_wanted`` messages at ``path``; returns its count."""
     loop = topics.SAMPLES
     layouts = {t.name: messages.layout(t) for t in loop}
-    status = DiagnosticStatus(name="pendulum_node: plant", values=[KeyValue(key="samples", value="0")])
     names = ["/" + t.name for t in loop] + [topics.CLOCK.name, topics.DIAGNOSTICS.name]
     writer = BagWriter(path, [TopicInfo.of(name, t.type_name, t.qos)
                               for name, t in zip(names, (*loop, topics.CLOCK, topics.DIAGNOSTICS), strict=True)],
@@ -51,10 +65,9 @@ def synthetic_bag(path: Path, messages_wanted: int) -> int:
         writer.write(topics.CLOCK.name, cdr.encode_clock(t), t + 10_000, t)
         written += PER_STEP
         if k % 1000 == 999:
-            array = DiagnosticArray(status=[status])
-            array.header.stamp.sec = k // 1000
-            writer.write(topics.DIAGNOSTICS.name, serialize_message(array), t + 20_000, t)
-            written += 1
+            for node in NODES:
+                writer.write(topics.DIAGNOSTICS.name, node_status(node, k // 1000), t + 20_000, t)
+            written += len(NODES)
     writer.close()
     return written
 

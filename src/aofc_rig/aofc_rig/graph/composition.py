@@ -24,7 +24,7 @@ from aofc_rig.graph import record
 from aofc_rig.graph.container import NAME as CONTAINER, node_class
 from aofc_rig.graph.layouts import RECORDER
 from aofc_rig.graph.plan import GraphError, GraphPlan
-from aofc_rig.graph.probe import OBSERVED, Probe, ProbeNode, sampling_wall_s
+from aofc_rig.graph.probe import OBSERVED, ProbeNode, sampling_wall_s
 from aofc_rig.graph.record import RecorderWatch
 from pendulum_sim.actuator_node import ActuatorNode, trips_in_log
 from rig_common import lifeline, procstats, runtime, topics
@@ -75,15 +75,15 @@ class Observers:
 class Finished:
     """How a run ended: the sampling's wall time, the samples the plant published (None: count
     them in the record), per-topic publisher counts (one-process runs), the process monitor
-    (process runs), the plant's record of its loop (realtime), the run's record when a
-    recorder process made it (None: the probe's), and the amplifier's watchdog trips (realtime)."""
+    (process runs), the plant's record of its loop (realtime), the run's record when a recorder
+    process made it (None: the probe's), and the amplifier's watchdog trips (realtime)."""
 
     wall_s: float
     samples: int | None = None
     published: dict[str, int] = field(default_factory=dict)
     monitor: procstats.Monitor | None = None
     loop: LoopRecord | None = None
-    data: Probe | None = None
+    data: record.Record | None = None
     watchdog_trips: int | None = None
 
 
@@ -278,7 +278,8 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             wall = (observed.probe.sampling_wall_s() if observed.probe is not None
                     else sampling_wall_s(loop.closed.stamp_ns))
             trips = [trips_in_log(log.read_text()) for log in logs.values()]
-            return Finished(wall, monitor=monitor, loop=loop, data=None if bag is None else record.from_bag(bag),
+            return Finished(wall, monitor=monitor, loop=loop,
+                            data=None if bag is None else record.read_back(bag, plan.scenario, plan.lockstep),
                             watchdog_trips=next((n for n in trips if n is not None), None))
         finally:
             stop(procs.values())

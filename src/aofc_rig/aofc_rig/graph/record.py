@@ -1,22 +1,32 @@
 """The record a realtime run's figures come from, and the check that it is complete.
 
 A realtime process run is recorded by a recorder_node process of its own (aofc_rig.graph.plan); its
-bag, read back, takes the place of the probe's records. Whatever observed the run, its record is
-checked against the plant's own record of its loop (rig_common.health.LoopRecord): every sample
-the plant published, and the command, internals and applied voltage of every sample whose
-voltage came back, must be there. A record with less would give metrics of part of the run.
+bag, read back, takes the place of the probe's records: streamed (:class:`Streamed`), so that an
+hour's bag is read at a memory of what the figures keep (the trajectory, each topic's stamps) and
+not of its 21 million messages. Whatever observed the run, its record is checked against the
+plant's own record of its loop (rig_common.health.LoopRecord): every sample the plant published,
+and the command, internals and applied voltage of every sample whose voltage came back, must be
+there. A record with less would give metrics of part of the run.
 """
 from __future__ import annotations
 
+from array import array
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
+from aofc_experiments.scenarios import Scenario
+from aofc_experiments.trajectory import Trajectory
 from aofc_rig.graph.probe import OBSERVED, Probe, decode
+from aofc_rig.graph.rows import trajectory, trajectory_rows
 from rig_bag import reader
+from rig_bag.reader import BagInfo
 from rig_bag.recorder_node import LAST_STAMP
+from rig_bag.tables import by_stamp
 from rig_common import topics
 from rig_common.health import LoopRecord
 
@@ -28,7 +38,8 @@ RECORDER_STATUS = "recorder_node: bag"
 
 
 def from_bag(path: Path) -> Probe:
-    """A bag's loop topics as the probe would have received them."""
+    """A bag's loop topics as the probe would have received them, every message held (what
+    :class:`Streamed` falls back on)."""
     names = {"/" + t.name: t.name for t in OBSERVED}
     received: dict[str, list[bytes]] = {name: [] for name in names.values()}
     for channel, _, message in reader.iter_messages(reader.read_info(path), topics=list(names)):
@@ -36,16 +47,85 @@ def from_bag(path: Path) -> Probe:
     return decode(received)
 
 
-def missing(data: Probe, loop: LoopRecord) -> dict[str, int]:
+@dataclass
+class Record:
+    """A run's record as its figures take it: the trajectory (aofc_rig.graph.rows), and per loop
+    topic its messages (a resent sample counts twice), the stamps it holds more than once (in the
+    order they came) and its distinct stamps, sorted [ns]."""
+
+    trajectory: Trajectory
+    counts: dict[str, int]
+    repeated: dict[str, list[int]]
+    received: dict[str, np.ndarray]
+
+    @classmethod
+    def of(cls, data: Probe, scenario: Scenario, lockstep: bool) -> "Record":
+        """A probe's records (or :func:`from_bag`'s)."""
+        return cls(trajectory(scenario, data.rows, lockstep), data.counts, data.repeated,
+                   {name: np.array(sorted(rows), dtype=np.int64) for name, rows in data.rows.items()})
+
+
+def read_back(path: Path, scenario: Scenario, lockstep: bool) -> Record:
+    """A recorder's bag of the run, streamed (:class:`Streamed`); read whole (:func:`from_bag`) if a
+    topic of it is out of stamp order, which the streaming cannot group as the probe's records do."""
+    stream = Streamed(path)
+    try:
+        rows = Trajectory.from_rows(scenario, trajectory_rows(scenario, stream.groups(), lockstep))
+    except OutOfOrder:
+        return Record.of(from_bag(path), scenario, lockstep)
+    return Record(rows, *stream.held())
+
+
+class OutOfOrder(Exception):
+    """A loop topic's message stamped at or before a stamp already given whole."""
+
+
+class Streamed:
+    """A bag's loop topics by stamp (rig_bag.tables.by_stamp), counted as they stream by: the same
+    groups and counts as :func:`from_bag`'s records, but for a bag with a topic out of stamp order,
+    which raises OutOfOrder (by_stamp would give a stamp twice; the caller reads it whole instead)."""
+
+    def __init__(self, path: Path) -> None:
+        self._info: BagInfo = reader.read_info(path)
+        self._counts = {t.name: 0 for t in OBSERVED}
+        self._repeated: dict[str, list[int]] = {}
+        self._received = {t.name: array("q") for t in OBSERVED}  # 8 bytes a stamp
+        self._given = -1  # the latest stamp given whole
+
+    def _seen(self, name: str, stamp: int | None, repeat: bool) -> None:
+        self._counts[name] += 1
+        if stamp is not None and stamp <= self._given:
+            raise OutOfOrder(f"/{name}: a message stamped {stamp} ns after {self._given} ns")
+        if repeat:
+            self._repeated.setdefault(name, []).append(stamp)
+
+    def groups(self) -> Iterator[tuple[int, dict[str, tuple]]]:
+        """(stamp, {topic name: values}) in stamp order, each stamp once (its last values)."""
+        for ns, group in by_stamp(self._info, OBSERVED, self._seen):
+            self._given = ns
+            for name in group:
+                self._received[name].append(ns)
+            yield ns, group
+
+    def held(self) -> tuple[dict[str, int], dict[str, list[int]], dict[str, np.ndarray]]:
+        """Once :meth:`groups` has gone through the bag: per topic its messages, its repeated stamps,
+        its distinct stamps (as :class:`Record` has them)."""
+        return self._counts, self._repeated, {name: np.frombuffer(stamps, dtype=np.int64)
+                                              for name, stamps in self._received.items()}
+
+
+def missing(received: dict[str, np.ndarray], loop: LoopRecord) -> dict[str, int]:
     """Per loop topic, how many of the messages the plant's record says the run published are not
-    in ``data`` (empty: the record is complete). The reference is not checked: its messages answer
-    no sample."""
+    among the stamps ``received`` (sorted, distinct; empty: the record is complete). The reference
+    is not checked: its messages answer no sample."""
     sampled, answered = loop.closed.stamp_ns, loop.closed.answered
     lost = {}
     for names, stamps in ((SAMPLED, sampled), (ANSWERED, answered)):
         for name in names:
-            held = np.fromiter(data.rows.get(name, {}), dtype=np.int64)
-            count = int(np.count_nonzero(~np.isin(stamps, held)))
+            held = received.get(name, np.empty(0, dtype=np.int64))
+            at = np.minimum(np.searchsorted(held, stamps), max(len(held) - 1, 0))
+            found = held[at] == stamps if len(held) else np.zeros(len(stamps), dtype=bool)
+            count = int(np.count_nonzero(~found))
             if count:
                 lost[name] = count
     return lost

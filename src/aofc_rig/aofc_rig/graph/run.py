@@ -6,21 +6,19 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Iterator
+from typing import Callable
 
 import numpy as np
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from aofc_experiments.analysis import modelling_error
 from aofc_experiments.scenarios import Scenario
-from aofc_experiments.trajectory import Row, Trajectory
+from aofc_experiments.trajectory import Trajectory
 from aofc_rig.graph import composition, record as record_check
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, OBSERVER_PRIORITY
 from aofc_rig.graph.plan import Fault, GraphError, GraphPlan
-from aofc_rig.graph.probe import Probe
-from pendulum_sim.plant import PendulumState
-from rig_common import cdr, topics
+from aofc_rig.graph.rows import trajectory
+from rig_common import topics
 from rig_common.health import LoopRecord
 from rig_common.node import SchedulingOptions
 from rig_common.runtime import configure_dds
@@ -91,7 +89,8 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     try:
         with composition.observers(plan) as observed:
             finished = (composition.run_processes if processes else composition.run_in_process)(plan, observed)
-            data = finished.data if finished.data is not None else observed.probe.decode()
+            data = finished.data if finished.data is not None else \
+                record_check.Record.of(observed.probe.decode(), plan.scenario, plan.lockstep)
         result = _result(plan, data, finished)
     except (GraphError, ValueError):  # ValueError: a parameter a node refused, already one line
         raise
@@ -106,69 +105,16 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     return result
 
 
-def _result(plan: GraphPlan, data: Probe, finished: composition.Finished) -> GraphRun:
+def _result(plan: GraphPlan, data: record_check.Record, finished: composition.Finished) -> GraphRun:
     loop = None if finished.loop is None else finished.loop.closed
     samples = finished.samples if loop is None else len(loop)
     if samples is None:  # lockstep process runs: what the probe heard
-        samples = len(data.rows[topics.ENCODERS.name])
-    run = GraphRun(trajectory(plan.scenario, data.rows, plan.lockstep), data.counts, data.repeated, finished.wall_s,
-                   samples, {name: np.array(sorted(rows)) for name, rows in data.rows.items()}, loop,
+        samples = len(data.received[topics.ENCODERS.name])
+    run = GraphRun(data.trajectory, data.counts, data.repeated, finished.wall_s, samples, data.received, loop,
                    published=finished.published, watchdog_trips=None if plan.lockstep else finished.watchdog_trips)
     if finished.loop is not None:
-        run.lost = record_check.missing(data, finished.loop)
+        run.lost = record_check.missing(data.received, finished.loop)
     if finished.monitor is not None:
         run.usage = finished.monitor.report()
         run.rss_mb = {name: [(t, u.rss_mb) for t, u in series] for name, series in finished.monitor.history.items()}
     return run
-
-
-def trajectory(scenario: Scenario, rows: dict[str, dict[int, tuple]], lockstep: bool) -> Trajectory:
-    """The run's trajectory (:func:`trajectory_rows`) from each loop topic's values by stamp
-    (``rows``, by topic name: a Probe's, or a bag's)."""
-    stamps = sorted(set().union(*(rows[t.name] for t in topics.SAMPLES)))
-    groups = ((ns, {t.name: rows[t.name][ns] for t in topics.SAMPLES if ns in rows[t.name]}) for ns in stamps)
-    return Trajectory.from_rows(scenario, trajectory_rows(scenario, groups, lockstep))
-
-
-def trajectory_rows(scenario: Scenario, groups: Iterable[tuple[int, dict[str, tuple]]], lockstep: bool
-                    ) -> Iterator[Row]:
-    """Rows for the samples that were answered, in stamp order, from the loop topics' values at
-    each stamp (``groups``, in stamp order, as rig_bag.tables.by_stamp streams them). Lockstep:
-    every sample has its reference of the same stamp (GraphError otherwise), and t = 0 at the first
-    sample. Realtime: the reference the controller answered with (its internals' y_d), t = 0 where
-    the reference's own time starts (its first message, y_d(0)), so that the metrics find its edges
-    where they are even when the plant started later; a sample the loop did not answer is left out."""
-    encoders, reference = topics.ENCODERS.name, topics.REFERENCE.name
-    answers = (topics.GROUND_TRUTH_TOPIC.name, topics.COMMAND.name, topics.APPLIED.name, topics.INTERNALS_TOPIC.name)
-    origin = first_sample = None
-    waiting: list[tuple[int, tuple]] = []  # realtime rows before the reference's first message
-    for ns, group in groups:
-        if origin is None and not lockstep and reference in group:
-            origin = ns
-        if encoders not in group:
-            continue
-        first_sample = ns if first_sample is None else first_sample
-        if origin is None and lockstep:
-            origin = ns
-        if not all(name in group for name in answers):
-            if lockstep:
-                raise GraphError(f"lockstep: sample {ns} ns was not answered on every topic")
-            continue
-        truth, command, applied, internals = (group[name] for name in answers)
-        u_lc, u_dc, u_nn, y_m, _, e_hat1, e_hat2, y_d = internals
-        if lockstep and group.get(reference, (None,))[0] != y_d:
-            raise GraphError(f"lockstep: the sample at {ns / cdr.NS_PER_S:.3f} s was not answered with its reference")
-        x = PendulumState(*truth)
-        u, g = command[0], applied[0]
-        values = (y_d, group[encoders][2], y_m, u, g, u_lc, u_dc, u_nn, e_hat1, e_hat2,
-                  modelling_error(scenario.plant, scenario.controller, x, g, u), x.th1, x.th2, x.th3)
-        if origin is None:
-            waiting.append((ns, values))
-            continue
-        for early, before in waiting:
-            yield Row((early - origin) / cdr.NS_PER_S, *before)
-        waiting = []
-        yield Row((ns - origin) / cdr.NS_PER_S, *values)
-    origin = first_sample if origin is None else origin  # realtime without a reference message
-    for early, before in waiting:
-        yield Row((early - origin) / cdr.NS_PER_S, *before)
