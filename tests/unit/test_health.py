@@ -1,5 +1,6 @@
 """rig_common.health: the figures and levels of /diagnostics and the watchdog, in simulated time."""
 import math
+import os
 
 import numpy as np
 import pytest
@@ -179,8 +180,17 @@ def test_the_plant_counts_deadline_misses_as_the_run_s_figures_do():
     judged missed and answered later is counted once, and a late answer is a miss."""
     from rig_common.health import AnswerTimes, LoopRecord
 
+    record = AnswerTimes(MS, keep=True)
+    drive(record)
+    figures = LoopRecord(np.array(record.stamps), np.array(record.latency_us)).figures(period_us=1000.0)
+    assert figures["samples"] == 3000 - 40
+    assert 0 < record.deadline_misses == figures["deadline_misses"] < figures["samples"]
+
+
+def drive(record) -> None:
+    """3000 samples of a loop that closes at sample 40, answered late, early or never, at random."""
     rng = np.random.default_rng(7)
-    record, now, answers = AnswerTimes(MS, keep=True), 0, []
+    now, answers = 0, []
     for k in range(3000):
         late = int(rng.choice([MS, MS, MS, 3 * MS // 2, 3 * MS]))  # a timer that fires late now and then
         now += MS if k == 41 else late
@@ -197,9 +207,28 @@ def test_the_plant_counts_deadline_misses_as_the_run_s_figures_do():
     for arrival, stamp in sorted(answers):
         record.answer(stamp, arrival)
     record.judge(now)
-    figures = LoopRecord(np.array(record.stamps), np.array(record.latency_us)).figures(period_us=1000.0)
-    assert figures["samples"] == 3000 - 40
-    assert 0 < record.deadline_misses == figures["deadline_misses"] < figures["samples"]
+
+
+def test_the_plant_s_record_written_as_it_goes_is_the_one_kept_whole(tmp_path, monkeypatch):
+    """pendulum_sim.timing_file: the settled entries handed over (here 100 at a time), late answers
+    among the RECENT held included; the .npz the same as the record kept in memory."""
+    from pendulum_sim.timing_file import TimingFile
+    from rig_common.health import AnswerTimes, LoopRecord
+
+    whole = AnswerTimes(MS, keep=True)
+    drive(whole)
+    monkeypatch.setattr(AnswerTimes, "HAND_OVER", 100)
+    file = TimingFile(str(tmp_path / "timing.npz"))
+    written = AnswerTimes(MS, keep=True, sink=file.put)
+    drive(written)
+    assert len(written.stamps) < AnswerTimes.RECENT + 100  # what an answer can still reach, and no more
+    written.close()
+    file.close()
+    saved = LoopRecord.load(tmp_path / "timing.npz")
+    assert np.array_equal(saved.stamp_ns, np.array(whole.stamps)) and len(saved) == 3000
+    assert np.array_equal(saved.latency_us, np.array(whole.latency_us))
+    assert written.deadline_misses == whole.deadline_misses > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["timing.npz"]  # the raw parts removed
 
 
 def test_without_keep_the_record_holds_only_the_recent_samples():
@@ -221,3 +250,22 @@ def test_a_throttled_line_counts_the_events_it_stands_for():
     assert [lines.due(t * 1000 * MS) for t in (1, 2, 3, 4)] == [0, 0, 0, 0]  # one trip a second, held back
     assert lines.due(5000 * MS) == 5  # the next line stands for the four held back and itself
     assert lines.due(20_000 * MS) == 1
+
+
+def test_a_process_traced_on_request_names_what_grew(tmp_path):
+    """rig_common.memtrace, the lever that RIG_TRACEMALLOC_DIR pulls in a node process: off without it."""
+    import subprocess
+    import sys
+
+    from rig_common import memtrace
+
+    grow = ("from rig_common import memtrace; memtrace.start('grower'); memtrace.finish(); "
+            "held = [bytearray(1000) for _ in range(2000)]; memtrace.finish()")
+    subprocess.run([sys.executable, "-c", grow], check=True, env={**os.environ, memtrace.DIR_ENV: str(tmp_path)})
+    assert len(list(tmp_path.glob("grower-*.snap"))) == 2
+    report = memtrace.compare(tmp_path).splitlines()
+    assert report[0].startswith("grower-") and "MB" in report[1] and "<string>:1" in report[1], report
+    assert 2.0 <= float(report[1].split()[0]) < 2.5  # the 2,000 kB held
+    untraced = {k: v for k, v in os.environ.items() if k != memtrace.DIR_ENV}
+    subprocess.run([sys.executable, "-c", grow], check=True, env={**untraced, memtrace.DIR_ENV: ""}, cwd=tmp_path)
+    assert len(list(tmp_path.glob("*.snap"))) == 2

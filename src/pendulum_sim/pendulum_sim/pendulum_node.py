@@ -31,6 +31,7 @@ from rig_common.schema import param, parameter_set
 from .encoder import EncoderParams
 from .plant import PendulumParams
 from .rig import Rig
+from .timing_file import TimingFile
 
 
 @dataclass(frozen=True)
@@ -71,7 +72,9 @@ class PendulumNode(RigNode):
         self._started = False
         self._applied_at: int | None = None
         """Realtime: monotonic time [ns] the latest applied voltage arrived."""
-        self.answer_times = AnswerTimes(self._period_ns, keep=bool(run.timing_file))
+        self._timing_file = TimingFile(run.timing_file) if run.timing_file and not self.lockstep else None
+        self.answer_times = AnswerTimes(self._period_ns, keep=bool(run.timing_file),
+                                        sink=None if self._timing_file is None else self._timing_file.put)
         """Realtime: when each sample's voltage came back: the loop's timing, measured where the
         plant sees it."""
         self._t0_ns: int | None = None
@@ -231,8 +234,10 @@ class PendulumNode(RigNode):
         return self._applied_at is not None and now - self._applied_at > self._input_timeout_ns()
 
     def destroy_node(self) -> None:
-        if self.params(RunOptions).timing_file and not self.lockstep:
-            self.answer_times.save(self.params(RunOptions).timing_file)
+        if self._timing_file is not None:
+            self.answer_times.close()
+            self._timing_file.close()
+            self._timing_file = None
         super().destroy_node()
 
     def status(self, now: int) -> Status:

@@ -12,7 +12,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.task import Future
 
-from . import node_help, params_file
+from . import memtrace, node_help, params_file
 from .node import RigNode, settle_process
 from .parameters import ParameterError
 from .runtime import SPIN_PERIOD_S, configure_dds, make_executor, wait_for_readers
@@ -61,6 +61,7 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, frame: stopping.append(number))
     configure_dds()
+    memtrace.start(name)
     try:
         rclpy.init(args=argv)
     except rclpy_implementation.RCLError as error:  # rcl has logged its own line before
@@ -93,6 +94,7 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
             wait_for_readers(p for node in nodes for p in node.publishers)
         for node in nodes:
             executor.remove_node(node)
+        memtrace.finish()
         return code
     finally:
         for node in nodes:

@@ -269,7 +269,9 @@ class AnswerTimes:
     Only the latest RECENT samples are held to match answers against; with ``keep`` the whole
     run's stamps and latencies are kept too, as 8-byte integers [ns] and 4-byte floats [µs] (-1:
     none arrived), 43 MB an hour: the record every realtime figure, and the check that a
-    recording of the run is complete, are taken from.
+    recording of the run is complete, are taken from. With a ``sink`` as well, only the entries
+    whose answer may still come are held: the others go to the sink HAND_OVER at a time (the
+    plant's TimingFile writes them to disk), so that the process does not grow with the run.
 
     A deadline miss (the run's one definition: LoopRecord.figures counts the same from the saved
     record) is a sample from the loop's closing on whose voltage was not back within
@@ -280,18 +282,24 @@ class AnswerTimes:
 
     RECENT = 1000
     """How many of the latest samples an answer is looked for among (a second at 1 kHz)."""
+    HAND_OVER = 10_000
+    """With a sink: the settled entries it is given at a time (10 s at 1 kHz, 120 kB)."""
 
-    def __init__(self, period_ns: int, keep: bool = False) -> None:
+    def __init__(self, period_ns: int, keep: bool = False,
+                 sink: Callable[[array, array], None] | None = None) -> None:
         self.period_ns = period_ns
         self._recent: deque[list[int]] = deque(maxlen=self.RECENT)
         """[stamp, time taken, latency (-1: not yet), index, missed (0/1)] of the latest samples."""
         self._unjudged: deque[list[int]] = deque()
         """The entries of samples neither answered nor judged missed yet, oldest first."""
         self.stamps = array("q")
-        """With ``keep``: every sample's stamp [ns]."""
+        """With ``keep``: every sample's stamp [ns] (with a sink: those not handed over yet)."""
         self.latency_us = array("f")
         """With ``keep``: every sample's answer latency [µs], -1 where none arrived."""
         self._keep = keep
+        self._sink = sink
+        self._handed = 0
+        """With a sink: the entries handed over (the first of the arrays is sample _handed)."""
         self.samples = 0
         self.first_answered: int | None = None
         """The index of the first sample whose voltage came back: where the loop closed."""
@@ -308,6 +316,19 @@ class AnswerTimes:
         if self._keep:
             self.stamps.append(stamp)
             self.latency_us.append(-1.0)
+            if self._sink is not None and len(self.stamps) >= self.HAND_OVER + self.RECENT:
+                self._hand_over(self.HAND_OVER)
+
+    def _hand_over(self, count: int) -> None:
+        """The first ``count`` entries to the sink: older than the RECENT an answer can reach."""
+        self._sink(self.stamps[:count], self.latency_us[:count])
+        del self.stamps[:count], self.latency_us[:count]
+        self._handed += count
+
+    def close(self) -> None:
+        """The run is over: with a sink, every entry still held goes to it."""
+        if self._sink is not None:
+            self._hand_over(len(self.stamps))
 
     def judge(self, now: int) -> bool:
         """Every sample still unanswered more than a period after it was taken missed its deadline.
@@ -339,7 +360,7 @@ class AnswerTimes:
                 if entry[2] > self.period_ns and not entry[4]:
                     self._missed(entry)
                 if self._keep:
-                    self.latency_us[entry[3]] = entry[2] / 1e3
+                    self.latency_us[entry[3] - self._handed] = entry[2] / 1e3
                 return entry[2]
             if entry[0] < stamp:
                 return None
