@@ -80,6 +80,9 @@ def test_a_bag_read_back_streamed_is_the_record_read_whole(tmp_path):
     assert len(streamed.trajectory) == 40 - 13 - 1  # the unanswered samples and the one without its command
     assert record.missing(streamed.received, loop) == {topics.COMMAND.name: 1}
     assert record.missing(streamed.received, loop) == record.missing(whole(path).received, loop)
+    counted = record.read_back(path, SCENARIO, lockstep=False, with_trajectory=False)  # the soak's
+    assert len(counted.trajectory) == 0
+    assert_same(counted, record.Record(counted.trajectory, streamed.counts, streamed.repeated, streamed.received))
 
 
 def test_a_bag_with_a_topic_out_of_stamp_order_is_read_whole(tmp_path):

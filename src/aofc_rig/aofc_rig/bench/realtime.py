@@ -114,7 +114,7 @@ def soak(scenario_name: str = "proposed", duration: float = 600.0, scheduling: S
     from aofc_rig.graph import run as graph
 
     run = graph.run(scenarios.get(scenario_name), "realtime", duration, processes=True, scheduling=scheduling,
-                    layout=layout, complete=False, record=record,
+                    layout=layout, complete=False, record=record, with_trajectory=False,
                     storage=None if record is None else {"max_bag_size": SOAK_SPLIT_BYTES})
     growth = {}
     for name, series in run.rss_mb.items():

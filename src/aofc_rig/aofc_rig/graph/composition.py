@@ -279,7 +279,8 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                     else sampling_wall_s(loop.closed.stamp_ns))
             trips = [trips_in_log(log.read_text()) for log in logs.values()]
             return Finished(wall, monitor=monitor, loop=loop,
-                            data=None if bag is None else record.read_back(bag, plan.scenario, plan.lockstep),
+                            data=None if bag is None else record.read_back(bag, plan.scenario, plan.lockstep,
+                                                                           plan.trajectory),
                             watchdog_trips=next((n for n in trips if n is not None), None))
         finally:
             stop(procs.values())

@@ -176,6 +176,9 @@ class GraphPlan:
     storage: dict[str, object] = field(default_factory=dict)
     """The recorder's storage parameters (rig_bag.recorder_node.RecorderOptions: the storage preset,
     max_bag_size, max_bag_duration); none given: its defaults."""
+    trajectory: bool = True
+    """False: a realtime process run's bag is read back for its counts, stamps and completeness
+    only, without the trajectory (the soak's: an hour's is 3.6 million rows, 430 MB)."""
 
     @classmethod
     def make(cls, scenario: Scenario, mode: str, duration: float | None = None, processes: bool = False,

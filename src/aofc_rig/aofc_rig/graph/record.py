@@ -65,15 +65,20 @@ class Record:
                    {name: np.array(sorted(rows), dtype=np.int64) for name, rows in data.rows.items()})
 
 
-def read_back(path: Path, scenario: Scenario, lockstep: bool) -> Record:
+def read_back(path: Path, scenario: Scenario, lockstep: bool, with_trajectory: bool = True) -> Record:
     """A recorder's bag of the run, streamed (:class:`Streamed`); read whole (:func:`from_bag`) if a
-    topic of it is out of stamp order, which the streaming cannot group as the probe's records do."""
+    topic of it is out of stamp order, which the streaming cannot group as the probe's records do.
+    ``with_trajectory=False``: the record's trajectory is empty (GraphPlan.trajectory)."""
     stream = Streamed(path)
     try:
-        rows = Trajectory.from_rows(scenario, trajectory_rows(scenario, stream.groups(), lockstep))
+        groups = stream.groups()
+        rows = trajectory_rows(scenario, groups, lockstep) if with_trajectory else iter(())
+        kept = Trajectory.from_rows(scenario, rows)
+        for _ in groups:  # without the trajectory: the counts and stamps all the same
+            pass
     except OutOfOrder:
         return Record.of(from_bag(path), scenario, lockstep)
-    return Record(rows, *stream.held())
+    return Record(kept, *stream.held())
 
 
 class OutOfOrder(Exception):
