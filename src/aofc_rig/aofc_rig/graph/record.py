@@ -91,7 +91,7 @@ class Streamed:
     which raises OutOfOrder (by_stamp would give a stamp twice; the caller reads it whole instead)."""
 
     def __init__(self, path: Path) -> None:
-        self._info: BagInfo = reader.read_info(path)
+        self._info: BagInfo = reader.read_info(path, verify=False)  # each chunk's CRC is checked as it is read
         self._counts = {t.name: 0 for t in OBSERVED}
         self._repeated: dict[str, list[int]] = {}
         self._received = {t.name: array("q") for t in OBSERVED}  # 8 bytes a stamp
