@@ -2,6 +2,7 @@
 loop made it (headless, batched, nominal, or the node graph through its probe)."""
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass
 from itertools import islice
 from typing import Iterable, NamedTuple
@@ -74,16 +75,15 @@ class Trajectory:
         """The rows (an iterator is taken BLOCK_ROWS at a time), at 8 bytes a cell: a row as a
         Python tuple costs about 40 times that, and an hour's run has 3.6 million."""
         rows = iter(rows)
-        blocks: list[list[np.ndarray]] = [[] for _ in COLUMNS]
+        # one growing buffer a column, handed to numpy without a copy: blocks joined at the end would
+        # hold the table twice (an hour's trajectory took its process to 1.1 GB)
+        columns = [array("d") for _ in COLUMNS]
         while block := list(islice(rows, BLOCK_ROWS)):
             table = np.array(block, dtype=float).reshape(-1, len(COLUMNS))
-            for column, values in zip(blocks, table.T, strict=True):
-                column.append(values.copy())
-        data = {}
-        for name, column in zip(COLUMNS, blocks, strict=True):  # one column at a time: at most one more held
-            data[name] = np.concatenate(column) if column else np.empty(0)
-            column.clear()
-        return cls(scenario, data)
+            for column, values in zip(columns, table.T, strict=True):
+                column.frombytes(values.tobytes())
+        return cls(scenario, {name: np.frombuffer(column, dtype=float)
+                              for name, column in zip(COLUMNS, columns, strict=True)})
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]
