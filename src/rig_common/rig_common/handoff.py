@@ -49,7 +49,7 @@ Receive = Callable[[bytes], None]
 
 
 def enabled() -> bool:
-    """The hand-off is on (RIG_HANDOFF unset, or anything but ``off``)."""
+    """The hand-off is on (RIG_HANDOFF unset or ``on``; ``off``: through DDS); ValueError otherwise."""
     choice = os.environ.get(HANDOFF_ENV, "on")
     if choice not in ("on", "off"):
         raise ValueError(f"{HANDOFF_ENV} must be on or off, got {choice!r}")
