@@ -2,6 +2,9 @@
 once, after the publishing callback has returned, in order; a DDS reader beside it gets them all as
 before; the graph still lists every subscription; RIG_HANDOFF=off sends them all through DDS."""
 
+from contextlib import contextmanager
+from typing import Callable, Iterator
+
 import pytest
 from rclpy.node import Node
 
@@ -37,6 +40,27 @@ class _Talker(handoff.ScopedTimers, Node):
         self.sent.append(ns)
 
 
+@contextmanager
+def _spun(*nodes: Node) -> Iterator:
+    """An executor spinning ``nodes``; on the way out the nodes leave the hand-off and are destroyed."""
+    executor = runtime.make_executor()
+    try:
+        for node in nodes:
+            executor.add_node(node)
+        yield executor
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            handoff.HANDOFF.forget(node)
+            node.destroy_node()
+
+
+def _dds_reader(node: Node, received: Callable[[bytes], None]):
+    """A plain raw subscription to /encoders: a reader of DDS, as one in another process is."""
+    return node.create_subscription(topics.ENCODERS.msg_type, topics.ENCODERS.name, received, topics.RECORDER_QOS,
+                                    raw=True)
+
+
 @pytest.fixture(params=["on", "off"])
 def handoff_choice(request, monkeypatch):
     monkeypatch.setenv(handoff.HANDOFF_ENV, request.param)
@@ -53,12 +77,8 @@ def test_a_reader_in_the_writers_process_gets_each_message_once_and_a_dds_reader
             assert talker.sent[-1] == ns, "not delivered as its callback returned"
         inside.append(ns)
     subscription = messages.subscribe(listener, topics.ENCODERS, heard, lambda reason: pytest.fail(reason))
-    listener.create_subscription(topics.ENCODERS.msg_type, topics.ENCODERS.name, lambda raw: outside.append(raw),
-                                 topics.RECORDER_QOS, raw=True)
-    executor = runtime.make_executor()
-    try:
-        for node in (talker, listener):
-            executor.add_node(node)
+    _dds_reader(listener, outside.append)
+    with _spun(talker, listener) as executor:
         assert runtime.spin_until(executor, lambda: talker.writer.subscribers() == 2, 30.0)
         assert talker.count_subscribers(topics.ENCODERS.name) == 2  # the graph lists the handed-off one too
         talker.start()
@@ -68,12 +88,6 @@ def test_a_reader_in_the_writers_process_gets_each_message_once_and_a_dds_reader
         assert inside == _stamps(STEPS)
         assert [messages.layout(topics.ENCODERS).read(raw)[0] for raw in outside] == _stamps(STEPS)
         assert handoff.HANDOFF.detached(subscription) == (handoff_choice == "on")
-    finally:
-        executor.shutdown()
-        handoff.HANDOFF.forget(talker)
-        handoff.HANDOFF.forget(listener)
-        talker.destroy_node()
-        listener.destroy_node()
 
 
 def test_a_reader_hears_dds_again_once_its_writer_here_has_gone(ros):
@@ -81,19 +95,13 @@ def test_a_reader_hears_dds_again_once_its_writer_here_has_gone(ros):
     talker, other, listener = _Talker(), Node("other_talker"), Node("handoff_listener")
     heard = []
     subscription = messages.subscribe(listener, topics.ENCODERS, lambda ns, v: heard.append(ns), lambda r: None)
-    outside = listener.create_subscription(topics.ENCODERS.msg_type, topics.ENCODERS.name, lambda raw: None,
-                                           topics.RECORDER_QOS, raw=True)  # so that the talker also sends by DDS
-    executor = runtime.make_executor()
-    try:
-        for node in (talker, other, listener):
-            executor.add_node(node)
+    _dds_reader(listener, lambda raw: None)  # so that the talker also sends by DDS
+    with _spun(talker, other, listener) as executor:
         assert handoff.HANDOFF.detached(subscription)
         assert runtime.spin_until(executor, lambda: talker.writer.subscribers() == 2, 30.0)
         talker.start()
         assert runtime.spin_until(executor, lambda: len(heard) == STEPS, 30.0)
-        handoff.HANDOFF.forget(talker)
-        executor.remove_node(talker)
-        talker.destroy_node()
+        handoff.HANDOFF.forget(talker)  # what a rig node's destroy_node does first
         assert not handoff.HANDOFF.detached(subscription)
         late = other.create_publisher(topics.ENCODERS.msg_type, topics.ENCODERS.name, topics.ENCODERS.qos)
         assert runtime.spin_until(executor, lambda: late.get_subscription_count() == 2, 30.0)
@@ -101,12 +109,6 @@ def test_a_reader_hears_dds_again_once_its_writer_here_has_gone(ros):
         assert runtime.spin_until(executor, lambda: len(heard) == STEPS + 1, 30.0)
         runtime.spin_until(executor, lambda: False, 0.1)
         assert heard == [*_stamps(STEPS), 10**9]
-    finally:
-        executor.shutdown()
-        listener.destroy_subscription(outside)
-        for node in (other, listener):
-            handoff.HANDOFF.forget(node)
-            node.destroy_node()
 
 
 def test_a_writer_sending_through_dds_too_has_its_messages_acknowledged_past_a_full_history(ros):
@@ -119,39 +121,22 @@ def test_a_writer_sending_through_dds_too_has_its_messages_acknowledged_past_a_f
     inside, outside = [], []
     messages.subscribe(listener, topics.ENCODERS, lambda ns, v: inside.append(ns), lambda r: None,
                        topics.RECORDER_QOS)
-    listener.create_subscription(topics.ENCODERS.msg_type, topics.ENCODERS.name, lambda raw: outside.append(raw),
-                                 topics.RECORDER_QOS, raw=True)
-    executor = runtime.make_executor()
-    try:
-        for node in (talker, listener):
-            executor.add_node(node)
+    _dds_reader(listener, outside.append)
+    with _spun(talker, listener) as executor:
         assert runtime.spin_until(executor, lambda: talker.writer.subscribers() == 2, 30.0)
         talker.start()
         assert runtime.spin_until(executor, lambda: len(inside) == len(outside) == steps, 60.0)
         assert runtime.wait_for_readers(talker.publishers)
-    finally:
-        executor.shutdown()
-        for node in (talker, listener):
-            handoff.HANDOFF.forget(node)
-            node.destroy_node()
 
 
 def test_a_message_published_outside_any_callback_comes_once_the_executor_runs(ros):
     talker, listener = _Talker(), Node("handoff_listener")
     heard = []
     messages.subscribe(listener, topics.ENCODERS, lambda ns, v: heard.append(ns), lambda r: None)
-    executor = runtime.make_executor()
-    try:
-        for node in (talker, listener):
-            executor.add_node(node)
+    with _spun(talker, listener) as executor:
         talker.writer.publish(10**6, (0.0, 0.0, 1.0))
         assert heard == []
         assert runtime.spin_until(executor, lambda: heard == [10**6], 30.0)
-    finally:
-        executor.shutdown()
-        for node in (talker, listener):
-            handoff.HANDOFF.forget(node)
-            node.destroy_node()
 
 
 def test_the_choice_is_on_or_off(monkeypatch):
