@@ -12,10 +12,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from rclpy.clock import ClockType
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
 from rig_common import cdr, handoff, topics
@@ -75,6 +73,8 @@ class RecorderOptions:
 class RecorderNode(RigNode):
     PARAMETERS = (Group(RecorderOptions),)
     DIAGNOSTIC = ("bag", "rig_bag")
+    TELLS_SIMULATED_TIME = True
+    """With use_sim_time, its statuses follow the /clock it reads itself (rig_common.diagnostics)."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder_node", **kwargs)
@@ -109,12 +109,9 @@ class RecorderNode(RigNode):
         self._readers: list[tuple[object, object]] = []
         self._stopped = False
         self._simulated_ns = 0
-        """use_sim_time: the latest /clock received [ns], the node's ROS time, read here for each
-        message's log time (~3 µs less a message than the clock's now())."""
+        """use_sim_time: the latest /clock received [ns], in the order of the messages (the hand-off
+        cannot reach rclpy's own /clock reader, whose time would lag the loop's messages)."""
         if self.get_parameter("use_sim_time").value:
-            # its ROS clock follows the /clock it reads in the order of the messages: rclpy's own
-            # /clock reader is out of the hand-off's reach, so its time would lag the messages it stamps
-            self._time_source.detach_node()
             handoff.subscribe(self, Clock, topics.CLOCK.name, self._clock_tick, topics.CLOCK.qos)
         for topic, info in zip(chosen, infos, strict=True):
             record = self._writer(info.name)
@@ -151,7 +148,7 @@ class RecorderNode(RigNode):
         ns = cdr.read_clock(data)
         if ns is not None and ns > self._simulated_ns:
             self._simulated_ns = ns
-            self.get_clock().set_ros_time_override(Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME))
+            self.diagnostics.at(ns)
 
     def _simulated_now(self) -> int:
         return self._simulated_ns

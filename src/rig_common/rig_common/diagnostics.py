@@ -47,18 +47,19 @@ class Diagnostics:
         lockstep = getattr(node, "lockstep", False)  # a loop node (rig_common.node.RigNode) in lockstep
         simulated = lockstep or node.get_parameter("use_sim_time").value
         if lockstep:  # its sample k is at k periods
-            health.on_sample = lambda samples: self._at((samples - 1) * health.period_ns)
-        elif simulated:
+            health.on_sample = lambda samples: self.at((samples - 1) * health.period_ns)
+        elif simulated and not getattr(node, "TELLS_SIMULATED_TIME", False):
             # not a timer on the ROS clock: rclpy's EventsExecutor, behind /clock, runs one once per
             # tick queued, each run a period later than the last (seen: 16 statuses, then none)
             clock = node.get_clock()
             self._jumps = clock.create_jump_callback(
                 JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1)),
-                post_callback=lambda _: self._at(clock.now().nanoseconds))
+                post_callback=lambda _: self.at(clock.now().nanoseconds))
         self.timer = node.create_timer(PERIOD_S, self._still if simulated else self.publish, clock=steady_clock())
 
-    def _at(self, sim_ns: int) -> None:
-        """Simulated time is ``sim_ns``: a status if that is in another period than the latest status."""
+    def at(self, sim_ns: int) -> None:
+        """Simulated time is ``sim_ns``: a status if that is in another period than the latest status
+        (called by a node that follows /clock itself: ``TELLS_SIMULATED_TIME``)."""
         self._moved = time.monotonic()
         period = sim_ns // PERIOD_NS
         if period != self._period:
