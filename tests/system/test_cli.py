@@ -166,6 +166,7 @@ def test_graph_runs_stay_on_this_host_unless_asked(rig_exe, monkeypatch):
     import os
 
     from aofc_rig.cli import main as cli
+    from rig_common import dds
 
     env = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
     out = run_process([rig_exe, "sim", "--mode", "lockstep", "--processes", "--duration", "0.1"], timeout=120,
@@ -173,6 +174,7 @@ def test_graph_runs_stay_on_this_host_unless_asked(rig_exe, monkeypatch):
     assert out.returncode == 0, out.stderr
     assert f"domain {env['ROS_DOMAIN_ID']}, discovery LOCALHOST: this host only" in out.stderr
     monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE")
+    monkeypatch.delenv(dds.PROFILES_ENV, raising=False)  # restored after the test, as the range
     cli.reach(argparse.Namespace(network=True))
     assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ  # --network leaves the ROS default
     cli.reach(argparse.Namespace(network=False))

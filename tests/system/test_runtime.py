@@ -73,3 +73,68 @@ def test_side_threads_run_just_below_the_loop_on_any_cpu():
 
 def test_a_users_publication_mode_is_kept():
     assert _probe(RMW_FASTRTPS_PUBLICATION_MODE="ASYNCHRONOUS")["mode"] == "ASYNCHRONOUS"
+
+
+
+TRANSPORTS = """
+import json, sys, rclpy
+from rig_common.runtime import configure_dds
+configure_dds(late_joiner=LATE_JOINER)
+rclpy.init(args=[])
+node = rclpy.create_node("transport_probe")
+print(json.dumps("/dev/shm/fastrtps_" in open("/proc/self/maps").read()))
+node.destroy_node()
+rclpy.shutdown()
+"""
+LATE_JOINER_PEER = """
+import rclpy
+from std_msgs.msg import String
+from rig_common.runtime import configure_dds
+configure_dds(late_joiner=True)
+rclpy.init(args=[])
+node = rclpy.create_node("late_joiner")
+answer = node.create_publisher(String, "late_answer", 10)
+node.create_subscription(String, "late_ask", lambda asked: answer.publish(String(data="heard " + asked.data)), 10)
+rclpy.spin(node)
+"""
+
+
+def _on_this_host() -> dict[str, str]:
+    """A `rig` command's environment: the graph on this host, the profile left to configure_dds."""
+    from rig_common import dds
+
+    env = {k: v for k, v in os.environ.items() if k != dds.PROFILES_ENV}
+    return {**env, dds.RANGE_ENV: "LOCALHOST"}
+
+
+def test_on_this_host_a_late_joiner_maps_no_shared_memory_and_a_graph_process_does():
+    def shared_memory(late_joiner: bool) -> bool:
+        done = subprocess.run([sys.executable, "-c", f"LATE_JOINER = {late_joiner}\n" + TRANSPORTS],
+                              capture_output=True, text=True, timeout=60, env=_on_this_host())
+        assert done.returncode == 0, done.stderr
+        return json.loads(done.stdout)
+
+    assert shared_memory(False) and not shared_memory(True)
+
+
+def test_a_graph_process_and_a_late_joiner_on_this_host_hear_each_other(ros, processes):
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from rig_common.runtime import make_executor, spin_until
+
+    peer = processes.start([sys.executable, "-c", LATE_JOINER_PEER], env=_on_this_host())
+    node = Node("graph_side")
+    heard = []
+    node.create_subscription(String, "late_answer", lambda answer: heard.append(answer.data), 10)
+    ask = node.create_publisher(String, "late_ask", 10)
+    node.create_timer(0.05, lambda: ask.publish(String(data="graph")))
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        assert spin_until(executor, lambda: bool(heard), 60.0), "the late joiner never answered"
+        assert heard[0] == "heard graph"
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+    assert peer.poll() is None  # still serving: it was the one that answered

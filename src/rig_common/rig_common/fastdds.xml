@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- The rig's Fast DDS profile (rig_common.runtime.configure_dds; a user's own
+<!-- The rig's Fast DDS profile (rig_common.dds.configure; a user's own
      FASTRTPS_DEFAULT_PROFILES_FILE is kept). Reliable writers send a heartbeat every 100 ms instead
      of Fast DDS's 3 s: with the loop's 1000-sample histories, each 3-s round of acknowledgments
      held the default layout's loop CPU for over a millisecond (docs/performance.md, "Missed ticks"). -->

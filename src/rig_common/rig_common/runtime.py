@@ -7,7 +7,6 @@ import os
 import sys
 import threading
 import time
-from pathlib import Path
 from typing import Callable, Iterable
 
 import rclpy
@@ -16,13 +15,15 @@ from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 
+from .dds import configure as configure_dds  # noqa: F401 (every rig process calls it before rclpy.init)
+
 SPIN_PERIOD_S = 0.1
 """spin_once timeout: how often a spinning process checks whether it should stop."""
 ACK_TIMEOUT_S = 5.0
 """How long the writers of a finished run (a node process's, a one-process graph's, a bag player's
 at its end) wait for their reliable readers to acknowledge the last messages (wait_for_readers);
 the wait ends as soon as they have. A message lost in transport is repaired at its writer's next
-heartbeat (every 0.1 s in the rig's profile, PROFILES; Fast DDS's default 3 s where a user's own
+heartbeat (every 0.1 s in the rig's profile, rig_common.dds.PROFILES; Fast DDS's default 3 s where a user's own
 profile leaves it), so the bound covers one round: with 1 s, a by-hand plant beside two CPU hogs
 left before the recorder had its last 244 samples (with the 3-s default)."""
 
@@ -67,24 +68,8 @@ def steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
-PUBLICATION_MODE_ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
 ASYNC_WRITER_THREAD = "dds.asyn"
 """Name prefix of Fast DDS's asynchronous writer thread (one per participant)."""
-
-
-PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
-PROFILES = Path(__file__).with_name("fastdds.xml")
-"""The rig's Fast DDS profile: its reliable writers' heartbeat period (the file says why)."""
-
-
-def configure_dds() -> None:
-    """Before rclpy.init: Fast DDS sends each sample from the publishing thread (the executor's, at
-    the loop's priority) instead of handing it to its asynchronous writer thread, which
-    rmw_fastrtps uses by default, and takes the rig's profile (PROFILES). A user's own
-    RMW_FASTRTPS_PUBLICATION_MODE and FASTRTPS_DEFAULT_PROFILES_FILE are kept."""
-    os.environ.setdefault(PUBLICATION_MODE_ENV, "SYNCHRONOUS")
-    if PROFILES.is_file():
-        os.environ.setdefault(PROFILES_ENV, str(PROFILES))
 
 
 SWITCH_INTERVAL_S = 0.0002

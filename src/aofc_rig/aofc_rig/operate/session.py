@@ -22,7 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 from rig_bag.player import message_class
 from rig_common.nodes import KNOWN_NODES, LOOP_NODES
 from rig_common.param_client import base_name, full_name, visible_nodes
-from rig_common.runtime import make_executor, spin_until
+from rig_common.runtime import configure_dds, make_executor, spin_until
 
 OBSERVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 """What a terminal subscribes with: best effort matches reliable and best-effort publishers
@@ -141,6 +141,7 @@ def session(spin_time_s: float, timeout_s: float, message_info: bool = False) ->
     """A session of this process; ``message_info``: its callbacks may take a message's info (when
     DDS received it), which this rclpy's EventsExecutor cannot give (a SystemError), so it runs a
     SingleThreadedExecutor."""
+    configure_dds(late_joiner=True)
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
     node = rclpy.create_node(f"_rig_cli_{os.getpid()}", start_parameter_services=False)
     executor = SingleThreadedExecutor() if message_info else make_executor()
