@@ -2,6 +2,7 @@
 once, after the publishing callback has returned, in order; a DDS reader beside it gets them all as
 before; the graph still lists every subscription; RIG_HANDOFF=off sends them all through DDS."""
 
+import dataclasses
 from contextlib import contextmanager
 from typing import Callable, Iterator
 
@@ -88,6 +89,30 @@ def test_a_reader_in_the_writers_process_gets_each_message_once_and_a_dds_reader
         assert inside == _stamps(STEPS)
         assert [messages.layout(topics.ENCODERS).read(raw)[0] for raw in outside] == _stamps(STEPS)
         assert handoff.HANDOFF.detached(subscription) == (handoff_choice == "on")
+
+
+def test_a_reader_of_the_writers_layout_takes_floats_in_a_tuple_and_any_other_the_bytes_dds_carries(ros):
+    """A value reader gets what the bytes would give it (Python floats, though numpy's were published),
+    in a tuple no reader can change; a bytes reader here (a recorder's) and one of other names (which
+    refuses them) get the bytes a DDS reader gets, serialized once."""
+    import numpy as np
+
+    talker, listener = _Talker(steps=0), Node("handoff_listener")
+    values, raws, outside, refused = [], [], [], []
+    messages.subscribe(listener, topics.ENCODERS, lambda ns, v: values.append((ns, v)), pytest.fail)
+    handoff.subscribe(listener, topics.ENCODERS.msg_type, topics.ENCODERS.name, raws.append, topics.RECORDER_QOS)
+    other = dataclasses.replace(topics.ENCODERS, names=("a", "b", "c"))
+    messages.subscribe(listener, other, lambda ns, v: pytest.fail("took another layout's values"), refused.append)
+    _dds_reader(listener, outside.append)
+    with _spun(talker, listener) as executor:
+        assert runtime.spin_until(executor, lambda: talker.writer.subscribers() == 4, 30.0)
+        talker.writer.publish(10**6, np.array([0.5, -0.25, 1e-3]))
+        assert runtime.spin_until(executor, lambda: values and raws and outside and refused, 30.0)
+        ns, taken = values[0]
+        assert ns == 10**6 and type(taken) is tuple and [type(v) for v in taken] == [float] * 3
+        assert taken == (0.5, -0.25, 1e-3)
+        assert raws == outside and messages.layout(topics.ENCODERS).read(raws[0]) == values[0]
+        assert "expected names ['a', 'b', 'c']" in refused[0]
 
 
 def test_a_reader_hears_dds_again_once_its_writer_here_has_gone(ros):

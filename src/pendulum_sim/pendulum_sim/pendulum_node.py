@@ -87,7 +87,8 @@ class PendulumNode(RigNode):
         self._applied_sub = self.subscribe(topics.APPLIED, on_applied)
         if self.lockstep:
             self._clock_pub = handoff.HANDOFF.outlet(self, self.create_publisher(Clock, topics.CLOCK.name,
-                                                                                 topics.CLOCK.qos))
+                                                                                 topics.CLOCK.qos),
+                                                     cdr.CLOCK_KIND, cdr.encode_clock)
             self.peers.expect(topics.CLOCK, SUBSCRIBER)
             self.create_timer(min(0.01, run.resend_period_s / 2), self._lockstep_tick, clock=steady_clock())
         else:
@@ -142,7 +143,7 @@ class PendulumNode(RigNode):
         if not again:
             self.sample_starts(ns)
         self._publish_sample(ns, again)  # the controller's input first: the reference is a tick ahead
-        self._clock_pub.publish(cdr.encode_clock(ns))
+        self._clock_pub.publish(ns)
         if not again:
             now = time.monotonic_ns()
             self._sender.sent(ns, now)

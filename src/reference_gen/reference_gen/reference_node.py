@@ -39,7 +39,8 @@ class ReferenceNode(RigNode):
         self._ahead: int | None = None
         """Lockstep: the stamp [ns] last sent ahead of its tick."""
         if self.lockstep:
-            handoff.subscribe(self, Clock, topics.CLOCK.name, self._on_clock, topics.CLOCK.qos)
+            handoff.subscribe(self, Clock, topics.CLOCK.name, self._on_clock, topics.CLOCK.qos, cdr.CLOCK_KIND,
+                              self._on_tick)
             self.peers.expect(topics.CLOCK, PUBLISHER)
         else:
             self.create_timer(self.sample_period_s(), self._on_timer)
@@ -61,6 +62,10 @@ class ReferenceNode(RigNode):
         ns = cdr.read_clock(raw)
         if ns is None:
             return self.reject(f"{topics.CLOCK.name}: not a rosgraph_msgs/Clock")
+        self._on_tick(ns)
+
+    def _on_tick(self, ns: int) -> None:
+        """The /clock tick ``ns`` [ns]."""
         if not self.outputs_ready():
             return  # the plant sends the tick again with its resent sample
         self.health.note_input(time.monotonic_ns())

@@ -25,6 +25,10 @@ def encode_clock(ns: int) -> bytes:
     return ENCAPSULATION + _STAMP.pack(*divmod(ns, NS_PER_S))
 
 
+CLOCK_KIND = "rosgraph_msgs/Clock"
+"""A /clock message's value in the in-process hand-off: its time [ns] (rig_common.handoff)."""
+
+
 def read_clock(raw: bytes) -> int | None:
     """The time [ns] of a serialized rosgraph_msgs/Clock; None if the bytes are not one."""
     if len(raw) != 4 + _STAMP.size or raw[:2] != b"\x00\x01":
@@ -55,6 +59,9 @@ class JointStateLayout:
     def __init__(self, names: tuple[str, ...], field: str) -> None:
         if field not in ("position", "velocity", "effort"):
             raise ValueError(f"unknown JointState field {field!r}")
+        self.kind = ("sensor_msgs/JointState", tuple(names), field)
+        """What a (stamp, values) pair of this layout is: the in-process hand-off passes such values
+        between a writer and a reader of the same kind (rig_common.handoff)."""
         self._n = len(names)
         self._values = struct.Struct(f"<{self._n}d")
         filled = ("position", "velocity", "effort").index(field)
@@ -107,6 +114,10 @@ class JointStateLayout:
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
         return b"".join((ENCAPSULATION, _STAMP.pack(sec, nanosec), self._before, self._values.pack(*values),
                          self._after))
+
+    def encode_value(self, value: tuple[int, tuple[float, ...]]) -> bytes:
+        """:meth:`encode` of a (stamp [ns], values) pair."""
+        return self.encode(*value)
 
     def read(self, raw: bytes) -> tuple[int, tuple[float, ...]] | None:
         """(stamp [ns], values) when ``raw`` has exactly this layout's names and field; None

@@ -4,8 +4,15 @@ publish straight to the reader's callback, and DDS carries it only to readers in
 
 A reader of a topic that a writer of this process also writes is handed off: its subscription stays
 in the graph (``ros2 topic info`` lists it, the writer counts it as matched), but leaves the
-executor, so DDS never wakes it; the writer's publish queues the bytes for it instead. A writer
+executor, so DDS never wakes it; the writer's publish queues the message for it instead. A writer
 sends through DDS only while it has matched readers beyond this process's handed-off ones.
+
+Values, not bytes: a writer publishes a message's value (a JointState's stamp and values, a
+/clock's time) with its ``kind`` (what the value is, e.g. a JointState layout's names and field)
+and how to serialize it. A reader of that kind here takes the value itself; any other reader here
+(a recorder, which writes bytes; a reader of other names, which refuses them) gets the bytes,
+serialized once a message, only then; DDS gets them only for readers elsewhere. A value is
+immutable (ints, floats, tuples of them), so no reader can change what another takes.
 
 Order: the queued messages are delivered first in, first out, once the callback that published
 them has returned (the executor's order: a node's callback never runs inside another's), in
@@ -46,6 +53,7 @@ DDS histories of the copies: a reader's history holds at most Fast DDS's default
 for acknowledgments at the run's end (runtime.wait_for_readers) would last its whole timeout."""
 
 Receive = Callable[[bytes], None]
+Take = Callable[[object], None]
 
 
 def enabled() -> bool:
@@ -56,11 +64,17 @@ def enabled() -> bool:
     return choice == "on"
 
 
-class _Reader:
-    __slots__ = ("node", "subscription", "receive", "detached")
+def _identity(raw: bytes) -> bytes:
+    return raw
 
-    def __init__(self, node, subscription, receive: Receive) -> None:
+
+class _Reader:
+    __slots__ = ("node", "subscription", "receive", "kind", "take", "detached")
+
+    def __init__(self, node, subscription, receive: Receive, kind: object = None, take: Take | None = None) -> None:
         self.node, self.subscription, self.receive = node, subscription, receive
+        self.kind, self.take = kind, take
+        """What a writer's values must be for ``take`` to get them (None: bytes only)."""
         self.detached = False
 
     def detach(self) -> None:
@@ -88,27 +102,43 @@ class _Reader:
 
 
 class Outlet:
-    """One writer's side of the hand-off: publish the bytes to this process's readers and, while it
-    has matched others, to DDS."""
+    """One writer's side of the hand-off: publish a message's value to this process's readers and,
+    while it has matched others, its bytes to DDS."""
 
-    def __init__(self, handoff: "Handoff", node, publisher) -> None:
+    def __init__(self, handoff: "Handoff", node, publisher, kind: object = None,
+                 encode: Callable[[object], bytes] = _identity) -> None:
         self._handoff, self.node, self._publisher = handoff, node, publisher
         self.topic: str = publisher.topic_name
+        self.kind, self.encode = kind, encode
+        """What its values are, and their bytes (kind None: its values are the bytes)."""
         self.readers: list[_Reader] = []
+        self.deliveries: tuple[tuple[bool, Callable], ...] = ()
+        """Per reader here, in order: (by value, its callback): the value to a reader of the
+        outlet's kind, the bytes to any other."""
         self._matched = 0
         self._until_refresh = 0
         self._until_discard = DISCARD_EVERY
 
-    def publish(self, raw: bytes) -> None:
-        if self._outside():
+    def link(self, readers: list["_Reader"]) -> None:
+        self.readers = readers
+        self.deliveries = tuple((True, reader.take) if self.kind is not None and reader.kind == self.kind
+                                else (False, reader.receive) for reader in readers)
+
+    def publish(self, value) -> None:
+        raw = None
+        self._until_refresh -= 1
+        if self._until_refresh <= 0:
+            self.subscribers()
+        if self._matched > len(self.readers):
+            raw = self.encode(value)
             self._publisher.publish(raw)
             self._until_discard -= 1
             if self._until_discard <= 0:
                 self._until_discard = DISCARD_EVERY
                 for reader in self.readers:
                     reader.discard_copies()
-        if self.readers:
-            self._handoff.deliver(self, raw)
+        if self.deliveries:
+            self._handoff.deliver(self, value, raw)
 
     def subscribers(self) -> int:
         """Matched subscriptions, in this process and outside."""
@@ -116,19 +146,16 @@ class Outlet:
         self._until_refresh = MATCHED_REFRESH
         return self._matched
 
-    def _outside(self) -> bool:
-        self._until_refresh -= 1
-        if self._until_refresh <= 0:
-            self.subscribers()
-        return self._matched > len(self.readers)
-
 
 class _Direct:
     """A writer with the hand-off off: every message through DDS."""
 
-    def __init__(self, publisher) -> None:
-        self.publish = publisher.publish
+    def __init__(self, publisher, encode: Callable[[object], bytes]) -> None:
+        self._publisher, self._encode = publisher, encode
         self.subscribers = publisher.get_subscription_count
+
+    def publish(self, value) -> None:
+        self._publisher.publish(self._encode(value))
 
 
 class Handoff:
@@ -138,7 +165,7 @@ class Handoff:
     def __init__(self) -> None:
         self._outlets: dict[str, list[Outlet]] = {}
         self._readers: dict[str, list[_Reader]] = {}
-        self._pending: deque[tuple[Outlet, bytes]] = deque()
+        self._pending: deque[tuple[Outlet, object, bytes | None]] = deque()
         self._running = 0
         """Callbacks of this process's rig nodes running now (nested: one inside the executor's)."""
         self._resumers: dict[object, object] = {}
@@ -149,12 +176,15 @@ class Handoff:
         self._loop_thread: int | None = None
         """The thread that makes the writers, and spins them: the hand-off runs there only."""
 
-    def outlet(self, node, publisher) -> Outlet | _Direct:
-        """The writer ``publisher`` of ``node``, handing off to the readers of its topic here."""
+    def outlet(self, node, publisher, kind: object = None,
+               encode: Callable[[object], bytes] = _identity) -> Outlet | _Direct:
+        """The writer ``publisher`` of ``node``, handing off to the readers of its topic here: its
+        values, of ``kind``, to readers of that kind, their bytes (``encode``) to the others; kind
+        None: it publishes bytes."""
         if not enabled():
-            return _Direct(publisher)
+            return _Direct(publisher, encode)
         self._loop_thread = threading.get_ident()
-        outlet = Outlet(self, node, publisher)
+        outlet = Outlet(self, node, publisher, kind, encode)
         self._outlets.setdefault(outlet.topic, []).append(outlet)
         self._link(outlet.topic)
         if node not in self._resumers:
@@ -162,11 +192,12 @@ class Handoff:
                                                      autostart=False)
         return outlet
 
-    def inlet(self, node, subscription, receive: Receive) -> None:
+    def inlet(self, node, subscription, receive: Receive, kind: object = None, take: Take | None = None) -> None:
         """Hand off to ``receive`` (the raw subscription's own callback) what writers of this process
-        publish on its topic."""
+        publish on its topic, and to ``take`` instead the values of a writer of ``kind``."""
         if enabled():
-            self._readers.setdefault(subscription.topic_name, []).append(_Reader(node, subscription, receive))
+            self._readers.setdefault(subscription.topic_name, []).append(
+                _Reader(node, subscription, receive, kind, take))
             self._link(subscription.topic_name)
 
     def detached(self, subscription) -> bool:
@@ -197,14 +228,14 @@ class Handoff:
         for reader in readers:
             (reader.detach if outlets else reader.attach)()
         for outlet in outlets:
-            outlet.readers = readers
+            outlet.link(readers)
 
     # -- delivery
-    def deliver(self, outlet: Outlet, raw: bytes) -> None:
-        """Queue ``raw`` for the outlet's readers: delivered at the end of the callback running now,
-        or, published from outside any (a node's callback that is not :meth:`scoped`, a script), once
-        the executor runs again."""
-        self._pending.append((outlet, raw))
+    def deliver(self, outlet: Outlet, value, raw: bytes | None) -> None:
+        """Queue ``value`` (and its bytes, if made already) for the outlet's readers: delivered at the
+        end of the callback running now, or, published from outside any (a node's callback that is
+        not :meth:`scoped`, a script), once the executor runs again."""
+        self._pending.append((outlet, value, raw))
         if not (self._running or self._armed) and threading.get_ident() == self._loop_thread:
             self._arm(outlet.node)
 
@@ -242,9 +273,14 @@ class Handoff:
         self._running += 1
         try:
             while pending:
-                outlet, raw = pending.popleft()
-                for reader in outlet.readers:
-                    reader.receive(raw)
+                outlet, value, raw = pending.popleft()
+                for by_value, call in outlet.deliveries:
+                    if by_value:
+                        call(value)
+                    else:
+                        if raw is None:
+                            raw = outlet.encode(value)
+                        call(raw)
                 left -= 1
                 if left <= 0 and pending and pending[0][0].node in self._resumers:
                     self._arm(pending[0][0].node)  # it has just published: its executor spins it
@@ -268,10 +304,12 @@ def _alive(node) -> bool:
         return False
 
 
-def subscribe(node, msg_type, topic_name: str, callback: Receive, qos, **kwargs):
-    """A raw subscription whose messages from writers of this process come by the hand-off."""
+def subscribe(node, msg_type, topic_name: str, callback: Receive, qos, kind: object = None,
+              take: Take | None = None, **kwargs):
+    """A raw subscription whose messages from writers of this process come by the hand-off: to
+    ``take``, the values of a writer of ``kind``; to ``callback``, the bytes of any other."""
     subscription = node.create_subscription(msg_type, topic_name, HANDOFF.scoped(callback), qos, raw=True, **kwargs)
-    HANDOFF.inlet(node, subscription, callback)
+    HANDOFF.inlet(node, subscription, callback, kind, take)
     return subscription
 
 

@@ -52,18 +52,20 @@ class ByName(JointStateLayout):
 
 class JointStateWriter:
     """A publisher of the topic's JointState messages: its names and its one filled field (other
-    ``names`` make malformed messages, for tests)."""
+    ``names`` make malformed messages, for tests). A reader of the same layout in this process
+    gets the (stamp, values) pair itself (rig_common.handoff), its values as floats in a tuple:
+    what the bytes would give it, and immutable."""
 
     def __init__(self, node, topic: Topic, names: tuple[str, ...] | None = None) -> None:
         self._pub = node.create_publisher(topic.msg_type, topic.name, topic.qos)
-        self._out = handoff.HANDOFF.outlet(node, self._pub)
         self._layout = JointStateLayout(topic.names if names is None else names, topic.field)
+        self._out = handoff.HANDOFF.outlet(node, self._pub, self._layout.kind, self._layout.encode_value)
         self.topic = topic.name
         self.count = 0
         """Messages published so far."""
 
     def publish(self, ns: int, values) -> None:
-        self._out.publish(self._layout.encode(ns, values))
+        self._out.publish((ns, tuple(map(float, values))))
         self.count += 1
 
     def subscribers(self) -> int:
@@ -86,15 +88,21 @@ def subscribe(node, topic: Topic, callback: Callable[[int, tuple], None], reject
     """A raw subscription (with the topic's QoS unless ``qos``): ``callback(stamp_ns, values)``
     for each message with the topic's names and field, ``rejected(reason)`` for any other; with
     ``lockstep`` given, ``mixed(topic name, stamp)`` instead for a stamp of the other mode."""
-    read = layout(topic).read
+    fixed = layout(topic)
+    read = fixed.read
     checked = lockstep is not None
+
+    def take(message: tuple[int, tuple]) -> None:
+        if checked and (message[0] >= WALL_CLOCK_NS) == lockstep:
+            mixed(topic.name, message[0])
+        else:
+            callback(*message)
 
     def receive(raw: bytes) -> None:
         message = read(raw)
         if message is None:
             rejected(f"{topic.name}: {describe(raw, topic.names, topic.field)}")
-        elif checked and (message[0] >= WALL_CLOCK_NS) == lockstep:
-            mixed(topic.name, message[0])
         else:
-            callback(*message)
-    return handoff.subscribe(node, topic.msg_type, topic.name, receive, topic.qos if qos is None else qos)
+            take(message)
+    return handoff.subscribe(node, topic.msg_type, topic.name, receive, topic.qos if qos is None else qos,
+                             fixed.kind, take)

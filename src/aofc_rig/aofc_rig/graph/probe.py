@@ -1,5 +1,6 @@
-"""The probe: a node that subscribes to every 1-kHz topic of the loop, keeps the raw messages
-as they arrive (raw delivery keeps the loop fast), and decodes them once the run is over."""
+"""The probe: a node that subscribes to every 1-kHz topic of the loop, keeps the messages as they
+arrive (raw delivery keeps the loop fast; from a writer in this process, the (stamp, values) pairs
+the hand-off passes), and decodes the raw ones once the run is over."""
 from __future__ import annotations
 
 import time
@@ -29,8 +30,8 @@ class Probe:
 class ProbeNode(Node):
     def __init__(self) -> None:
         super().__init__(PROBE_NODE)
-        self._raw: dict[str, list[bytes]] = {}
-        """Per topic: the messages, as they arrived."""
+        self._raw: dict[str, list[bytes | tuple]] = {}
+        """Per topic: the messages, as they arrived: bytes, or a writer's (stamp, values) here."""
         self._sampled = array("q")
         """The system time [ns] of each sample's arrival (the run's wall time). An array of
         integers: no object per message for the cyclic GC to scan."""
@@ -39,8 +40,9 @@ class ProbeNode(Node):
         self._subs = {}
         for topic in OBSERVED:
             self._raw[topic.name] = []
-            self._subs[topic.name] = handoff.subscribe(self, topic.msg_type, topic.name, self._arrival(topic.name),
-                                                       topics.RECORDER_QOS)
+            arrival = self._arrival(topic.name)
+            self._subs[topic.name] = handoff.subscribe(self, topic.msg_type, topic.name, arrival, topics.RECORDER_QOS,
+                                                       messages.layout(topic).kind, arrival)
 
     def _arrival(self, name: str):
         store = self._raw[name].append
@@ -48,9 +50,9 @@ class ProbeNode(Node):
             return store
         times, now, held = self._sampled.append, time.time_ns, self._raw[name]
 
-        def sampled(raw: bytes) -> None:
+        def sampled(message: bytes | tuple) -> None:
             times(now())
-            store(raw)
+            store(message)
             if self._progress is not None and len(held) % self._progress[0] == 0:
                 self._progress[1](len(held))
         return sampled
@@ -92,8 +94,8 @@ def sampling_wall_s(times_ns) -> float:
     return (int(times_ns[-1]) - int(times_ns[0])) / 1e9 * n / (n - 1) if n > 1 else 0.0
 
 
-def decode(received: dict[str, Iterable[bytes]]) -> Probe:
-    """Per observed topic, its raw messages in the order they arrived, decoded."""
+def decode(received: dict[str, Iterable[bytes | tuple]]) -> Probe:
+    """Per observed topic, its messages in the order they arrived, the raw ones decoded."""
     data = Probe()
     for topic in OBSERVED:
         rows = data.rows[topic.name] = {}
@@ -101,7 +103,7 @@ def decode(received: dict[str, Iterable[bytes]]) -> Probe:
         count = 0
         for raw in received.get(topic.name, ()):
             count += 1
-            message = read(raw)
+            message = raw if isinstance(raw, tuple) else read(raw)
             if message is not None:
                 if message[0] in rows:
                     data.repeated.setdefault(topic.name, []).append(message[0])
