@@ -138,7 +138,10 @@ class Outlet:
                 for reader in self.readers:
                     reader.discard_copies()
         if self.deliveries:
-            self._handoff.deliver(self, value, raw)
+            if self._handoff.running:  # in a callback here, as a loop's message is: delivered as it returns
+                self._handoff.pending.append((self, value, raw))
+            else:
+                self._handoff.deliver(self, value, raw)
 
     def subscribers(self) -> int:
         """Matched subscriptions, in this process and outside."""
@@ -165,8 +168,9 @@ class Handoff:
     def __init__(self) -> None:
         self._outlets: dict[str, list[Outlet]] = {}
         self._readers: dict[str, list[_Reader]] = {}
-        self._pending: deque[tuple[Outlet, object, bytes | None]] = deque()
-        self._running = 0
+        self.pending: deque[tuple[Outlet, object, bytes | None]] = deque()
+        """The messages published and not delivered yet, with their writers."""
+        self.running = 0
         """Callbacks of this process's rig nodes running now (nested: one inside the executor's)."""
         self._resumers: dict[object, object] = {}
         """Per node with writers: a stopped zero-period timer that continues the deliveries after the
@@ -235,8 +239,8 @@ class Handoff:
         """Queue ``value`` (and its bytes, if made already) for the outlet's readers: delivered at the
         end of the callback running now, or, published from outside any (a node's callback that is
         not :meth:`scoped`, a script), once the executor runs again."""
-        self._pending.append((outlet, value, raw))
-        if not (self._running or self._armed) and threading.get_ident() == self._loop_thread:
+        self.pending.append((outlet, value, raw))
+        if not (self.running or self._armed) and threading.get_ident() == self._loop_thread:
             self._arm(outlet.node)
 
     def _arm(self, node) -> None:
@@ -253,12 +257,12 @@ class Handoff:
         def run(*args) -> None:
             if threading.get_ident() != self._loop_thread:
                 return callback(*args)
-            self._running += 1
+            self.running += 1
             try:
                 callback(*args)
             finally:
-                self._running -= 1
-            if not (self._running or self._armed) and self._pending:
+                self.running -= 1
+            if not (self.running or self._armed) and self.pending:
                 self._drain()
         return run
 
@@ -269,8 +273,8 @@ class Handoff:
             self._drain()
 
     def _drain(self) -> None:
-        pending, left = self._pending, SLICE
-        self._running += 1
+        pending, left = self.pending, SLICE
+        self.running += 1
         try:
             while pending:
                 outlet, value, raw = pending.popleft()
@@ -286,7 +290,7 @@ class Handoff:
                     self._arm(pending[0][0].node)  # it has just published: its executor spins it
                     return
         finally:
-            self._running -= 1
+            self.running -= 1
 
 
 class ScopedTimers:
