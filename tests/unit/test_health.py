@@ -269,3 +269,19 @@ def test_a_process_traced_on_request_names_what_grew(tmp_path):
     untraced = {k: v for k, v in os.environ.items() if k != memtrace.DIR_ENV}
     subprocess.run([sys.executable, "-c", grow], check=True, env={**untraced, memtrace.DIR_ENV: ""}, cwd=tmp_path)
     assert len(list(tmp_path.glob("*.snap"))) == 2
+
+
+@pytest.mark.parametrize("period_ns", [1_000_000, 4_420_000, 333_333, 1_000_000_000, 3_000_000_000])
+def test_a_lockstep_status_comes_at_the_first_sample_of_each_second_of_simulated_time(period_ns):
+    """What a lockstep node's diagnostics wait for (rig_common.diagnostics.next_period_sample) is the
+    sample at which the status's period changes, as finding it sample by sample does."""
+    from rig_common.diagnostics import PERIOD_NS, next_period_sample
+
+    due, changes, statuses = next_period_sample(0, period_ns), [], []
+    for samples in range(2, 5 * PERIOD_NS // period_ns + 3):
+        if ((samples - 1) * period_ns) // PERIOD_NS != ((samples - 2) * period_ns) // PERIOD_NS:
+            changes.append(samples)
+        if samples >= due:
+            statuses.append(samples)
+            due = next_period_sample((samples - 1) * period_ns, period_ns)
+    assert statuses == changes and len(changes) >= 2

@@ -68,6 +68,7 @@ class PendulumNode(RigNode):
         """The pendulum and its encoders, without ROS."""
         self._period_ns = round(plant.dt * 1e9)
         run = self.params(RunOptions)
+        self._max_steps = run.max_steps  # read-only
         self._sender = Sender(round(run.resend_period_s * 1e9), round(run.lockstep_timeout_s * 1e9))
         self._started = False
         self._applied_at: int | None = None
@@ -116,7 +117,7 @@ class PendulumNode(RigNode):
 
     def finished(self) -> bool:
         """The run is over: failed, or max_steps periods integrated (lockstep) or sampled (realtime)."""
-        limit = self.params(RunOptions).max_steps
+        limit = self._max_steps
         if self.lockstep:
             done = self.rig.k
         else:  # from the loop's closing: the samples sent before were not the loop's

@@ -50,9 +50,9 @@ class ReferenceNode(RigNode):
         y_d = reference(self.params(ReferenceParams), t_ns / cdr.NS_PER_S)
         self._pub.publish(stamp_ns, [y_d])
         now = time.monotonic_ns()
-        skipped = self._published_at is not None and now - self._published_at > 2 * self.health.period_ns
-        if skipped and not self.lockstep:
-            self.health.note_miss()
+        last = self._published_at
+        if not self.lockstep and last is not None and now - last > 2 * self.health.period_ns:
+            self.health.note_miss()  # a sample skipped
         self._published_at = now
         self.health.note_sample(now)
         if self.health.counts["samples"] == 1:

@@ -33,6 +33,12 @@ Extra = Callable[[int], Status]
 """A node's own part of its status at monotonic time ``now`` [ns]."""
 
 
+def next_period_sample(sim_ns: int, period_ns: int) -> int:
+    """The count of samples (sample k stamped k·``period_ns``, counted from 1) whose latest is the
+    first in a later period of PERIOD_S than ``sim_ns``'s."""
+    return -(-(sim_ns // PERIOD_NS + 1) * PERIOD_NS // period_ns) + 1
+
+
 class Diagnostics:
     """Publishes ``node``'s status: its ``health`` and its own part, ``extra``."""
 
@@ -44,10 +50,12 @@ class Diagnostics:
         """Simulated time: which period of PERIOD_S the latest status came in."""
         self._moved: float | None = None
         """When simulated time last moved, or the node was first spun (monotonic [s])."""
-        lockstep = getattr(node, "lockstep", False)  # a loop node (rig_common.node.RigNode) in lockstep
-        simulated = lockstep or node.get_parameter("use_sim_time").value
-        if lockstep:  # its sample k is at k periods
-            health.on_sample = lambda samples: self.at((samples - 1) * health.period_ns)
+        self._lockstep = getattr(node, "lockstep", False)  # a loop node (rig_common.node.RigNode) in lockstep
+        simulated = self._lockstep or node.get_parameter("use_sim_time").value
+        self._due = 1
+        """Lockstep: the count of samples at which :meth:`at` is next called (its next period)."""
+        if self._lockstep:  # its sample k is at k periods
+            health.on_sample = self._sampled
         elif simulated and not getattr(node, "TELLS_SIMULATED_TIME", False):
             # not a timer on the ROS clock: rclpy's EventsExecutor, behind /clock, runs one once per
             # tick queued, each run a period later than the last (seen: 16 statuses, then none)
@@ -66,6 +74,16 @@ class Diagnostics:
             self._period = period
             self.publish_soon()
 
+    def _sampled(self, samples: int) -> None:
+        """Lockstep: the node has handled ``samples`` samples, the latest stamped (samples − 1)
+        periods; :meth:`at` once a period of PERIOD_S, not once a sample (when time moved last is
+        the health's latest sample)."""
+        if samples >= self._due:
+            period_ns = self.health.period_ns
+            sim_ns = (samples - 1) * period_ns
+            self.at(sim_ns)
+            self._due = next_period_sample(sim_ns, period_ns)
+
     def _still(self) -> None:
         """Simulated time standing still for over QUIET_S (the run not started, over, or stalled): a
         status a second of wall time, as the node's log says what it waits for. Counted from the
@@ -75,8 +93,14 @@ class Diagnostics:
         now = time.monotonic()
         if self._moved is None:
             self._moved = now
-        elif now - self._moved > QUIET_S:
+        elif now - self._last_moved() > QUIET_S:
             self.publish()
+
+    def _last_moved(self) -> float:
+        """When simulated time last moved (monotonic [s]): a lockstep node's latest sample, or
+        :attr:`_moved`."""
+        sampled = self.health.last_sample if self._lockstep else None
+        return self._moved if sampled is None else max(self._moved, sampled / 1e9)
 
     def status(self) -> DiagnosticStatus:
         now = time.monotonic_ns()

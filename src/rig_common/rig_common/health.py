@@ -136,21 +136,28 @@ class Health:
     def __post_init__(self) -> None:
         n = self.HEADROOM * max(1, int(round(self.thresholds.window_s * 1e9 / self.period_ns)))
         self._times = Ring("q", n)
-        self._misses = Ring("b", n)
+        self._missed = Ring("q", n)
+        """The times of the samples that missed their deadline (as many as the samples': each of the
+        latest n samples that missed is there; appended at a miss only, not once a sample)."""
         self._latencies = Ring("d", n // self.HEADROOM)
         self._first_sample: int | None = None
+        self.last_sample: int | None = None
+        """When the latest sample was handled (the caller's clock) [ns]."""
         self._last_input: int | None = None
-        self._miss_now = 0
+        self._miss_now = False
 
     def note_sample(self, now: int) -> None:
-        self.counts["samples"] += 1
+        counts = self.counts
+        samples = counts["samples"] = counts["samples"] + 1
         if self._first_sample is None:
             self._first_sample = now
+        self.last_sample = now
         self._times.append(now)
-        self._misses.append(self._miss_now)
-        self._miss_now = 0
+        if self._miss_now:
+            self._missed.append(now)
+            self._miss_now = False
         if self.on_sample is not None:
-            self.on_sample(self.counts["samples"])
+            self.on_sample(samples)
 
     def note_latency(self, ns: int) -> None:
         self._latencies.append(ns / 1e3)
@@ -163,7 +170,7 @@ class Health:
 
     def note_miss(self, misses: int = 1) -> None:
         self.counts["deadline_misses"] += misses
-        self._miss_now = 1
+        self._miss_now = True
 
     def note_rejected(self) -> None:
         self.counts["rejected"] += 1
@@ -175,26 +182,26 @@ class Health:
         """Time since the last input [ms]; NaN before the first."""
         return math.nan if self._last_input is None else (now - self._last_input) / 1e6
 
-    def window(self, now: int) -> tuple[float, np.ndarray, np.ndarray]:
-        """(the span [s] the figures cover, the sample times and their misses within it): the last
-        window_s, or less when the node has sampled for less, or when the rings hold less."""
-        times, misses = self._times.values(), self._misses.values()
-        held = min(len(times), len(misses))  # read beside the loop's thread, which may be between the two appends
-        times, misses = times[:held], misses[:held]
+    def window(self, now: int) -> tuple[float, np.ndarray, int]:
+        """(the span [s] the figures cover, the sample times within it, how many of them missed their
+        deadline): the last window_s, or less when the node has sampled for less, or when the rings
+        hold less."""
+        times, missed = self._times.values(), self._missed.values()
         start = now - round(self.thresholds.window_s * 1e9)
-        if self._first_sample is None:
-            return 0.0, times, misses
+        if self._first_sample is None or not len(times):
+            return 0.0, times, 0
         held_from = times[0] if self._times.count > len(times) else self._first_sample
         start = max(start, int(held_from))
         inside = times >= start
-        return (now - start) / 1e9, times[inside], misses[inside]
+        # read beside the loop's thread: a miss appended after the times were read is not one of them
+        return (now - start) / 1e9, times[inside], int(np.count_nonzero((missed >= start) & (missed <= times[-1])))
 
     def report(self, now: int) -> tuple[int, list[str], dict[str, str]]:
         """(level, the reasons for it, the key/value pairs of the status) at ``now``."""
         t = self.thresholds
-        span_s, times, misses_in = self.window(now)
+        span_s, times, missed = self.window(now)
         period, latency = percentiles(np.diff(times) / 1e3), percentiles(self._latencies.values())
-        misses = float(np.mean(misses_in)) if len(misses_in) else math.nan
+        misses = missed / len(times) if len(times) else math.nan
         rate = len(times) / span_s if span_s > 0 else math.nan
         age = self.input_age_ms(now)
         level, reasons = OK, []

@@ -9,6 +9,7 @@ tested on simulated time.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Generic, TypeVar
@@ -19,14 +20,15 @@ PENDING_LIMIT = 10_000
 ~2 s of reference ahead of the graph)."""
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Repeat(Generic[A]):
-    """A resent sample: publish ``answer`` again."""
+    """A resent sample: publish ``answer`` again. (Slotted, not frozen: made each step, and a frozen
+    dataclass takes twice as long to make.)"""
 
     answer: A
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Ready:
     """Every input of a new stamp has arrived: step with ``values`` (one per input)."""
 
@@ -42,24 +44,31 @@ class Receiver(Generic[A]):
 
     def __init__(self, inputs: tuple[str, ...] = ("sample",)) -> None:
         self._inputs = inputs
+        self._index = {name: i for i, name in enumerate(inputs)}
         self._pending: list[dict[int, object]] = [{} for _ in inputs]
         self._answered: tuple[int, A] | None = None
+        self._last: float = -math.inf
+        """The latest stamp answered."""
 
     def receive(self, stamp: int, value: object, input_name: str | None = None) -> Repeat[A] | Ready | None:
         """What to do with ``value`` for ``stamp`` on one input (the first by default)."""
-        index = 0 if input_name is None else self._inputs.index(input_name)
-        if self._answered is not None and stamp <= self._answered[0]:
-            if index == 0 and stamp == self._answered[0]:
+        index = 0 if input_name is None else self._index[input_name]
+        if stamp <= self._last:
+            if index == 0 and stamp == self._last:
                 return Repeat(self._answered[1])
             return None  # already answered
-        self._pending[index][stamp] = value
-        if not all(stamp in pending for pending in self._pending):
-            return None
-        values = tuple(pending.pop(stamp) for pending in self._pending)
-        for pending in self._pending:  # stamps come in order: only a stray publisher piles up old ones
-            if len(pending) > PENDING_LIMIT:
-                for old in [s for s in pending if s < stamp]:
-                    del pending[old]
+        pending = self._pending
+        if len(pending) == 1:  # nothing to pair
+            return Ready((value,))
+        pending[index][stamp] = value
+        for held in pending:
+            if stamp not in held:
+                return None
+        values = tuple([held.pop(stamp) for held in pending])
+        for held in pending:  # stamps come in order: only a stray publisher piles up old ones
+            if len(held) > PENDING_LIMIT:
+                for old in [s for s in held if s < stamp]:
+                    del held[old]
         return Ready(values)
 
     @property
@@ -70,6 +79,7 @@ class Receiver(Generic[A]):
     def answered(self, stamp: int, answer: A) -> None:
         """Store the answer to ``stamp``, for a repeat."""
         self._answered = (stamp, answer)
+        self._last = stamp
 
 
 class Due(Enum):

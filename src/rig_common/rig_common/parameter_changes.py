@@ -88,13 +88,15 @@ class ParameterChanges:
     def sample_starts(self, stamp_ns: int) -> None:
         """The node starts on the sample stamped ``stamp_ns`` (the loop's nodes call this before
         each new sample): a change handed over, and the scheduled sets due, are in force from it."""
-        self._stamp_ns, self._starting = stamp_ns, True
-        while self._scheduled and self._scheduled[0][0] <= stamp_ns:
-            _, name, value = self._scheduled.pop(0)
-            self.set_parameters([Parameter(name, value=value)])  # judged at start-up: accepted
-        if self._handover.pending:
-            self._handover.take(self._moment())
-        self._starting = False
+        self._stamp_ns = stamp_ns
+        if self._handover.pending or (self._scheduled and self._scheduled[0][0] <= stamp_ns):
+            self._starting = True
+            while self._scheduled and self._scheduled[0][0] <= stamp_ns:
+                _, name, value = self._scheduled.pop(0)
+                self.set_parameters([Parameter(name, value=value)])  # judged at start-up: accepted
+            if self._handover.pending:
+                self._handover.take(self._moment())
+            self._starting = False
 
     def _take_between_callbacks(self) -> None:
         if self._handover.pending:
