@@ -92,21 +92,20 @@ class Ring:
     def __init__(self, typecode: str, size: int) -> None:
         self._buffer = array(typecode, bytes(array(typecode).itemsize * size))
         self._size = size
-        self._next = 0
         self.count = 0
         """Numbers appended so far (also those pushed out)."""
 
     def append(self, value) -> None:
-        self._buffer[self._next] = value
-        self._next = (self._next + 1) % self._size
+        self._buffer[self.count % self._size] = value
         self.count += 1
 
     def values(self) -> np.ndarray:
         """The numbers held, oldest first (a copy)."""
-        held = np.frombuffer(self._buffer, dtype=self._buffer.typecode)
-        if self.count < self._size:
-            return held[:self.count].copy()
-        return np.concatenate((held[self._next:], held[:self._next]))
+        held, count = np.frombuffer(self._buffer, dtype=self._buffer.typecode), self.count  # once: the loop appends
+        if count < self._size:
+            return held[:count].copy()
+        start = count % self._size
+        return np.concatenate((held[start:], held[:start]))
 
 
 @dataclass
