@@ -37,10 +37,12 @@ from rclpy.exceptions import InvalidHandle
 from .runtime import steady_clock
 
 HANDOFF_ENV = "RIG_HANDOFF"
-SLICE = 64
-"""Deliveries before the executor runs again (a lockstep step is 10-14 of them): a count, not a
-time, so that what DDS brings this process's other readers between two slices (the statuses a
-recorder here logs by its /clock) is the same on any machine; the executor's turn costs ~10 µs."""
+SLICE = 256
+"""Deliveries before the executor runs again (a lockstep step is 11 of them with a probe, more with
+a recorder here): a count, not a time, so that what DDS brings this process's other readers between
+two slices (the statuses a recorder here logs by its /clock) is the same on any machine. The
+executor's turn costs ~15 µs here: at 64 it took ~1.6 µs of a ~50-µs lockstep step more than at 1024
+(rclpy's C++ time, cProfile, 2026-12-24); at 256 a turn comes every ~23 steps, a few milliseconds."""
 MATCHED_REFRESH = 50
 """Every how many messages a writer asks DDS how many readers it has matched (a 1.4-µs call here):
 a reader in another process that comes later gets the writer's messages from then on, within
