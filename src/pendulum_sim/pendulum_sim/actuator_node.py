@@ -107,10 +107,10 @@ class ActuatorNode(RigNode):
         if not self.outputs_ready():
             return  # the plant resends its sample
         action = self._lockstep.receive(ns, u[0])
-        if isinstance(action, Repeat):
-            self._applied.publish(ns, [action.answer])  # a resent sample: memory not stepped twice
-        elif isinstance(action, Ready):
+        if isinstance(action, Ready):
             self._lockstep.answered(ns, self._apply(ns, u[0]))
+        elif isinstance(action, Repeat):
+            self._applied.publish(ns, [action.answer])  # a resent sample: memory not stepped twice
 
     def _on_command_realtime(self, ns: int, u: tuple[float]) -> None:
         if not self.outputs_ready():

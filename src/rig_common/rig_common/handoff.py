@@ -118,6 +118,8 @@ class Outlet:
         """Per reader here, in order: (by value, its callback): the value to a reader of the
         outlet's kind, the bytes to any other."""
         self._matched = 0
+        self._outside = False
+        """It has matched readers beyond the handed-off ones (as of its latest count)."""
         self._until_refresh = 0
         self._until_discard = DISCARD_EVERY
 
@@ -125,13 +127,14 @@ class Outlet:
         self.readers = readers
         self.deliveries = tuple((True, reader.take) if self.kind is not None and reader.kind == self.kind
                                 else (False, reader.receive) for reader in readers)
+        self._outside = self._matched > len(readers)
 
     def publish(self, value) -> None:
         raw = None
         self._until_refresh -= 1
         if self._until_refresh <= 0:
             self.subscribers()
-        if self._matched > len(self.readers):
+        if self._outside:
             raw = self.encode(value)
             self._publisher.publish(raw)
             self._until_discard -= 1
@@ -148,6 +151,7 @@ class Outlet:
     def subscribers(self) -> int:
         """Matched subscriptions, in this process and outside."""
         self._matched = self._publisher.get_subscription_count()
+        self._outside = self._matched > len(self.readers)
         self._until_refresh = MATCHED_REFRESH
         return self._matched
 

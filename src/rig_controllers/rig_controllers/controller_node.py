@@ -115,11 +115,13 @@ class ControllerNode(RigNode):
         self._handle(ns, self._lockstep.receive(ns, y_d[0], "reference"))
 
     def _handle(self, ns: int, action) -> None:
-        if isinstance(action, Repeat):
-            self._publish(ns, *action.answer)  # a resent sample: the same answer again
-        elif isinstance(action, Ready):
+        if action is None:  # an input held for its pair, or one already answered
+            return
+        if isinstance(action, Ready):
             y, y_d = action.values
             self._lockstep.answered(ns, (self._advance(y, y_d, *self._answer(ns, y, y_d)), y_d))
+        elif isinstance(action, Repeat):
+            self._publish(ns, *action.answer)  # a resent sample: the same answer again
 
     # -- realtime
     def _on_sample_realtime(self, ns: int, angles: tuple[float, ...]) -> None:
