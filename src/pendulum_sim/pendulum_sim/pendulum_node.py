@@ -68,6 +68,7 @@ class PendulumNode(RigNode):
         """The pendulum and its encoders, without ROS."""
         self._period_ns = round(plant.dt * 1e9)
         run = self.params(RunOptions)
+        self._max_steps = run.max_steps  # read-only
         self._sender = Sender(round(run.resend_period_s * 1e9), round(run.lockstep_timeout_s * 1e9))
         self._started = False
         self._applied_at: int | None = None
@@ -87,7 +88,8 @@ class PendulumNode(RigNode):
         self._applied_sub = self.subscribe(topics.APPLIED, on_applied)
         if self.lockstep:
             self._clock_pub = handoff.HANDOFF.outlet(self, self.create_publisher(Clock, topics.CLOCK.name,
-                                                                                 topics.CLOCK.qos))
+                                                                                 topics.CLOCK.qos),
+                                                     cdr.CLOCK_KIND, cdr.encode_clock)
             self.peers.expect(topics.CLOCK, SUBSCRIBER)
             self.create_timer(min(0.01, run.resend_period_s / 2), self._lockstep_tick, clock=steady_clock())
         else:
@@ -115,7 +117,7 @@ class PendulumNode(RigNode):
 
     def finished(self) -> bool:
         """The run is over: failed, or max_steps periods integrated (lockstep) or sampled (realtime)."""
-        limit = self.params(RunOptions).max_steps
+        limit = self._max_steps
         if self.lockstep:
             done = self.rig.k
         else:  # from the loop's closing: the samples sent before were not the loop's
@@ -142,7 +144,7 @@ class PendulumNode(RigNode):
         if not again:
             self.sample_starts(ns)
         self._publish_sample(ns, again)  # the controller's input first: the reference is a tick ahead
-        self._clock_pub.publish(cdr.encode_clock(ns))
+        self._clock_pub.publish(ns)
         if not again:
             now = time.monotonic_ns()
             self._sender.sent(ns, now)
