@@ -1,5 +1,6 @@
 """`rig sim --headless` and `rig bench` as a user runs them."""
 import json
+import math
 import signal
 import subprocess
 import time
@@ -7,6 +8,7 @@ import time
 import pytest
 
 from aofc_experiments import metrics
+from aofc_rig import sim
 from support import closed_pipe_run, run_process
 
 
@@ -107,13 +109,22 @@ def last_statuses(bag) -> dict[str, dict[str, str]]:
     return last
 
 
+KEPT_TIME = 0.1
+"""A realtime loop that missed at most this fraction of its ticks tracks as one that kept time does:
+rms_vs_nominal 0.05-0.2 with 0-26 % missed, 0.44-0.80 only with 60-240 % missed (a machine at an eighth
+to a quarter of this one's speed), 0.81 with none when the plant drops the voltages (2-s runs, 2026-12-24)."""
+
+
 @pytest.mark.realtime
 @pytest.mark.parametrize("layout", ["one process", "1", "4"])
 def test_a_realtime_run_says_how_its_loop_kept_time(rig_exe, tmp_path, layout):
     """Its figures are the plant's own record, its metrics from the recorder's complete bag, its
     duration counted from the loop's closing: what was asked, however long the processes took.
     Deadline misses and watchdog trips: one count each, the same in the report, in the nodes'
-    summary lines and in the bag's last statuses (the plant's, the amplifier's)."""
+    summary lines and in the bag's last statuses (the plant's, the amplifier's). A run whose loop
+    fell behind says so, with its figures; its tracking is judged when its loop kept time (KEPT_TIME):
+    on a machine too slow for the loop the plant's samples come late (tests pass at a quarter of
+    this machine's speed: docs/architecture.md, "Machine speed")."""
     processes = [] if layout == "one process" else ["--processes", "--layout", layout]
     out = rig(rig_exe, "sim", "--mode", "realtime", *processes, "--duration", "2", "--json",
               "--record", str(tmp_path / "bag"), timeout=180)
@@ -130,7 +141,13 @@ def test_a_realtime_run_says_how_its_loop_kept_time(rig_exe, tmp_path, layout):
     assert 0 < report["realtime_answered"] <= 2000 and 0.0 <= report["realtime_on_time_fraction"] <= 1.0
     assert report["realtime_deadline_misses"] == round(2000 * (1 - report["realtime_on_time_fraction"]))
     assert report["realtime_latency_p50_us"] <= report["realtime_latency_p99_us"] <= report["realtime_latency_max_us"]
-    assert report["messages"]["encoders"] >= 2000 and report["rms_vs_nominal"] < 0.5  # from its first sample on
+    assert report["messages"]["encoders"] >= 2000
+    behind = sim.fell_behind(report)
+    if behind is not None:  # the plant's samples took longer than their periods: the run says so
+        assert f"rig sim: warning: {behind}" in out.stderr.splitlines()
+        assert report["realtime_span_s"] > report["duration_s"] and math.isfinite(report["rms_vs_nominal"])
+    if report["realtime_missed_ticks"] <= KEPT_TIME * report["realtime_samples"]:
+        assert report["rms_vs_nominal"] < 0.5  # its voltages reached the plant: it tracks as the nominal loop does
 
 
 def test_sim_through_the_graph_reports_the_headless_metrics(rig_exe):

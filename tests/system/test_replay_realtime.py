@@ -45,11 +45,6 @@ def realtime_run(tmp_path_factory) -> tuple[Path, dict]:
     return bag, json.loads(done.stdout)
 
 
-@pytest.fixture(scope="module")
-def realtime_bag(realtime_run) -> Path:
-    return realtime_run[0]
-
-
 def rig_replay(*args) -> tuple[int, dict]:
     """`rig bag replay-controller ... --json`: (exit status, the result)."""
     done = run_process([str(BIN / "rig"), "bag", "replay-controller", *map(str, args), "--json"], timeout=300)
@@ -58,10 +53,15 @@ def rig_replay(*args) -> tuple[int, dict]:
 
 
 @pytest.mark.realtime
-def test_a_realtime_bag_replays_identically_and_not_once_a_gain_is_changed(realtime_bag, tmp_path):
+def test_a_realtime_bag_replays_identically_and_not_once_a_gain_is_changed(realtime_run, tmp_path):
+    """Every answer the plant had is in the bag and replayed, and every sample of the bag is either
+    replayed or skipped, at any machine speed (how many the controller answered is the speed's)."""
+    realtime_bag, report = realtime_run
     code, same = rig_replay(realtime_bag)
     assert code == 0 and same["identical"] and same["params_source"] == "bag", same
-    assert same["skipped"] >= 50 and same["unpaired"] == 0 and same["compared"] >= 2000, same
+    assert same["skipped"] >= 50 and same["unpaired"] == 0, same  # the 5 % dropped at least
+    assert report["realtime_answered"] <= same["compared"] == report["messages"]["motor/command"], (report, same)
+    assert same["compared"] + same["skipped"] == report["messages"]["encoders"], (report, same)
     assert same["starts_at_initial_state"] is True
     info = run_process([str(BIN / "rig"), "bag", "info", str(realtime_bag), "--json"], timeout=120)
     recorded = json.loads(info.stdout)["parameters"]["/aofc_node"]["initial"]
@@ -165,6 +165,8 @@ def test_a_realtime_bags_trajectory_has_the_runs_metrics(realtime_run, tmp_path)
     assert done.returncode == 0 and done.stderr == "", done.stderr
     table = parquet.read_table(out / f"{TRAJECTORY_FILE}.parquet").to_pydict()
     traj = Trajectory(recorded_scenario(reader.read_info(bag))[0], {c: np.array(table[c]) for c in COLUMNS})
-    assert 2000 <= len(traj) < 3000 and done.stdout == f"wrote {out / TRAJECTORY_FILE}.parquet ({len(traj)} samples)\n"
+    # the answered samples: those the plant had answers to, not the dropped ones (never answered)
+    assert report["realtime_answered"] <= len(traj) == report["messages"]["motor/command"] < report["realtime_samples"]
+    assert done.stdout == f"wrote {out / TRAJECTORY_FILE}.parquet ({len(traj)} samples)\n"
     computed = json_safe(metrics.compute(traj, sim.nominal_for(traj)))
     assert computed == {name: report[name] for name in computed}
