@@ -6,6 +6,7 @@ import shutil
 import sys
 from pathlib import Path
 
+import domains
 import pytest
 
 from support import PAPER_SHORT, STUDY_SHORT_DURATIONS, Harness, Processes, end_daemons
@@ -14,10 +15,14 @@ TESTS = Path(__file__).resolve().parent
 TIERS = ("unit", "graph", "system", "viewer")
 """The folders under tests/, each a marker of the same name; collected in this order, the fastest first."""
 
-# DDS isolation for the whole session, before anything imports rclpy: a domain of our own
-# (from the process id, so that parallel sessions differ) and discovery on this host only.
-# (support, imported above, imports rclpy only inside its functions.)
-os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 200)
+# DDS isolation for the whole session, before anything imports rclpy: a domain no other session
+# holds (domains.py; searched from one the process id picks, so that sessions rarely try the same
+# first), and discovery on this host only. Spare domains for tests that need a graph of their own
+# beside the session's (domains.spare). (support, imported above, imports rclpy only inside its functions.)
+_CLAIMS = [domains.claim(os.getpid() + i) for i in range(1 + domains.SPARES)]
+"""(domain, its lock file) of the session's own domain and its spares: held until the session ends."""
+os.environ["ROS_DOMAIN_ID"] = str(_CLAIMS[0][0])
+os.environ[domains.SPARES_ENV] = ",".join(str(domain) for domain, _ in _CLAIMS[1:])
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 os.environ.pop("RIG_EXECUTOR", None)

@@ -6,13 +6,14 @@ import os
 import signal
 import subprocess
 
+import domains
 import pytest
 
 from rig_common import nodes
 from support import BIN, Processes, run_process, wait_for
 
 LOOP = ["/" + name for name in nodes.LOOP_NODES]
-ENV = {**os.environ, "ROS_DOMAIN_ID": str((int(os.environ["ROS_DOMAIN_ID"]) + 73) % 232)}
+ENV = {**os.environ, "ROS_DOMAIN_ID": domains.spare(2)}
 
 
 def rig(*args: str):

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import domains
 import pytest
 import yaml
 
@@ -184,7 +185,7 @@ def test_param_dump_writes_a_file_a_node_loads(graph, tmp_path):
     values = yaml.safe_load(dumped.read_text())["/aofc_node"]["ros__parameters"]
     assert values["gamma_n"] == 0.25 and values["mode"] == "realtime"
     # the same file loaded by a fresh controller, alone in a domain of its own
-    env = {**os.environ, "ROS_DOMAIN_ID": str((int(os.environ["ROS_DOMAIN_ID"]) + 101) % 232)}
+    env = {**os.environ, "ROS_DOMAIN_ID": domains.spare(0)}
     procs = Processes()
     try:
         procs.start([str(BIN / "aofc_node"), "--ros-args", "--params-file", str(dumped)],
@@ -215,7 +216,7 @@ def test_a_parameter_set_is_logged_recorded_and_replayed(tmp_path):
     """rig param set before the loop starts: the controller logs it, rig param get shows it, the
     bag records it, and replay-controller uses it (identical commands; the defaults differ)."""
     bag, steps = tmp_path / "bag", 2000
-    env = {**os.environ, "ROS_DOMAIN_ID": str((int(os.environ["ROS_DOMAIN_ID"]) + 57) % 232)}
+    env = {**os.environ, "ROS_DOMAIN_ID": domains.spare(1)}
     # every loop topic waits for the recorder by name (start_readers), as the by-hand recipe of docs/operating.md
     # says: a loop node that waited for a reader count alone let the bag miss the first commands
     # (seen: 1,922 of 2,000) or, a recorder still discovering the plant, the first samples (1,887)
