@@ -127,3 +127,14 @@ class Loop:
         """The loop shows the values in force, not yet the nearby ones."""
         self.comes_to_show(node, in_force)
         assert not self.shows(node, nearby), (node, nearby, self.latest)
+
+
+def test_a_failing_rig_param_command_says_what_it_printed():
+    """The bench's command-line path gives `rig param` its own timeout for every wait (its 5-s default
+    is less than a slowed node's services can take) and, when the command fails, says what it printed."""
+    from aofc_rig.bench import tune
+
+    with pytest.raises(tune.CommandFailed) as failed:
+        tune.CommandLine(timeout_s=3.0).values("/no_such_node", ["gamma_m"])
+    assert str(failed.value) == ("`rig param dump /no_such_node --timeout 3` exited with status 1: "
+                                 "rig param: Unable to find node '/no_such_node' (waited 3 s)")

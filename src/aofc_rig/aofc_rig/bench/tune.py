@@ -54,26 +54,47 @@ VERDICT = re.compile(r"(?:Set|Setting) parameter(?: (?P<name>\S+))? (?P<verdict>
 """A line of `rig param set`'s verdicts (the parameter named when one command sets several)."""
 
 
+class CommandFailed(RuntimeError):
+    """A `rig` command that failed, with the last line it wrote on stderr (its error's one line)."""
+
+    def __init__(self, args: list[str], how: str, stderr: str | bytes | None) -> None:
+        said = stderr.decode(errors="replace") if isinstance(stderr, bytes) else stderr or ""
+        last = said.strip().splitlines()[-1] if said.strip() else "nothing on stderr"
+        super().__init__(f"`rig {' '.join(args)}` {how}: {last}")
+
+
 class CommandLine:
     """Parameters through the rig command as a user types it: `rig param dump`, and `rig param set`
-    with every NAME VALUE pair of one node in one command; a command not done in ``timeout_s`` fails."""
+    with every NAME VALUE pair of one node in one command; a wait of the command longer than
+    ``timeout_s`` fails it."""
 
     name = "rig param set"
 
     def __init__(self, timeout_s: float = CALL_TIMEOUT_S) -> None:
         self.timeout_s = timeout_s
 
+    def _param(self, *args: str) -> subprocess.CompletedProcess:
+        """`rig param ARGS`, each of its waits (the node's discovery, each service call) given
+        ``timeout_s``: its own default is 5 s, which a slowed node's services can take longer than
+        (a dump beside a layout-4 loop at a quarter speed). Ended after twice that, so that the
+        command's own wait says what it waited for; CommandFailed then, with the command's stderr."""
+        command = [RIG, "param", *args, "--timeout", f"{self.timeout_s:g}"]
+        try:
+            return subprocess.run(command, capture_output=True, text=True, timeout=2 * self.timeout_s)
+        except subprocess.TimeoutExpired as expired:
+            raise CommandFailed(command[1:], f"not done within {2 * self.timeout_s:g} s", expired.stderr) from None
+
     def values(self, node: str, names: list[str]) -> dict[str, object]:
-        dumped = subprocess.run([RIG, "param", "dump", node], capture_output=True, text=True, timeout=self.timeout_s,
-                                check=True).stdout
-        every = next(iter(yaml.safe_load(dumped).values()))[PARAMETERS_KEY]
+        done = self._param("dump", node)
+        if done.returncode != 0:
+            raise CommandFailed(done.args[1:], f"exited with status {done.returncode}", done.stderr)
+        every = next(iter(yaml.safe_load(done.stdout).values()))[PARAMETERS_KEY]
         return {name: every[name] for name in names}
 
     def set(self, node: str, values: dict[str, object]) -> dict[str, tuple[bool, str]]:
         """The node's verdict on each value: (accepted, the command's line about it)."""
         pairs = [word for name, value in values.items() for word in (name, tuning.as_text(value))]
-        done = subprocess.run([RIG, "param", "set", node, *pairs], capture_output=True, text=True,
-                              timeout=self.timeout_s)
+        done = self._param("set", node, *pairs)
         verdicts = {}
         for line in (done.stdout + done.stderr).splitlines():
             if found := VERDICT.match(line):
