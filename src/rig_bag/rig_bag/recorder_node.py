@@ -30,6 +30,10 @@ from .storage import DEFAULT_PRESET, PRESETS
 
 SNAPSHOT_PERIOD_S = 1.0
 """Wall time between two looks for nodes whose parameters the bag does not hold yet."""
+DRAIN_FLUSH_EVERY = 1000
+"""Messages written at the stop (:meth:`RecorderNode.drain`) between two flushes: a long drain (a slow
+machine's) shows on disk that it goes on (the run's stop gives a recorder time while its bag grows:
+aofc_rig.graph.composition.stop), and a kill loses at most these."""
 _STAMP = struct.Struct("<iI")
 LAST_STAMP = "last stamp "
 """The key prefix of the recorder's /diagnostics values that give, per topic, the stamp of the
@@ -171,6 +175,8 @@ class RecorderNode(RigNode):
                     break
                 record(message[0])
                 taken += 1
+                if taken % DRAIN_FLUSH_EVERY == 0:
+                    self._bag.flush()
         self.drained += taken
         return taken
 

@@ -47,7 +47,8 @@ from spin_until_future_complete(timeout) only once the future is done while even
 SLOWEST = 0.1
 """A run slower than this fraction of real time (after start-up) is reported as failed."""
 STOP_TIMEOUT_S = 5.0
-"""Wall time a node process has to stop on SIGINT before it is killed."""
+"""Wall time a node process has to stop on SIGINT before it is killed; for the recorder's, wall time
+without its bag growing (it writes what its readers still hold first: more, on a slow machine)."""
 FOLDER_PREFIX = "rig_graph_"
 """A run's folder in the temp directory is named ``rig_graph_<pid of rig>_<random>``."""
 _REAPER = 'cat; rm -rf -- "$0"'
@@ -274,7 +275,10 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             if bag is not None:  # until the bag holds the run's last messages, or what it can
                 last = record.last_stamps(loop)
                 spin_until(observed.executor, lambda: observed.watch.holds(last), DRAIN_TIMEOUT_S)
-            stop(procs.values())
+            recorder = procs.get((RECORDER,))
+            stop(p for p in procs.values() if p is not recorder)  # the loop first: nothing more to record
+            if recorder is not None and stop([recorder], {recorder: lambda: bag_bytes(bag)}):
+                record.recover_killed(bag, STOP_TIMEOUT_S)
             wall = (observed.probe.sampling_wall_s() if observed.probe is not None
                     else sampling_wall_s(loop.closed.stamp_ns))
             trips = [trips_in_log(log.read_text()) for log in logs.values()]
@@ -317,19 +321,40 @@ def _load(timing: Path | None) -> LoopRecord | None:
         raise GraphError(f"the plant's timing record {timing.name} could not be read: {error}") from None
 
 
-def stop(procs) -> None:
-    """SIGINT every process still running, then SIGKILL what has not stopped in STOP_TIMEOUT_S."""
-    procs = list(procs)
+def bag_bytes(bag: Path | None) -> int:
+    """The bytes a bag's files hold on disk so far (a recorder's progress)."""
+    try:
+        return sum(f.stat().st_size for f in bag.iterdir()) if bag is not None else 0
+    except OSError:  # a file renamed or removed as it was listed
+        return -1
+
+
+def stop(procs, progress: dict | None = None) -> list[subprocess.Popen]:
+    """SIGINT every process still running, then SIGKILL each that has not stopped within
+    STOP_TIMEOUT_S, or, for one ``progress`` gives a measure of its work (a callable), within
+    STOP_TIMEOUT_S of that measure's last change; the processes killed."""
+    procs, progress, killed = list(procs), progress or {}, []
     for p in procs:
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
     deadline = time.monotonic() + STOP_TIMEOUT_S
     for p in procs:
-        try:
-            p.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            p.kill()
+        measure = progress.get(p)
+        seen = None if measure is None else measure()
+        while True:
             try:
-                p.wait(timeout=STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:  # stuck in the kernel: nothing more to do from here
-                pass
+                p.wait(timeout=max(0.1, min(deadline - time.monotonic(), 0.5 if measure else STOP_TIMEOUT_S)))
+                break
+            except subprocess.TimeoutExpired:
+                now = None if measure is None else measure()
+                if now != seen:
+                    seen, deadline = now, time.monotonic() + STOP_TIMEOUT_S
+                elif time.monotonic() >= deadline:
+                    killed.append(p)
+                    p.kill()
+                    try:
+                        p.wait(timeout=STOP_TIMEOUT_S)
+                    except subprocess.TimeoutExpired:  # stuck in the kernel: nothing more to do from here
+                        pass
+                    break
+    return killed

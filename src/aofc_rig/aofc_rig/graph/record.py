@@ -10,6 +10,8 @@ there. A record with less would give metrics of part of the run.
 """
 from __future__ import annotations
 
+import shutil
+import sys
 from array import array
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,10 +23,11 @@ from rclpy.node import Node
 
 from aofc_experiments.scenarios import Scenario
 from aofc_experiments.trajectory import Trajectory
+from aofc_rig.graph.plan import GraphError
 from aofc_rig.graph.probe import OBSERVED, Probe, decode
 from aofc_rig.graph.rows import trajectory, trajectory_rows
 from rig_bag import reader
-from rig_bag.reader import BagInfo
+from rig_bag.reader import BagError, BagInfo
 from rig_bag.recorder_node import LAST_STAMP
 from rig_bag.tables import by_stamp
 from rig_common import topics
@@ -63,6 +66,25 @@ class Record:
         """A probe's records (or :func:`from_bag`'s)."""
         return cls(trajectory(scenario, data.rows, lockstep), data.counts, data.repeated,
                    {name: np.array(sorted(rows), dtype=np.int64) for name, rows in data.rows.items()})
+
+
+def recover_killed(bag: Path, stalled_s: float) -> None:
+    """A recorder killed before it finished its bag (it wrote nothing for ``stalled_s`` after it was
+    asked to stop) left the bag without its summary, its last chunk perhaps cut: rebuild it in place
+    from every whole chunk (rig_bag.reader.recover), so that no damaged bag is left, and say so. What
+    the bag then lacks, the run's record check names."""
+    rebuilt = bag.with_name(bag.name + ".recovering")
+    shutil.rmtree(rebuilt, ignore_errors=True)
+    try:
+        info = reader.recover(bag, rebuilt)
+    except BagError as error:
+        raise GraphError(f"the recorder was killed before it finished {bag}, which cannot be rebuilt: "
+                         f"{error}") from None
+    shutil.rmtree(bag)
+    rebuilt.rename(bag)
+    print(f"rig: warning: the recorder wrote nothing for {stalled_s:g} s after it was asked to stop and was "
+          f"killed; its bag was rebuilt from what it had written ({sum(t.count for t in info.topics)} messages)",
+          file=sys.stderr)
 
 
 def read_back(path: Path, scenario: Scenario, lockstep: bool, with_trajectory: bool = True) -> Record:
