@@ -275,10 +275,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             if bag is not None:  # until the bag holds the run's last messages, or what it can
                 last = record.last_stamps(loop)
                 spin_until(observed.executor, lambda: observed.watch.holds(last), DRAIN_TIMEOUT_S)
-            recorder = procs.get((RECORDER,))
-            stop(p for p in procs.values() if p is not recorder)  # the loop first: nothing more to record
-            if recorder is not None and stop([recorder], {recorder: lambda: bag_bytes(bag)}):
-                record.recover_killed(bag, STOP_TIMEOUT_S)
+            stop_run(procs, bag)
             wall = (observed.probe.sampling_wall_s() if observed.probe is not None
                     else sampling_wall_s(loop.closed.stamp_ns))
             trips = [trips_in_log(log.read_text()) for log in logs.values()]
@@ -287,7 +284,17 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                                                                            plan.trajectory),
                             watchdog_trips=next((n for n in trips if n is not None), None))
         finally:
-            stop(procs.values())
+            stop_run(procs, bag)  # Ctrl-C, SIGTERM, a failure: the same end, the bag finished or rebuilt
+
+
+def stop_run(procs: dict[tuple[str, ...], subprocess.Popen], bag: Path | None) -> None:
+    """End a run's processes: the loop's first, so that nothing more comes to record, then the
+    recorder's (:func:`stop`, given time while its bag grows); a recorder killed leaves its bag
+    rebuilt (record.recover_killed)."""
+    recorder = procs.get((RECORDER,))
+    stop(p for p in procs.values() if p is not recorder)
+    if recorder is not None and stop([recorder], {recorder: lambda: bag_bytes(bag)}) and bag is not None:
+        record.recover_killed(bag, STOP_TIMEOUT_S)
 
 
 def label(group: tuple[str, ...]) -> str:
