@@ -49,6 +49,9 @@ SLOWEST = 0.1
 STOP_TIMEOUT_S = 5.0
 """Wall time a node process has to stop on SIGINT before it is killed; for the recorder's, wall time
 without its bag growing (it writes what its readers still hold first: more, on a slow machine)."""
+PROGRESS_POLL_S = 0.5
+"""How often a stopping process's progress is looked at (:func:`stop`): a recorder's bag grows by a
+flush every 0.5 s of its own at most."""
 FOLDER_PREFIX = "rig_graph_"
 """A run's folder in the temp directory is named ``rig_graph_<pid of rig>_<random>``."""
 _REAPER = 'cat; rm -rf -- "$0"'
@@ -348,9 +351,10 @@ def stop(procs, progress: dict | None = None) -> list[subprocess.Popen]:
     for p in procs:
         measure = progress.get(p)
         seen = None if measure is None else measure()
+        poll_s = STOP_TIMEOUT_S if measure is None else PROGRESS_POLL_S
         while True:
             try:
-                p.wait(timeout=max(0.1, min(deadline - time.monotonic(), 0.5 if measure else STOP_TIMEOUT_S)))
+                p.wait(timeout=max(0.1, min(deadline - time.monotonic(), poll_s)))
                 break
             except subprocess.TimeoutExpired:
                 now = None if measure is None else measure()
