@@ -5,6 +5,7 @@ Used by `rig param`, by the recorder (every node's parameters at the start of a 
 Foxglove bridge's Parameters capability and by anything else that reads or tunes a running graph."""
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -17,6 +18,11 @@ from .parameters import number
 from .params_file import full_name
 from .runtime import spin_until
 
+RESEND_S = 2.0
+"""[s] A read (list, describe, get) not answered within this is sent again, until the call's timeout: an
+answer the server sends before it has matched the client's reply reader is lost, and rclpy never sends a
+request again (seen at a quarter speed: `rig param dump` beside a layout-4 loop, no answer to
+list_parameters in 60 s, the node's side thread running). A set is sent once (not idempotent)."""
 TYPE_NAMES = {ParameterType.PARAMETER_BOOL: "Boolean", ParameterType.PARAMETER_INTEGER: "Integer",
               ParameterType.PARAMETER_DOUBLE: "Double", ParameterType.PARAMETER_STRING: "String",
               ParameterType.PARAMETER_BYTE_ARRAY: "Byte array", ParameterType.PARAMETER_BOOL_ARRAY: "Boolean array",
@@ -102,10 +108,22 @@ class ParameterClient:
         """How long each call waits for the node's answer [s]."""
         self._client = AsyncParameterClient(node, self.target)
 
-    def _call(self, future, what: str):
-        if not spin_until(self._executor, future.done, self.timeout_s) or future.result() is None:
-            raise ParameterClientError(f"{self.target} did not answer {what} within {self.timeout_s:g} s")
-        return future.result()
+    def _call(self, request: Callable[[], Any], what: str, resend: bool = True):
+        """The answer to ``request()`` (it sends one and returns its future); a read is sent again
+        every RESEND_S until answered (``resend``), within ``timeout_s`` in all."""
+        deadline = time.monotonic() + self.timeout_s
+        futures = [request()]
+
+        def answered():
+            return next((f.result() for f in futures if f.done() and f.result() is not None), None)
+        while (answer := answered()) is None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise ParameterClientError(f"{self.target} did not answer {what} within {self.timeout_s:g} s")
+            if not spin_until(self._executor, lambda: answered() is not None, min(left, RESEND_S) if resend else left) \
+                    and resend:
+                futures.append(request())
+        return answer
 
     def wait(self) -> None:
         """Wait for the node's parameter services; ParameterClientError naming the node if none."""
@@ -114,15 +132,15 @@ class ParameterClient:
                                        f"(found within {self.timeout_s:g} s)")
 
     def names(self) -> list[str]:
-        return sorted(self._call(self._client.list_parameters(), "list_parameters").result.names)
+        return sorted(self._call(self._client.list_parameters, "list_parameters").result.names)
 
     def describe(self, names: list[str]) -> dict[str, ParameterDescriptor]:
-        found = self._call(self._client.describe_parameters(names), "describe_parameters").descriptors
+        found = self._call(lambda: self._client.describe_parameters(names), "describe_parameters").descriptors
         return dict(zip(names, found, strict=False))  # a name the node lacks empties the answer
 
     def get(self, names: list[str]) -> dict[str, ParameterValue]:
         """Each name's value; the node answers nothing at all when one of them is not declared."""
-        values = self._call(self._client.get_parameters(names), "get_parameters").values
+        values = self._call(lambda: self._client.get_parameters(names), "get_parameters").values
         return dict(zip(names, values, strict=False))
 
     def values(self) -> dict[str, Any]:
@@ -143,7 +161,8 @@ class ParameterClient:
         declared = set(descriptors) if len(descriptors) == len(values) else set(self.names())
         messages = [ParameterMsg(name=name, value=convert(value, descriptors.get(name)))
                     for name, value in values.items() if name in declared]
-        results = self._call(self._client.set_parameters(messages), "set_parameters").results if messages else []
+        results = self._call(lambda: self._client.set_parameters(messages), "set_parameters",
+                             resend=False).results if messages else []
         verdicts = {m.name: SetResult(m.name, r.successful, r.reason) for m, r in zip(messages, results, strict=True)}
         return [verdicts.get(name, SetResult(name, False, f"{self.target} declares no parameter {name!r}"))
                 for name in values]
