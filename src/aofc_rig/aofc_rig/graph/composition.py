@@ -47,7 +47,11 @@ from spin_until_future_complete(timeout) only once the future is done while even
 SLOWEST = 0.1
 """A run slower than this fraction of real time (after start-up) is reported as failed."""
 STOP_TIMEOUT_S = 5.0
-"""Wall time a node process has to stop on SIGINT before it is killed."""
+"""Wall time a node process has to stop on SIGINT before it is killed; for the recorder's, wall time
+without its bag growing (it writes what its readers still hold first: more, on a slow machine)."""
+PROGRESS_POLL_S = 0.5
+"""How often a stopping process's progress is looked at (:func:`stop`): a recorder's bag grows by a
+flush every 0.5 s of its own at most."""
 FOLDER_PREFIX = "rig_graph_"
 """A run's folder in the temp directory is named ``rig_graph_<pid of rig>_<random>``."""
 _REAPER = 'cat; rm -rf -- "$0"'
@@ -274,7 +278,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
             if bag is not None:  # until the bag holds the run's last messages, or what it can
                 last = record.last_stamps(loop)
                 spin_until(observed.executor, lambda: observed.watch.holds(last), DRAIN_TIMEOUT_S)
-            stop(procs.values())
+            stop_run(procs, bag)
             wall = (observed.probe.sampling_wall_s() if observed.probe is not None
                     else sampling_wall_s(loop.closed.stamp_ns))
             trips = [trips_in_log(log.read_text()) for log in logs.values()]
@@ -283,7 +287,17 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                                                                            plan.trajectory),
                             watchdog_trips=next((n for n in trips if n is not None), None))
         finally:
-            stop(procs.values())
+            stop_run(procs, bag)  # Ctrl-C, SIGTERM, a failure: the same end, the bag finished or rebuilt
+
+
+def stop_run(procs: dict[tuple[str, ...], subprocess.Popen], bag: Path | None) -> None:
+    """End a run's processes: the loop's first, so that nothing more comes to record, then the
+    recorder's (:func:`stop`, given time while its bag grows); a recorder killed leaves its bag
+    rebuilt (record.recover_killed)."""
+    recorder = procs.get((RECORDER,))
+    stop(p for p in procs.values() if p is not recorder)
+    if recorder is not None and stop([recorder], {recorder: lambda: bag_bytes(bag)}) and bag is not None:
+        record.recover_killed(bag, STOP_TIMEOUT_S)
 
 
 def label(group: tuple[str, ...]) -> str:
@@ -317,19 +331,41 @@ def _load(timing: Path | None) -> LoopRecord | None:
         raise GraphError(f"the plant's timing record {timing.name} could not be read: {error}") from None
 
 
-def stop(procs) -> None:
-    """SIGINT every process still running, then SIGKILL what has not stopped in STOP_TIMEOUT_S."""
-    procs = list(procs)
+def bag_bytes(bag: Path | None) -> int:
+    """The bytes a bag's files hold on disk so far (a recorder's progress)."""
+    try:
+        return sum(f.stat().st_size for f in bag.iterdir()) if bag is not None else 0
+    except OSError:  # a file renamed or removed as it was listed
+        return -1
+
+
+def stop(procs, progress: dict | None = None) -> list[subprocess.Popen]:
+    """SIGINT every process still running, then SIGKILL each that has not stopped within
+    STOP_TIMEOUT_S, or, for one ``progress`` gives a measure of its work (a callable), within
+    STOP_TIMEOUT_S of that measure's last change; the processes killed."""
+    procs, progress, killed = list(procs), progress or {}, []
     for p in procs:
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
     deadline = time.monotonic() + STOP_TIMEOUT_S
     for p in procs:
-        try:
-            p.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            p.kill()
+        measure = progress.get(p)
+        seen = None if measure is None else measure()
+        poll_s = STOP_TIMEOUT_S if measure is None else PROGRESS_POLL_S
+        while True:
             try:
-                p.wait(timeout=STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:  # stuck in the kernel: nothing more to do from here
-                pass
+                p.wait(timeout=max(0.1, min(deadline - time.monotonic(), poll_s)))
+                break
+            except subprocess.TimeoutExpired:
+                now = None if measure is None else measure()
+                if now != seen:
+                    seen, deadline = now, time.monotonic() + STOP_TIMEOUT_S
+                elif time.monotonic() >= deadline:
+                    killed.append(p)
+                    p.kill()
+                    try:
+                        p.wait(timeout=STOP_TIMEOUT_S)
+                    except subprocess.TimeoutExpired:  # stuck in the kernel: nothing more to do from here
+                        pass
+                    break
+    return killed
