@@ -120,6 +120,9 @@ class RigNode(ParameterChanges, handoff.ScopedTimers, Node):
 
     PARAMETERS: ClassVar[tuple[Group, ...]] = ()
     DIAGNOSTIC: ClassVar[tuple[str, str]] = ("node", "rig")
+    JOINS_LATE: ClassVar[bool] = False
+    """Whether the node may join a graph whose loop runs (a viewer's bridge): its process then
+    reaches a graph on this host by UDP (rig_common.dds.configure's ``late_joiner``)."""
 
     @classmethod
     def parameter_groups(cls) -> tuple[Group, ...]:

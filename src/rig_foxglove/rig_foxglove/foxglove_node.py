@@ -101,6 +101,7 @@ class BridgeOptions:
 class FoxgloveNode(RigNode):
     PARAMETERS = (Group(BridgeOptions),)
     DIAGNOSTIC = ("foxglove bridge", "rig_foxglove")
+    JOINS_LATE = True
 
     def __init__(self, **kwargs) -> None:
         super().__init__("foxglove_node", **kwargs)
