@@ -22,7 +22,7 @@ from pathlib import Path
 from aofc_rig import viewer_apps as apps
 from aofc_rig.configs import source_root
 from aofc_rig.graph import bridge as live, composition
-from rig_common import lifeline
+from rig_common import dds, lifeline
 
 DURATION_S = 60.0
 """[s] of simulated time: long enough for both tabs to load and connect before the last 10 s
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         print(f"live-figures: {missing}", file=sys.stderr)
         return 2
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # as rig keeps a graph on this host
+    os.environ[dds.RANGE_ENV] = "LOCALHOST"  # as rig keeps a graph on this host
     out = args.out or figures_folder()
     out.mkdir(parents=True, exist_ok=True)
     try:

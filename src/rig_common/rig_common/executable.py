@@ -60,7 +60,7 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
     stopping: list[int] = []  # Ctrl-C or SIGTERM, from now on: rclpy.init's handlers chain to these
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, frame: stopping.append(number))
-    configure_dds(late_joiner=any(factory.JOINS_LATE for factory in factories))
+    configure_dds(late_joiner=all(factory.JOINS_LATE for factory in factories))  # a loop node keeps shared memory
     memtrace.start(name)
     try:
         rclpy.init(args=argv)

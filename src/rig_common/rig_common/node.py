@@ -122,7 +122,8 @@ class RigNode(ParameterChanges, handoff.ScopedTimers, Node):
     DIAGNOSTIC: ClassVar[tuple[str, str]] = ("node", "rig")
     JOINS_LATE: ClassVar[bool] = False
     """Whether the node may join a graph whose loop runs (a viewer's bridge): its process then
-    reaches a graph on this host by UDP (rig_common.dds.configure's ``late_joiner``)."""
+    reaches a graph on this host by UDP (rig_common.dds.configure's ``late_joiner``) when every
+    node of the process joins late (a loop node's process keeps shared memory)."""
 
     @classmethod
     def parameter_groups(cls) -> tuple[Group, ...]:

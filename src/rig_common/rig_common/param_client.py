@@ -111,7 +111,7 @@ class ParameterClient:
     def _call(self, request: Callable[[], Any], what: str, resend: bool = True):
         """The answer to ``request()`` (it sends one and returns its future); a read is sent again
         every RESEND_S until answered (``resend``), within ``timeout_s`` in all."""
-        deadline = time.monotonic() + self.timeout_s
+        deadline, wait_s = time.monotonic() + self.timeout_s, RESEND_S if resend else self.timeout_s
         futures = [request()]
 
         def answered():
@@ -120,8 +120,7 @@ class ParameterClient:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise ParameterClientError(f"{self.target} did not answer {what} within {self.timeout_s:g} s")
-            if not spin_until(self._executor, lambda: answered() is not None, min(left, RESEND_S) if resend else left) \
-                    and resend:
+            if not spin_until(self._executor, lambda: answered() is not None, min(left, wait_s)) and resend:
                 futures.append(request())
         return answer
 
