@@ -19,12 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rig_common import topics
+from rig_common import side, topics
 from rig_common.executable import main as node_main
 from rig_common.health import ERROR, OK, Ring
 from rig_common.lockstep import Ready, Receiver, Repeat
 from rig_common.node import Group, ModeOptions, RigNode, Status
 from rig_common.parameters import ParameterError
+from rig_common.redesign import Redesigner
 from rig_common.schema import param, parameter_set
 
 from . import registry
@@ -49,6 +50,9 @@ class ControllerNode(RigNode):
     """The controller whose parameters the node's class lists (its config file, --help)."""
     hosted: type[HostedController] | None = None
     """The hosted controller's class, once the ``controller`` parameter is declared."""
+
+    _redesigner: Redesigner | None = None
+    """Realtime: where a run-time set's redesign is built, away from the loop's interpreter (rig_common.redesign)."""
 
     _HOSTED_AT = len(PARAMETERS)
     """Where parameter_groups() puts the hosted controller's group: after the controller's choice."""
@@ -87,15 +91,20 @@ class ControllerNode(RigNode):
             on_sample, on_reference = self._on_sample_realtime, self._on_reference_realtime
         self._samples = self.subscribe(topics.ENCODERS, on_sample)
         self.subscribe(topics.REFERENCE, on_reference)
+        if not self.lockstep:
+            self._redesigner = Redesigner(self.get_logger().warning)
 
     def sample_period_s(self) -> float:
         return self.params(self.hosted.Params).dt
 
     def prepare_parameters(self, value) -> HostedController | None:
-        """The redesign, which may refuse the values (a K(s) that destabilises (27), say)."""
+        """The redesign, which may refuse the values (a K(s) that destabilises (27), say); a
+        realtime run-time set's in a worker process (the side thread's: rig_common.redesign)."""
         if self.hosted is None or not isinstance(value, self.hosted.Params):
             return None
         try:
+            if self._redesigner is not None and side.on_side_thread():
+                return self._redesigner.build(self.hosted, value)
             return self.hosted(value)
         except (ValueError, TypeError) as error:
             raise ValueError(f"controller {self.params(ControllerChoice).controller!r} refuses its parameters: "
@@ -163,6 +172,11 @@ class ControllerNode(RigNode):
     def _publish(self, ns: int, out: Output, y_d: float) -> None:
         self._command.publish(ns, [out.u])
         self._internals.publish(ns, [*out.internals, y_d])
+
+    def destroy_node(self) -> None:
+        if self._redesigner is not None:
+            self._redesigner.close()
+        super().destroy_node()
 
     def status(self, now: int) -> Status:
         errors, values = self.controller.status(self._state)
