@@ -14,6 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 
 from rig_bag import reader
+from rig_bag.recorder_node import source_time_ns
 from rig_common import messages, topics
 from rig_common.diagnostics import PROCESS_KEY
 from rig_common.runtime import make_executor, spin_until
@@ -159,11 +160,14 @@ def test_controller_then_plant_killed_mid_run_and_restarted(ros, processes, tmp_
         # recorder has the first before it stops (seen: stopped before any, no restart in the bag)
         assert spin_until(executor, lambda: heard_twice("pendulum_node: plant"), 30.0)
 
-        heard = len(got[topics.APPLIED.name])
+        heard = list(got[topics.APPLIED.name])
         assert processes.stop("recorder_node") == 0
         info = reader.read_info(bag)
         recorded = {t.name: t.count for t in info.topics}
-        assert recorded["/motor/applied"] >= 0.99 * heard  # it kept recording through the kill and the restart
+        # it kept recording through the kill and the restart: what this listener heard from the bag's first
+        # on (the recorder may match the amplifier later than the listener: seen 293 of 3,509 before it)
+        first_ns = next(source_time_ns(m.data) for _, _, m in reader.iter_messages(info, topics=["/motor/applied"]))
+        assert recorded["/motor/applied"] >= 0.99 * sum(ns >= first_ns for ns, _ in heard)
         # `rig bag info` says which nodes restarted: the controller once, the plant once
         from rig_bag import baginfo
 

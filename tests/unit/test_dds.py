@@ -1,5 +1,6 @@
 """The rig's Fast DDS configuration (rig_common.dds): which profile a process takes, and what the
 localhost profile keeps on this host."""
+import fcntl
 import os
 import xml.etree.ElementTree as ET
 
@@ -11,10 +12,67 @@ NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
 
 
 @pytest.fixture
-def env(monkeypatch):
+def env(monkeypatch, tmp_path):
     for name in (dds.PROFILES_ENV, dds.RANGE_ENV, dds.PUBLICATION_MODE_ENV):
         monkeypatch.delenv(name, raising=False)
+    monkeypatch.setattr(dds, "SHARED_MEMORY", tmp_path)  # Fast DDS's ports of no domain: shared memory usable
     return monkeypatch
+
+
+DOMAIN = 7
+FIRST = dds.PORT_BASE + dds.DOMAIN_GAIN * DOMAIN
+
+
+def port_files(shm, port: int) -> list:
+    """A shared-memory port as Fast DDS leaves it in /dev/shm: segment, mutex, reader's lock file."""
+    paths = [shm / f"fastrtps_port{port}", shm / f"sem.fastrtps_port{port}_mutex", shm / f"fastrtps_port{port}_el"]
+    for path in paths:
+        path.write_bytes(b"")
+    return paths
+
+
+@pytest.fixture
+def ports(env, tmp_path):
+    """Domain 7 with a port of a killed reader (FIRST + 11, its lock file unlocked), another domain's,
+    and, once ``live()`` is called, a port in use (FIRST + 13, its lock file held as Fast DDS holds it)."""
+    left = port_files(tmp_path, FIRST + 11)
+    other = port_files(tmp_path, FIRST + dds.DOMAIN_GAIN + 11)
+    held = []
+
+    def live():
+        port_files(tmp_path, FIRST + 13)
+        held.append(open(tmp_path / f"fastrtps_port{FIRST + 13}_el"))
+        fcntl.flock(held[-1], fcntl.LOCK_EX | fcntl.LOCK_NB)
+    yield left, other, live
+    for file in held:
+        file.close()
+
+
+def test_a_killed_reader_s_port_is_told_from_one_in_use(ports):
+    _, _, live = ports
+    assert dds.shared_memory_ports(DOMAIN) == ([FIRST + 11], [])
+    live()
+    assert dds.shared_memory_ports(DOMAIN) == ([FIRST + 11], [FIRST + 13])
+    assert dds.shared_memory_ports(DOMAIN + 1) == ([FIRST + dds.DOMAIN_GAIN + 11], [])
+
+
+def test_with_no_port_in_use_a_killed_reader_s_port_is_removed_and_shared_memory_used(ports, capsys):
+    left, other, _ = ports
+    assert dds.shared_memory_usable(DOMAIN)
+    assert not any(path.exists() for path in left) and all(path.exists() for path in other)
+    assert capsys.readouterr().err == ""
+
+
+def test_beside_a_running_graph_a_process_goes_by_udp_and_leaves_the_port(ports, capsys, env):
+    left, _, live = ports
+    live()
+    env.setenv("ROS_DOMAIN_ID", str(DOMAIN))
+    env.setenv(dds.RANGE_ENV, "LOCALHOST")
+    dds.configure()
+    assert chosen() == (str(dds.LOCALHOST_PROFILES), "SUBNET")
+    assert all(path.exists() for path in left)
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and f"domain {DOMAIN} has 1 shared-memory port(s) of a killed process ({FIRST + 11})" in err[0]
 
 
 def chosen() -> tuple[str | None, str | None]:
