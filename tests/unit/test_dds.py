@@ -48,11 +48,14 @@ def ports(env, tmp_path):
         file.close()
 
 
-def test_a_killed_reader_s_port_is_told_from_one_in_use(ports):
+def test_a_killed_reader_s_port_is_told_from_one_in_use(ports, tmp_path):
     _, _, live = ports
     assert dds.shared_memory_ports(DOMAIN) == ([FIRST + 11], [])
     live()
     assert dds.shared_memory_ports(DOMAIN) == ([FIRST + 11], [FIRST + 13])
+    (tmp_path / f"fastrtps_port{FIRST + 15}").write_bytes(b"")  # made afresh by a writer: no reader's lock file
+    port_files(tmp_path, FIRST)  # the domain's multicast port: every reader's, not one participant's
+    assert dds.shared_memory_ports(DOMAIN) == ([FIRST + 11, FIRST + 15], [FIRST + 13])
     assert dds.shared_memory_ports(DOMAIN + 1) == ([FIRST + dds.DOMAIN_GAIN + 11], [])
 
 

@@ -26,26 +26,28 @@ LOCKS = Path("/proc/locks")
 PORT_BASE, DOMAIN_GAIN = 7400, 250
 """RTPS's well-known ports: domain d's are PORT_BASE + DOMAIN_GAIN·d onwards (Fast DDS's shared-memory
 ports are numbered as its UDP ones)."""
-_PORT_LOCK = re.compile(r"fastrtps_port(\d+)_el")
+UNICAST_OFFSET = 10
+"""A domain's participant ports start 10 above its first (below: its multicast ports, shared by every reader)."""
+_PORT = re.compile(r"fastrtps_port(\d+)(?:_el)?")
 
 
 def shared_memory_ports(domain: int) -> tuple[list[int], list[int]]:
-    """(left, live): domain ``domain``'s unicast shared-memory ports of Fast DDS whose reader has
-    gone without closing them (killed: its lock file is there, unlocked) and those in use."""
+    """(left, live): domain ``domain``'s unicast shared-memory ports of Fast DDS without their reader
+    (killed: its lock file is there, unlocked, or gone because a writer that found the port dead made
+    it afresh) and those in use (the lock file locked)."""
     locked = {fields[fields.index("FLOCK") + 4]  # the locked file, as "major:minor:inode"
               for fields in (line.split() for line in LOCKS.read_text().splitlines()) if "FLOCK" in fields}
-    left, live = [], []
     first = PORT_BASE + DOMAIN_GAIN * domain
-    for path in SHARED_MEMORY.glob("fastrtps_port*_el"):
-        match = _PORT_LOCK.fullmatch(path.name)
-        if match and first <= int(match.group(1)) < first + DOMAIN_GAIN:
-            try:
-                st = path.stat()
-            except FileNotFoundError:  # closed meanwhile
-                continue
+    ports = {int(m.group(1)) for path in SHARED_MEMORY.glob("fastrtps_port*") if (m := _PORT.fullmatch(path.name))}
+    left, live = [], []
+    for port in sorted(p for p in ports if first + UNICAST_OFFSET <= p < first + DOMAIN_GAIN):
+        try:
+            st = (SHARED_MEMORY / f"fastrtps_port{port}_el").stat()
             file = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
-            (live if file in locked else left).append(int(match.group(1)))
-    return sorted(left), sorted(live)
+        except FileNotFoundError:
+            file = None
+        (live if file in locked else left).append(port)
+    return left, live
 
 
 def remove_port(port: int) -> None:
@@ -56,11 +58,11 @@ def remove_port(port: int) -> None:
 
 def shared_memory_usable(domain: int) -> bool:
     """Whether this graph process may use shared memory in ``domain``. A port a killed process left
-    is reset by the next participant that takes its number, and a running process that had it open
-    keeps writing to the old one (Fast DDS 2.14; eProsima/Fast-DDS#5053 and #4728): a node killed
-    and restarted heard nothing, seen in 1 of 4 runs of tests/system/test_faults.py. With no port of
-    the domain in use, none is open anywhere: the left ones are removed. Else this process reaches
-    the graph by UDP, said in one line, and leaves them."""
+    is reset by the next participant that takes its number, or made afresh by a writer that found it
+    dead, and a running process that had it open can keep writing to the old one (Fast DDS 2.14;
+    eProsima/Fast-DDS#5053 and #4728): a node killed and restarted heard nothing, seen in 2 of 8 runs
+    of tests/system/test_faults.py. With no port of the domain in use, none is open anywhere: the
+    left ones are removed. Else this process reaches the graph by UDP, said in one line, and leaves them."""
     try:
         left, live = shared_memory_ports(domain)
     except OSError:  # no /dev/shm or /proc/locks to read: Fast DDS's own handling then
