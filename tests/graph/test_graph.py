@@ -6,7 +6,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from aofc_experiments import closed_loop, metrics, scenarios
-from aofc_rig.graph import run as graph
+from aofc_rig.graph import composition, run as graph
 from rig_common import handoff, runtime, topics
 from support import assert_same_as_headless
 
@@ -150,3 +150,19 @@ def test_the_executor_choice(monkeypatch):
     monkeypatch.setenv(runtime.EXECUTOR_ENV, "bogus")
     with pytest.raises(ValueError, match=runtime.EXECUTOR_ENV):
         runtime.make_executor()
+
+
+def test_a_run_of_processes_fails_only_once_its_samples_stop_coming():
+    """composition.progressing, on a clock of its own: a slow run goes on as long as samples come
+    (a bound of 10 x real time on the whole run failed four-process lockstep at a quarter speed)."""
+    now, samples = [0.0], [0]
+    going = composition.progressing(lambda: samples[0], lambda: now[0])
+    first = composition.STARTUP_TIMEOUT_S + composition.STALL_TIMEOUT_S
+    now[0] = first - 0.1
+    assert going()  # start-up: the first sample may take STARTUP_TIMEOUT_S more
+    for _ in range(100):  # one sample every half stall bound, for far longer than 10 x real time
+        now[0] += composition.STALL_TIMEOUT_S / 2
+        samples[0] += 1
+        assert going()
+    now[0] += composition.STALL_TIMEOUT_S + 0.1
+    assert not going()  # none for the whole bound: stalled

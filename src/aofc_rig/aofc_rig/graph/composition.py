@@ -45,7 +45,12 @@ probe's arrivals, not from slices of the executor's spin: this rclpy's EventsExe
 from spin_until_future_complete(timeout) only once the future is done while events keep coming
 (a 5-s lockstep run reported progress once, at its end: `rig paper`'s bar stood at 0)."""
 SLOWEST = 0.1
-"""A run slower than this fraction of real time (after start-up) is reported as failed."""
+"""A run in one process slower than this fraction of real time (after start-up) is reported as
+failed (this rclpy's EventsExecutor lets the bound pass only when no event comes: a stall)."""
+STALL_TIMEOUT_S = 30.0
+"""Wall time a run of processes may go without a new sample (the first: STARTUP_TIMEOUT_S more)
+before it is reported as stalled. It takes as long as the machine needs otherwise: a bound of 10 x
+real time on the whole run failed four-process lockstep runs at a quarter of this machine's speed."""
 STOP_TIMEOUT_S = 5.0
 """Wall time a node process has to stop on SIGINT before it is killed; for the recorder's, wall time
 without its bag growing (it writes what its readers still hold first: more, on a slow machine)."""
@@ -121,14 +126,34 @@ def _budget(plan: GraphPlan) -> float:
     return STARTUP_TIMEOUT_S + plan.steps * plan.dt / SLOWEST
 
 
+def progressing(count: Callable[[], int], clock: Callable[[], float] = time.monotonic) -> Callable[[], bool]:
+    """Whether ``count()`` has grown within the last STALL_TIMEOUT_S of ``clock`` [s]
+    (STARTUP_TIMEOUT_S more for its first)."""
+    last = [count(), clock() + STARTUP_TIMEOUT_S]
+
+    def going() -> bool:
+        n, now = count(), clock()
+        if n != last[0]:
+            last[:] = [n, now]
+        return now - last[1] < STALL_TIMEOUT_S
+    return going
+
+
 def _wait(plan: GraphPlan, observed: Observers, plant_done: Callable[[], bool],
-          plant_error: Callable[[], str | None], progress: Callable[[], None] = lambda: None) -> None:
-    """Spin until the plant has published its samples and, in lockstep, the observers have the
-    answers. ``progress`` is called on every turn."""
-    budget = _budget(plan)
-    executor = observed.executor
-    if not spin_until(executor, lambda: progress() or plant_done() or plant_error() is not None, budget):
-        raise GraphError(f"the graph did not finish {plan.steps} samples within {budget:.0f} s")
+          plant_error: Callable[[], str | None], samples: Callable[[], int],
+          progress: Callable[[], None] = lambda: None) -> None:
+    """Spin until the plant has published its samples (``samples()`` so far: the run fails when they
+    stop coming, :func:`progressing`) and, in lockstep, the observers have the answers. ``progress``
+    is called on every turn."""
+    executor, going = observed.executor, progressing(samples)
+
+    def over() -> bool:
+        return plant_done() or plant_error() is not None
+
+    spin_until(executor, lambda: progress() or over() or not going())
+    if not over():
+        raise GraphError(f"the graph stalled at {samples()} of {plan.steps} samples: none came for "
+                         f"{STALL_TIMEOUT_S:.0f} s")
     if plant_error() is not None:
         raise GraphError(plant_error())
     if plan.lockstep and not spin_until(executor, lambda: observed.complete(plan.steps), DRAIN_TIMEOUT_S):
@@ -194,7 +219,7 @@ def run_in_process(plan: GraphPlan, observed: Observers) -> Finished:
                 executor.spin_until_future_complete(plant.done, _budget(plan))  # no Python loop per message
             for node in nodes[:-1]:  # the run is over for every node: summaries, no watchdog trip
                 node.finish()
-            _wait(plan, observed, plant.finished, lambda: plant.error)
+            _wait(plan, observed, plant.finished, lambda: plant.error, lambda: plant.counts["samples"])
             wait_for_readers(p for node in nodes for p in node.publishers)  # a bridge, a recorder of
             # another process: what they have not received goes with the writers, as the nodes go
             published = {topic: n for node in nodes for topic, n in node.published().items()}
@@ -272,7 +297,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                 monitor.sample()
                 if plan.progress is not None:
                     plan.progress(samples())
-            _wait(plan, observed, lambda: plant.poll() == 0, failure, report)
+            _wait(plan, observed, lambda: plant.poll() == 0, failure, samples, report)
             monitor.sample(force=True)
             loop = _load(timing)
             if bag is not None:  # until the bag holds the run's last messages, or what it can
