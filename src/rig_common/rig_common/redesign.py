@@ -2,8 +2,8 @@
 discretizations and its Lyapunov equation (28)) computed in a process of its own.
 
 The side thread that judges a set shares the interpreter's lock with the loop's thread, and scipy's
-matrix functions hold it through their calls, so a redesign there kept the loop waiting: the 1-kHz
-loop slept through ticks during about one set in four (docs/performance.md, "Parameter changes").
+matrix functions hold it through their calls, so a redesign there kept the loop waiting: under load a
+1-kHz thread of the same process went up to 286 ms without a tick (docs/performance.md, "Parameter changes").
 A worker process has an interpreter of its own: the side thread waits on a pipe, the lock released,
 and takes back the design pickled (2.3 KB for the paper's controller, 0.1 ms to read).
 
