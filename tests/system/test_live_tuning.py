@@ -1,7 +1,8 @@
 """A parameter set during a realtime run of the default layout (the four loop nodes in one
 rig_container at SCHED_FIFO 50, every thread pinned to one CPU): it takes effect at a sample the
 bag names, and the run ends on time. On 65fa87d the set froze that process for good
-(docs/performance.md, "Thread pools")."""
+(docs/performance.md, "Thread pools"). The set starts the controller's redesign worker
+(rig_common.redesign), which ends with the run."""
 import json
 import re
 import subprocess
@@ -10,7 +11,7 @@ from pathlib import Path
 
 from aofc_rig.graph import record
 from rig_bag import reader
-from support import run_process
+from support import children, run_process, running, wait_for
 
 BIN = Path(sys.executable).parent
 DURATION_S = 10
@@ -34,12 +35,16 @@ def test_a_set_in_the_default_realtime_layout_takes_effect_and_the_run_ends_on_t
     done = rig("param", "set", "/aofc_node", "gamma_m", "0.75", "--timeout", "20")
     assert done.returncode == 0 and done.stdout.strip() == "Set parameter successful", done
     assert rig("param", "get", "/aofc_node", "gamma_m").stdout.strip() == "Double value is: 0.75"
+    workers = redesign_workers(sim.pid)  # started by the first set (which it built itself), for the next ones
+    assert len(workers) == 1, workers
     try:
         out, _ = sim.communicate(timeout=DURATION_S + END_MARGIN_S)
     except subprocess.TimeoutExpired:
         raise AssertionError(f"the run did not end within {DURATION_S + END_MARGIN_S} s: "
                              f"{(tmp_path / 'sim.log').read_text()[-2000:]}") from None
     assert sim.returncode == 0, (tmp_path / "sim.log").read_text()[-2000:]
+    wait_for(lambda: not any(running(pid, started) for pid, started in workers.items()),
+             "the redesign worker to end with its node", END_MARGIN_S)
     assert json.loads(out)["realtime_samples"] == DURATION_S * 1000
     changes = {kv.value for array in statuses(bag) for status in array.status if status.name.startswith("aofc_node")
                for kv in status.values if kv.key == "last_parameter_change"}
@@ -50,6 +55,20 @@ def test_a_set_in_the_default_realtime_layout_takes_effect_and_the_run_ends_on_t
     stamp_ns = round(float(change.rsplit("stamped ", 1)[1].removesuffix(" s)")) * 1e9)
     sampled = sorted(record.from_bag(bag).rows["encoders"])
     assert sampled[0] < stamp_ns < sampled[-1]  # a sample of the run's, not one before or after it
+
+
+def redesign_workers(pid: int) -> dict[int, str]:
+    """The rig_common.redesign workers among ``pid``'s descendants, each with its start time."""
+    found, parents = {}, [pid]
+    while parents:
+        for child, started in children(parents.pop()).items():
+            parents.append(child)
+            try:
+                if b"rig_common.redesign" in Path(f"/proc/{child}/cmdline").read_bytes():
+                    found[child] = started
+            except OSError:  # ended meanwhile
+                pass
+    return found
 
 
 def statuses(bag: Path) -> list:
