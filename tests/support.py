@@ -77,6 +77,21 @@ def children(pid: int) -> dict[int, str]:
     return found
 
 
+def descendants(pid: int, named: str) -> dict[int, str]:
+    """The processes under ``pid`` (its children, theirs, ...) whose command line contains ``named``,
+    each with its start time."""
+    found, parents = {}, [pid]
+    while parents:
+        for child, started in children(parents.pop()).items():
+            parents.append(child)
+            try:
+                if named.encode() in Path(f"/proc/{child}/cmdline").read_bytes():
+                    found[child] = started
+            except OSError:  # ended meanwhile
+                pass
+    return found
+
+
 def running(pid: int, started_at: str) -> bool:
     """Whether the process ``pid`` that started at ``started_at`` still runs (a zombie does not)."""
     fields = _stat(pid)

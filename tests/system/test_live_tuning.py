@@ -11,7 +11,7 @@ from pathlib import Path
 
 from aofc_rig.graph import record
 from rig_bag import reader
-from support import children, run_process, running, wait_for
+from support import descendants, run_process, running, wait_for
 
 BIN = Path(sys.executable).parent
 DURATION_S = 10
@@ -35,7 +35,8 @@ def test_a_set_in_the_default_realtime_layout_takes_effect_and_the_run_ends_on_t
     done = rig("param", "set", "/aofc_node", "gamma_m", "0.75", "--timeout", "20")
     assert done.returncode == 0 and done.stdout.strip() == "Set parameter successful", done
     assert rig("param", "get", "/aofc_node", "gamma_m").stdout.strip() == "Double value is: 0.75"
-    workers = redesign_workers(sim.pid)  # started by the first set (which it built itself), for the next ones
+    # started by the first set (which it built itself), for the next ones
+    workers = descendants(sim.pid, "rig_common.redesign")
     assert len(workers) == 1, workers
     try:
         out, _ = sim.communicate(timeout=DURATION_S + END_MARGIN_S)
@@ -55,20 +56,6 @@ def test_a_set_in_the_default_realtime_layout_takes_effect_and_the_run_ends_on_t
     stamp_ns = round(float(change.rsplit("stamped ", 1)[1].removesuffix(" s)")) * 1e9)
     sampled = sorted(record.from_bag(bag).rows["encoders"])
     assert sampled[0] < stamp_ns < sampled[-1]  # a sample of the run's, not one before or after it
-
-
-def redesign_workers(pid: int) -> dict[int, str]:
-    """The rig_common.redesign workers among ``pid``'s descendants, each with its start time."""
-    found, parents = {}, [pid]
-    while parents:
-        for child, started in children(parents.pop()).items():
-            parents.append(child)
-            try:
-                if b"rig_common.redesign" in Path(f"/proc/{child}/cmdline").read_bytes():
-                    found[child] = started
-            except OSError:  # ended meanwhile
-                pass
-    return found
 
 
 def statuses(bag: Path) -> list:

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from aofc_rig.graph import composition
-from support import BIN, children, wait_for
+from support import BIN, descendants, wait_for
 
 STALL_S = 1.0
 """STOP_TIMEOUT_S in the stop() test: how long a process may do no work before it is killed."""
@@ -60,15 +60,7 @@ def test_a_recorder_that_stops_writing_is_killed_and_its_bag_rebuilt(tmp_path, p
                            "--duration", "3", "--record", str(bag)], stdout=subprocess.DEVNULL,
                           stderr=subprocess.PIPE, text=True)
 
-    def recorder() -> int | None:
-        for pid in children(rig.pid):
-            try:
-                if b"recorder_node" in Path(f"/proc/{pid}/cmdline").read_bytes():
-                    return pid
-            except OSError:
-                pass
-        return None
-    pid = wait_for(recorder, "the run's recorder process", 60.0)
+    pid = wait_for(lambda: next(iter(descendants(rig.pid, "recorder_node")), None), "the run's recorder process", 60.0)
     # once it has flushed a chunk or two of the running loop (it flushes every 0.5 s)
     wait_for(lambda: composition.bag_bytes(bag) > 100_000, "the recorder's first chunks", 60.0)
     os.kill(pid, signal.SIGSTOP)
