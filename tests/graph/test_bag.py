@@ -407,3 +407,21 @@ def test_the_recorders_summary_gives_the_messages_it_wrote_and_the_bag(ros, tmp_
         assert recorder.summary() == f"wrote 3 messages to {bag.absolute()} (/encoders 3)"
     finally:
         h.close()
+
+
+def test_the_recorder_takes_no_message_lost_event(ros, tmp_path):
+    """rmw_fastrtps 8.4.3 takes that event and reports a loss under two locks in opposite orders,
+    which wedged a recorder that fell behind, and the loop with it (docs/bags.md, "Nothing lost")."""
+    from rclpy.event_handler import QoSSubscriptionEventType
+    from rclpy.parameter import Parameter
+
+    from rig_bag.recorder_node import RecorderNode
+
+    recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(tmp_path / "events"))])
+    try:
+        readers = list(recorder.subscriptions)
+        assert len(readers) >= len(topics.SAMPLES)
+        events = {h.event_type for s in readers for h in s.event_handlers}
+        assert QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST not in events, events
+    finally:
+        recorder.destroy_node()

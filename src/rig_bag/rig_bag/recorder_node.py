@@ -12,7 +12,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
@@ -101,9 +100,6 @@ class RecorderNode(RigNode):
                              durability=qos.durability)
         self.last_stamps: dict[str, int] = {}
         """Per topic, the stamp of the latest message written (its publish time) [ns]."""
-        self.lost: dict[str, int] = {}
-        """Per topic, the samples DDS reports lost to this reader (its message-lost event): sent by a
-        writer, never received, and gone from the writer's history before a repair could come."""
         self.repeats: dict[str, int] = {}
         """Per topic, messages not written because they repeat the one before them byte for byte:
         the plant's lockstep resends of a sample whose answer was late (every rig topic is stamped,
@@ -121,9 +117,10 @@ class RecorderNode(RigNode):
             record = self._writer(info.name)
             if topic is topics.PARAMETER_EVENTS:
                 record = self._parameter_recorder(record)
-            lost = SubscriptionEventCallbacks(message_lost=self._counter(info.name))
-            self._readers.append((handoff.subscribe(self, topic.msg_type, topic.name, record, qos,
-                                                    event_callbacks=lost), record))
+            # No message-lost event: rmw_fastrtps 8.4.3 takes it under a lock that Fast DDS's receive
+            # thread takes in the other order (ros2/rmw_fastrtps#890), which wedged the recorder
+            # and, through its shared-memory port, the loop (docs/bags.md, "Nothing lost")
+            self._readers.append((handoff.subscribe(self, topic.msg_type, topic.name, record, qos), record))
         self.create_timer(self._options.flush_period_s, self._bag.flush, clock=steady_clock())
 
     def status(self, now: int) -> Status:
@@ -156,11 +153,6 @@ class RecorderNode(RigNode):
 
     def _simulated_now(self) -> int:
         return self._simulated_ns
-
-    def _counter(self, name: str):
-        def lost(event: QoSMessageLostInfo) -> None:
-            self.lost[name] = event.total_count
-        return lost
 
     def drain(self) -> int:
         """Write what the readers hold that the executor has not taken yet (a message whose
@@ -211,13 +203,11 @@ class RecorderNode(RigNode):
         counts = self.recorded()
         per_topic = ", ".join(f"{name} {count}" for name, count in counts.items())
         left_out = self.snapshots.left_out if self.snapshots is not None else 0
-        lost = ", ".join(f"{name} {count}" for name, count in self.lost.items() if count)
         return (f"wrote {sum(counts.values())} messages to {self._bag.directory.absolute()} ({per_topic})"
                 + (f", {self.drained} of them still in the readers at the stop" if self.drained else "")
                 + (f", left out {left_out} parameter events of hidden nodes" if left_out else "")
                 + (f", left out {sum(self.repeats.values())} messages sent again unchanged (lockstep resends)"
-                   if self.repeats else "")
-                + (f"; DDS reports samples lost: {lost}" if lost else ""))
+                   if self.repeats else ""))
 
     def close(self) -> Path:
         """Write what the readers still hold (unless :meth:`stopped` has, and said so), and finish the
