@@ -166,3 +166,19 @@ def test_a_run_of_processes_fails_only_once_its_samples_stop_coming():
         assert going()
     now[0] += composition.STALL_TIMEOUT_S + 0.1
     assert not going()  # none for the whole bound: stalled
+
+
+def test_a_stalled_count_of_the_recorders_says_whether_the_recorder_still_reports(ros):
+    """A realtime run of processes counts its samples from the recorder's statuses: a stall says
+    whether those stopped too (the recorder is stuck, as rmw_fastrtps's message-lost deadlock left it)
+    or still come (nothing new reaches the recorder)."""
+    from aofc_rig.graph.record import STATUS_SILENCE_S, RecorderWatch
+
+    watch = RecorderWatch()
+    try:
+        assert watch.stalled() == "the recorder, which counts them, still reports: nothing new reaches it"
+        silent_s = STATUS_SILENCE_S + 7
+        watch.heard_at -= silent_s
+        assert watch.stalled() == f"the recorder, which counts them, has sent no status for {silent_s:.0f} s"
+    finally:
+        watch.destroy_node()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import shutil
 import sys
+import time
 from array import array
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +39,8 @@ SAMPLED = (topics.ENCODERS.name, topics.GROUND_TRUTH_TOPIC.name)
 ANSWERED = (topics.COMMAND.name, topics.INTERNALS_TOPIC.name, topics.APPLIED.name)
 """What the loop publishes for every sample it answers."""
 RECORDER_STATUS = "recorder_node: bag"
+STATUS_SILENCE_S = 5.0
+"""[s] A recorder that sends no status for this long (it sends one a second) is stuck or gone."""
 
 
 def from_bag(path: Path) -> Probe:
@@ -172,12 +175,23 @@ class RecorderWatch(Node):
     def __init__(self) -> None:
         super().__init__("_rig_recorder_watch")
         self.values: dict[str, str] = {}
+        self.heard_at = time.monotonic()
+        """When the latest status came (monotonic [s]; the watch's start before the first)."""
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_status, topics.DIAGNOSTICS.qos)
 
     def _on_status(self, message: DiagnosticArray) -> None:
         for status in message.status:
             if status.name == RECORDER_STATUS:
                 self.values = {kv.key: kv.value for kv in status.values}
+                self.heard_at = time.monotonic()
+
+    def stalled(self) -> str:
+        """Why a count of the recorder's stands still, as far as its statuses tell: it sends none
+        (the recorder is stuck or gone), or it still does (nothing new reaches it)."""
+        silent_s = time.monotonic() - self.heard_at
+        if silent_s > STATUS_SILENCE_S:
+            return f"the recorder, which counts them, has sent no status for {silent_s:.0f} s"
+        return "the recorder, which counts them, still reports: nothing new reaches it"
 
     def recorded(self, name: str) -> int:
         """Messages written on loop topic ``name`` so far (as of the recorder's latest status)."""
