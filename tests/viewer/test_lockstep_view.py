@@ -16,7 +16,10 @@ from aofc_rig.graph import bridge as live
 from support import Processes
 
 BIN = Path(sys.executable).parent
-DURATION_S = 30
+DURATION_S = 10
+"""[s] The run: ten statuses of each loop node, and little enough work that two tabs rendering beside it
+leave it time at a quarter of this machine's speed (a 30-s run's fixture took 551 s of the 600-s test
+timeout there, the tabs' renderers taking most of the CPU)."""
 LAST_TICK_S = DURATION_S - 0.1
 """[s] A clock past this has reached the run's last tick (the bridge sends one time per 10 ms of it)."""
 
