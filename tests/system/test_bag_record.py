@@ -31,7 +31,11 @@ def test_rig_bag_record_records_a_running_graph_into_split_files_and_stops_on_ct
     processes.end(rig, timeout=30)
     info = reader.read_info(bag)
     assert len(info.files) >= 3 and f"stopped: wrote {info.message_count} messages to {bag} (" in err, err
-    assert assert_strictly_readable(bag)["/encoders"] > 1000
+    # the loop's samples go on across the files, however many a second the machine's loop keeps (five
+    # 1-s files held 650 at a quarter of this machine's speed, where a bound of 1000 failed)
+    per_file = [{t.name: t.count for t in reader.read_info(mcap).topics}.get("/encoders", 0)
+                for mcap in info.files]
+    assert sum(1 for n in per_file if n) >= 3 and assert_strictly_readable(bag)["/encoders"] == sum(per_file), per_file
     # the recorder may start before the nodes, and asks them for their parameters within a second of
     # seeing them: every file after the one it first wrote them into starts with them all
     loop_nodes = {"/pendulum_node", "/actuator_node", "/aofc_node", "/reference_node"}
