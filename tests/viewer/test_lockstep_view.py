@@ -16,10 +16,12 @@ from aofc_rig.graph import bridge as live
 from support import Processes
 
 BIN = Path(sys.executable).parent
-DURATION_S = 10
-"""[s] The run: ten statuses of each loop node, and little enough work that two tabs rendering beside it
-leave it time at a quarter of this machine's speed (a 30-s run's fixture took 551 s of the 600-s test
-timeout there, the tabs' renderers taking most of the CPU)."""
+DURATION_S = 30
+"""[s] The run: long enough in wall time for the bridge to discover it on a fast machine (a 10-s run
+ended before the bridge had heard it, on the host of 2026-12-25 04:00: every clock reading 0.0)."""
+pytestmark = pytest.mark.timeout(1800)
+"""The fixture's run feeds two tabs that render all along: at a quarter of this machine's speed it took
+551 s, and once more than pytest.ini's 600 s (the tabs' renderers take most of the CPU there)."""
 LAST_TICK_S = DURATION_S - 0.1
 """[s] A clock past this has reached the run's last tick (the bridge sends one time per 10 ms of it)."""
 
