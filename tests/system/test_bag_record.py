@@ -35,7 +35,9 @@ def test_rig_bag_record_records_a_running_graph_into_split_files_and_stops_on_ct
     # 1-s files held 650 at a quarter of this machine's speed, where a bound of 1000 failed)
     per_file = [{t.name: t.count for t in reader.read_info(mcap).topics}.get("/encoders", 0)
                 for mcap in info.files]
-    assert sum(1 for n in per_file if n) >= 3 and assert_strictly_readable(bag)["/encoders"] == sum(per_file), per_file
+    held = [n > 0 for n in per_file]
+    assert held.count(True) >= 3 and all(held[held.index(True):]), per_file
+    assert assert_strictly_readable(bag)["/encoders"] == sum(per_file)
     # the recorder may start before the nodes, and asks them for their parameters within a second of
     # seeing them: every file after the one it first wrote them into starts with them all
     loop_nodes = {"/pendulum_node", "/actuator_node", "/aofc_node", "/reference_node"}

@@ -141,10 +141,10 @@ def progressing(count: Callable[[], int], clock: Callable[[], float] = time.mono
 
 def _wait(plan: GraphPlan, observed: Observers, plant_done: Callable[[], bool],
           plant_error: Callable[[], str | None], samples: Callable[[], int],
-          progress: Callable[[], None] = lambda: None, why: Callable[[], str] | None = None) -> None:
+          progress: Callable[[], None] = lambda: None) -> None:
     """Spin until the plant has published its samples (``samples()`` so far: the run fails when they
     stop coming, :func:`progressing`) and, in lockstep, the observers have the answers. ``progress``
-    is called on every turn; ``why`` says what is known of a stall's cause."""
+    is called on every turn. A stall of the recorder's count says what its statuses tell."""
     executor, going = observed.executor, progressing(samples)
 
     def over() -> bool:
@@ -153,7 +153,8 @@ def _wait(plan: GraphPlan, observed: Observers, plant_done: Callable[[], bool],
     spin_until(executor, lambda: progress() or over() or not going())
     if not over():
         raise GraphError(f"the graph stalled at {samples()} of {plan.steps} samples: none came for "
-                         f"{STALL_TIMEOUT_S:.0f} s" + (f" ({why()})" if why is not None else ""))
+                         f"{STALL_TIMEOUT_S:.0f} s"
+                         + (f" ({observed.watch.stalled()})" if observed.watch is not None else ""))
     if plant_error() is not None:
         raise GraphError(plant_error())
     if plan.lockstep and not spin_until(executor, lambda: observed.complete(plan.steps), DRAIN_TIMEOUT_S):
@@ -297,8 +298,7 @@ def run_processes(plan: GraphPlan, observed: Observers) -> Finished:
                 monitor.sample()
                 if plan.progress is not None:
                     plan.progress(samples())
-            _wait(plan, observed, lambda: plant.poll() == 0, failure, samples, report,
-                  observed.watch.stalled if observed.watch is not None else None)
+            _wait(plan, observed, lambda: plant.poll() == 0, failure, samples, report)
             monitor.sample(force=True)
             loop = _load(timing)
             if bag is not None:  # until the bag holds the run's last messages, or what it can
