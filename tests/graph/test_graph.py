@@ -49,6 +49,15 @@ def test_lockstep_with_other_structures_equals_the_headless_loop(changes):
     assert all(np.array_equal(run.trajectory[c], headless[c]) for c in closed_loop.COLUMNS)
 
 
+def test_a_paced_lockstep_run_takes_its_share_of_real_time_and_gives_the_same_run():
+    """--real-time-factor: 1 s of simulated time at 4 x real time lasts at least 0.25 s of wall time
+    minus one step, whatever the machine's speed (the pace holds each sample back to its time, it can
+    only slow a run), and the run is the headless loop's, as at any pace."""
+    run = graph.run(scenarios.get("proposed"), "lockstep", 1.0, real_time_factor=4.0)
+    assert run.wall_s >= (1.0 - 0.001) / 4.0, run.wall_s
+    assert_same_as_headless(run, 1.0)
+
+
 def test_a_run_reports_its_progress_as_it_goes_counted_in_samples():
     """`rig paper`'s per-run bar: progress every PROGRESS_SAMPLES samples while the run goes, not
     once at its end (the EventsExecutor's timed spin returned only when the run was over)."""

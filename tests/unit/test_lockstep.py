@@ -1,5 +1,5 @@
 """The lockstep protocol on its own, without ROS, in simulated time (rig_common.lockstep)."""
-from rig_common.lockstep import Due, Ready, Receiver, Repeat, Sender
+from rig_common.lockstep import PACE_LAG_NS, Due, Pace, Ready, Receiver, Repeat, Sender
 
 MS = 1_000_000
 
@@ -66,3 +66,24 @@ def test_the_timeout_counts_only_once_the_run_has_had_an_answer():
     s.sent(1_000_000, now=60_000 * MS)
     assert s.due(64_000 * MS) is Due.RESEND
     assert s.due(65_001 * MS) is Due.TIMEOUT  # from when sample 1 first went out, resends or not
+
+
+def test_a_paced_step_is_due_at_its_share_of_real_time_and_a_late_run_starts_a_new_schedule():
+    pace = Pace(period_ns=1 * MS, factor=0.5)  # a 1-ms step every 2 ms of wall time
+    assert pace.due(10, now=100 * MS)  # the first step asked about starts the schedule
+    assert not pace.due(11, now=101 * MS)
+    assert pace.due(11, now=102 * MS)
+    assert pace.due(12, now=104 * MS + PACE_LAG_NS)  # late, within the lag: it catches up
+    assert pace.due(13, now=104 * MS + PACE_LAG_NS)
+    assert pace.due(14, now=200 * MS)  # too late: a new schedule from here, no burst
+    assert not pace.due(15, now=201 * MS) and pace.due(15, now=202 * MS)
+
+
+def test_a_change_of_pace_starts_a_new_schedule_and_no_pace_holds_nothing():
+    pace = Pace(period_ns=1 * MS, factor=1.0)
+    assert pace.due(0, now=0)
+    assert not pace.due(5, now=1 * MS)
+    pace.set_factor(0.0)
+    assert pace.due(5, now=1 * MS) and pace.due(10_000, now=1 * MS)
+    pace.set_factor(0.1)
+    assert pace.due(6, now=2 * MS) and not pace.due(7, now=11 * MS) and pace.due(7, now=12 * MS)

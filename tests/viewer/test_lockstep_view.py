@@ -16,12 +16,16 @@ from aofc_rig.graph import bridge as live
 from support import Processes
 
 BIN = Path(sys.executable).parent
-DURATION_S = 30
-"""[s] The run: long enough in wall time for the bridge to discover it on a fast machine (a 10-s run
-ended before the bridge had heard it, on the host of 2026-12-25 04:00: every clock reading 0.0)."""
+DURATION_S = 10
+"""[s] The run: ten statuses of each loop node."""
+REAL_TIME_FACTOR = 1.0
+"""The run's pace: at most one simulated second a wall second, so that it lasts at least 10 s on a
+machine of any speed, time for the bridge to discover it (unpaced, a 10-s run ended before the bridge
+had heard it, on the host of 2026-12-25 04:00: every clock reading 0.0)."""
 pytestmark = pytest.mark.timeout(1800)
-"""The fixture's run feeds two tabs that render all along: at a quarter of this machine's speed it took
-551 s, and once more than pytest.ini's 600 s (the tabs' renderers take most of the CPU there)."""
+"""The fixture's run feeds two tabs that render all along: at a quarter of this machine's speed a 30-s
+run's fixture took 551 s, and once more than pytest.ini's 600 s (the tabs' renderers take most of the
+CPU there)."""
 LAST_TICK_S = DURATION_S - 0.1
 """[s] A clock past this has reached the run's last tick (the bridge sends one time per 10 ms of it)."""
 
@@ -50,14 +54,14 @@ def lockstep(tmp_path_factory, sites, browser):
         # the bridge as `--live` starts it in lockstep, but in the test's process: it stays after the
         # run, so that an app that fell behind (8.5 s of the 30 once, beside other sessions) catches up
         with live.bridge(port, live.viewer_parameters(sim_time=True), echo=None):
-            proc = procs.start([str(BIN / "rig"), "sim", "--duration", str(DURATION_S), "--record",
-                                str(folder / "bag"), "--json"],
+            proc = procs.start([str(BIN / "rig"), "sim", "--duration", str(DURATION_S), "--real-time-factor",
+                                str(REAL_TIME_FACTOR), "--record", str(folder / "bag"), "--json"],
                                stdout=subprocess.PIPE, stderr=(folder / "sim.log").open("w"), text=True)
             watched = {viewer: Watched() for viewer in apps}
             while proc.poll() is None:
                 look(apps, watched)
-            # and after it, until each tab has shown the last tick and the loop nodes OK: a run at four
-            # times this machine's speed is over in under a second, before a tab may have drawn either
+            # and after it, until each tab has shown the last tick and the loop nodes OK: a tab may draw
+            # what the bridge sent it seconds after the run's end
             deadline = time.monotonic() + viewers.WAIT_S
             while time.monotonic() < deadline and not all(max(seen.clocks, default=0) > LAST_TICK_S and seen.loop_ok
                                                           for seen in watched.values()):

@@ -54,7 +54,8 @@ def nominal_for(traj: Trajectory) -> Trajectory:
 def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "headless",
              processes: bool = False, record=None, progress=None, fault=None, scheduling=None,
              layout: int = DEFAULT_LAYOUT, observer_priority: int = OBSERVER_PRIORITY, log_dir: Path | None = None,
-             storage: dict[str, object] | None = None) -> tuple[Trajectory, dict[str, object]]:
+             storage: dict[str, object] | None = None,
+             real_time_factor: float = 0.0) -> tuple[Trajectory, dict[str, object]]:
     """The run, and its metrics with ``scenario``, ``mode``, ``duration_s`` and ``wall_s``
     (graph runs add ``messages``, the count in the run's record per topic, realtime runs how the
     loop kept time (:func:`loop_figures`), and ``bag`` when ``record`` names a bag directory to
@@ -64,7 +65,8 @@ def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "hea
     the nodes as processes, ``layout`` of them; ``progress(samples)`` is called now and then;
     ``fault``, a graph.Fault, puts a faulty link on one topic; ``scheduling``, of the loop's node
     processes, ``observer_priority`` the recorder's; ``log_dir``: where the nodes log, as in
-    graph.run; ``storage``, the recorder's storage parameters, as in graph.run). duration_s is the
+    graph.run; ``storage``, the recorder's storage parameters, and ``real_time_factor``, a lockstep
+    run's pace, as in graph.run). duration_s is the
     simulated time of the run, realtime from the loop's closing;
     wall_s the time of the scenario's own run; the nominal reference run for ``rms_vs_nominal``
     (always headless) is not counted. A realtime run whose record lacks a sample is a GraphError."""
@@ -80,7 +82,7 @@ def evaluate(scenario: Scenario, duration: float | None = None, mode: str = "hea
 
         result = graph.run(scenario, mode, duration, processes, record, progress=progress, fault=fault,
                            scheduling=scheduling, layout=layout, observer_priority=observer_priority,
-                           log_dir=log_dir, storage=storage)
+                           log_dir=log_dir, storage=storage, real_time_factor=real_time_factor)
         traj, wall, extra = result.trajectory, result.wall_s, {"messages": result.counts}
         duration_s = result.samples * dt
         if result.loop is not None:

@@ -29,6 +29,7 @@ pendulum_node:
     max_steps: 0  # samples to publish before stopping (0: until stopped); realtime: counted from the loop's closing (the first applied voltage); >= 0, read-only
     lockstep_timeout_s: 5.0  # lockstep: wall time to wait for an answer before failing [s]; > 0
     resend_period_s: 0.2  # lockstep: wall time after which an unanswered sample is resent [s]; > 0
+    real_time_factor: 0.0  # lockstep: simulated seconds per wall second at most, e.g. 1 to watch a run live at the rig's own pace (0: as fast as the graph goes); >= 0 and <= 1000
     input_timeout_ms: 20.0  # realtime: hold the applied voltage at most this long, then take 0 V [ms]; > 0
     timing_file: ''  # realtime: keep every sample's stamp and answer latency and write them here (.npz: stamp_ns, latency_us, -1: unanswered) when the node ends (empty: neither); read-only
     # rig_common.peers.StartupOptions

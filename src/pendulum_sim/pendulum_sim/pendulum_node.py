@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from rig_common import cdr, handoff, topics
 from rig_common.executable import main as node_main
 from rig_common.health import ERROR, OK, AnswerTimes
-from rig_common.lockstep import Due, Sender
+from rig_common.lockstep import PACE_MAX, Due, Pace, Sender
 from rig_common.node import Group, ModeOptions, RigNode, Status
 from rig_common.peers import SUBSCRIBER
 from rig_common.runtime import steady_clock
@@ -41,7 +41,8 @@ class RunOptions:
     ground truth, one fewer) must have start_subscribers readers (rig_common.peers.StartupOptions)
     and `motor/applied` a publisher, so that no node misses it (/clock is not waited for: its
     reader, the reference node, may be a bag being played instead; a tick it missed comes again
-    with the resent sample). input_timeout_ms = 20: the amplifier watchdog's default timeout, so
+    with the resent sample). real_time_factor = 0: a lockstep run's results do not depend on its
+    pace, so by default it goes as fast as it can. input_timeout_ms = 20: the amplifier watchdog's default timeout, so
     that plant and amplifier agree."""
 
     max_steps: int = param(0, "samples to publish before stopping (0: until stopped); realtime: counted from the "
@@ -50,6 +51,9 @@ class RunOptions:
                                       gt=0.0)
     resend_period_s: float = param(0.2, "lockstep: wall time after which an unanswered sample is resent", "s",
                                    gt=0.0)
+    real_time_factor: float = param(0.0, "lockstep: simulated seconds per wall second at most, e.g. 1 to watch a "
+                                    "run live at the rig's own pace (0: as fast as the graph goes)", ge=0.0,
+                                    le=PACE_MAX)
     input_timeout_ms: float = param(20.0, "realtime: hold the applied voltage at most this long, then take 0 V",
                                     "ms", gt=0.0)
     timing_file: str = param("", "realtime: keep every sample's stamp and answer latency and write them here "
@@ -70,7 +74,10 @@ class PendulumNode(RigNode):
         run = self.params(RunOptions)
         self._max_steps = run.max_steps  # read-only
         self._sender = Sender(round(run.resend_period_s * 1e9), round(run.lockstep_timeout_s * 1e9))
+        self._pace = Pace(self._period_ns, run.real_time_factor)
         self._started = False
+        self._held = False
+        """Lockstep: the next sample waits for its time (real_time_factor)."""
         self._applied_at: int | None = None
         """Realtime: monotonic time [ns] the latest applied voltage arrived."""
         self._timing_file = TimingFile(run.timing_file) if run.timing_file and not self.lockstep else None
@@ -104,6 +111,7 @@ class PendulumNode(RigNode):
         elif isinstance(value, RunOptions):
             self._sender.resend_after_ns = round(value.resend_period_s * 1e9)
             self._sender.timeout_ns = round(value.lockstep_timeout_s * 1e9)
+            self._pace.set_factor(value.real_time_factor)
 
     @property
     def steps(self) -> int:
@@ -156,8 +164,10 @@ class PendulumNode(RigNode):
         if not self._started:
             self._started = self._graph_is_up()
             if self._started:
-                self._send()  # until the loop closes, self.peers names what it waits for
+                self._next()  # until the loop closes, self.peers names what it waits for
             return
+        if self._held:
+            return self._next()
         due = self._sender.due(time.monotonic_ns())
         if due is Due.TIMEOUT:
             k = self.rig.k
@@ -177,6 +187,12 @@ class PendulumNode(RigNode):
         if self.finished():
             self.finish()
         else:
+            self._next()
+
+    def _next(self) -> None:
+        """Send the next sample now, or leave it to the lockstep timer while the pace holds it."""
+        self._held = not self._pace.due(self.rig.k, time.monotonic_ns())
+        if not self._held:
             self._send()
 
     def _count_applied(self) -> None:

@@ -4,8 +4,8 @@ The plant sends sample k stamped k·dt and waits for the applied voltage that an
 (:class:`Sender`: resend an unanswered sample, give up after a timeout). Every other node
 answers a stamp once it has all its inputs for that stamp (:class:`Receiver`: pairing by
 stamp), and answers a repeated sample (a resend) with the answer it stored, without stepping
-twice. Times are integers in nanoseconds passed in by the caller, so that the protocol is
-tested on simulated time.
+twice. :class:`Pace` holds the plant's next sample back to a chosen share of real time. Times are
+integers in nanoseconds passed in by the caller, so that the protocol is tested on simulated time.
 """
 from __future__ import annotations
 
@@ -129,3 +129,42 @@ class Sender:
             self.resends += 1
             return Due.RESEND
         return Due.NOTHING
+
+
+PACE_MAX = 1000.0
+"""The largest real-time factor a run can be held to: a step a microsecond, beyond what any graph
+here goes (a lockstep step takes ~45 µs in one executor)."""
+PACE_LAG_NS = 20_000_000
+"""[ns] A paced run this far behind its schedule starts a new one from now instead of catching up in
+a burst: twice the plant's 10-ms lockstep timer, which is when a held sample is looked at again."""
+
+
+@dataclass
+class Pace:
+    """At most ``factor`` simulated seconds per wall second (0: no limit): step k is due at the wall
+    time of the schedule's anchor plus (k − the anchor's k)·period/factor. The schedule starts at
+    the first step asked about, again after a change of factor, and again when the run has fallen
+    PACE_LAG_NS behind it (a graph slower than the factor runs as fast as it can)."""
+
+    period_ns: int
+    factor: float = 0.0
+    _anchor: tuple[int, int] | None = field(default=None, repr=False)
+    """(step, wall time [ns]) the schedule counts from."""
+
+    def set_factor(self, factor: float) -> None:
+        if factor != self.factor:
+            self.factor, self._anchor = factor, None
+
+    def due(self, step: int, now: int) -> bool:
+        """Whether step ``step`` may start at wall time ``now``."""
+        if self.factor <= 0:
+            return True
+        if self._anchor is not None:
+            k0, t0 = self._anchor
+            late = now - (t0 + (step - k0) * self.period_ns / self.factor)
+            if late < 0:
+                return False
+            if late <= PACE_LAG_NS:
+                return True
+        self._anchor = (step, now)
+        return True

@@ -7,6 +7,7 @@ from pathlib import Path
 from aofc_rig.graph.layouts import DEFAULT_LAYOUT, LAYOUTS, OBSERVER_PRIORITY
 from aofc_rig.operate.daemon import IDLE_S
 from rig_bag.storage import DEFAULT_PRESET, PRESETS
+from rig_common.lockstep import PACE_MAX
 
 EXIT_USAGE = 2
 LIVE_PORT = 8765
@@ -34,15 +35,18 @@ EXPORT_FORMATS = ("csv", "parquet")
 """The file formats `rig bag export` writes (aofc_rig.export)."""
 
 
-def _positive(high: float, what: str):
-    """An argument type: a finite number (``what``) > 0 and at most ``high``."""
+def _positive(high: float, what: str, zero: str | None = None):
+    """An argument type: a finite number (``what``) > 0 and at most ``high``; with ``zero`` (what 0
+    means), 0 as well."""
+    low = f">= 0 ({zero})" if zero else "> 0"
+
     def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not 0.0 < value <= high:
-            raise argparse.ArgumentTypeError(f"must be {what} > 0 and at most {high:g}, got {text!r}")
+        if not (0.0 < value <= high or (zero and value == 0.0)):
+            raise argparse.ArgumentTypeError(f"must be {what} {low} and at most {high:g}, got {text!r}")
         return value
     return parse
 
@@ -72,6 +76,7 @@ _run_seconds = _seconds(RUN_S)
 _wait_seconds = _seconds(WAIT_S)
 _many = _count(1, MANY)
 _seed = _count(0, SEED_MAX)
+_factor = _positive(PACE_MAX, "a real-time factor", zero="no limit")
 
 
 def _setting(text: str) -> tuple[str, object]:
@@ -277,6 +282,9 @@ def parser() -> argparse.ArgumentParser:
                      help=f"simulated seconds (default: {scenarios.DEFAULT_DURATION:g})")
     _reading(sim)
     sim.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    sim.add_argument("--real-time-factor", type=_factor, default=0.0, metavar="F",
+                     help="lockstep: at most F simulated seconds per wall second, e.g. 1 to watch the run live "
+                          "(default: as fast as the graph goes; the results are the same at any pace)")
     sim.add_argument("--set-at", nargs=4, action="append", default=[], metavar=("T", "NODE", "NAME", "VALUE"),
                      help="headless or lockstep: set NODE's parameter NAME (aofc_node's or reference_node's) to "
                           "VALUE from the first sample stamped at or after T seconds; repeatable. The same run every "

@@ -102,7 +102,8 @@ def _sim(args: argparse.Namespace) -> int:
         traj, report = sim.evaluate(scenario, args.duration, mode, args.processes, args.record, fault=fault,
                                            scheduling=scheduling,
                                            layout=args.layout or DEFAULT_LAYOUT,
-                                           observer_priority=args.observer_priority, storage=_storage(args))
+                                           observer_priority=args.observer_priority, storage=_storage(args),
+                                           real_time_factor=args.real_time_factor)
     from aofc_experiments.report import json_safe, text as report_text
 
     if args.json:

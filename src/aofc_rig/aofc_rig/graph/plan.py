@@ -185,14 +185,20 @@ class GraphPlan:
              record: Path | None = None, with_reference: bool = True,
              progress: Callable[[int], None] | None = None, fault: Fault | None = None,
              scheduling: SchedulingOptions | None = None, layout: int = DEFAULT_LAYOUT,
-             observer_priority: int = OBSERVER_PRIORITY, storage: dict[str, object] | None = None) -> "GraphPlan":
+             observer_priority: int = OBSERVER_PRIORITY, storage: dict[str, object] | None = None,
+             real_time_factor: float = 0.0) -> "GraphPlan":
         """``scheduling``: of the loop's node processes (:func:`loop_scheduling`; a realtime run in
         this process: of this process while the loop runs), ``layout`` their number and
-        ``observer_priority`` the recorder's SCHED_FIFO priority in realtime (process runs only)."""
+        ``observer_priority`` the recorder's SCHED_FIFO priority in realtime (process runs only);
+        ``real_time_factor``: a lockstep run's pace (the plant's RunOptions.real_time_factor)."""
         if layout not in LAYOUTS:
             raise ValueError(f"layout must be one of {', '.join(map(str, LAYOUTS))} (processes), got {layout}")
         steps = steps_for(scenario.duration if duration is None else duration, scenario.controller.dt)
         parameters = node_parameters(scenario, mode, steps)
+        if real_time_factor:
+            if mode != "lockstep":
+                raise ValueError("--real-time-factor paces a lockstep run; a realtime run goes at the wall clock's")
+            parameters["pendulum_node"]["real_time_factor"] = real_time_factor
         if processes or mode == "realtime":  # a realtime loop in rig's process: scheduled as layout 1's
             scheduling = loop_scheduling(mode, layout if processes else 1, scheduling)
             for name in LOOP_NODES:

@@ -66,7 +66,8 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
         progress: Callable[[int], None] | None = None, fault: Fault | None = None,
         scheduling: SchedulingOptions | None = None, layout: int = DEFAULT_LAYOUT,
         observer_priority: int = OBSERVER_PRIORITY, complete: bool = True, log_dir: Path | None = None,
-        storage: dict[str, object] | None = None, with_trajectory: bool = True) -> GraphRun:
+        storage: dict[str, object] | None = None, with_trajectory: bool = True,
+        real_time_factor: float = 0.0) -> GraphRun:
     """Run the scenario through the node graph, recording every topic into the bag directory
     ``record`` if given. ``with_reference=False`` leaves the reference to someone else (a bag
     being played, say). ``progress`` is called now and then with the samples done so far.
@@ -77,9 +78,10 @@ def run(scenario: Scenario, mode: str, duration: float | None = None, processes:
     the nodes of this process log to a file there instead of the console (rcl's file log,
     ROS_LOG_DIR), when this run is the first to start ROS in the process. ``storage``: the recorder's
     storage parameters (GraphPlan.storage). ``with_trajectory=False``: a realtime process run's
-    trajectory is left empty (GraphPlan.trajectory)."""
+    trajectory is left empty (GraphPlan.trajectory). ``real_time_factor``: a lockstep run's pace
+    (GraphPlan.make)."""
     plan = GraphPlan.make(scenario, mode, duration, processes, record, with_reference, progress, fault, scheduling,
-                          layout, observer_priority, storage)
+                          layout, observer_priority, storage, real_time_factor)
     plan.trajectory = with_trajectory
     owns_context = not rclpy.ok()
     if owns_context:  # Ctrl-C stays a KeyboardInterrupt, so that every node and process is cleaned up
