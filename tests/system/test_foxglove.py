@@ -28,10 +28,12 @@ def bridge():
         yield running
 
 
-RUN_S = 10.0
+RUN_S = 5.0
 """[s] of the lockstep runs a bridge watches: the bridge's reader matches the run's writers only as
-the run starts (seen: at 1.56 s of a 3-s run here, a full suite beside another); at four times this
-machine's speed (~20x real time in one executor) a 10-s run lasts 0.5 s of wall time."""
+the run starts (seen: at 1.56 s of a 3-s run here, a full suite beside another)."""
+PACE = 1.0
+"""Their real-time factor: a run lasts RUN_S of wall time or more on a machine of any speed (unpaced,
+~20x real time in one executor at four times this machine's speed, a 10-s run would last 0.5 s)."""
 
 
 def stamp_ns(payload: bytes) -> int:
@@ -68,7 +70,7 @@ def test_a_lockstep_run_reaches_a_client_whole(ros, bridge):
         finally:
             watcher.destroy_node()
         client.start_reading()
-        run = graph.run(scenarios.get("proposed"), "lockstep", RUN_S)
+        run = graph.run(scenarios.get("proposed"), "lockstep", RUN_S, real_time_factor=PACE)
         published = run.received[topics.ENCODERS.name].tolist()
         frames = client.received.payloads
         wait_for(lambda: frames.get(sid) and stamp_ns(frames[sid][-1]) == published[-1],
@@ -101,7 +103,7 @@ def test_in_lockstep_the_viewer_runs_on_simulated_time(ros):
         finally:
             watcher.destroy_node()
         client.start_reading()
-        run = graph.run(scenarios.get("proposed"), "lockstep", duration)
+        run = graph.run(scenarios.get("proposed"), "lockstep", duration, real_time_factor=PACE)
         last = int(run.received[topics.ENCODERS.name][-1])
         wait_for(lambda: client.received.times and client.received.times[-1] >= last - 10_000_000,
                  "the clock at the run's end")
