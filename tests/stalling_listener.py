@@ -1,8 +1,9 @@
 """A listener for tests/system/test_bag_processes.py and test_graph_processes.py: subscribes to
 TOPIC with the recorder's QoS, prints "mark" when it has MARK messages (or, MARK given as "2.5s",
 at its first message stamped 2.5 s or later) and, at the end (COUNT messages, or TIMEOUT s), one
-line "<messages> <lost> <first stamp>" (lost: what DDS reported lost to it; the first message's
-stamp [ns]). After the mark it is stopped whole (SIGSTOP), its DDS
+line "<messages> <first stamp>" (the first message's stamp [ns]). It takes no message-lost event:
+rmw_fastrtps 8.4.3 can deadlock a reader that takes one while DDS reports a loss (docs/bags.md,
+"Nothing lost"); what a test asks of its messages, it counts. After the mark it is stopped whole (SIGSTOP), its DDS
 threads too: by the test, or, given STALL [s], by a shell it starts, for that long (a test whose
 own process holds the GIL in a wait cannot time the stall itself)."""
 import os
@@ -10,7 +11,6 @@ import subprocess
 import sys
 
 import rclpy
-from rclpy.event_handler import SubscriptionEventCallbacks
 from sensor_msgs.msg import JointState
 
 from rig_bag.recorder_node import source_time_ns
@@ -23,7 +23,7 @@ STALL = float(sys.argv[5]) if len(sys.argv) > 5 else None
 
 rclpy.init()
 node = rclpy.create_node("stalling_listener")
-got, lost, marked = [], [0], []
+got, marked = [], []
 
 
 def on_message(raw: bytes) -> None:
@@ -36,16 +36,11 @@ def on_message(raw: bytes) -> None:
             subprocess.Popen(["sh", "-c", f"kill -STOP {pid}; sleep {STALL}; kill -CONT {pid}"])
 
 
-def on_lost(info) -> None:
-    lost[0] = info.total_count
-
-
-node.create_subscription(JointState, TOPIC, on_message, topics.RECORDER_QOS, raw=True,
-                         event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost))
+node.create_subscription(JointState, TOPIC, on_message, topics.RECORDER_QOS, raw=True)
 executor = runtime.make_executor()
 executor.add_node(node)
 runtime.spin_until(executor, lambda: len(got) >= COUNT, TIMEOUT)
-print(len(got), lost[0], source_time_ns(got[0]) if got else -1, flush=True)
+print(len(got), source_time_ns(got[0]) if got else -1, flush=True)
 executor.remove_node(node)
 node.destroy_node()
 executor.shutdown()

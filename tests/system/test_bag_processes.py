@@ -137,7 +137,7 @@ KEEP_LAST writer of the recorded depth would keep for it (0.6 s lost 77 of 2,000
 
 def test_a_reader_that_stalls_holds_the_replay_back_and_loses_nothing(recorded, processes):
     """A reliable reader of a --rate 4 replay, stopped whole (SIGSTOP, its DDS threads too) for
-    STALL_S after its 400th message, still gets all 2,000 and DDS reports none lost: the player's
+    STALL_S after its 400th message, still gets all 2,000: the player's
     KEEP_ALL writer waits for it (run q3 of issue 23 lost a block of 88 in
     test_play_remaps_topics_and_publishes_the_clock to such a stall, with a KEEP_LAST 1000 writer)."""
     import os
@@ -153,7 +153,7 @@ def test_a_reader_that_stalls_holds_the_replay_back_and_loses_nothing(recorded, 
     time.sleep(STALL_S)  # the stall this test injects, not a wait for something
     os.kill(listener.pid, signal.SIGCONT)
     out, _ = listener.communicate(timeout=120)
-    assert out.split()[:2] == ["2000", "0"], out
+    assert out.split()[0] == "2000", out
     _, err = player.communicate(timeout=60)
     assert player.returncode == 0, err
 

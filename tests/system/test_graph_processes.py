@@ -18,10 +18,13 @@ STALL_S = 1.0
 """[s] the reader of the stall test is stopped: longer than the last 500 samples of a lockstep run
 take (0.1-0.3 s), so that the run ends while it is stopped. From the stamp, not a count: a reader
 that matched the run's writer late (seen: a quiet run whose 3,000 samples took 0.54 s) still stalls."""
-STALL_RUN_S = 11.0
+STALL_RUN_S = 6.0
 """[s] of the stall test's run, its mark 0.5 s before the end: the reader must match the run's writer
-before the mark, which the run does not wait for; 10.5 s of simulated time are 0.5 s of wall time at
-four times this machine's speed (a 3-s run left 0.13 s there)."""
+before the mark, which the run does not wait for (unpaced, 10.5 s of simulated time would be 0.5 s of
+wall time at four times this machine's speed; a 3-s run left 0.13 s here)."""
+STALL_PACE = 2.0
+"""The stall run's real-time factor: its mark comes 2.75 s or more after its start on a machine of any
+speed, and its last 500 samples take 0.25 s or more, less than STALL_S."""
 
 LOOP_TOPICS = (topics.ENCODERS.name, topics.COMMAND.name, topics.APPLIED.name)
 
@@ -81,9 +84,9 @@ def test_a_run_leaves_a_reader_that_stalls_nothing_short(ros, processes):
         wait_for(lambda: watcher.count_subscribers(topics.ENCODERS.name) == 1, "the listener's subscription")
     finally:
         watcher.destroy_node()
-    run = graph.run(scenarios.get("proposed"), "lockstep", STALL_RUN_S)
+    run = graph.run(scenarios.get("proposed"), "lockstep", STALL_RUN_S, real_time_factor=STALL_PACE)
     out, _ = listener.communicate(timeout=120)
     assert out.startswith("mark\n"), f"no stall: the listener's first sample came after {STALL_RUN_S - 0.5} s: {out}"
-    count, lost, first = map(int, out.split()[1:])
+    count, first = map(int, out.split()[1:])
     published = run.received[topics.ENCODERS.name].tolist()
-    assert (count, lost) == (len(published) - published.index(first), 0), out
+    assert count == len(published) - published.index(first), out
