@@ -161,8 +161,9 @@ def test_sim_through_the_graph_reports_the_headless_metrics(rig_exe):
 
 def test_sim_stops_cleanly_on_ctrl_c(rig_exe, processes):
     # if the test fails, the fixture ends rig and SIGKILLs what is left of its process group and
-    # the node processes found below
-    proc = processes.start([rig_exe, "sim", "--mode", "lockstep", "--processes", "--layout", "4", "--duration", "60"],
+    # the node processes found below; paced, the run is still going at the SIGINT on a machine of any speed
+    proc = processes.start([rig_exe, "sim", "--mode", "lockstep", "--processes", "--layout", "4", "--duration", "60",
+                            "--real-time-factor", "1"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     children = []
