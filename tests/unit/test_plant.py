@@ -171,3 +171,14 @@ def test_piecewise_constant_input_matches_an_independent_integration():
     assert np.max(error[3:]) < 1e-6 and np.max(error[:3]) < 1e-8
     assert plant.advance(p, x0, 0.8, 0.0) == x0
     assert plant.advance(p, x0, 0.8, p.dt) == plant.step(p, x0, 0.8)  # on the grid: the lockstep step exactly
+
+
+def test_the_plant_pickles_after_use_and_steps_the_same_in_the_copy():
+    """`rig paper` checks each run's firmness in a worker process: a scenario goes there pickled,
+    after its plant has made (and cached) its friction and derivative closures, which do not pickle."""
+    import pickle
+
+    p = PendulumParams()
+    x = plant.step(p, PendulumState(0.1, 0.0, 0.2, 0.3, 0.0, 1.5, 0.0, 0.0, 0.0), 0.8)  # caches the closures
+    copy = pickle.loads(pickle.dumps(p))
+    assert copy == p and plant.step(copy, x, 0.5) == plant.step(p, x, 0.5)

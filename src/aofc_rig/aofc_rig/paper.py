@@ -3,6 +3,8 @@ each recorded to a bag, or headless), the metrics as JSON and as a table, and Fi
 from __future__ import annotations
 
 import json
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -29,6 +31,10 @@ PHI_COLUMNS = tuple((key, key) for key in metrics.PHI_TRACKING_KEYS)
 
 LOGS = "logs"
 """The folder of the output where the graph runs' nodes log (rcl's log files)."""
+CHECKERS = 1
+"""Worker processes that check each run's firmness (headless runs of its nudged copies) while the
+next scenario runs: the graph run in lockstep keeps about one core busy (`rig paper` took 75 s of CPU
+in 73 s of wall time, 2026-12-25 on the 2-core AMD EPYC VM), the checks were 19 s of the 102 s."""
 
 
 @dataclass(frozen=True)
@@ -118,15 +124,19 @@ def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: 
             raise ValueError(f"{bags / s.name} exists; choose a new --out folder")
     on_start()
     out.mkdir(parents=True, exist_ok=True)
-    runs, reports = {}, {}
-    with tqdm(chosen, desc="scenarios", unit="scenario", disable=None) as bar:
-        for s in bar:
-            traj, report = _evaluate(s, duration, not (headless or s.nominal), bags / s.name, out / LOGS)
-            with tqdm(desc=f"{s.name}: is it firm", unit="sample", unit_scale=True, leave=False, disable=None) as check:
-                firm = firmness.probe(s, report, duration, progress=lambda steps: check.update(steps - check.n))
-            report.update(firm=firm.firm, spread={k: list(v) for k, v in firm.spread.items()})
-            runs[s.name], reports[s.name] = traj, json_safe(report)
-            bar.write(_summary(report))
+    runs, reports, checks = {}, {}, {}
+    # spawned, not forked: this process runs DDS's threads; the checks are ROS-free
+    with ProcessPoolExecutor(CHECKERS, mp_context=multiprocessing.get_context("spawn")) as checkers:
+        with tqdm(chosen, desc="scenarios", unit="scenario", disable=None) as bar:
+            for s in bar:
+                traj, report = _evaluate(s, duration, not (headless or s.nominal), bags / s.name, out / LOGS)
+                checks[s.name] = checkers.submit(firmness.probe, s, report, duration)
+                runs[s.name], reports[s.name] = traj, report
+                bar.write(_summary(report))
+        for name, check in tqdm(checks.items(), desc="is each run firm", unit="scenario", leave=False, disable=None):
+            firm = check.result()
+            reports[name].update(firm=firm.firm, spread={k: list(v) for k, v in firm.spread.items()})
+            reports[name] = json_safe(reports[name])
     (out / "metrics.json").write_text(json.dumps(reports, indent=2) + "\n")
     (out / "metrics.md").write_text("\n".join(filter(None, (table(reports), "Where Φ is tracked:\n",
                                                             table(reports, PHI_COLUMNS), spread_table(reports)))))

@@ -73,6 +73,11 @@ class PendulumParams:
         """The plant with the inertia exactly as printed, J_i = 0.103 kg·m²."""
         return replace(cls(J1=J_PRINTED, J2=J_PRINTED, J3=J_PRINTED), **overrides)
 
+    def __getstate__(self) -> dict:
+        """Pickled (for a worker process) without the cached functions below, closures made again
+        on first use there."""
+        return {name: value for name, value in self.__dict__.items() if name not in _MADE}
+
     @cached_property
     def derivative(self):
         """The right-hand side f(x, g) of (33)–(34), specialised to these constants."""
@@ -135,6 +140,10 @@ class PendulumState(NamedTuple):
     z1: float = 0.0
     z2: float = 0.0
     z3: float = 0.0
+
+
+_MADE = ("derivative", "friction")
+"""PendulumParams' cached functions of its constants."""
 
 
 def _make_friction(p, exp=math.exp):
