@@ -8,6 +8,8 @@ Section V scenario); a chaotic one by O(1) (no_dc: 0.84). FIRM_REL sits between 
 """
 from __future__ import annotations
 
+import pickle
+import sys
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -73,3 +75,17 @@ def probe(scenario: Scenario, report: dict[str, object], duration: float | None 
         finite = [v for v in (value(r, key) for r in runs) if np.isfinite(v)]
         spread[key] = (min(finite), max(finite)) if finite else (float("nan"), float("nan"))
     return Firmness(False, spread)
+
+
+def main() -> None:
+    """``python -m aofc_experiments.firmness``: :func:`probe` of the pickled (scenario, report,
+    duration) on stdin, its (firm, spread) pickled to stdout (plain values: this module is __main__
+    here, its Firmness would not unpickle elsewhere). `rig paper` checks each run so, in a process of
+    its own, while the next scenario runs."""
+    scenario, report, duration = pickle.load(sys.stdin.buffer)
+    found = probe(scenario, report, duration)
+    pickle.dump((found.firm, found.spread), sys.stdout.buffer)
+
+
+if __name__ == "__main__":
+    main()

@@ -3,8 +3,9 @@ each recorded to a bag, or headless), the metrics as JSON and as a table, and Fi
 from __future__ import annotations
 
 import json
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
+import pickle
+import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -31,10 +32,35 @@ PHI_COLUMNS = tuple((key, key) for key in metrics.PHI_TRACKING_KEYS)
 
 LOGS = "logs"
 """The folder of the output where the graph runs' nodes log (rcl's log files)."""
-CHECKERS = 1
-"""Worker processes that check each run's firmness (headless runs of its nudged copies) while the
-next scenario runs: the graph run in lockstep keeps about one core busy (`rig paper` took 75 s of CPU
-in 73 s of wall time, 2026-12-25 on the 2-core AMD EPYC VM), the checks were 19 s of the 102 s."""
+
+
+class FirmnessCheck:
+    """Whether one run is firm (aofc_experiments.firmness.probe), checked in a process of its own
+    while the next scenario runs: a graph run in lockstep keeps about one core busy (`rig paper` took
+    75 s of CPU in 73 s of wall time, 2026-12-25 on the 2-core AMD EPYC VM), and the checks were 19 s
+    of the 102 s. A process each, not a pool: nothing of it outlives its check (multiprocessing's
+    spawned pool leaves its resource tracker running; a fork would copy DDS's threads' locks)."""
+
+    def __init__(self, scenario: scenarios.Scenario, report: dict[str, object], duration: float | None) -> None:
+        self.name, self.report = scenario.name, report
+        self._process = subprocess.Popen([sys.executable, "-m", firmness.__name__], stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE)
+        with self._process.stdin as job:
+            job.write(pickle.dumps((scenario, report, duration)))
+
+    def into(self, reports: dict[str, dict[str, object]]) -> None:
+        """Wait for the check; its run's report, with the firmness, JSON-safe into ``reports``."""
+        with self._process as process:
+            out = process.stdout.read()
+        if process.returncode != 0:
+            raise RuntimeError(f"the firmness check of {self.name} ended with exit status {process.returncode}")
+        firm, spread = pickle.loads(out)
+        reports[self.name] = json_safe({**self.report, "firm": firm, "spread": {k: list(v) for k, v in spread.items()}})
+
+    def end(self) -> None:
+        """Stop the check if it still runs (a run interrupted: it is of no use now)."""
+        self._process.kill()
+        self._process.wait()
 
 
 @dataclass(frozen=True)
@@ -124,19 +150,22 @@ def run(out: Path, names: Sequence[str] = tuple(scenarios.SCENARIOS), headless: 
             raise ValueError(f"{bags / s.name} exists; choose a new --out folder")
     on_start()
     out.mkdir(parents=True, exist_ok=True)
-    runs, reports, checks = {}, {}, {}
-    # spawned, not forked: this process runs DDS's threads; the checks are ROS-free
-    with ProcessPoolExecutor(CHECKERS, mp_context=multiprocessing.get_context("spawn")) as checkers:
+    runs, reports = {}, {}
+    check: FirmnessCheck | None = None
+    try:
         with tqdm(chosen, desc="scenarios", unit="scenario", disable=None) as bar:
             for s in bar:
                 traj, report = _evaluate(s, duration, not (headless or s.nominal), bags / s.name, out / LOGS)
-                checks[s.name] = checkers.submit(firmness.probe, s, report, duration)
-                runs[s.name], reports[s.name] = traj, report
+                if check is not None:  # one check at a time: it had this run's length to finish
+                    check.into(reports)
+                check = FirmnessCheck(s, report, duration)
+                runs[s.name] = traj
                 bar.write(_summary(report))
-        for name, check in tqdm(checks.items(), desc="is each run firm", unit="scenario", leave=False, disable=None):
-            firm = check.result()
-            reports[name].update(firm=firm.firm, spread={k: list(v) for k, v in firm.spread.items()})
-            reports[name] = json_safe(reports[name])
+        if check is not None:
+            check.into(reports)
+    finally:
+        if check is not None:
+            check.end()
     (out / "metrics.json").write_text(json.dumps(reports, indent=2) + "\n")
     (out / "metrics.md").write_text("\n".join(filter(None, (table(reports), "Where Φ is tracked:\n",
                                                             table(reports, PHI_COLUMNS), spread_table(reports)))))
