@@ -62,7 +62,8 @@ def _sim(args: argparse.Namespace) -> int:
 
     graph_only = [flag for flag, given in (("--processes", args.processes), ("--record", args.record is not None),
                                            ("--fault-topic", args.fault_topic is not None),
-                                           ("--live", args.live is not None)) if given]
+                                           ("--live", args.live is not None),
+                                           ("--real-time-factor", args.real_time_factor > 0)) if given]
     if args.headless and graph_only:
         print(f"rig sim: error: {' and '.join(graph_only)} need{'s' if len(graph_only) == 1 else ''} the graph; "
               "drop --headless", file=sys.stderr)
@@ -83,6 +84,10 @@ def _sim(args: argparse.Namespace) -> int:
             raise ValueError("--set-at needs simulated time (--headless or --mode lockstep); in realtime, "
                              "rig param set while the run goes")
         scenario = with_changes(scenario, args.set_at)
+    if args.real_time_factor and mode == "realtime":
+        from aofc_rig.graph.plan import PACE_NEEDS_LOCKSTEP
+
+        raise ValueError(PACE_NEEDS_LOCKSTEP)
     fault = None
     if args.fault_topic is not None:
         from aofc_rig.graph.run import Fault

@@ -58,6 +58,7 @@ class Fault:
 SCENARIO_PARAMETERS = {"pendulum_node": (("plant", ""), ("encoder", "encoder.")), "actuator_node": (("actuator", ""),),
                        "aofc_node": (("controller", ""),), "reference_node": (("reference", ""),)}
 """Which of a scenario's parameter sets each loop node takes as its ROS parameters, under which prefix."""
+PACE_NEEDS_LOCKSTEP = "--real-time-factor paces a lockstep run; a realtime run goes at the wall clock's"
 
 
 def with_changes(scenario: Scenario, sets: list[list[str]]) -> Scenario:
@@ -197,7 +198,7 @@ class GraphPlan:
         parameters = node_parameters(scenario, mode, steps)
         if real_time_factor:
             if mode != "lockstep":
-                raise ValueError("--real-time-factor paces a lockstep run; a realtime run goes at the wall clock's")
+                raise ValueError(PACE_NEEDS_LOCKSTEP)
             parameters["pendulum_node"]["real_time_factor"] = real_time_factor
         if processes or mode == "realtime":  # a realtime loop in rig's process: scheduled as layout 1's
             scheduling = loop_scheduling(mode, layout if processes else 1, scheduling)
