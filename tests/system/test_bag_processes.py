@@ -122,10 +122,10 @@ def test_play_remaps_topics_and_publishes_the_clock(recorded, ros, processes):
         # /clock at 40 Hz of wall time, as `ros2 bag play --clock` (before: one per message, 3.4-3.9 kHz;
         # its ticks: tests/unit/test_bag_tables.py), the playback's time, and the pass's end its last log
         # time; the newest tick only is kept (topics.CLOCK_QOS): a reader that falls behind may miss
-        # ticks, never sees time go back, and always gets the last one; a replay held back runs late, and
-        # its ticks then stop at the message it waits to publish (rig_bag.player.Ticks): time stands still,
-        # the same tick twice (seen in a fresh clone's CI, 2026-12-25 07:30: 402 ms twice)
-        assert clocks == sorted(clocks) and set(clocks) <= {k * 1_000_000 for k in range(2000)}
+        # ticks, never sees time go back or repeat (a replay held back stands still: rig_bag.player.Ticks
+        # sends no repeat; before, 402 ms came twice in a fresh clone's CI, 2026-12-25 07:30), and always
+        # gets the last one
+        assert clocks == sorted(set(clocks)) and set(clocks) <= {k * 1_000_000 for k in range(2000)}
     finally:  # the player is ended by the fixture
         executor.remove_node(node)
         node.destroy_node()

@@ -81,6 +81,11 @@ def test_bag_play_s_clock_ticks_at_its_rate_with_the_playback_s_time():
     assert published == [5 * 10**9, 5 * 10**9 + 10**8, 5 * 10**9 + 2 * 10**8]  # 0.1 s of the bag a tick
     ticks.publish_due(100.2, upcoming_ns=55 * 10**8)  # tick 8, late: 3-7 overtaken; held at the next message
     assert published[3:] == [55 * 10**8] and ticks.next_at() == pytest.approx(100.0 + 9 / 40.0)
+    ticks.publish_due(100.23, upcoming_ns=55 * 10**8)  # still held there: time stands still, no repeat
+    ticks.end(55 * 10**8)  # the pass ends on that message: nothing new to say
+    assert published[3:] == [55 * 10**8]
+    ticks.end(56 * 10**8)
+    assert published[3:] == [55 * 10**8, 56 * 10**8]
 
 
 def test_a_restart_is_told_by_the_status_naming_another_process_even_when_its_count_is_higher(tmp_path):

@@ -119,11 +119,13 @@ class Ticks:
     """/clock at ``hz`` of wall time during a pass: tick k carries the playback's time at it, the
     first log time plus k·rate/hz, but never past the message the playback waits to publish (a
     replay held back by a reader runs late); a tick found late is published late, those it
-    overtook skipped."""
+    overtook skipped; a tick that would repeat the time last sent is not sent (a replay held back
+    stands still: its readers see time rise, never repeat)."""
 
     def __init__(self, publisher, hz: float, rate: float, start_wall: float, first_ns: int) -> None:
         self._publisher, self._period, self._rate = publisher, 1.0 / hz, rate
         self._start, self._first, self._k = start_wall, first_ns, 0
+        self._sent: int | None = None
 
     def next_at(self) -> float:
         """The wall time [s, monotonic] of the next tick."""
@@ -134,8 +136,17 @@ class Ticks:
         if now >= self.next_at():
             self._k = max(self._k, int((now - self._start) / self._period))  # its own tick at the least
             playback = self._first + round(self._k * self._period * self._rate * 1e9)
-            self._publisher.publish(encode_clock(min(playback, upcoming_ns)))
+            self._send(min(playback, upcoming_ns))
             self._k += 1
+
+    def end(self, last_ns: int) -> None:
+        """The pass's end: the time of its last message."""
+        self._send(last_ns)
+
+    def _send(self, ns: int) -> None:
+        if ns != self._sent:
+            self._publisher.publish(encode_clock(ns))
+            self._sent = ns
 
 
 def _play_once(info: BagInfo, publishers: dict, clock, options: PlayOptions) -> int:
@@ -157,8 +168,8 @@ def _play_once(info: BagInfo, publishers: dict, clock, options: PlayOptions) -> 
         _publish(publishers[channel.topic], channel.topic, message.data)
         last = message.log_time
         published += 1
-    if clock is not None and last is not None:
-        clock.publish(encode_clock(last))  # the pass's end: the time of its last message
+    if ticks is not None:
+        ticks.end(last)
     return published
 
 
