@@ -1,9 +1,12 @@
 """`rig bench --tune`'s account of where the loop skipped ticks (aofc_rig.bench.tune.gaps), on a
-made-up loop record whose gaps and sets are known."""
+made-up loop record whose gaps and sets are known; and when its sets end (Tuner)."""
+import time
+
 import numpy as np
 import pytest
 
-from aofc_rig.bench.tune import gaps
+from aofc_rig.bench.tune import Tuner, gaps
+from aofc_rig.tuning import settable
 from rig_common.health import LoopRecord
 
 PERIOD_S = 1e-3
@@ -41,3 +44,36 @@ def test_the_sets_windows_are_counted_once_where_they_overlap():
     sets = [a_set(1.0, 800.0), a_set(1.5, 200.0)]  # the second sent while the first was in flight
     found = gaps(record({}), PERIOD_S, sets)
     assert found["set_window_fraction"] == pytest.approx((1.805 - 1.0) / ((10_000 - 1) * PERIOD_S))
+
+
+class Setter:
+    """Answers every read with the parameters' defaults and accepts every set, at once."""
+
+    def __init__(self) -> None:
+        self.sets: list[tuple[str, str]] = []
+        self._defaults = {("/" + entry.node, entry.name): entry.default for entry in settable()}
+
+    def values(self, node: str, names: list[str]) -> dict[str, object]:
+        return {name: self._defaults[node, name] for name in names}
+
+    def set(self, node: str, values: dict[str, object]) -> dict[str, tuple[bool, str]]:
+        self.sets += [(node, name) for name in values]
+        return {name: (True, "Set parameter successful") for name in values}
+
+
+def test_the_sets_end_until_s_after_the_loop_closed_however_late_the_recorder_says_so():
+    """The recorder's first status came 8 s after the loop closed (its count: 8,000 samples): the
+    sets end 10 s after the closing, 2 s after the status; counted from the status, as before,
+    they went on for 10 s (into a loop that had stopped, in `rig bench --tune`)."""
+    setter = Setter()
+    tuner = Tuner(setter, until_s=10.0, period_s=PERIOD_S)
+    tuner.recorded(0)  # no sample yet: the loop has not closed
+    assert not tuner.closed.is_set()
+    before = time.monotonic()
+    tuner.recorded(8_000)
+    assert before - 8.0 <= tuner.closed_at <= time.monotonic() - 8.0
+    try:
+        assert tuner.finished(timeout_s=8.0), "the sets went on past their end"
+    finally:
+        tuner.stop()
+    assert len(setter.sets) == 4 and tuner.error is None  # due 0, 0.5, 1 and 1.5 s after the status

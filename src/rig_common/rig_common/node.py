@@ -18,7 +18,7 @@ import rclpy.logging
 from rclpy.node import Node
 from rclpy.task import Future
 
-from . import handoff, messages, runtime, side, topics
+from . import handoff, messages, runtime, side, topics, unlocked
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
 from .parameter_changes import ParameterChanges, ScheduledSets
@@ -29,10 +29,6 @@ from .schema import param, parameter_set
 
 T = TypeVar("T")
 MODES = ("lockstep", "realtime")
-_LOG = {"info": lambda logger, text: logger.info(text),
-        "warning": lambda logger, text: logger.warning(text),
-        "error": lambda logger, text: logger.error(text)}
-"""A line of each level from its own line of code: rclpy refuses one call site of two levels."""
 
 
 @dataclass(frozen=True)
@@ -191,16 +187,18 @@ class RigNode(ParameterChanges, handoff.ScopedTimers, Node):
 
     # -- input and output
     def log_soon(self, level: str, text: str, throttle_s: float = 0.0) -> None:
-        """A log line written (and sent to /rosout) by the side thread: the loop's thread pays
-        a queue's hand-over for it, not the line (an rclpy line costs 0.1-30 ms here). With
+        """A log line written (and sent to /rosout) by the side thread, the interpreter's lock
+        released meanwhile (rig_common.unlocked): the loop's thread pays a queue's hand-over for it,
+        not the line (an rclpy line costs 0.1-30 ms here, its lock held through it). With
         ``throttle_s``: at most one line per that many seconds from the calling line of code."""
+        caller = sys._getframe(1)
         if throttle_s:
-            caller = sys._getframe(1)
             site, now = (caller.f_code, caller.f_lineno), time.monotonic_ns()
             if now < self._log_due.get(site, 0):
                 return
             self._log_due[site] = now + round(throttle_s * 1e9)
-        self.side.call_soon(partial(_LOG[level], self.get_logger(), text))
+        where = (caller.f_code.co_name, caller.f_code.co_filename, caller.f_lineno)
+        self.side.call_soon(partial(unlocked.log, self.get_logger().name, level, text, where))
 
     def reject(self, reason: str) -> None:
         """A message that cannot be read: counted, reported, logged (throttled), and dropped."""

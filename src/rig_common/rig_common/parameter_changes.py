@@ -13,7 +13,7 @@ import yaml
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
-from . import side
+from . import side, unlocked
 from .health import HealthThresholds
 from .parameters import Handover, ParameterError
 from .runtime import steady_clock
@@ -63,6 +63,7 @@ class ParameterChanges:
         """The latest accepted set and the sample it took effect from (in the node's status)."""
         self.add_on_set_parameters_callback(self._judge)
         self.add_post_set_parameters_callback(self._hand_over)
+        unlocked.publish_parameter_events_unlocked(self)
 
     def take_sets_between_callbacks(self) -> None:
         """From now on also between two callbacks, for a node that is not sampling; and read the
@@ -178,5 +179,5 @@ class ParameterChanges:
             apply()
             when = self._moment()
         for line in lines:
-            self.get_logger().info(f"parameter {line} ({when})")
+            unlocked.log(self.get_logger().name, "info", f"parameter {line} ({when})")
         self.last_change = f"{'; '.join(lines)} ({when})"

@@ -34,7 +34,7 @@ SET_PERIOD_S = 0.5
 PATHS = ("no_sets", "rig_param_set", "foxglove_bridge")
 END_MARGIN_S = 2.0
 """The sets stop this long before the plant's last sample is due, so that a running loop answers
-each: the loop's closing is known from the recorder's 1-Hz status, up to a second late."""
+each (the loop's closing is reckoned back from the sample count of the recorder's first status)."""
 CALL_TIMEOUT_S = 10.0
 """How long one call (a set, a read of the values) may take before the bench counts it unanswered."""
 ON_TIME_POINTS, MAX_LATENCY_RATIO, MORE_MISSED_TICKS = -0.5, 2.0, 10
@@ -145,10 +145,14 @@ class Bridge:
 class Tuner:
     """A thread that sets a parameter every SET_PERIOD_S from the loop's closing (``closed``) until
     ``until_s`` after it, going round the table, each to a nearby value and back; what each set
-    took and what the node said."""
+    took and what the node said. ``period_s``: the loop's sample period, which dates its closing
+    from the first count the recorder reports (its status comes once a second: counted from the
+    status's arrival, sets went on up to a second past the end, into a loop that had stopped)."""
 
-    def __init__(self, setter, until_s: float) -> None:
-        self.setter, self.until_s = setter, until_s
+    def __init__(self, setter, until_s: float, period_s: float, clock=time.monotonic) -> None:
+        self.setter, self.until_s, self.period_s, self._clock = setter, until_s, period_s, clock
+        self.closed_at: float | None = None
+        """When the loop closed [s on ``clock``], once known."""
         self.closed, self._stop = threading.Event(), threading.Event()
         self.sets: list[dict[str, object]] = []
         self.error: str | None = None
@@ -158,12 +162,12 @@ class Tuner:
     def _run(self) -> None:
         try:
             self.closed.wait()
-            end = time.monotonic() + self.until_s
+            end = (self._clock() if self.closed_at is None else self.closed_at) + self.until_s
             in_force = {node: self.setter.values("/" + node, names) for node, names in _names().items()}
-            start = time.monotonic()
+            start = self._clock()
             for k, (node, name, value) in enumerate(_rotation(in_force)):
                 due = start + k * SET_PERIOD_S
-                if due > end or self._stop.wait(max(0.0, due - time.monotonic())):
+                if due > end or self._stop.wait(max(0.0, due - self._clock())):
                     return
                 sent_at, began = time.time(), time.perf_counter()
                 ok, said = self.setter.set("/" + node, {name: value})[name]
@@ -174,8 +178,14 @@ class Tuner:
 
     def recorded(self, samples: int) -> None:
         """graph.run's progress: the recorder's count of samples so far; the first means the loop closed."""
-        if samples:
+        if samples and self.closed_at is None:
+            self.closed_at = self._clock() - samples * self.period_s
             self.closed.set()
+
+    def finished(self, timeout_s: float) -> bool:
+        """Whether the sets have ended by themselves within ``timeout_s``."""
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
 
     def stop(self) -> None:
         self._stop.set()
@@ -231,7 +241,7 @@ def _case(scenario, duration: float, layout: int, path: str, scheduling, observe
             else:
                 setter = CommandLine()
                 subprocess.run([RIG, "daemon", "start"], capture_output=True, timeout=CALL_TIMEOUT_S)
-            tuner = Tuner(setter, duration - END_MARGIN_S)
+            tuner = Tuner(setter, duration - END_MARGIN_S, scenario.controller.dt)
             stack.callback(tuner.stop)
         run = graph.run(scenario, "realtime", duration, processes=True,
                         scheduling=loop_scheduling("realtime", layout, scheduling), layout=layout,
