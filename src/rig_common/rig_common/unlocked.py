@@ -3,7 +3,7 @@
 rclpy keeps the interpreter's lock through the whole of a publish, its conversion of the message from
 Python objects and the DDS send alike (rclpy/src/rclpy/publisher.cpp: no release in ``publish`` or
 ``publish_raw``), and the loop's thread of the same process waits for that lock meanwhile. A call into a C
-library through ctypes releases it for the call's length, so here the send costs the loop nothing: a
+library through ctypes releases it for the call's length, so here the loop waits for the Python part only: a
 parameter event is encoded in Python (:func:`rig_common.cdr.encode_parameter_event`, which the switch
 interval cuts) and handed to rcl's ``rcl_publish_serialized_message``, the function rclpy's
 ``publish_raw`` calls. A log line likewise goes to rcutils' ``rcutils_log``, the function rclpy's logger
