@@ -18,8 +18,10 @@ from aofc_rig.graph import bridge as live
 from support import Processes, run_process, wait_for
 
 BIN = Path(sys.executable).parent
-RUN_S = 600
-"""[s] An upper bound on the run: the module ends it when done."""
+RUN_S = 3600
+"""[s] An upper bound on the run: the module ends it when done. Its six tests may take their timeouts
+(600 s each) on a slow host: a 600-s run ended under the 1.19.0 module's last two tests in a CI of
+2026-12-25 (the Log panel's test took 368 s), and they failed on a run that had gone."""
 GAMMA_M = {viewers.NEWEST: "0.75", viewers.OLDER: "0.8"}
 """The value each version's Parameters panel gives /aofc_node.gamma_m (0.5 by default)."""
 LIVE = ("OK", "WARN", "ERROR")
