@@ -197,8 +197,7 @@ class RigNode(ParameterChanges, handoff.ScopedTimers, Node):
             if now < self._log_due.get(site, 0):
                 return
             self._log_due[site] = now + round(throttle_s * 1e9)
-        where = (caller.f_code.co_name, caller.f_code.co_filename, caller.f_lineno)
-        self.side.call_soon(partial(unlocked.log, self.get_logger().name, level, text, where))
+        self.side.call_soon(partial(unlocked.log, self.get_logger().name, level, text, unlocked.where(caller)))
 
     def reject(self, reason: str) -> None:
         """A message that cannot be read: counted, reported, logged (throttled), and dropped."""

@@ -6,9 +6,10 @@ Python objects and the DDS send alike (rclpy/src/rclpy/publisher.cpp: no release
 library through ctypes releases it for the call's length, so here the loop waits for the Python part only: a
 parameter event is encoded in Python (:func:`rig_common.cdr.encode_parameter_event`, which the switch
 interval cuts) and handed to rcl's ``rcl_publish_serialized_message``, the function rclpy's
-``publish_raw`` calls. A log line likewise goes to rcutils' ``rcutils_log``, the function rclpy's logger
-calls (rclpy/src/rclpy/logging.cpp, the lock held through it), which writes the console line and sends it
-to /rosout. Measured: docs/performance.md, "Tuning a running rig after the fix".
+``publish_raw`` calls. (The loop's own publishes keep rclpy's: a loop thread that let the lock go
+during its send would then wait for it back.) A log line likewise goes to rcutils' ``rcutils_log``, the
+function rclpy's logger calls (rclpy/src/rclpy/logging.cpp, the lock held through it), which writes the
+console line and sends it to /rosout. Measured: docs/performance.md, "Tuning a running rig after the fix".
 """
 from __future__ import annotations
 
@@ -78,13 +79,15 @@ class _LogLocation(ctypes.Structure):
 _RCUTILS.rcutils_log.restype = None
 
 
-def log(logger_name: str, level: str, text: str, where: tuple[str, str, int] | None = None) -> None:
+def where(frame) -> tuple[str, str, int]:
+    """The function, file and line a frame is at: a log line's place."""
+    return frame.f_code.co_name, frame.f_code.co_filename, frame.f_lineno
+
+
+def log(logger_name: str, level: str, text: str, place: tuple[str, str, int] | None = None) -> None:
     """One line of ``level`` (a key of SEVERITY) from the logger ``logger_name`` (a node's
     ``get_logger().name``), as rclpy's logger writes it (the console, /rosout, the log file) when
-    the logger is enabled for it; ``where``: the function, file and line it is from (default: the caller)."""
-    if where is None:
-        caller = sys._getframe(1)
-        where = (caller.f_code.co_name, caller.f_code.co_filename, caller.f_lineno)
-    function, file, line = where
+    the logger is enabled for it; ``place``: :func:`where` it is from (default: the caller)."""
+    function, file, line = place or where(sys._getframe(1))
     location = _LogLocation(function.encode(), file.encode(), line)
     _RCUTILS.rcutils_log(ctypes.byref(location), SEVERITY[level], logger_name.encode(), b"%s", text.encode())

@@ -149,10 +149,10 @@ class Tuner:
     from the first count the recorder reports (its status comes once a second: counted from the
     status's arrival, sets went on up to a second past the end, into a loop that had stopped)."""
 
-    def __init__(self, setter, until_s: float, period_s: float, clock=time.monotonic) -> None:
-        self.setter, self.until_s, self.period_s, self._clock = setter, until_s, period_s, clock
+    def __init__(self, setter, until_s: float, period_s: float) -> None:
+        self.setter, self.until_s, self.period_s = setter, until_s, period_s
         self.closed_at: float | None = None
-        """When the loop closed [s on ``clock``], once known."""
+        """When the loop closed [s, monotonic], once known."""
         self.closed, self._stop = threading.Event(), threading.Event()
         self.sets: list[dict[str, object]] = []
         self.error: str | None = None
@@ -162,12 +162,12 @@ class Tuner:
     def _run(self) -> None:
         try:
             self.closed.wait()
-            end = (self._clock() if self.closed_at is None else self.closed_at) + self.until_s
+            end = (time.monotonic() if self.closed_at is None else self.closed_at) + self.until_s
             in_force = {node: self.setter.values("/" + node, names) for node, names in _names().items()}
-            start = self._clock()
+            start = time.monotonic()
             for k, (node, name, value) in enumerate(_rotation(in_force)):
                 due = start + k * SET_PERIOD_S
-                if due > end or self._stop.wait(max(0.0, due - self._clock())):
+                if due > end or self._stop.wait(max(0.0, due - time.monotonic())):
                     return
                 sent_at, began = time.time(), time.perf_counter()
                 ok, said = self.setter.set("/" + node, {name: value})[name]
@@ -179,7 +179,7 @@ class Tuner:
     def recorded(self, samples: int) -> None:
         """graph.run's progress: the recorder's count of samples so far; the first means the loop closed."""
         if samples and self.closed_at is None:
-            self.closed_at = self._clock() - samples * self.period_s
+            self.closed_at = time.monotonic() - samples * self.period_s
             self.closed.set()
 
     def finished(self, timeout_s: float) -> bool:
