@@ -1,8 +1,8 @@
 """A parameter set during a realtime run of the default layout (the four loop nodes in one
 rig_container at SCHED_FIFO 50, every thread pinned to one CPU): it takes effect at a sample the
 bag names, and the run ends on time. On 65fa87d the set froze that process for good
-(docs/performance.md, "Thread pools"). The set starts the controller's redesign worker
-(rig_common.redesign), which ends with the run."""
+(docs/performance.md, "Thread pools"). The container's parameter host (rig_common.parameter_host)
+judges the set and builds its redesign, and ends with the run."""
 import json
 import re
 import subprocess
@@ -35,17 +35,17 @@ def test_a_set_in_the_default_realtime_layout_takes_effect_and_the_run_ends_on_t
     done = rig("param", "set", "/aofc_node", "gamma_m", "0.75", "--timeout", "20")
     assert done.returncode == 0 and done.stdout.strip() == "Set parameter successful", done
     assert rig("param", "get", "/aofc_node", "gamma_m").stdout.strip() == "Double value is: 0.75"
-    # started by the first set (which it built itself), for the next ones
-    workers = descendants(sim.pid, "rig_common.redesign")
-    assert len(workers) == 1, workers
+    # the container's parameter host judged the set and built its redesign
+    hosts = descendants(sim.pid, "rig_common.parameter_host")
+    assert len(hosts) == 1 and not descendants(sim.pid, "rig_common.redesign"), hosts
     try:
         out, _ = sim.communicate(timeout=DURATION_S + END_MARGIN_S)
     except subprocess.TimeoutExpired:
         raise AssertionError(f"the run did not end within {DURATION_S + END_MARGIN_S} s: "
                              f"{(tmp_path / 'sim.log').read_text()[-2000:]}") from None
     assert sim.returncode == 0, (tmp_path / "sim.log").read_text()[-2000:]
-    wait_for(lambda: not any(running(pid, started) for pid, started in workers.items()),
-             "the redesign worker to end with its node", END_MARGIN_S)
+    wait_for(lambda: not any(running(pid, started) for pid, started in hosts.items()),
+             "the parameter host to end with its process", END_MARGIN_S)
     assert json.loads(out)["realtime_samples"] == DURATION_S * 1000
     changes = {kv.value for array in statuses(bag) for status in array.status if status.name.startswith("aofc_node")
                for kv in status.values if kv.key == "last_parameter_change"}

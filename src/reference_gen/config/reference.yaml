@@ -25,6 +25,7 @@ reference_node:
     cpus: ''  # CPUs the process may run on, e.g. 1 or 0-1 (empty: any); read-only
     writer_priority: 0  # SCHED_FIFO priority of Fast DDS's asynchronous writer thread, below rt_priority (0: normal scheduling); >= 0 and <= 99, read-only
     blas_threads: 1  # threads of the process's numerical thread pools (BLAS, OpenMP): 1 keeps a redesign on the thread that asks for it (docs/performance.md, "Thread pools"); >= 1 and <= 256, read-only
+    parameter_host: true  # realtime: a helper process serves the parameter services of the process's loop nodes, so that a get or a set costs the loop's interpreter nothing but an accepted change (rig_common.parameter_host); read-only
     # rig_common.params_file.ParamsFileOptions
     strict: false  # a params-file key or a command-line -p that this node does not declare, or a params-file node key that names no rig node, is an error (exit 2) instead of a warning; read-only
     # rig_common.health.HealthThresholds

@@ -12,7 +12,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.task import Future
 
-from . import memtrace, node_help, params_file
+from . import memtrace, node_help, parameter_host, params_file
 from .node import RigNode, settle_process
 from .parameters import ParameterError
 from .runtime import SPIN_PERIOD_S, configure_dds, make_executor, wait_for_readers
@@ -67,12 +67,15 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
     except rclpy_implementation.RCLError as error:  # rcl has logged its own line before
         return _refuse(name, re.sub(r", at [^,]+:[0-9]+", "", str(error)))
     nodes: list[RigNode] = []
+    host = None
+    parameter_host.host_this_process()
     try:
         try:
             for factory in factories:
                 nodes.append(factory())
             params_file.report(nodes, files, argv)
             settle = settle_process(nodes)
+            host = parameter_host.host(nodes)
         except (ParameterError, params_file.ParamsFileError) as error:
             return _refuse(name, error)
         except Exception:
@@ -97,6 +100,8 @@ def run_nodes(name: str, factories: Sequence[type[RigNode]], args: list[str] | N
         memtrace.finish()
         return code
     finally:
+        if host is not None:
+            host.close()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -16,12 +16,13 @@ from typing import Any, Callable, ClassVar, Sequence, TypeVar
 
 import rclpy.logging
 from rclpy.node import Node
+from rclpy.parameter_service import ParameterService
 from rclpy.task import Future
 
-from . import handoff, messages, runtime, side, topics, unlocked
+from . import handoff, messages, parameter_host, runtime, side, topics, unlocked
 from .diagnostics import Diagnostics, Status
 from .health import OK, Health, HealthThresholds
-from .parameter_changes import ParameterChanges, ScheduledSets
+from .parameter_changes import HANDOVER_TIMEOUT_S, ParameterChanges, ScheduledSets
 from .parameters import DataclassParameters, ParameterError, accept_numbers_for_doubles
 from .params_file import ParamsFileOptions
 from .peers import PUBLISHER, SUBSCRIBER, PeerWatch, StartupOptions
@@ -71,6 +72,9 @@ class SchedulingOptions:
     blas_threads: int = param(1, "threads of the process's numerical thread pools (BLAS, OpenMP): 1 keeps a "
                               "redesign on the thread that asks for it (docs/performance.md, \"Thread pools\")",
                               ge=1, le=256, read_only=True)
+    parameter_host: bool = param(True, "realtime: a helper process serves the parameter services of the "
+                                 "process's loop nodes, so that a get or a set costs the loop's interpreter "
+                                 "nothing but an accepted change (rig_common.parameter_host)", read_only=True)
 
     def __post_init__(self) -> None:
         runtime.cpu_set(self.cpus)  # refuses what is not a CPU list
@@ -129,7 +133,7 @@ class RigNode(ParameterChanges, handoff.ScopedTimers, Node):
                 Group(HealthThresholds, "diagnostics."))
 
     def __init__(self, name: str, **kwargs: Any) -> None:
-        super().__init__(name, **kwargs)
+        super().__init__(name, start_parameter_services=False, **kwargs)
         self.counts: dict[str, int] = {"malformed": 0}
         """What the node handled, by kind (``malformed``: messages refused as unreadable)."""
         self.done = Future()
@@ -156,12 +160,41 @@ class RigNode(ParameterChanges, handoff.ScopedTimers, Node):
         self._outputs_ready = False
         role, hardware_id = self.DIAGNOSTIC
         self.diagnostics = Diagnostics(self, f"{name}: {role}", hardware_id, self.health, self._status)
+        self.parameters_hosted = parameter_host.hosting() and self.parameter_spec() is not None
+        if not self.parameters_hosted:
+            ParameterService(self)
         self.side = side.side_thread(self.context)
         """Where the node's services and status run, away from its loop (rig_common.side)."""
         self.side.adopt(self, list(self.services), [self.diagnostics.timer])
         self.take_sets_between_callbacks()
 
     # -- parameters
+    def parameter_preparer(self) -> Callable[[Any], object] | None:
+        """What :meth:`prepare_parameters` does, as a function that can be pickled (a parameter host
+        builds with it), or None when the node prepares nothing."""
+        return None
+
+    def parameter_spec(self) -> parameter_host.NodeSpec | None:
+        """What a parameter host needs to serve this node's parameters, when the node asks for one:
+        a realtime loop node with ``parameter_host`` on (and its preparer, if it prepares anything)."""
+        preparer = self.parameter_preparer()
+        prepares = type(self).prepare_parameters is not ParameterChanges.prepare_parameters
+        if not (self.health.realtime and self.params(SchedulingOptions).parameter_host) or (prepares and
+                                                                                           preparer is None):
+            return None
+        return parameter_host.NodeSpec(self.get_name(), self.get_namespace(), list(self._parameters.values()),
+                                       [(type(g.value), g.prefix) for g in self._groups.values()], preparer,
+                                       HANDOVER_TIMEOUT_S)
+
+    def serve_parameters_here(self, why: str) -> None:
+        """The node's parameter host could not start or is gone (``why``): the node serves its
+        parameters itself from now on."""
+        self.get_logger().warning(f"serving its parameters itself: {why}")
+        self.parameters_hosted = False
+        ParameterService(self)
+        self.side.adopt(self, [s for s in self.services if s.srv_name.rpartition("/")[2] in parameter_host.SERVICES],
+                        [])
+
     def hosted_group(self, group: Group) -> Group:
         """The group this node declares for one of ``parameter_groups()``, in their order, once the
         groups before it are declared: the same (a node hosting a controller picks its controller's

@@ -15,6 +15,7 @@ from rclpy.parameter import Parameter
 
 from . import side, unlocked
 from .health import HealthThresholds
+from .parameter_host import rebuild
 from .parameters import Handover, ParameterError
 from .runtime import steady_clock
 from .schema import param, parameter_set
@@ -24,6 +25,8 @@ HANDOVER_POLL_S = 0.05
 sample (or before their loop closes); a sampling node takes it at its next sample boundary."""
 HANDOVER_TIMEOUT_S = 2.0
 """[s] How long a parameter set waits for the loop to take the change before it answers."""
+NOT_TAKEN = (f"the loop did not take the change within {HANDOVER_TIMEOUT_S:g} s (it is stalled or stopped): "
+             "nothing changed")
 
 
 @dataclass(frozen=True)
@@ -46,9 +49,18 @@ def _leading_float(entry: str) -> float:
         return -math.inf
 
 
+def change_lines(parameters: list[Parameter], judged: list) -> list[str]:
+    """'NAME: OLD -> NEW' for each parameter of an accepted set (judged: group, new value, prepared)."""
+    return [f"{p.name}: {getattr(group.value, group.names[p.name])!r} -> {getattr(value, group.names[p.name])!r}"
+            for p in parameters for group, value, _ in judged if p.name in group.names]
+
+
 class ParameterChanges:
     """RigNode's part that takes parameter changes (a mixin: it uses the node's ``_groups``,
     ``health`` and ``lockstep``)."""
+
+    parameters_hosted = False
+    """Whether the node leaves its parameter services to its process's parameter host (rig_common.parameter_host)."""
 
     def watch_parameter_sets(self) -> None:
         """Judge and hand over every run-time set from now on (once the groups are declared)."""
@@ -140,6 +152,9 @@ class ParameterChanges:
         (nothing changes then). From the side thread (the parameter services) an accepted change
         is handed to the loop here, so that one the loop does not take in time is refused too."""
         self._judged = ([], None)
+        if self.parameters_hosted:
+            return SetParametersResult(successful=False, reason="this node's parameters are set through its "
+                                       "parameter services, which its parameter host serves")
         try:
             judged = [(group, *change) for group in self._groups.values()
                       if (change := group.judge(parameters)) is not None]
@@ -147,24 +162,38 @@ class ParameterChanges:
             return SetParametersResult(successful=False, reason=str(error))
         if not judged:
             return SetParametersResult(successful=True)
-        lines = [f"{p.name}: {getattr(group.value, group.names[p.name])!r} -> "
-                 f"{getattr(value, group.names[p.name])!r}"
-                 for p in parameters for group, value, _ in judged if p.name in group.names]
+        lines, apply = change_lines(parameters, judged), self._applier(judged)
+        if not side.on_side_thread():
+            self._judged = (lines, apply)  # a set on the node's own thread: applied once stored
+        elif self._handover.offer(apply, HANDOVER_TIMEOUT_S):
+            self._judged = (lines, None)
+        else:
+            return SetParametersResult(successful=False, reason=NOT_TAKEN)
+        return SetParametersResult(successful=True)
 
+    def take_judged(self, parameters: list[Parameter], judged: list[tuple[type, Any, object]]) -> str | None:
+        """A set its parameter host judged (rig_common.parameter_host): each group's class, value and
+        what it needs (built here when it could not be sent: parameter_host.rebuild), handed to the
+        loop and stored; the reason when the loop did not take it (nothing changed then), else None."""
+        judged = [(self._groups[cls], value, self.prepare_parameters(value) if rebuild(prepared) else prepared)
+                  for cls, value, prepared in judged]
+        lines = change_lines(parameters, judged)
+        if not self._handover.offer(self._applier(judged), HANDOVER_TIMEOUT_S):
+            return NOT_TAKEN
+        for parameter in parameters:
+            self._parameters[parameter.name] = parameter  # rclpy's store, as its own set leaves it
+        self._announce(lines, self._handover.moment)
+        return None
+
+    def _applier(self, judged: list) -> Callable[[], None]:
+        """What applies judged changes (group, value, prepared), on the loop's thread."""
         def apply() -> None:
             for group, value, prepared in judged:
                 group.commit(value, prepared)
                 if isinstance(value, HealthThresholds):
                     self.health.thresholds = value
                 self.parameters_changed(value, prepared)
-        if not side.on_side_thread():
-            self._judged = (lines, apply)  # a set on the node's own thread: applied once stored
-        elif self._handover.offer(apply, HANDOVER_TIMEOUT_S):
-            self._judged = (lines, None)
-        else:
-            return SetParametersResult(successful=False, reason=f"the loop did not take the change within "
-                                       f"{HANDOVER_TIMEOUT_S:g} s (it is stalled or stopped): nothing changed")
-        return SetParametersResult(successful=True)
+        return apply
 
     def _hand_over(self, parameters: list) -> None:
         """An accepted set, stored: applied now if made on the node's own thread (the side
@@ -178,6 +207,10 @@ class ParameterChanges:
         else:
             apply()
             when = self._moment()
+        self._announce(lines, when)
+
+    def _announce(self, lines: list[str], when: str) -> None:
+        """An accepted change's log line per parameter and the node's last_change."""
         for line in lines:
             unlocked.log(self.get_logger().name, "info", f"parameter {line} ({when})")
         self.last_change = f"{'; '.join(lines)} ({when})"

@@ -98,6 +98,7 @@ class DataclassParameters:
                  prepare: Callable[[Any], object] | None = None) -> None:
         self.names = {prefix + name: name for name, _ in schema.fields(default)}
         """Each parameter's full name -> its field."""
+        self.prefix = prefix
         self._prepare = prepare
         values = {}
         for full, name in self.names.items():

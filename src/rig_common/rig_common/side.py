@@ -75,6 +75,11 @@ class SideThread:
             entity.callback_group = group
             group.add_entity(entity)
         with self._lock:
+            entities = self._entities.get(id(node))
+            if entities is not None:
+                entities.services += services
+                entities.timers += timers
+                return
             entities = self._entities[id(node)] = _Entities(node.context, services, timers)
         self._executor.add_node(entities)
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -40,6 +41,17 @@ class ControllerChoice:
     controller: str = param(registry.PAPER, "the hosted controller: a name registered under the entry-point group "
                             "rig.controllers (`rig controller list`) or module:Class; its parameters are the "
                             "node's", read_only=True)
+
+
+def design(hosted: type[HostedController], name: str, value, build=None) -> HostedController | None:
+    """The hosted controller built for ``value`` when it is the controller's parameters (by ``build(hosted,
+    value)``, e.g. in a worker process; default: here), or a ValueError that names the controller."""
+    if not isinstance(value, hosted.Params):
+        return None
+    try:
+        return hosted(value) if build is None else build(hosted, value)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"controller {name!r} refuses its parameters: {error}") from None
 
 
 class ControllerNode(RigNode):
@@ -100,15 +112,13 @@ class ControllerNode(RigNode):
     def prepare_parameters(self, value) -> HostedController | None:
         """The redesign, which may refuse the values (a K(s) that destabilises (27), say); a
         realtime run-time set's in a worker process (the side thread's: rig_common.redesign)."""
-        if self.hosted is None or not isinstance(value, self.hosted.Params):
+        if self.hosted is None:
             return None
-        try:
-            if self._redesigner is not None and side.on_side_thread():
-                return self._redesigner.build(self.hosted, value)
-            return self.hosted(value)
-        except (ValueError, TypeError) as error:
-            raise ValueError(f"controller {self.params(ControllerChoice).controller!r} refuses its parameters: "
-                             f"{error}") from None
+        build = self._redesigner.build if self._redesigner is not None and side.on_side_thread() else None
+        return design(self.hosted, self.params(ControllerChoice).controller, value, build)
+
+    def parameter_preparer(self):
+        return partial(design, self.hosted, self.params(ControllerChoice).controller)
 
     def parameters_changed(self, value, prepared) -> None:
         """Gains and switches may change at run time; the state carries over."""

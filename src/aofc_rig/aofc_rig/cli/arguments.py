@@ -263,7 +263,8 @@ def parser() -> argparse.ArgumentParser:
                             "that none halts while the loop waits on it (rig_common.machine)")
     sched.add_argument("--scheduling", nargs="+", default=[], metavar="KEY=VALUE", type=_setting,
                        help="more of the node processes' scheduling options (rig_common.node.SchedulingOptions: "
-                            "gc_freeze, lock_memory, cpus, writer_priority), e.g. lock_memory=true cpus=1")
+                            "gc_freeze, lock_memory, cpus, writer_priority, blas_threads, parameter_host), e.g. "
+                            "lock_memory=true cpus=1")
 
     sim = sub.add_parser("sim", parents=[reach, sched], help="run one scenario and print its metrics")
     sim.add_argument("--headless", action="store_true", help="run the ROS-free closed loop instead of the graph")
