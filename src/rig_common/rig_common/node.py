@@ -160,7 +160,7 @@ class RigNode(ParameterChanges, handoff.ScopedTimers, Node):
         self._outputs_ready = False
         role, hardware_id = self.DIAGNOSTIC
         self.diagnostics = Diagnostics(self, f"{name}: {role}", hardware_id, self.health, self._status)
-        self.parameters_hosted = parameter_host.hosting() and self.parameter_spec() is not None
+        self.parameters_hosted = parameter_host.hosting() and self.hostable()
         if not self.parameters_hosted:
             ParameterService(self)
         self.side = side.side_thread(self.context)
@@ -174,17 +174,18 @@ class RigNode(ParameterChanges, handoff.ScopedTimers, Node):
         builds with it), or None when the node prepares nothing."""
         return None
 
-    def parameter_spec(self) -> parameter_host.NodeSpec | None:
-        """What a parameter host needs to serve this node's parameters, when the node asks for one:
-        a realtime loop node with ``parameter_host`` on (and its preparer, if it prepares anything)."""
-        preparer = self.parameter_preparer()
+    def hostable(self) -> bool:
+        """Whether a parameter host may serve this node's parameters: a realtime loop node with
+        ``parameter_host`` on, and its preparer if it prepares anything."""
         prepares = type(self).prepare_parameters is not ParameterChanges.prepare_parameters
-        if not (self.health.realtime and self.params(SchedulingOptions).parameter_host) or (prepares and
-                                                                                           preparer is None):
-            return None
+        return self.health.realtime and self.params(SchedulingOptions).parameter_host and not (
+            prepares and self.parameter_preparer() is None)
+
+    def parameter_spec(self) -> parameter_host.NodeSpec:
+        """What a parameter host needs to serve this (hostable) node's parameters."""
         return parameter_host.NodeSpec(self.get_name(), self.get_namespace(), list(self._parameters.values()),
-                                       [(type(g.value), g.prefix) for g in self._groups.values()], preparer,
-                                       HANDOVER_TIMEOUT_S)
+                                       [(type(g.value), g.prefix) for g in self._groups.values()],
+                                       self.parameter_preparer(), HANDOVER_TIMEOUT_S)
 
     def serve_parameters_here(self, why: str) -> None:
         """The node's parameter host could not start or is gone (``why``): the node serves its

@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 from . import side, unlocked
 from .health import HealthThresholds
 from .parameter_host import rebuild
-from .parameters import Handover, ParameterError
+from .parameters import Handover, ParameterError, judge_groups
 from .runtime import steady_clock
 from .schema import param, parameter_set
 
@@ -156,8 +156,7 @@ class ParameterChanges:
             return SetParametersResult(successful=False, reason="this node's parameters are set through its "
                                        "parameter services, which its parameter host serves")
         try:
-            judged = [(group, *change) for group in self._groups.values()
-                      if (change := group.judge(parameters)) is not None]
+            judged = judge_groups(self._groups.values(), parameters)
         except ParameterError as error:
             return SetParametersResult(successful=False, reason=str(error))
         if not judged:

@@ -165,7 +165,7 @@ def _shadow_class():
     from rclpy.node import Node
     from rclpy.parameter_service import ParameterService
 
-    from .parameters import DataclassParameters, ParameterError, accept_numbers_for_doubles
+    from .parameters import DataclassParameters, ParameterError, accept_numbers_for_doubles, judge_groups
 
     class Shadow(Node):
         """A hidden node whose parameters are one node's, served under that node's name: rclpy
@@ -186,8 +186,7 @@ def _shadow_class():
 
         def _judge(self, parameters: list) -> SetParametersResult:
             try:
-                judged = [(group, *change) for group in self._groups
-                          if (change := group.judge(parameters)) is not None]
+                judged = judge_groups(self._groups, parameters)
             except ParameterError as error:
                 return SetParametersResult(successful=False, reason=str(error))
             others = [p.name for p in parameters if not any(p.name in group.names for group in self._groups)]
@@ -276,7 +275,7 @@ _hosting = False
 
 def host_this_process() -> None:
     """The loop nodes made in this process from now on leave their parameter services to a parameter
-    host (RigNode.parameter_spec says which do), which :func:`host` starts once they are made."""
+    host (RigNode.hostable says which do), which :func:`host` starts once they are made."""
     global _hosting
     _hosting = True
 

@@ -126,6 +126,12 @@ class DataclassParameters:
         self.value, self.prepared = value, prepared
 
 
+def judge_groups(groups, parameters: list[Parameter]) -> list[tuple[DataclassParameters, Any, object]]:
+    """Each group these parameters change, with its new value and what that needs; ParameterError
+    with the reason when one group refuses (then nothing changes)."""
+    return [(group, *change) for group in groups if (change := group.judge(parameters)) is not None]
+
+
 class Handover:
     """A change prepared away from the loop, taken by the loop's thread between two samples, the
     way ros2_control's RealtimeBuffer hands a new command to its update loop: the sample after
